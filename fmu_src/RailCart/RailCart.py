@@ -1,0 +1,134 @@
+"""RailCart: the paper's 6-DOF rail-guided cart with rope-suspended payload.
+
+FMI 2.0 co-simulation slave. The interface is the table below; the physics is
+in ``railcart.physics`` (equations: readme.md beside this file). Built by
+``railcart build``, which bundles the physics under a versioned name.
+"""
+
+import math
+
+from railcart.fmi.slave import DISCARD, ERROR, OK, Slave, Var
+from railcart.physics import parameters as par
+from railcart.physics.cart import OUTPUTS, Cart, Inputs
+from railcart.physics.integrate import CartState, Stepper
+
+SOLVER_NAMES = {1: "radau", 2: "bdf", 3: "lsoda", 4: "rk4"}
+BOOLEAN_OUTPUTS = ("brake_holding", "cart_standstill", "hoist_brake_holding")
+
+_COORD = (("rad", "motor rotor + coupling driving disk"), ("rad", "coupling driven disk + gear stage I"),
+          ("rad", "gear stage II"), ("m", "cart travel"), ("rad", "hoisting drum (> 0 lifts)"),
+          ("rad", "payload swing angle"))
+_RATE = {"rad": "rad/s", "m": "m/s"}
+
+
+def _interface():
+    out = [Var(p.name, causality="parameter", variability="fixed", initial="exact", start=p.default,
+               unit=p.unit, description=p.description, min=p.min) for p in par.ALL]
+    out += [
+        Var("small_angle", "Boolean", "parameter", "fixed", "exact", False,
+            description="true: the paper's small-angle model (sin q6 = q6, cos q6 = 1, N = 0)"),
+        Var("solver", "Integer", "parameter", "fixed", "exact", 1, min=1, max=4,
+            description="integrator inside doStep: 1 Radau (stiff, error-controlled), 2 BDF, "
+                        "3 LSODA, 4 fixed-step RK4 (the paper's method)"),
+        Var("rk4_dt", causality="parameter", variability="fixed", initial="exact", start=1e-4,
+            unit="s", min=0.0, description="internal step of the RK4 solver"),
+        Var("default_tolerance", causality="parameter", variability="fixed", initial="exact",
+            start=1e-6, unit="1", min=0.0, max=1.0,
+            description="relative tolerance when fmi2SetupExperiment defines none"),
+        Var("M1", causality="input", variability="continuous", start=0.0, unit="N.m",
+            description="travel motor torque, reduced to the slow-speed shaft"),
+        Var("M2", causality="input", variability="continuous", start=0.0, unit="N.m",
+            description="hoist motor torque at the drum (> 0 lifts)"),
+        Var("M1st", causality="input", variability="continuous", start=0.0, unit="N.m", min=0.0,
+            description="brake moment available on q1 (0: brake released)"),
+        Var("M2st", causality="input", variability="continuous", start=0.0, unit="N.m", min=0.0,
+            description="hoist brake moment available on the drum (0: released)"),
+    ]
+    for i, (unit, what) in enumerate(_COORD, start=1):
+        out.append(Var(f"q[{i}]", causality="output", variability="continuous", initial="exact",
+                       start=0.0, unit=unit, description=f"q{i}: {what}"))
+    for i, (unit, what) in enumerate(_COORD, start=1):
+        out.append(Var(f"dq[{i}]", causality="output", variability="continuous", initial="exact",
+                       start=0.0, unit=_RATE[unit], description=f"dq{i}: velocity of {what}"))
+    for name, unit, desc in OUTPUTS:
+        if name in BOOLEAN_OUTPUTS:
+            out.append(Var(name, "Boolean", "output", "discrete", "calculated", description=desc))
+        else:
+            out.append(Var(name, causality="output", variability="continuous", initial="calculated",
+                           unit=unit, description=desc))
+    return tuple(out)
+
+
+class RailCart(Slave):
+    """Rail-guided cart with rope-suspended payload (6 DOF, Lagrangian model)."""
+
+    VARIABLES = _interface()
+    NOTES = {p.name: p.why for p in par.ALL}
+    DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 20.0, "stepSize": 0.01, "tolerance": 1e-6}
+    description = "Rail-guided cart with rope-suspended payload (6-DOF Lagrangian model)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.cart = None
+        self.stepper = None
+        self.state = None
+        self.E0 = 0.0
+
+    def inputs(self) -> Inputs:
+        return Inputs(self["M1"], self["M2"], self["M1st"], self["M2st"])
+
+    def setup(self):
+        values = {p.name: float(self[p.name]) for p in par.ALL}
+        problems = par.problems(values)
+        solver = int(self["solver"])
+        if solver not in SOLVER_NAMES:
+            problems.append(f"parameter solver = {solver} must be one of {sorted(SOLVER_NAMES)}")
+        for name in ("rk4_dt", "default_tolerance"):
+            if not (math.isfinite(self[name]) and self[name] > 0):
+                problems.append(f"parameter {name} = {self[name]!r} must be positive")
+        q0 = [float(self[f"q[{i}]"]) for i in range(1, 7)]
+        dq0 = [float(self[f"dq[{i}]"]) for i in range(1, 7)]
+        for name, val in zip([f"q[{i}]" for i in range(1, 7)] + [f"dq[{i}]" for i in range(1, 7)],
+                             q0 + dq0):
+            if not math.isfinite(val):
+                problems.append(f"start value {name} = {val!r} is not finite")
+        if not problems:
+            l0 = values["L"] - values["R"] * q0[4]
+            if not values["l_min"] < l0 < values["l_max"]:
+                problems.append(f"start value q[5] = {q0[4]!r} rad gives rope length {l0:g} m "
+                                f"outside (l_min, l_max) = ({values['l_min']:g}, {values['l_max']:g}) m")
+            if abs(q0[5]) >= math.pi / 2:
+                problems.append(f"start value q[6] = {q0[5]!r} rad: swing angle must be below 90 deg")
+        if problems:
+            return problems
+        tol = self.tolerance if self.tolerance is not None else float(self["default_tolerance"])
+        self.cart = Cart(values, small_angle=bool(self["small_angle"]))
+        self.stepper = Stepper(self.cart, SOLVER_NAMES[solver], rtol=tol, rk4_dt=float(self["rk4_dt"]))
+        y0 = self.cart.state_of(q0, dq0)
+        self.state = CartState(self.start_time, y0, [1, 1, 1], 1e-4)
+        self.state.modes, self.state.y = self.cart.resolve_modes(y0, self.inputs(), self.state.modes)
+        self.E0 = sum(self.cart.energy(self.state.y))
+        return []
+
+    def step(self, t, h):
+        if abs(t - self.state.t) > 1e-9 * max(1.0, abs(t)):
+            return ERROR, (f"fmi2DoStep: currentCommunicationPoint = {t!r} s but the FMU is at "
+                           f"t = {self.state.t!r} s")
+        self.state.t = t
+        res = self.stepper.step(self.state, h, self.inputs())
+        if res.status == "ok":
+            return OK, "; ".join(res.transitions)
+        return (DISCARD if res.status == "discard" else ERROR), res.message
+
+    def update_outputs(self):
+        out = self.cart.outputs(self.state.y, self.inputs(), self.state.modes, self.E0)
+        vr = self.vr
+        for name, value in out.items():
+            self.values[vr[name]] = value
+
+    def model_state(self):
+        return {"cart": self.state.to_dict(), "E0": self.E0}
+
+    def load_model_state(self, state):
+        self.state = CartState.from_dict(state["cart"])
+        self.E0 = float(state["E0"])

@@ -1,0 +1,25 @@
+"""Units used by the project's FMUs, as FMI 2.0 BaseUnit exponents and factor."""
+
+import math
+
+#: unit name -> (exponents of kg, m, s, rad; factor to the SI base)
+UNITS: dict[str, tuple[dict[str, int], float]] = {
+    "1": ({}, 1.0),
+    "s": ({"s": 1}, 1.0),
+    "m": ({"m": 1}, 1.0),
+    "kg": ({"kg": 1}, 1.0),
+    "rad": ({"rad": 1}, 1.0),
+    "deg": ({"rad": 1}, math.pi / 180),
+    "m/s": ({"m": 1, "s": -1}, 1.0),
+    "m/s2": ({"m": 1, "s": -2}, 1.0),
+    "rad/s": ({"rad": 1, "s": -1}, 1.0),
+    "rpm": ({"rad": 1, "s": -1}, math.pi / 30),
+    "N": ({"kg": 1, "m": 1, "s": -2}, 1.0),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, 1.0),
+    "J": ({"kg": 1, "m": 2, "s": -2}, 1.0),
+    "W": ({"kg": 1, "m": 2, "s": -3}, 1.0),
+    "kW": ({"kg": 1, "m": 2, "s": -3}, 1000.0),
+    "kg.m2": ({"kg": 1, "m": 2}, 1.0),
+    "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, 1.0),
+    "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, 1.0),
+}

@@ -1,0 +1,183 @@
+"""Integration of the cart over one communication step, friction events included.
+
+Between events the friction modes are fixed and the state is smooth; a
+segment runs with a scipy ``OdeSolver`` (Radau by default: implicit, L-stable,
+error-controlled) or with the paper's fixed-step RK4. Sign changes of the
+event functions are located with ``brentq`` on the solver's dense output.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import BDF, LSODA, Radau
+from scipy.optimize import brentq
+
+from .cart import FRICTION_NAMES, I_V, N_STATE, Cart, Inputs, ModelError
+
+SOLVERS = {"radau": Radau, "bdf": BDF, "lsoda": LSODA}
+MAX_TRANSITIONS = 1000  # per communication step
+
+
+@dataclass
+class CartState:
+    """Everything that determines the future: saved and restored as a whole."""
+
+    t: float
+    y: np.ndarray
+    modes: list[int]
+    h_next: float  # step-size guess for the next segment (s)
+
+    def copy(self) -> CartState:
+        return CartState(self.t, self.y.copy(), list(self.modes), self.h_next)
+
+    def to_dict(self) -> dict:
+        return {"t": self.t, "y": [float(x) for x in self.y], "modes": list(self.modes),
+                "h_next": self.h_next}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> CartState:
+        return cls(float(d["t"]), np.array(d["y"], float), [int(m) for m in d["modes"]],
+                   float(d["h_next"]))
+
+
+@dataclass
+class StepResult:
+    status: str  # "ok", "discard" (model limit reached) or "error"
+    message: str = ""
+    transitions: list[str] = field(default_factory=list)
+
+
+def nominal_scales(values: dict[str, float]) -> np.ndarray:
+    """Typical magnitude of each state entry, for absolute tolerances."""
+    torque = max(values["W"] * values["r"], values["m2"] * values["g"] * values["R"], 1.0)
+    s = np.empty(N_STATE)
+    for i, c in enumerate(("c1", "c2", "c3")):
+        s[i] = torque / values[c] if values[c] > 0 else 1.0
+    s[3], s[4], s[5] = 1.0, 1.0, 0.01
+    s[I_V:I_V + 6] = (1.0, 1.0, 1.0, 0.1, 0.1, 0.01)
+    s[12:15] = values["m2"] * values["g"] * values["L"]
+    return s
+
+
+class Stepper:
+    """Advances a CartState over a step with inputs held constant."""
+
+    def __init__(self, cart: Cart, solver: str = "radau", rtol: float = 1e-6,
+                 rk4_dt: float = 1e-4, max_step: float = math.inf):
+        if solver not in SOLVERS and solver != "rk4":
+            raise ValueError(f"solver = {solver!r}: choose one of {sorted(SOLVERS) + ['rk4']}")
+        self.cart = cart
+        self.solver = solver
+        self.rtol = float(rtol)
+        self.atol = self.rtol * nominal_scales(cart.values)
+        self.rk4_dt = float(rk4_dt)
+        self.max_step = float(max_step)
+
+    # -- one smooth segment -----------------------------------------------
+    def _segment(self, st: CartState, t_end: float, u: Inputs):
+        """Integrate until t_end or the first event; returns (event index or None)."""
+        cart, modes = self.cart, st.modes
+        fun = lambda t, y: cart.rhs(y, u, modes)  # noqa: E731
+        gfun = lambda y: cart.events(y, u, modes)  # noqa: E731
+        g_old = gfun(st.y)
+        if self.solver == "rk4":
+            return self._segment_rk4(st, t_end, fun, gfun, g_old)
+        h0 = min(st.h_next, t_end - st.t)
+        solver = SOLVERS[self.solver](fun, st.t, st.y, t_end, rtol=self.rtol, atol=self.atol,
+                                      first_step=h0, max_step=self.max_step)
+        while True:
+            t_old = solver.t
+            msg = solver.step()
+            if solver.status == "failed":
+                raise ModelError(f"integrator {self.solver} failed at t = {solver.t:.9g} s: {msg}")
+            y_new = solver.y
+            if not np.all(np.isfinite(y_new)):
+                raise ModelError(f"state became non-finite at t = {solver.t:.9g} s")
+            g_new = gfun(y_new)
+            crossed = np.flatnonzero((g_old > 0) & (g_new <= 0))
+            if crossed.size:
+                dense = solver.dense_output()
+                t_ev, k_ev = solver.t, None
+                for k in crossed:
+                    tk = brentq(lambda s, k=k, d=dense: gfun(d(s))[k], t_old, solver.t,
+                                xtol=1e-14, rtol=1e-15)
+                    if tk <= t_ev:
+                        t_ev, k_ev = tk, k
+                st.t, st.y = t_ev, dense(t_ev)
+                st.h_next = max(solver.step_size or h0, 1e-12)
+                return int(k_ev)
+            g_old = g_new
+            if solver.status == "finished":
+                st.t, st.y = t_end, y_new.copy()
+                if solver.step_size:
+                    st.h_next = solver.step_size
+                return None
+
+    def _rk4(self, fun, t, y, h):
+        k1 = fun(t, y)
+        k2 = fun(t + h / 2, y + h / 2 * k1)
+        k3 = fun(t + h / 2, y + h / 2 * k2)
+        k4 = fun(t + h, y + h * k3)
+        return y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def _segment_rk4(self, st, t_end, fun, gfun, g_old):
+        n = max(1, math.ceil((t_end - st.t) / self.rk4_dt - 1e-9))
+        h = (t_end - st.t) / n
+        t, y = st.t, st.y
+        for i in range(n):
+            t_new = t_end if i == n - 1 else st.t + (i + 1) * h
+            y_new = self._rk4(fun, t, y, t_new - t)
+            if not np.all(np.isfinite(y_new)):
+                raise ModelError(f"RK4 state became non-finite at t = {t_new:.9g} s: "
+                                 f"rk4_dt = {self.rk4_dt:g} s is above the stability limit")
+            g_new = gfun(y_new)
+            crossed = np.flatnonzero((g_old > 0) & (g_new <= 0))
+            if crossed.size:
+                tau_ev, k_ev = t_new - t, None
+                for k in crossed:
+                    tau = brentq(lambda s, k=k, t=t, y=y: gfun(self._rk4(fun, t, y, s))[k], 0.0, t_new - t,
+                                 xtol=1e-14, rtol=1e-15)
+                    if tau <= tau_ev:
+                        tau_ev, k_ev = tau, k
+                st.t, st.y = t + tau_ev, self._rk4(fun, t, y, tau_ev)
+                return int(k_ev)
+            t, y, g_old = t_new, y_new, g_new
+        st.t, st.y = t_end, y
+        return None
+
+    # -- a communication step ---------------------------------------------
+    def step(self, st: CartState, h: float, u: Inputs) -> StepResult:
+        """Advance st by h in place; on failure st is left unchanged."""
+        start = st.copy()
+        t_end = st.t + h
+        res = StepResult("ok")
+        try:
+            st.modes, st.y = self.cart.resolve_modes(st.y, u, st.modes)
+            for _ in range(MAX_TRANSITIONS):
+                k = self._segment(st, t_end, u)
+                if k is None:
+                    return res
+                if k >= 3:
+                    msg = self.cart.event_message(k, st.t, st.y)
+                    _restore(st, start)
+                    return StepResult("discard", msg, res.transitions)
+                must_slip = {}
+                if st.modes[k] == 0:
+                    must_slip[k] = self.cart.breakaway_direction(st.y, u, st.modes, k)
+                st.modes, st.y = self.cart.resolve_modes(st.y, u, st.modes, must_slip)
+                res.transitions.append(f"t = {st.t:.9g} s: {FRICTION_NAMES[k]} -> mode {st.modes[k]}")
+                if t_end - st.t <= 1e-15 * max(1.0, abs(t_end)):
+                    st.t = t_end
+                    return res
+            raise ModelError(f"more than {MAX_TRANSITIONS} stick-slip transitions in one step "
+                             f"at t = {st.t:.9g} s")
+        except (ModelError, np.linalg.LinAlgError, ValueError) as exc:
+            _restore(st, start)
+            return StepResult("error", str(exc))
+
+
+def _restore(st: CartState, saved: CartState) -> None:
+    st.t, st.y, st.modes, st.h_next = saved.t, saved.y.copy(), list(saved.modes), saved.h_next
