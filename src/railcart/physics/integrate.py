@@ -15,7 +15,7 @@ import numpy as np
 from scipy.integrate import BDF, LSODA, Radau
 from scipy.optimize import brentq
 
-from .cart import FRICTION_NAMES, I_V, N_STATE, Cart, Inputs, ModelError
+from .cart import FRICTION_COORDS, FRICTION_NAMES, I_V, N_STATE, STUCK, Cart, ModelError
 
 SOLVERS = {"radau": Radau, "bdf": BDF, "lsoda": LSODA}
 MAX_TRANSITIONS = 1000  # per communication step
@@ -77,12 +77,20 @@ class Stepper:
         self.max_step = float(max_step)
 
     # -- one smooth segment -----------------------------------------------
-    def _segment(self, st: CartState, t_end: float, u: Inputs):
-        """Integrate until t_end or the first event; returns (event index or None)."""
+    def _segment(self, st: CartState, t_end: float, u):
+        """Integrate until t_end or the first event; returns (event index or None).
+
+        u is an Inputs, or a function (t, y) -> Inputs for inputs that depend on
+        the state inside the integration (the monolithic reference).
+        """
         cart, modes = self.cart, st.modes
-        fun = lambda t, y: cart.rhs(y, u, modes)  # noqa: E731
-        gfun = lambda y: cart.events(y, u, modes)  # noqa: E731
-        g_old = gfun(st.y)
+        if callable(u):
+            fun = lambda t, y: cart.rhs(y, u(t, y), modes)  # noqa: E731
+            gfun = lambda t, y: cart.events(y, u(t, y), modes)  # noqa: E731
+        else:
+            fun = lambda t, y: cart.rhs(y, u, modes)  # noqa: E731
+            gfun = lambda t, y: cart.events(y, u, modes)  # noqa: E731
+        g_old = gfun(st.t, st.y)
         if self.solver == "rk4":
             return self._segment_rk4(st, t_end, fun, gfun, g_old)
         h0 = min(st.h_next, t_end - st.t)
@@ -96,13 +104,13 @@ class Stepper:
             y_new = solver.y
             if not np.all(np.isfinite(y_new)):
                 raise ModelError(f"state became non-finite at t = {solver.t:.9g} s")
-            g_new = gfun(y_new)
+            g_new = gfun(solver.t, y_new)
             crossed = np.flatnonzero((g_old > 0) & (g_new <= 0))
             if crossed.size:
                 dense = solver.dense_output()
                 t_ev, k_ev = solver.t, None
                 for k in crossed:
-                    tk = brentq(lambda s, k=k, d=dense: gfun(d(s))[k], t_old, solver.t,
+                    tk = brentq(lambda s, k=k, d=dense: gfun(s, d(s))[k], t_old, solver.t,
                                 xtol=1e-14, rtol=1e-15)
                     if tk <= t_ev:
                         t_ev, k_ev = tk, k
@@ -133,13 +141,13 @@ class Stepper:
             if not np.all(np.isfinite(y_new)):
                 raise ModelError(f"RK4 state became non-finite at t = {t_new:.9g} s: "
                                  f"rk4_dt = {self.rk4_dt:g} s is above the stability limit")
-            g_new = gfun(y_new)
+            g_new = gfun(t_new, y_new)
             crossed = np.flatnonzero((g_old > 0) & (g_new <= 0))
             if crossed.size:
                 tau_ev, k_ev = t_new - t, None
                 for k in crossed:
-                    tau = brentq(lambda s, k=k, t=t, y=y: gfun(self._rk4(fun, t, y, s))[k], 0.0, t_new - t,
-                                 xtol=1e-14, rtol=1e-15)
+                    tau = brentq(lambda s, k=k, t=t, y=y: gfun(t + s, self._rk4(fun, t, y, s))[k],
+                                 0.0, t_new - t, xtol=1e-14, rtol=1e-15)
                     if tau <= tau_ev:
                         tau_ev, k_ev = tau, k
                 st.t, st.y = t + tau_ev, self._rk4(fun, t, y, tau_ev)
@@ -149,15 +157,22 @@ class Stepper:
         return None
 
     # -- a communication step ---------------------------------------------
-    def step(self, st: CartState, h: float, u: Inputs) -> StepResult:
-        """Advance st by h in place; on failure st is left unchanged."""
+    def step(self, st: CartState, h: float, u) -> StepResult:
+        """Advance st by h in place; on failure st is left unchanged.
+
+        u: Inputs held over the step, or a function (t, y) -> Inputs.
+        """
         start = st.copy()
         t_end = st.t + h
         res = StepResult("ok")
+        at = (lambda: u(st.t, st.y)) if callable(u) else (lambda: u)  # noqa: E731
         try:
-            st.modes, st.y = self.cart.resolve_modes(st.y, u, st.modes)
+            st.modes, st.y = self.cart.resolve_modes(st.y, at(), st.modes)
             for _ in range(MAX_TRANSITIONS):
                 k = self._segment(st, t_end, u)
+                for j, c in enumerate(FRICTION_COORDS):  # held exactly, not to rounding
+                    if st.modes[j] == STUCK:
+                        st.y[I_V + c] = 0.0
                 if k is None:
                     return res
                 if k >= 3:
@@ -166,8 +181,8 @@ class Stepper:
                     return StepResult("discard", msg, res.transitions)
                 must_slip = {}
                 if st.modes[k] == 0:
-                    must_slip[k] = self.cart.breakaway_direction(st.y, u, st.modes, k)
-                st.modes, st.y = self.cart.resolve_modes(st.y, u, st.modes, must_slip)
+                    must_slip[k] = self.cart.breakaway_direction(st.y, at(), st.modes, k)
+                st.modes, st.y = self.cart.resolve_modes(st.y, at(), st.modes, must_slip)
                 res.transitions.append(f"t = {st.t:.9g} s: {FRICTION_NAMES[k]} -> mode {st.modes[k]}")
                 if t_end - st.t <= 1e-15 * max(1.0, abs(t_end)):
                     st.t = t_end

@@ -1,0 +1,127 @@
+"""MotorCharacteristic: static torque-speed characteristic of a drive motor behind a gear.
+
+FMI 2.0 co-simulation slave without state: the outputs follow directly from the
+inputs (direct feedthrough) and are recomputed whenever an input is set after
+initialization, so a Gauss-Seidel master can read M right after setting w.
+Equations: readme.md beside this file; physics in ``railcart.physics.motor``.
+"""
+
+import math
+
+from railcart.fmi.slave import ERROR, OK, WARNING, Slave, Var
+from railcart.physics import motor
+
+
+def _interface():
+    out = [Var("characteristic", "Integer", "parameter", "fixed", "exact", motor.DEFAULT_CHARACTERISTIC,
+               description=motor.NON_REAL["characteristic"][0], min=min(motor.CHARACTERISTICS),
+               max=max(motor.CHARACTERISTICS))]
+    out += [Var(p.name, causality="parameter", variability="fixed", initial="exact", start=p.default,
+                unit=p.unit, description=p.description, min=p.min, max=p.max)
+            for p in motor.REAL_PARAMETERS]
+    out += [
+        Var("table", "String", "parameter", "fixed", "exact", motor.TRAVEL_TABLE,
+            description=motor.NON_REAL["table"][0]),
+        Var("w", causality="input", variability="continuous", start=0.0, unit="rad/s",
+            description="angular velocity of the driven shaft (travel: dq[1]; hoist: dq[5])"),
+        Var("direction", "Integer", "input", "discrete", start=motor.DEFAULT_DIRECTION, min=-1, max=1,
+            description="contactor state: +1 forward, -1 reverse (characteristic mirrored), 0 off"),
+        Var("M", initial="calculated", unit="N.m",
+            description="motor torque reduced to the driven shaft (travel: M1; hoist: M2)"),
+        Var("M_motor", initial="calculated", unit="N.m", description="torque at the motor shaft"),
+        Var("n_motor", initial="calculated", unit="rpm", description="motor speed, i w"),
+        Var("slip", initial="calculated", unit="1",
+            description="1 - d n_motor/n_ref (n_ref: n_0 linear, n_s otherwise; forward field when off)"),
+        Var("P", initial="calculated", unit="W",
+            description="power delivered to the driven shaft, M w (< 0: the shaft drives the motor)"),
+    ]
+    return tuple(out)
+
+
+class MotorCharacteristic(Slave):
+    """Drive motor (linear, Kloss or tabulated characteristic) reduced to the driven shaft."""
+
+    VARIABLES = _interface()
+    NOTES = {
+        **{p.name: p.why for p in motor.REAL_PARAMETERS},
+        **{name: why for name, (_, why) in motor.NON_REAL.items()},
+        "w": "the master connects the driven coordinate's velocity, already reduced to that shaft",
+        "direction": "a reversing contactor of a cage motor has exactly these three states; "
+                     "start +1 so that the FMU alone shows the characteristic",
+    }
+    DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 17.0, "stepSize": 0.05}
+    description = "Static torque-speed characteristic of a drive motor, reduced through a gear"
+
+    OUTPUTS = ("M", "M_motor", "n_motor", "slip", "P")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.drive = None
+        self._output_vrs = {self.vr[name] for name in self.OUTPUTS}
+
+    def parameter_values(self) -> dict:
+        values = {p.name: float(self[p.name]) for p in motor.REAL_PARAMETERS}
+        values["characteristic"] = int(self["characteristic"])
+        values["table"] = self.string("table")
+        return values
+
+    def input_problem(self) -> str | None:
+        w, d = float(self["w"]), int(self["direction"])
+        if not math.isfinite(w):
+            return f"input w = {w!r} rad/s is not finite"
+        if d not in motor.DIRECTIONS:
+            return f"input direction = {d!r} must be -1, 0 or +1"
+        return None
+
+    def setup(self):
+        values = self.parameter_values()
+        problems = motor.problems(values)
+        problem = self.input_problem()
+        if problem:
+            problems.append("start value of " + problem)
+        if problems:
+            return problems
+        self.drive = motor.drive(values)
+        self._log(OK, f"{motor.CHARACTERISTICS[values['characteristic']]}: {motor.summary(self.drive)}")
+        return []
+
+    def step(self, t, h):
+        problem = self.input_problem()
+        return (ERROR, f"fmi2DoStep: {problem}") if problem else (OK, "")
+
+    def update_outputs(self):
+        out = self.drive.evaluate(float(self["w"]), int(self["direction"]))
+        for name, value in zip(self.OUTPUTS, out):
+            self[name] = value
+
+    # direct feedthrough: outputs follow an input as soon as it is set
+    def _refresh(self):
+        if not self.initialized:
+            return
+        problem = self.input_problem()
+        if problem:
+            self._log(WARNING, f"{problem}: outputs not updated, the next fmi2DoStep fails")
+            return
+        self.update_outputs()
+
+    def get_real(self, vrs):
+        if not self.initialized and self._output_vrs.intersection(vrs):
+            self._preview()
+        return super().get_real(vrs)
+
+    def _preview(self):
+        """Initialization mode: outputs from the current parameters and inputs, if they are valid."""
+        values = self.parameter_values()
+        if motor.problems(values) or self.input_problem():
+            return  # exitInitializationMode reports them
+        out = motor.drive(values).evaluate(float(self["w"]), int(self["direction"]))
+        for name, value in zip(self.OUTPUTS, out):
+            self[name] = value
+
+    def set_real(self, vrs, values):
+        super().set_real(vrs, values)
+        self._refresh()
+
+    def set_integer(self, vrs, values):
+        super().set_integer(vrs, values)
+        self._refresh()

@@ -1,0 +1,451 @@
+"""Motor characteristic: physics against independent truths, and MotorCharacteristic.fmu via fmpy."""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq, minimize_scalar
+
+from railcart.physics import motor
+from railcart.physics import parameters as par
+
+SRC = Path(__file__).resolve().parents[1] / "fmu_src" / "MotorCharacteristic"
+RPM = math.pi / 30
+
+
+# ---- independent formulas (written out here, not taken from motor.py) -------------
+def kloss(n, M_k, s_k, n_s):
+    s = (n_s - n) / n_s
+    return 2 * M_k / (s / s_k + s_k / s)
+
+
+def travel_nameplate():
+    P_n, n_n, n_s, lam = 3000.0, 1430.0, 1500.0, 2.5
+    M_n = P_n / (n_n * 2 * math.pi / 60)
+    s_n = (n_s - n_n) / n_s
+    # s_k: the root > s_n of Kloss through the rated point, M_n/M_k = 2/(s_n/s_k + s_k/s_n)
+    s_k = brentq(lambda sk: 2 / (s_n / sk + sk / s_n) - 1 / lam, s_n * (1 + 1e-9), 1.0, xtol=1e-15)
+    return dict(P_n=P_n, n_n=n_n, n_s=n_s, lam=lam, M_n=M_n, s_n=s_n, M_k=lam * M_n, s_k=s_k)
+
+
+# ---- Kloss ---------------------------------------------------------------------------
+def test_kloss_breakdown_torque_at_breakdown_slip_and_maximum_there():
+    ch = motor.Kloss(M_k=50.0, s_k=0.2, n_s=1500.0)
+    assert float(ch.torque(1500 * (1 - 0.2))) == pytest.approx(50.0, rel=1e-13)
+    res = minimize_scalar(lambda s: -float(ch.torque(1500 * (1 - s))), bounds=(1e-6, 1.0),
+                          method="bounded", options={"xatol": 1e-10})
+    assert res.x == pytest.approx(0.2, rel=1e-5)
+    assert -res.fun == pytest.approx(50.0, rel=1e-12)
+    n = np.linspace(-1500, 3000, 9001)
+    assert np.max(ch.torque(n)) <= 50.0 * (1 + 1e-12)
+    assert np.min(ch.torque(n)) >= -50.0 * (1 + 1e-12)
+
+
+def test_kloss_zero_at_synchronous_speed_generator_above():
+    ch = motor.Kloss(M_k=50.0, s_k=0.2, n_s=1500.0)
+    assert float(ch.torque(1500.0)) == 0.0
+    above = np.linspace(1500.5, 3000, 200)
+    assert np.all(ch.torque(above) < 0)
+    assert float(ch.torque(1500 * 1.2)) == pytest.approx(-50.0, rel=1e-13)  # generator breakdown s = -s_k
+    n = np.array([0.0, 300, 1100, 1400, 1499, 1501, 2000])
+    assert np.allclose(ch.torque(n), kloss(n, 50.0, 0.2, 1500.0), rtol=1e-14)
+
+
+def test_kloss_nameplate_rated_torque_at_rated_speed():
+    t = travel_nameplate()
+    npl = motor.nameplate(t["P_n"], t["n_n"], t["n_s"], t["lam"])
+    assert npl.M_n == pytest.approx(t["M_n"], rel=1e-14)
+    assert npl.M_k == pytest.approx(t["M_k"], rel=1e-14)
+    assert npl.s_k == pytest.approx(t["s_k"], rel=1e-12)
+    ch = motor.Kloss.from_nameplate(t["P_n"], t["n_n"], t["n_s"], t["lam"])
+    assert float(ch.torque(t["n_n"])) == pytest.approx(t["M_n"], rel=1e-13)
+    assert float(ch.torque(t["n_n"])) * t["n_n"] * RPM == pytest.approx(3000.0, rel=1e-13)  # P_n
+    assert float(ch.torque(ch.n_k)) == pytest.approx(t["M_k"], rel=1e-13)
+
+
+# ---- linear and table -----------------------------------------------------------------
+def test_linear_endpoints():
+    ch = motor.Linear(M_start=400.0, n_0=1500.0)
+    assert float(ch.torque(0.0)) == 400.0
+    assert float(ch.torque(1500.0)) == 0.0
+    assert float(ch.torque(750.0)) == pytest.approx(200.0)
+    assert float(ch.torque(1800.0)) == pytest.approx(-80.0)
+
+
+def test_table_at_and_between_nodes():
+    ch = motor.Table.parse("0:60, 1000:55; 1400:30\n1500:0")
+    for n, M in [(0, 60), (1000, 55), (1400, 30), (1500, 0)]:
+        assert float(ch.torque(n)) == M
+    assert float(ch.torque(500)) == pytest.approx(57.5)
+    assert float(ch.torque(1200)) == pytest.approx(42.5)
+    assert float(ch.torque(1475)) == pytest.approx(7.5)
+
+
+def test_table_outside_continues_end_segments_limited_to_largest_torque():
+    ch = motor.Table.parse("0:60, 1000:55, 1400:30, 1500:0")
+    assert float(ch.torque(1600)) == pytest.approx(-30.0)  # last slope -0.3 N.m/rpm
+    assert float(ch.torque(5000)) == pytest.approx(-60.0)  # limited to max |M_j| = 60
+    assert float(ch.torque(-1000)) == pytest.approx(60.0)  # first slope -0.005: 65, limited to 60
+
+
+@pytest.mark.parametrize("text, words", [
+    ("0:60, 1000", ["entry 2", "1000"]),
+    ("0:60, x:55", ["entry 2", "x:55"]),
+    ("0:60, 1000:55, 900:30", ["increase", "900"]),
+    ("0:60, 0:50", ["increase"]),
+    ("0:60", ["at least 2"]),
+    ("", ["at least 2"]),
+    ("0:60, 1000:nan", ["not finite"]),
+])
+def test_table_parse_errors(text, words):
+    with pytest.raises(ValueError) as err:
+        motor.Table.parse(text)
+    for w in words:
+        assert w in str(err.value)
+
+
+# ---- direction and reduction -----------------------------------------------------------
+def drive_kloss(i=75.0, eta=0.9):
+    return motor.Drive(motor.Kloss(50.0, 0.2, 1500.0), i, eta)
+
+
+def test_reduction_with_efficiency_in_both_power_flow_directions():
+    d = drive_kloss()
+    w = 1000 * RPM / 75  # motor at 1000 rpm: motoring
+    out = d.evaluate(w, 1)
+    assert out.n_motor == pytest.approx(1000.0)
+    assert out.M == pytest.approx(75 * 0.9 * kloss(1000.0, 50, 0.2, 1500))
+    assert out.P == pytest.approx(0.9 * out.M_motor * 1000 * RPM)  # shaft gets eta of motor power
+    w = 1700 * RPM / 75  # above synchronous: the load drives the motor
+    out = d.evaluate(w, 1)
+    assert out.M_motor < 0
+    assert out.M == pytest.approx(75 * kloss(1700.0, 50, 0.2, 1500) / 0.9)
+    assert out.M_motor * 1700 * RPM == pytest.approx(0.9 * out.P)  # motor gets eta of shaft power
+    out = d.evaluate(0.0, 1)  # standstill: the starting torque is transmitted with eta
+    assert out.M == pytest.approx(75 * 0.9 * kloss(0.0, 50, 0.2, 1500))
+    assert out.slip == 1.0
+
+
+def test_direction_reverse_mirrors_and_off_gives_zero():
+    d = drive_kloss()
+    w = np.linspace(-3, 3, 61)
+    fwd, rev, off = d.evaluate(w, 1), d.evaluate(-w, -1), d.evaluate(w, 0)
+    assert np.allclose(rev.M, -fwd.M, rtol=1e-14, atol=0)
+    assert np.allclose(rev.M_motor, -fwd.M_motor, rtol=1e-14, atol=0)
+    assert np.allclose(rev.slip, fwd.slip, rtol=1e-14)
+    assert np.all(off.M == 0) and np.all(off.P == 0)
+    # plugging: reverse field while turning forward, the load drives the motor (1/eta)
+    n = 1000.0
+    out = d.evaluate(n * RPM / 75, -1)
+    assert out.M == pytest.approx(-75 * kloss(-n, 50, 0.2, 1500) / 0.9)
+    with pytest.raises(ValueError, match="direction"):
+        d.evaluate(1.0, 2)
+
+
+# ---- parameters and presets ------------------------------------------------------------
+@pytest.mark.parametrize("change, words", [
+    ({"lambda_k": 1.0}, ["lambda_k", "1.0"]),
+    ({"lambda_k": 0.5}, ["lambda_k", "0.5"]),
+    ({"n_n": 1500.0}, ["n_n", "1500.0", "n_s"]),
+    ({"n_n": 1600.0}, ["n_n", "1600.0"]),
+    ({"eta": 0.0}, ["eta", "0.0"]),
+    ({"eta": 1.05}, ["eta", "1.05"]),
+    ({"eta": math.nan}, ["eta", "nan"]),
+    ({"i": -75.0}, ["i", "-75.0"]),
+    ({"P_n": math.inf}, ["P_n", "inf"]),
+    ({"n_s": 0.0}, ["n_s", "0.0"]),
+    ({"characteristic": 5}, ["characteristic", "5"]),
+    ({"characteristic": 1, "M_start": -1.0}, ["M_start", "-1.0"]),
+    ({"characteristic": 1, "n_0": 0.0}, ["n_0", "0.0"]),
+    ({"characteristic": 2, "s_k": 0.0}, ["s_k", "0.0"]),
+    ({"characteristic": 2, "M_k": math.nan}, ["M_k", "nan"]),
+    ({"characteristic": 4, "table": "0:1, 0:2"}, ["table", "0:1, 0:2"]),
+    ({"characteristic": 4, "table": "oops"}, ["table", "oops"]),
+])
+def test_bad_parameters_are_named(change, words):
+    problems = motor.problems(change)
+    assert problems
+    for w in words:
+        assert w in problems[0]
+    with pytest.raises(ValueError):
+        motor.drive(change)
+
+
+def test_unused_parameters_are_not_checked():
+    assert motor.problems({"characteristic": 1, "table": "oops", "lambda_k": 0.0}) == []
+
+
+def test_presets_complete_and_valid():
+    for name, p in motor.PRESETS.items():
+        assert set(p.values) == set(motor.DEFAULTS), name
+        assert set(p.why) >= set(motor.DEFAULTS), name
+        assert motor.problems(p.values) == [], name
+    assert motor.PRESETS["travel_kloss"].values == motor.DEFAULTS
+    v = motor.PRESETS["hoist_kloss"].values_with(eta=0.9)
+    assert v["eta"] == 0.9 and v["i"] == 150.0
+    with pytest.raises(KeyError):
+        motor.PRESETS["hoist_kloss"].values_with(etta=0.9)
+
+
+def test_travel_default_against_the_cart_travel_resistance():
+    """Reduced starting, rated and breakdown torque against W r; the cart runs at about 0.5 m/s."""
+    D = par.DEFAULTS
+    Wr = D["W"] * D["r"]  # 775 N.m
+    t = travel_nameplate()
+    d = motor.drive()
+    k = 75 * 0.94
+    assert d.evaluate(0.0, 1).M == pytest.approx(k * kloss(0.0, t["M_k"], t["s_k"], 1500), rel=1e-12)
+    assert 1.5 < d.evaluate(0.0, 1).M / Wr < 2.5  # starts the loaded cart with reserve
+    assert 1.5 < k * t["M_n"] / Wr < 2.5
+    assert 4.0 < k * t["M_k"] / Wr < 5.0
+    w = brentq(lambda w: d.evaluate(w, 1).M - Wr, 1.0, 1500 * RPM / 75)
+    assert 0.49 < w * D["r"] < 0.52  # steady cart speed (m/s)
+
+
+def test_hoist_preset_against_the_static_drum_torque():
+    D = par.DEFAULTS
+    static = D["m2"] * D["g"] * D["R"]  # 9810 N.m
+    h = motor.drive(motor.PRESETS["hoist_kloss"].values)
+    assert 2.0 < h.evaluate(0.0, 1).M / static < 2.3
+    assert h.evaluate(0.0, -1).M < 0  # lowering direction
+    lift = brentq(lambda w: h.evaluate(w, 1).M - static, 0.1, 1500 * RPM / 150)
+    lower = brentq(lambda w: h.evaluate(w, -1).M - static, -1500 * RPM / 150 * 1.5, -1500 * RPM / 150)
+    assert 0.09 < lift * D["R"] < 0.11  # m/s
+    assert -0.12 < lower * D["R"] < -0.10  # lowering above synchronous speed: generator braking
+
+
+# ---- the FMU ------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def motor_fmu(fmu_dir) -> Path:
+    # The in-process build leaves the vendored railcart_<tag> package of its last model in
+    # sys.modules, pointing at the deleted staging folder; an FMU instantiated later in this
+    # process then cannot import railcart_<tag>.physics.motor. Drop it (builder fix requested).
+    for name in [m for m in sys.modules if re.match(r"railcart_[0-9a-f]+(\.|$)", m)]:
+        del sys.modules[name]
+    return fmu_dir / "MotorCharacteristic.fmu"
+
+
+def expected_travel(w, d):
+    """The default FMU's outputs by the formulas written above."""
+    t = travel_nameplate()
+    w, d = np.asarray(w, float), np.asarray(d, int)
+    n = 75 * w / RPM
+    Mm = np.where(d == 0, 0.0, d * kloss(np.where(d == 0, 1.0, d) * n, t["M_k"], t["s_k"], 1500.0))
+    M = np.where(Mm * n >= 0, 75 * 0.94 * Mm, 75 * Mm / 0.94)
+    slip = 1 - np.where(d == 0, 1, d) * n / 1500.0
+    return {"M": M, "M_motor": Mm, "n_motor": n, "slip": slip, "P": M * w}
+
+
+def test_fmu_validates(motor_fmu):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(motor_fmu)) == []
+
+
+def test_fmu_ramp_reproduces_formulas_and_reference(motor_fmu):
+    import fmpy
+    from fmpy.util import read_csv
+
+    names = ["w", "direction", "M", "M_motor", "n_motor", "slip", "P"]
+    res = fmpy.simulate_fmu(str(motor_fmu), input=read_csv(SRC / "MotorCharacteristic_in.csv"),
+                            output=names)
+    assert res["time"][-1] == pytest.approx(17.0)
+    assert res["w"].min() == pytest.approx(-2.37) and res["w"].max() == pytest.approx(2.4)
+    assert set(res["direction"]) == {-1, 0, 1}
+    exp = expected_travel(res["w"], res["direction"])
+    for name, values in exp.items():
+        assert np.allclose(res[name], values, rtol=1e-12, atol=1e-9), name
+    # the ramp crosses synchronous speed: sign change of M in the forward part
+    fwd = res["direction"] == 1
+    assert res["M"][fwd].max() > 3000 and res["M"][fwd].min() < -3000
+    ref = read_csv(SRC / "MotorCharacteristic_ref.csv")
+    assert len(ref) == len(res)
+    for name in ["time", *names]:
+        assert np.allclose(ref[name], res[name], rtol=1e-12, atol=1e-9), name
+
+
+class Logged:
+    """fmpy FMU2Slave with a logger that keeps (status, message)."""
+
+    def __init__(self, path, **start):
+        from ctypes import byref
+
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        from fmpy.fmi2 import defaultCallbacks as dflt
+        from fmpy.logging import addLoggerProxy
+
+        self.md = read_model_description(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.messages: list[tuple[int, str]] = []
+        self.cb = fmi2CallbackFunctions()
+        self.cb.logger = fmi2CallbackLoggerTYPE(
+            lambda env, inst, status, cat, msg: self.messages.append((status, msg.decode())))
+        self.cb.allocateMemory, self.cb.freeMemory = dflt.allocateMemory, dflt.freeMemory
+        addLoggerProxy(byref(self.cb))
+        self.unzipped = extract(str(path))
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipped,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="m")
+        self.fmu.instantiate(callbacks=self.cb, loggingOn=True)
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        for name, value in start.items():
+            self.set(name, value)
+
+    def set(self, name, value):
+        if isinstance(value, str):
+            self.fmu.setString([self.vr[name]], [value])
+        elif isinstance(value, int):
+            self.fmu.setInteger([self.vr[name]], [value])
+        else:
+            self.fmu.setReal([self.vr[name]], [float(value)])
+
+    def get(self, *names):
+        return self.fmu.getReal([self.vr[n] for n in names])
+
+    def close(self):
+        import shutil
+
+        try:
+            self.fmu.terminate()
+        except Exception:  # noqa: BLE001 - a failed instance may refuse terminate
+            pass
+        self.fmu.freeInstance()
+        shutil.rmtree(self.unzipped, ignore_errors=True)
+
+
+@pytest.fixture
+def slave(motor_fmu):
+    s = Logged(motor_fmu)
+    s.fmu.exitInitializationMode()
+    yield s
+    s.close()
+
+
+def test_fmu_outputs_follow_set_real_without_do_step(slave):
+    names = ("M", "M_motor", "n_motor", "slip", "P")
+    for w in (0.0, 0.7, 1.6, 2.0944, 2.3, -0.5):
+        slave.set("w", w)
+        got = slave.get(*names)
+        exp = expected_travel(w, 1)
+        assert got == pytest.approx([float(exp[n]) for n in names], rel=1e-12, abs=1e-9)
+    slave.set("direction", 0)
+    assert slave.get("M", "P") == [0.0, 0.0]
+    slave.set("direction", -1)
+    assert slave.get("M")[0] == pytest.approx(float(expected_travel(-0.5, -1)["M"]), rel=1e-12)
+    slave.fmu.doStep(0.0, 0.1)  # and a step keeps them
+    assert slave.get("M")[0] == pytest.approx(float(expected_travel(-0.5, -1)["M"]), rel=1e-12)
+
+
+def test_fmu_outputs_in_initialization_mode(motor_fmu):
+    """A master initializing the coupled system reads M from w before exitInitializationMode."""
+    s = Logged(motor_fmu, w=1.2)
+    try:
+        assert s.get("M")[0] == pytest.approx(float(expected_travel(1.2, 1)["M"]), rel=1e-12)
+        s.set("w", 0.3)
+        assert s.get("M")[0] == pytest.approx(float(expected_travel(0.3, 1)["M"]), rel=1e-12)
+        s.fmu.exitInitializationMode()
+        assert s.get("M")[0] == pytest.approx(float(expected_travel(0.3, 1)["M"]), rel=1e-12)
+    finally:
+        s.close()
+
+
+def test_fmu_state_save_restore(slave):
+    slave.set("w", 1.0)
+    slave.fmu.doStep(0.0, 0.1)
+    before = slave.get("w", "M", "slip")
+    state = slave.fmu.getFMUstate()
+    blob = slave.fmu.serializeFMUstate(state)
+    slave.set("w", 2.3)
+    slave.set("direction", 0)
+    slave.fmu.doStep(0.1, 0.1)
+    assert slave.get("M")[0] == 0.0
+    slave.fmu.setFMUstate(state)
+    assert slave.get("w", "M", "slip") == before
+    assert slave.fmu.getInteger([slave.vr["direction"]]) == [1]
+    slave.set("w", 2.3)  # still live after restore
+    assert slave.get("M")[0] == pytest.approx(float(expected_travel(2.3, 1)["M"]), rel=1e-12)
+    slave.fmu.setFMUstate(slave.fmu.deSerializeFMUstate(blob))
+    assert slave.get("w", "M", "slip") == before
+    slave.fmu.doStep(0.1, 0.1)
+    slave.fmu.freeFMUstate(state)
+
+
+def test_fmu_other_characteristic_and_hoist_preset(motor_fmu):
+    values = motor.PRESETS["hoist_kloss"].values
+    s = Logged(motor_fmu, **{k: v for k, v in values.items()})
+    try:
+        s.fmu.exitInitializationMode()
+        s.set("w", 0.0)
+        M_st = 2 * 282.4439835151946 * 0.28881809952663484 / (1 + 0.28881809952663484**2)
+        assert s.get("M")[0] == pytest.approx(150 * 0.92 * M_st, rel=1e-9)
+        assert any("breakdown" in m for _, m in s.messages)  # the summary is logged
+    finally:
+        s.close()
+    s = Logged(motor_fmu, characteristic=4, table="0:60, 1000:55, 1400:30, 1500:0", i=1.0, eta=1.0)
+    try:
+        s.fmu.exitInitializationMode()
+        for n, M in [(0, 60), (500, 57.5), (1000, 55), (1450, 15), (1500, 0)]:
+            s.set("w", n * RPM)
+            assert s.get("M")[0] == pytest.approx(M, rel=1e-12, abs=1e-12)
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize("start, words", [
+    ({"lambda_k": 0.9}, ["lambda_k", "0.9"]),
+    ({"n_n": 1500.0}, ["n_n", "1500.0"]),
+    ({"eta": 1.2}, ["eta", "1.2"]),
+    ({"i": math.nan}, ["parameter i", "nan"]),
+    ({"characteristic": 4, "table": "0:60, 1000:55, 900:30"}, ["table", "900"]),
+    ({"characteristic": 9}, ["characteristic", "9"]),
+])
+def test_fmu_bad_parameter_fails_initialization(motor_fmu, start, words):
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import fmi2OK
+
+    s = Logged(motor_fmu, **start)
+    try:
+        try:
+            s.fmu.exitInitializationMode()
+            status = fmi2OK  # pythonfmu alone cannot return fmi2Error here
+        except FMICallException as exc:
+            status = exc.status
+        assert status in (fmi2OK, 3)  # 3: fmi2Error, once the native wrapper lands
+        errors = [m for st, m in s.messages if st >= 3]
+        assert any(all(w in m for w in words) for m in errors), s.messages
+        with pytest.raises(FMICallException):
+            s.fmu.doStep(0.0, 0.1)
+    finally:
+        s.close()
+
+
+def test_fmu_non_finite_input_fails_the_step(slave):
+    from fmpy.fmi1 import FMICallException
+
+    slave.set("w", 1.0)
+    good = slave.get("M")
+    slave.set("w", math.nan)
+    assert slave.get("M") == good  # outputs not updated from a bad input
+    assert any("w = nan" in m for _, m in slave.messages)
+    with pytest.raises(FMICallException):
+        slave.fmu.doStep(0.0, 0.1)
+    # the base class words it "w = nan" or, numpy 2, "w = np.float64(nan)"
+    assert any("fmi2DoStep" in m and "w = " in m and "nan" in m for _, m in slave.messages)
+
+
+def test_fmu_bad_direction_fails_the_step(slave):
+    from fmpy.fmi1 import FMICallException
+
+    slave.set("w", 1.0)
+    good = slave.get("M")
+    slave.set("direction", 2)
+    assert slave.get("M") == good
+    with pytest.raises(FMICallException):
+        slave.fmu.doStep(0.0, 0.1)
+    assert any("fmi2DoStep" in m and "direction = 2" in m for _, m in slave.messages)
