@@ -90,8 +90,27 @@ def _vendor(staging: Path, tag: str) -> Path:
 
 
 def _script(spec: ModelSpec, staging: Path, tag: str) -> Path:
+    import ast
+
+    from . import shim
+
     text = (spec.folder / f"{spec.name}.py").read_text()
     text = re.sub(r"\brailcart\.", f"railcart_{tag}.", text)
+    # before the model's imports (after its docstring and __future__ imports): drops stale copies
+    # of railcart_<tag> from sys.modules, finds numpy/scipy of the build environment in hosts
+    # that embed the base interpreter (see shim.script_preamble)
+    body = ast.parse(text).body
+    first = next((node for i, node in enumerate(body)
+                  if not (i == 0 and isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant)
+                          and isinstance(node.value.value, str))
+                  and not (isinstance(node, ast.ImportFrom) and node.module == "__future__")), None)
+    lines = text.splitlines(keepends=True)
+    if first is None:
+        at = len(lines)
+    else:
+        at = min([first.lineno] + [d.lineno for d in getattr(first, "decorator_list", [])]) - 1
+    preamble = shim.script_preamble(spec.name, f"railcart_{tag}")
+    text = "".join(lines[:at]) + preamble + "\n" + "".join(lines[at:])
     target = staging / f"{spec.name}_{tag}.py"
     target.write_text(text)
     return target
@@ -144,6 +163,8 @@ def complete_model_description(xml: bytes, cls, default_experiment: dict) -> byt
                     raise ValueError(f"{cls.__name__}.{name}: unit {var.unit!r} not in units.UNITS")
                 typ.set("unit", var.unit)
                 used_units.add(var.unit)
+        if var.type == "Real" and typ.get("start") is not None:
+            typ.set("start", repr(float(var.start)))  # pythonfmu writes .16g: 0.94 -> 0.9399999999999999
         if var.type in ("Real", "Integer"):
             if var.min is not None:
                 typ.set("min", _fmt(var.min) if var.type == "Real" else str(int(var.min)))
@@ -160,7 +181,8 @@ def complete_model_description(xml: bytes, cls, default_experiment: dict) -> byt
         if factor != 1.0:
             attrs["factor"] = repr(factor)
         ET.SubElement(unit, "BaseUnit", attrs)
-    root.insert(list(root).index(cs) + 1, ud)
+    if used_units:
+        root.insert(list(root).index(cs) + 1, ud)
     # DefaultExperiment before ModelVariables
     for old in root.findall("DefaultExperiment"):
         root.remove(old)
@@ -217,7 +239,9 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
             for name, data in sorted(entries.items()):
                 zout.writestr(name, data)
         fmu.write_bytes(buf.getvalue())
-        sys.modules.pop(script.stem, None)
+        # the staging folder is deleted: forget the modules imported from it
+        for name in [m for m in sys.modules if m == script.stem or m.split(".")[0] == f"railcart_{tag}"]:
+            del sys.modules[name]
     log(f"built {fmu}")
     return fmu
 

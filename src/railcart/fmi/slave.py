@@ -10,8 +10,8 @@ Status channel: pythonfmu can only return OK, Discard (do_step -> False) or
 Fatal. The variable ``_status`` (value reference 0, hidden from the model
 description) holds the status of the last call; the project's native wrapper
 (``railcart.fmi.shim``) reads it after fmi2SetupExperiment,
-fmi2ExitInitializationMode and a failed fmi2DoStep and returns fmi2Error
-where the model asked for it.
+fmi2ExitInitializationMode, fmi2SetFMUstate and a failed fmi2DoStep and
+returns fmi2Error where the model asked for it.
 """
 
 from __future__ import annotations
@@ -145,7 +145,7 @@ class Slave(Fmi2Slave):
 
     # -- values -----------------------------------------------------------------
     def __getitem__(self, name: str) -> float:
-        return self.values[self.vr[name]]
+        return float(self.values[self.vr[name]])
 
     def __setitem__(self, name: str, value: float) -> None:
         self.values[self.vr[name]] = value
@@ -250,15 +250,15 @@ class Slave(Fmi2Slave):
                 raise SlaveError(f"current time = {current_time!r} s is not finite")
             u = self.values[self._input_vrs]
             if not np.all(np.isfinite(u)):
-                bad = [f"{self.vars[vr].name} = {self.values[vr]!r}" for vr in self._input_vrs
+                bad = [f"{self.vars[vr].name} = {float(self.values[vr])!r}" for vr in self._input_vrs
                        if not math.isfinite(self.values[vr])]
                 raise SlaveError("non-finite input: " + ", ".join(bad))
             status, message = self.step(float(current_time), float(step_size))
-            if status == OK:
+            if status in (OK, WARNING):
                 self.time = current_time + step_size
                 self.update_outputs()
                 if message:
-                    self._log(OK, message, "logEvents")
+                    self._log(status, message, "logEvents" if status == OK else None)
                 return True
             self._log(status, message)
             return False
