@@ -7,12 +7,18 @@ in ``railcart.physics`` (equations: readme.md beside this file). Built by
 
 import math
 
-from railcart.fmi.slave import DISCARD, ERROR, OK, Slave, Var
+import numpy as np
+
+from railcart.fmi.slave import DISCARD, ERROR, OK, WARNING, Slave, Var
+from railcart.physics import compiled
 from railcart.physics import parameters as par
 from railcart.physics.cart import OUTPUTS, Cart, Inputs
 from railcart.physics.integrate import CartState, Stepper
 
-SOLVER_NAMES = {1: "radau", 2: "bdf", 3: "lsoda", 4: "rk4"}
+#: 0: the compiled stepper (RODAS4 in C, railcart.physics.compiled), the default;
+#: 1..4: the scipy/Python reference stepper with that integrator
+SOLVER_NAMES = {0: "compiled", 1: "radau", 2: "bdf", 3: "lsoda", 4: "rk4"}
+_FAST_STATUS = {compiled.RC_OK_EVENTS: OK, compiled.RC_DISCARD: DISCARD, compiled.RC_ERROR: ERROR}
 BOOLEAN_OUTPUTS = ("brake_holding", "cart_standstill", "hoist_brake_holding")
 
 _COORD = (("rad", "motor rotor + coupling driving disk"), ("rad", "coupling driven disk + gear stage I"),
@@ -27,9 +33,10 @@ def _interface():
     out += [
         Var("small_angle", "Boolean", "parameter", "fixed", "exact", False,
             description="true: the paper's small-angle model (sin q6 = q6, cos q6 = 1, N = 0)"),
-        Var("solver", "Integer", "parameter", "fixed", "exact", 1, min=1, max=4,
-            description="integrator inside doStep: 1 Radau (stiff, error-controlled), 2 BDF, "
-                        "3 LSODA, 4 fixed-step RK4 (the paper's method)"),
+        Var("solver", "Integer", "parameter", "fixed", "exact", 0, min=0, max=4,
+            description="integrator inside doStep: 0 RODAS4 compiled to C (stiff, error-controlled; "
+                        "the default, falls back to 1 without a C compiler), 1 Radau (scipy), "
+                        "2 BDF, 3 LSODA, 4 fixed-step RK4 (the paper's method)"),
         Var("rk4_dt", causality="parameter", variability="fixed", initial="exact", start=1e-4,
             unit="s", min=0.0, description="internal step of the RK4 solver"),
         Var("default_tolerance", causality="parameter", variability="fixed", initial="exact",
@@ -72,7 +79,9 @@ class RailCart(Slave):
         self.cart = None
         self.stepper = None
         self.state = None
+        self.fast = None  # compiled.CompiledStepper when solver = 0
         self.E0 = 0.0
+        self._out_vrs = np.array([self.vr[n] for n in compiled.OUTPUT_NAMES], int)
 
     def inputs(self) -> Inputs:
         return Inputs(self["M1"], self["M2"], self["M1st"], self["M2st"])
@@ -103,14 +112,37 @@ class RailCart(Slave):
             return problems
         tol = self.tolerance if self.tolerance is not None else float(self["default_tolerance"])
         self.cart = Cart(values, small_angle=bool(self["small_angle"]))
-        self.stepper = Stepper(self.cart, SOLVER_NAMES[solver], rtol=tol, rk4_dt=float(self["rk4_dt"]))
         y0 = self.cart.state_of(q0, dq0)
-        self.state = CartState(self.start_time, y0, [1, 1, 1], 1e-4)
-        self.state.modes, self.state.y = self.cart.resolve_modes(y0, self.inputs(), self.state.modes)
-        self.E0 = sum(self.cart.energy(self.state.y))
+        state = CartState(self.start_time, y0, [1, 1, 1], 1e-4)
+        state.modes, state.y = self.cart.resolve_modes(y0, self.inputs(), state.modes)
+        self.E0 = sum(self.cart.energy(state.y))
+        self.fast = self.stepper = self.state = None
+        if solver == 0:
+            try:
+                self.fast = compiled.CompiledStepper(self.cart, rtol=tol)
+            except RuntimeError as exc:
+                self._log(WARNING, f"solver = 0: {exc}; using solver = 1 (scipy Radau) instead")
+                solver = 1
+        if self.fast is not None:
+            self.fast.load_state(state, self.E0)
+            self.fast.set_inputs(self.inputs())
+            self.fast.compute_outputs()
+        else:
+            self.stepper = Stepper(self.cart, SOLVER_NAMES[solver], rtol=tol, rk4_dt=float(self["rk4_dt"]))
+            self.state = state
         return []
 
     def step(self, t, h):
+        fast = self.fast
+        if fast is not None:  # hot path: one C call does the whole step and the outputs
+            fast.u[:] = self.u
+            rc = fast.c_step(fast.handle, t, h)
+            if rc == compiled.RC_OK:
+                return OK, ""
+            if rc == compiled.RC_TIME_MISMATCH:
+                return ERROR, (f"fmi2DoStep: currentCommunicationPoint = {t!r} s but the FMU is at "
+                               f"t = {float(fast.state[compiled.S_T])!r} s")
+            return _FAST_STATUS[rc], fast.message()
         if abs(t - self.state.t) > 1e-9 * max(1.0, abs(t)):
             return ERROR, (f"fmi2DoStep: currentCommunicationPoint = {t!r} s but the FMU is at "
                            f"t = {self.state.t!r} s")
@@ -121,14 +153,24 @@ class RailCart(Slave):
         return (DISCARD if res.status == "discard" else ERROR), res.message
 
     def update_outputs(self):
+        if self.fast is not None:
+            self.values[self._out_vrs] = self.fast.out
+            return
         out = self.cart.outputs(self.state.y, self.inputs(), self.state.modes, self.E0)
         vr = self.vr
         for name, value in out.items():
             self.values[vr[name]] = value
 
     def model_state(self):
-        return {"cart": self.state.to_dict(), "E0": self.E0}
+        st = self.fast.cart_state() if self.fast is not None else self.state
+        return {"cart": st.to_dict(), "E0": self.E0}
 
     def load_model_state(self, state):
-        self.state = CartState.from_dict(state["cart"])
+        st = CartState.from_dict(state["cart"])
         self.E0 = float(state["E0"])
+        if self.fast is not None:
+            self.fast.load_state(st, self.E0)
+            self.fast.set_inputs(self.inputs())
+            self.fast.compute_outputs()
+        else:
+            self.state = st

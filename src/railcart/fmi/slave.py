@@ -125,6 +125,11 @@ class Slave(Fmi2Slave):
         self._setup_strings = dict(self.strings)
         self._input_vrs = np.array([self.vr[v.name] for v in self.VARIABLES
                                     if v.causality == "input" and v.type == "Real"], int)
+        #: Real inputs of the current doStep, in the order of _input_vrs (set by do_step)
+        self.u = self.values[self._input_vrs]
+        # plain lists for the hot path (indexing a list is cheaper than a numpy array)
+        self._set_ok_after = self._settable_after_init.tolist()
+        self._set_ok_before = self._settable_before_init.tolist()
 
     def _pythonfmu_variable(self, var: Var, vr: int):
         kind = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}[var.type]
@@ -154,8 +159,9 @@ class Slave(Fmi2Slave):
         return self.strings[self.vr[name]]
 
     def _check_set(self, vrs) -> bool:
-        allowed = self._settable_after_init if self.initialized else self._settable_before_init
-        bad = [vr for vr in vrs if not (0 < vr < len(allowed) and allowed[vr])]
+        allowed = self._set_ok_after if self.initialized else self._set_ok_before
+        n = len(allowed)
+        bad = [vr for vr in vrs if not (0 < vr < n and allowed[vr])]
         if bad:
             names = ", ".join(self.vars[vr].name if vr in self.vars else str(vr) for vr in bad)
             when = "after initialization" if self.initialized else "before initialization"
@@ -165,7 +171,12 @@ class Slave(Fmi2Slave):
 
     def set_real(self, vrs, values):
         if self._check_set(vrs):
-            self.values[vrs] = values
+            if len(vrs) <= 8:  # a few scalars: cheaper than numpy's fancy indexing
+                store = self.values
+                for vr, x in zip(vrs, values):
+                    store[vr] = x
+            else:
+                self.values[vrs] = values
 
     def set_integer(self, vrs, values):
         if self._check_set(vrs):
@@ -181,6 +192,9 @@ class Slave(Fmi2Slave):
                 self.strings[vr] = str(v)
 
     def get_real(self, vrs):
+        if len(vrs) <= 8:  # a few scalars: cheaper than numpy's fancy indexing
+            item = self.values.item
+            return [item(vr) for vr in vrs]
         return self.values[vrs].tolist()
 
     def get_integer(self, vrs):
@@ -244,15 +258,17 @@ class Slave(Fmi2Slave):
             if not self.initialized:
                 raise SlaveError("the FMU is not initialized (exitInitializationMode failed "
                                  "or was not called)")
-            if not (math.isfinite(step_size) and step_size > 0):
+            if not (0.0 < step_size < math.inf):  # False for NaN too
                 raise SlaveError(f"communication step size = {step_size!r} s must be positive")
             if not math.isfinite(current_time):
                 raise SlaveError(f"current time = {current_time!r} s is not finite")
             u = self.values[self._input_vrs]
-            if not np.all(np.isfinite(u)):
+            if not math.isfinite(sum(u.tolist())):  # a NaN or inf input (or an overflowing sum)
                 bad = [f"{self.vars[vr].name} = {float(self.values[vr])!r}" for vr in self._input_vrs
                        if not math.isfinite(self.values[vr])]
-                raise SlaveError("non-finite input: " + ", ".join(bad))
+                if bad:
+                    raise SlaveError("non-finite input: " + ", ".join(bad))
+            self.u = u
             status, message = self.step(float(current_time), float(step_size))
             if status in (OK, WARNING):
                 self.time = current_time + step_size

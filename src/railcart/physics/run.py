@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 
 import numpy as np
@@ -9,6 +10,8 @@ import numpy as np
 from .cart import Cart, Inputs, ModelError
 from .integrate import CartState, Stepper
 from .parameters import DEFAULTS, problems
+
+log = logging.getLogger("railcart")
 
 
 def simulate(
@@ -27,6 +30,11 @@ def simulate(
 
     inputs: constant Inputs, or a function (t, y) -> Inputs evaluated inside
     the integration (e.g. a motor characteristic of the state: monolithic).
+    solver: "radau", "bdf", "lsoda", "rk4" (integrate.Stepper) or "compiled"
+    (RODAS4 in C, railcart.physics.compiled; falls back to "radau" with a
+    logged warning when it cannot be built). The compiled stepper holds the
+    inputs over each step h: a function is sampled at the start of the step,
+    as a co-simulation master would.
     Raises ModelError if a step fails.
     """
     vals = dict(DEFAULTS)
@@ -35,13 +43,24 @@ def simulate(
     if bad:
         raise ValueError("; ".join(bad))
     cart = Cart(vals, small_angle=small_angle)
-    stepper = Stepper(cart, solver, rtol=rtol, rk4_dt=rk4_dt)
+    fast = None
+    if solver == "compiled":
+        from . import compiled
+
+        try:
+            fast = compiled.CompiledStepper(cart, rtol=rtol)
+        except RuntimeError as exc:
+            log.warning("solver 'compiled' unavailable (%s): using 'radau'", exc)
+            solver = "radau"
     y0 = cart.state_of(np.zeros(6) if q0 is None else q0, np.zeros(6) if dq0 is None else dq0)
     u_at = inputs if callable(inputs) else (lambda t, y: inputs)
     st = CartState(0.0, y0, [1, 1, 1], min(h, 1e-3))
     st.modes, st.y = cart.resolve_modes(st.y, u_at(0.0, st.y), st.modes)
     E0 = sum(cart.energy(st.y))
     n = int(round(t_end / h))
+    if fast is not None:
+        return _simulate_compiled(fast, st, E0, n, h, u_at)
+    stepper = Stepper(cart, solver, rtol=rtol, rk4_dt=rk4_dt)
     rec: dict[str, list[float]] = {"time": []}
 
     def record():
@@ -56,3 +75,31 @@ def simulate(
             raise ModelError(f"{res.status} at t = {st.t:g} s: {res.message}")
         record()
     return {k: np.array(v) for k, v in rec.items()}
+
+
+def _simulate_compiled(fast, st: CartState, E0: float, n: int, h: float, u_at) -> dict[str, np.ndarray]:
+    """The loop of simulate() on the compiled stepper's arrays (outputs as Cart.outputs)."""
+    from . import compiled
+
+    fast.load_state(st, E0)
+    state, y = fast.state, fast.state[compiled.S_Y:compiled.S_Y + 15]
+    times = np.empty(n + 1)
+    table = np.empty((n + 1, compiled.N_OUT))
+
+    def record(i):
+        fast.set_inputs(u_at(state[compiled.S_T], y))
+        times[i] = state[compiled.S_T]
+        table[i] = fast.compute_outputs()
+
+    record(0)
+    for i in range(n):
+        t = float(state[compiled.S_T])
+        fast.set_inputs(u_at(t, y))
+        rc = fast.c_step(fast.handle, t, (i + 1) * h - t)
+        if rc not in (compiled.RC_OK, compiled.RC_OK_EVENTS):
+            status = "discard" if rc == compiled.RC_DISCARD else "error"
+            raise ModelError(f"{status} at t = {t:g} s: {fast.message()}")
+        record(i + 1)
+    out = {"time": times}
+    out.update({name: table[:, j].copy() for j, name in enumerate(compiled.OUTPUT_NAMES)})
+    return out

@@ -2,8 +2,9 @@
  *
  * C code printed from the sympy derivation (sympy cse + ccode): the same
  * expressions as generated.py. p is the parameter array in the order of
- * PARAM_NAMES (J1, J2, J3, J4, m1, m2, L, R, r, c1, c2, c3, b1, b2, b3, b6, g); q, v, a are the coordinates, velocities
- * and accelerations (SI units). Matrices are 6x6, row-major.
+ * PARAM_NAMES: J1, J2, J3, J4, m1, m2, L, R, r, c1, c2, c3, b1, b2, b3, b6, g.
+ * q, v, a are the coordinates, velocities and accelerations (SI units).
+ * Matrices are 6x6, row-major.
  */
 
 #include <math.h>
@@ -89,6 +90,152 @@ RC_API void rc_forces_nonlinear(const double *q, const double *v, double M1, dou
 }
 
 
+/* rc_mass_nonlinear and rc_forces_nonlinear in one pass (shared subexpressions). */
+RC_API void rc_model_nonlinear(const double *q, const double *v, double M1, double M2, const double *p, double *A, double *f)
+{
+    const double J1 = p[0];
+    const double J2 = p[1];
+    const double J3 = p[2];
+    const double J4 = p[3];
+    const double m1 = p[4];
+    const double m2 = p[5];
+    const double L = p[6];
+    const double R = p[7];
+    const double r = p[8];
+    const double c1 = p[9];
+    const double c2 = p[10];
+    const double c3 = p[11];
+    const double b1 = p[12];
+    const double b2 = p[13];
+    const double b3 = p[14];
+    const double b6 = p[15];
+    const double g = p[16];
+    const double q1 = q[0];
+    const double q2 = q[1];
+    const double q3 = q[2];
+    const double q4 = q[3];
+    const double q5 = q[4];
+    const double q6 = q[5];
+    const double v1 = v[0];
+    const double v2 = v[1];
+    const double v3 = v[2];
+    const double v4 = v[3];
+    const double v5 = v[4];
+    const double v6 = v[5];
+    for (int i = 0; i < 36; i++) A[i] = 0.0;
+    const double x0 = sin(q6);
+    const double x1 = R*m2;
+    const double x2 = -x0*x1;
+    const double x3 = cos(q6);
+    const double x4 = L - R*q5;
+    const double x5 = m2*x4;
+    const double x6 = x3*x5;
+    const double x7 = b1*v1;
+    const double x8 = c1*q1;
+    const double x9 = 1.0/r;
+    const double x10 = (1.0/(r*r));
+    const double x11 = 2*v5;
+    A[0] = J1;
+    A[7] = J2;
+    A[14] = J3;
+    A[21] = m1 + m2;
+    A[22] = x2;
+    A[27] = x2;
+    A[23] = x6;
+    A[33] = x6;
+    A[28] = J4 + (R*R)*m2;
+    A[35] = m2*(x4*x4);
+    f[0] = M1 + b1*v2 + c1*q2 - x7 - x8;
+    f[1] = b2*v3 + c2*q3 - q2*(c1 + c2) - v2*(b1 + b2) + x7 + x8;
+    f[2] = b2*v2 + b3*v4*x9 + c2*q2 + c3*q4*x9 - q3*(c2 + c3) - v3*(b2 + b3);
+    f[3] = b3*v3*x9 - b3*v4*x10 + c3*q3*x9 - c3*q4*x10 - m2*v6*(-L*v6*x0 + R*q5*v6*x0 - R*x11*x3);
+    f[4] = M2 - g*x1*x3 - (v6*v6)*x1*x4;
+    f[5] = -b6*v6 - g*x0*x5 + v6*x1*x11*x4;
+}
+
+
+/* Partial derivatives of f - A a (nonlinear) with respect to q and v at fixed a (6x6, row-major). */
+RC_API void rc_jacobian_nonlinear(const double *q, const double *v, const double *a, const double *p, double *Dq, double *Dv)
+{
+    const double m2 = p[5];
+    const double L = p[6];
+    const double R = p[7];
+    const double r = p[8];
+    const double c1 = p[9];
+    const double c2 = p[10];
+    const double c3 = p[11];
+    const double b1 = p[12];
+    const double b2 = p[13];
+    const double b3 = p[14];
+    const double b6 = p[15];
+    const double g = p[16];
+    const double q5 = q[4];
+    const double q6 = q[5];
+    const double v5 = v[4];
+    const double v6 = v[5];
+    const double a4 = a[3];
+    const double a5 = a[4];
+    const double a6 = a[5];
+    for (int i = 0; i < 36; i++) Dq[i] = 0.0;
+    for (int i = 0; i < 36; i++) Dv[i] = 0.0;
+    const double x0 = 1.0/r;
+    const double x1 = c3*x0;
+    const double x2 = (1.0/(r*r));
+    const double x3 = a6*m2;
+    const double x4 = cos(q6);
+    const double x5 = R*x4;
+    const double x6 = m2*(v6*v6);
+    const double x7 = sin(q6);
+    const double x8 = R*x7;
+    const double x9 = m2*x5;
+    const double x10 = R*q5;
+    const double x11 = L - x10;
+    const double x12 = x11*x7;
+    const double x13 = v6*x4;
+    const double x14 = 2*v5;
+    const double x15 = m2*v6;
+    const double x16 = (R*R);
+    const double x17 = g*m2;
+    const double x18 = a4*x9 + x17*x8;
+    const double x19 = 2*R;
+    const double x20 = x11*x19;
+    const double x21 = b3*x0;
+    const double x22 = L*x7;
+    const double x23 = -x11;
+    Dq[0] = -c1;
+    Dq[1] = c1;
+    Dq[6] = c1;
+    Dq[7] = -c1 - c2;
+    Dq[8] = c2;
+    Dq[13] = c2;
+    Dq[14] = -c2 - c3;
+    Dq[15] = x1;
+    Dq[20] = x1;
+    Dq[21] = -c3*x2;
+    Dq[22] = x3*x5 - x6*x8;
+    Dq[23] = a5*x9 + x12*x3 - x15*(-L*x13 + x10*x13 + x14*x8);
+    Dq[28] = x16*x6;
+    Dq[29] = x18;
+    Dq[34] = -x14*x15*x16 + x18 + x20*x3;
+    Dq[35] = a4*m2*x12 - x11*x17*x4;
+    Dv[0] = -b1;
+    Dv[1] = b1;
+    Dv[6] = b1;
+    Dv[7] = -b1 - b2;
+    Dv[8] = b2;
+    Dv[13] = b2;
+    Dv[14] = -b2 - b3;
+    Dv[15] = x21;
+    Dv[20] = x21;
+    Dv[21] = -b3*x2;
+    Dv[22] = m2*x13*x19;
+    Dv[23] = -m2*(R*q5*v6*x7 - v6*x22 - x14*x5) - x15*(R*q5*x7 - x22);
+    Dv[29] = -x15*x20;
+    Dv[34] = -x15*x19*x23;
+    Dv[35] = -R*m2*x14*x23 - b6;
+}
+
+
 /* Write the small_angle mass matrix A(q) (6x6, row-major) into A. */
 RC_API void rc_mass_small_angle(const double *q, const double *p, double *A)
 {
@@ -161,6 +308,127 @@ RC_API void rc_forces_small_angle(const double *q, const double *v, double M1, d
 }
 
 
+/* rc_mass_small_angle and rc_forces_small_angle in one pass (shared subexpressions). */
+RC_API void rc_model_small_angle(const double *q, const double *v, double M1, double M2, const double *p, double *A, double *f)
+{
+    const double J1 = p[0];
+    const double J2 = p[1];
+    const double J3 = p[2];
+    const double J4 = p[3];
+    const double m1 = p[4];
+    const double m2 = p[5];
+    const double L = p[6];
+    const double R = p[7];
+    const double r = p[8];
+    const double c1 = p[9];
+    const double c2 = p[10];
+    const double c3 = p[11];
+    const double b1 = p[12];
+    const double b2 = p[13];
+    const double b3 = p[14];
+    const double b6 = p[15];
+    const double g = p[16];
+    const double q1 = q[0];
+    const double q2 = q[1];
+    const double q3 = q[2];
+    const double q4 = q[3];
+    const double q5 = q[4];
+    const double q6 = q[5];
+    const double v1 = v[0];
+    const double v2 = v[1];
+    const double v3 = v[2];
+    const double v4 = v[3];
+    const double v6 = v[5];
+    for (int i = 0; i < 36; i++) A[i] = 0.0;
+    const double x0 = R*m2;
+    const double x1 = -q6*x0;
+    const double x2 = L - R*q5;
+    const double x3 = m2*x2;
+    const double x4 = b1*v1;
+    const double x5 = c1*q1;
+    const double x6 = 1.0/r;
+    const double x7 = b3*x6;
+    const double x8 = c3*x6;
+    const double x9 = (1.0/(r*r));
+    A[0] = J1;
+    A[7] = J2;
+    A[14] = J3;
+    A[21] = m1 + m2;
+    A[22] = x1;
+    A[27] = x1;
+    A[23] = x3;
+    A[33] = x3;
+    A[28] = J4 + (R*R)*m2;
+    A[35] = m2*(x2*x2);
+    f[0] = M1 + b1*v2 + c1*q2 - x4 - x5;
+    f[1] = b2*v3 + c2*q3 - q2*(c1 + c2) - v2*(b1 + b2) + x4 + x5;
+    f[2] = b2*v2 + c2*q2 - q3*(c2 + c3) + q4*x8 - v3*(b2 + b3) + v4*x7;
+    f[3] = -b3*v4*x9 - c3*q4*x9 + q3*x8 + v3*x7;
+    f[4] = M2 - g*x0;
+    f[5] = -b6*v6 - g*q6*x3;
+}
+
+
+/* Partial derivatives of f - A a (small_angle) with respect to q and v at fixed a (6x6, row-major). */
+RC_API void rc_jacobian_small_angle(const double *q, const double *v, const double *a, const double *p, double *Dq, double *Dv)
+{
+    const double m2 = p[5];
+    const double L = p[6];
+    const double R = p[7];
+    const double r = p[8];
+    const double c1 = p[9];
+    const double c2 = p[10];
+    const double c3 = p[11];
+    const double b1 = p[12];
+    const double b2 = p[13];
+    const double b3 = p[14];
+    const double b6 = p[15];
+    const double g = p[16];
+    const double q5 = q[4];
+    const double q6 = q[5];
+    (void)v;
+    const double a4 = a[3];
+    const double a5 = a[4];
+    const double a6 = a[5];
+    for (int i = 0; i < 36; i++) Dq[i] = 0.0;
+    for (int i = 0; i < 36; i++) Dv[i] = 0.0;
+    const double x0 = 1.0/r;
+    const double x1 = c3*x0;
+    const double x2 = (1.0/(r*r));
+    const double x3 = R*m2;
+    const double x4 = a6*x3;
+    const double x5 = a4*x3;
+    const double x6 = L - R*q5;
+    const double x7 = b3*x0;
+    Dq[0] = -c1;
+    Dq[1] = c1;
+    Dq[6] = c1;
+    Dq[7] = -c1 - c2;
+    Dq[8] = c2;
+    Dq[13] = c2;
+    Dq[14] = -c2 - c3;
+    Dq[15] = x1;
+    Dq[20] = x1;
+    Dq[21] = -c3*x2;
+    Dq[22] = x4;
+    Dq[23] = a5*x3;
+    Dq[29] = x5;
+    Dq[34] = g*q6*x3 + 2*x4*x6 + x5;
+    Dq[35] = -g*m2*x6;
+    Dv[0] = -b1;
+    Dv[1] = b1;
+    Dv[6] = b1;
+    Dv[7] = -b1 - b2;
+    Dv[8] = b2;
+    Dv[13] = b2;
+    Dv[14] = -b2 - b3;
+    Dv[15] = x7;
+    Dv[20] = x7;
+    Dv[21] = -b3*x2;
+    Dv[35] = -b6;
+}
+
+
 /* Kinetic, elastic and gravity potential energy (J) into E[3]. */
 RC_API void rc_energies(const double *q, const double *v, const double *p, double *E)
 {
@@ -216,6 +484,34 @@ RC_API double rc_loss_power(const double *v, const double *p)
     const double v6 = v[5];
     const double P = b1*((v1 - v2)*(v1 - v2)) + b2*((v2 - v3)*(v2 - v3)) + b3*((v3 - v4/r)*(v3 - v4/r)) + b6*(v6*v6);
     return P;
+}
+
+
+/* Gradient of the loss power 2 Phi with respect to v into G[6] (W.s/rad, W.s/m). */
+RC_API void rc_loss_power_grad(const double *v, const double *p, double *G)
+{
+    const double r = p[8];
+    const double b1 = p[12];
+    const double b2 = p[13];
+    const double b3 = p[14];
+    const double b6 = p[15];
+    const double v1 = v[0];
+    const double v2 = v[1];
+    const double v3 = v[2];
+    const double v4 = v[3];
+    const double v6 = v[5];
+    const double x0 = 2*v2;
+    const double x1 = 2*v1 - x0;
+    const double x2 = 2*v3;
+    const double x3 = x0 - x2;
+    const double x4 = 1.0/r;
+    const double x5 = v4*x4;
+    G[0] = b1*x1;
+    G[1] = -b1*x1 + b2*x3;
+    G[2] = -b2*x3 + b3*(x2 - 2*x5);
+    G[3] = -2*b3*x4*(v3 - x5);
+    G[4] = 0;
+    G[5] = 2*b6*v6;
 }
 
 

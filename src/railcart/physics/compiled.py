@@ -1,0 +1,311 @@
+"""Compiled stepper: a whole communication step of the cart in C, one ctypes call.
+
+The C sources are in ``cart_c/``: ``generated.c`` (printed from the sympy
+derivation by ``python -m railcart.physics.derivation``) and ``stepper.c``
+(friction modes, events and the RODAS4 integrator; see its header comment).
+The library ``railcart_cart_<hash>.so`` (hash of the sources and flags) is
+looked up, in this order:
+
+1. beside the sources, in ``cart_c/`` (``railcart build`` puts one there, in
+   the FMU's ``resources/railcart_<tag>/physics/cart_c/``);
+2. in the cache folder: ``$RAILCART_CACHE_DIR``, else
+   ``$XDG_CACHE_HOME/railcart``, else ``~/.cache/railcart``; it is compiled
+   there with ``$CC`` (default gcc) on first use.
+
+Without a compiler the stepper is unavailable: ``load()`` returns None, logs
+a warning once, and callers fall back to the scipy reference (Radau).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import logging
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .cart import I_V, N_STATE, STUCK, Cart, Inputs
+from .integrate import CartState, StepResult, nominal_scales
+
+log = logging.getLogger("railcart")
+
+SOURCE_DIR = Path(__file__).with_name("cart_c")
+SOURCES = ("stepper.c", "generated.c")
+CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-math-errno")
+
+# array layouts, as in stepper.c (checked against rc_layout at load)
+C_LEN, S_LEN, U_LEN, N_OUT = 39, 21, 4, 36
+S_T, S_Y, S_MODES, S_HNEXT, S_E0 = 0, 1, 16, 19, 20
+RC_OK, RC_OK_EVENTS, RC_DISCARD, RC_ERROR, RC_TIME_MISMATCH = 0, 1, 2, 3, 4
+#: names of the output array, in order (those of Cart.outputs)
+OUTPUT_NAMES = None  # filled below from cart.OUTPUTS
+
+_lib = None
+_reason: str | None = None
+
+
+def source_hash() -> str:
+    """Hash of the C sources and compiler flags (names the library)."""
+    h = hashlib.sha1()
+    for name in SOURCES:
+        h.update(name.encode())
+        h.update((SOURCE_DIR / name).read_bytes())
+    h.update(" ".join(CFLAGS).encode())
+    return h.hexdigest()[:12]
+
+
+def library_name() -> str:
+    return f"railcart_cart_{source_hash()}.so"
+
+
+def cache_dir() -> Path:
+    """Folder where the library is compiled on first use."""
+    if os.environ.get("RAILCART_CACHE_DIR"):
+        return Path(os.environ["RAILCART_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "railcart"
+
+
+def compile_library(dest: Path, cc: str | None = None) -> Path:
+    """Compile the C sources into dest/railcart_cart_<hash>.so; returns its path.
+
+    Raises RuntimeError with the compiler's message when that fails.
+    """
+    cc = cc or os.environ.get("CC") or "gcc"
+    if shutil.which(cc) is None:
+        raise RuntimeError(f"no C compiler {cc!r} on PATH")
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    target = dest / library_name()
+    fd, tmp = tempfile.mkstemp(prefix=".railcart_cart_", suffix=".so", dir=dest)
+    os.close(fd)
+    try:
+        cmd = [cc, *CFLAGS, "-o", tmp, str(SOURCE_DIR / "stepper.c"), "-lm"]
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        if res.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr.strip()}")
+        os.chmod(tmp, 0o755)
+        os.replace(tmp, target)  # atomic: concurrent builders never see half a file
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+def build_into(folder: Path, log=print) -> Path | None:
+    """For ``railcart build``: compile the library into folder (the FMU's copy of cart_c/)."""
+    try:
+        path = compile_library(Path(folder))
+        log(f"compiled {path.name}")
+        return path
+    except (RuntimeError, OSError) as exc:
+        log(f"warning: compiled stepper not built ({exc}); the FMU compiles it on first use "
+            "or falls back to scipy Radau")
+        return None
+
+
+def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
+    vp, dp = ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)
+    lib.rc_layout.argtypes = [ctypes.POINTER(ctypes.c_int)]
+    lib.rc_layout.restype = ctypes.c_int
+    lib.rc_new.argtypes = [vp, vp, vp, vp]
+    lib.rc_new.restype = vp
+    lib.rc_free.argtypes = [vp]
+    lib.rc_free.restype = None
+    lib.rc_message.argtypes = [vp]
+    lib.rc_message.restype = ctypes.c_char_p
+    lib.rc_stats.argtypes = [vp, ctypes.POINTER(ctypes.c_long)]
+    lib.rc_stats.restype = None
+    lib.rc_last_event.argtypes = [vp, dp]
+    lib.rc_last_event.restype = None
+    lib.rc_step.argtypes = [vp, ctypes.c_double, ctypes.c_double]
+    lib.rc_step.restype = ctypes.c_int
+    for name in ("rc_outputs", "rc_resolve"):
+        getattr(lib, name).argtypes = [vp]
+        getattr(lib, name).restype = ctypes.c_int
+    for name in ("rc_eval_rhs", "rc_eval_events", "rc_eval_resolve"):
+        getattr(lib, name).argtypes = [vp, vp, vp, vp]
+        getattr(lib, name).restype = ctypes.c_int
+    lib.rc_eval_dynamics.argtypes = [vp, vp, vp, vp, vp]
+    lib.rc_eval_dynamics.restype = ctypes.c_int
+    # generated functions (tests compare them with generated.py)
+    for tag in ("nonlinear", "small_angle"):
+        getattr(lib, f"rc_mass_{tag}").argtypes = [dp, dp, dp]
+        getattr(lib, f"rc_mass_{tag}").restype = None
+        getattr(lib, f"rc_forces_{tag}").argtypes = [dp, dp, ctypes.c_double, ctypes.c_double, dp, dp]
+        getattr(lib, f"rc_forces_{tag}").restype = None
+        getattr(lib, f"rc_model_{tag}").argtypes = [dp, dp, ctypes.c_double, ctypes.c_double, dp, dp, dp]
+        getattr(lib, f"rc_model_{tag}").restype = None
+        getattr(lib, f"rc_jacobian_{tag}").argtypes = [dp, dp, dp, dp, dp, dp]
+        getattr(lib, f"rc_jacobian_{tag}").restype = None
+    lib.rc_energies.argtypes = [dp, dp, dp, dp]
+    lib.rc_energies.restype = None
+    lib.rc_loss_power.argtypes = [dp, dp]
+    lib.rc_loss_power.restype = ctypes.c_double
+    lib.rc_payload.argtypes = [dp, dp, dp, dp, dp]
+    lib.rc_payload.restype = None
+    layout = (ctypes.c_int * 8)()
+    lib.rc_layout(layout)
+    if tuple(layout[:4]) != (C_LEN, S_LEN, U_LEN, N_OUT):
+        raise RuntimeError(f"library layout {tuple(layout[:4])} does not match compiled.py")
+    return lib
+
+
+def load(quiet: bool = False) -> ctypes.CDLL | None:
+    """The compiled library, built on first use; None (with a warning) if unavailable."""
+    global _lib, _reason
+    if _lib is not None or _reason is not None:
+        return _lib
+    name = library_name()
+    errors = []
+    for folder in (SOURCE_DIR, cache_dir()):
+        path = folder / name
+        if path.is_file():
+            try:
+                _lib = _configure(ctypes.CDLL(str(path)))
+                return _lib
+            except (OSError, RuntimeError, AttributeError) as exc:
+                errors.append(f"{path}: {exc}")
+    for folder in (cache_dir(), Path(tempfile.gettempdir()) / f"railcart-{os.getuid()}"):
+        try:
+            path = compile_library(folder)
+            _lib = _configure(ctypes.CDLL(str(path)))
+            return _lib
+        except (OSError, RuntimeError, AttributeError) as exc:
+            errors.append(str(exc))
+    _reason = "compiled stepper unavailable: " + "; ".join(errors)
+    if not quiet:
+        log.warning("%s; falling back to the scipy reference stepper", _reason)
+    return None
+
+
+def available() -> bool:
+    return load(quiet=True) is not None
+
+
+def unavailable_reason() -> str | None:
+    load(quiet=True)
+    return _reason
+
+
+def config_array(cart: Cart, rtol: float) -> np.ndarray:
+    """The configuration array of rc_new: parameters, tolerances (stepper.c layout)."""
+    v = cart.values
+    cfg = np.zeros(C_LEN)
+    cfg[0:17] = cart.p
+    cfg[17:22] = (cart.W, cart.l_min, cart.l_max, v["i1"], v["i2"])
+    cfg[22] = float(cart.small_angle)
+    cfg[23] = rtol
+    cfg[24:24 + N_STATE] = rtol * nominal_scales(v)
+    return cfg
+
+
+class CompiledStepper:
+    """RODAS4 in C over a communication step: same physics and interface as Stepper.
+
+    The C side works on three arrays owned here: ``state`` (t, y, modes,
+    h_next, E0), ``u`` (M1, M2, M1st, M2st) and ``out`` (the values of
+    ``Cart.outputs`` in the order of ``output_names``).
+    """
+
+    solver = "compiled"
+
+    def __init__(self, cart: Cart, rtol: float = 1e-6, lib: ctypes.CDLL | None = None):
+        lib = lib or load()
+        if lib is None:
+            raise RuntimeError(_reason or "compiled stepper unavailable")
+        self.lib = lib
+        self.cart = cart
+        self.rtol = float(rtol)
+        self.cfg = config_array(cart, self.rtol)
+        self.state = np.zeros(S_LEN)
+        self.u = np.zeros(U_LEN)
+        self.out = np.zeros(N_OUT)
+        self._handle = lib.rc_new(self.cfg.ctypes.data, self.state.ctypes.data,
+                                  self.u.ctypes.data, self.out.ctypes.data)
+        if not self._handle:
+            raise RuntimeError("rc_new refused the model: out of memory, or the generated mass "
+                               "matrix is not diagonal on q1..q3 (stepper.c assumes it)")
+        self.handle = ctypes.c_void_p(self._handle)
+        self._free = lib.rc_free
+        self.c_step = lib.rc_step  # (handle, t, h) -> status
+
+    def __del__(self):
+        h = getattr(self, "_handle", None)
+        if h:
+            self._free(h)
+            self._handle = None
+
+    # -- state ------------------------------------------------------------------
+    def load_state(self, st: CartState, E0: float | None = None) -> None:
+        s = self.state
+        s[S_T] = st.t
+        s[S_Y:S_Y + N_STATE] = st.y
+        s[S_MODES:S_MODES + 3] = st.modes
+        s[S_HNEXT] = st.h_next
+        if E0 is not None:
+            s[S_E0] = E0
+
+    def cart_state(self) -> CartState:
+        s = self.state
+        return CartState(float(s[S_T]), s[S_Y:S_Y + N_STATE].copy(),
+                         [int(m) for m in s[S_MODES:S_MODES + 3]], float(s[S_HNEXT]))
+
+    def set_inputs(self, u: Inputs) -> None:
+        self.u[:] = (u.M1, u.M2, u.M1st, u.M2st)
+
+    def message(self) -> str:
+        return self.lib.rc_message(self.handle).decode()
+
+    def stats(self) -> dict[str, int]:
+        """Internal steps, rejected steps and Jacobians since construction."""
+        out = (ctypes.c_long * 3)()
+        self.lib.rc_stats(self.handle, out)
+        return {"steps": out[0], "rejected": out[1], "jacobians": out[2]}
+
+    def last_event(self) -> tuple[float, int, float]:
+        """The last event located: time (s), index (cart.Cart.events), event function there."""
+        out = (ctypes.c_double * 3)()
+        self.lib.rc_last_event(self.handle, out)
+        return out[0], int(out[1]), out[2]
+
+    def compute_outputs(self) -> np.ndarray:
+        """Outputs of the current state and inputs (the array ``out``)."""
+        self.lib.rc_outputs(self.handle)
+        return self.out
+
+    # -- the Stepper interface ----------------------------------------------------
+    def step(self, st: CartState, h: float, u: Inputs) -> StepResult:
+        """Advance st by h in place with u held (as Stepper.step); st unchanged on failure."""
+        if callable(u):
+            raise TypeError("the compiled stepper holds inputs over a step: pass Inputs")
+        self.load_state(st)
+        self.set_inputs(u)
+        rc = self.c_step(self.handle, st.t, h)
+        if rc in (RC_OK, RC_OK_EVENTS):
+            new = self.cart_state()
+            st.t, st.y, st.modes, st.h_next = new.t, new.y, new.modes, new.h_next
+            return StepResult("ok", transitions=self.message().split("; ") if rc else [])
+        if rc == RC_DISCARD:
+            return StepResult("discard", self.message())
+        if rc == RC_TIME_MISMATCH:
+            return StepResult("error", f"time {st.t!r} s does not match the stepper state")
+        return StepResult("error", self.message())
+
+
+def output_names() -> tuple[str, ...]:
+    """Names of the entries of CompiledStepper.out (the keys of Cart.outputs, in order)."""
+    from .cart import OUTPUTS
+
+    return (tuple(f"q[{i}]" for i in range(1, 7)) + tuple(f"dq[{i}]" for i in range(1, 7))
+            + tuple(name for name, _, _ in OUTPUTS))
+
+
+OUTPUT_NAMES = output_names()
+assert len(OUTPUT_NAMES) == N_OUT
+assert I_V == 6 and STUCK == 0
