@@ -14,7 +14,7 @@ from scipy.optimize import brentq, minimize_scalar
 from railcart.physics import motor
 from railcart.physics import parameters as par
 
-SRC = Path(__file__).resolve().parents[1] / "fmu_src" / "MotorCharacteristic"
+SRC = Path(__file__).resolve().parents[1] / "crosscheck" / "MotorCharacteristic"  # cross-check case
 RPM = math.pi / 30
 
 

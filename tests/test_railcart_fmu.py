@@ -20,7 +20,7 @@ from railcart.physics.parameters import DEFAULTS as D
 from railcart.physics.symbols import PARAM_NAMES, P, q
 
 HERE = Path(__file__).resolve().parent
-SRC = HERE.parent / "fmu_src" / "RailCart"
+SRC = HERE.parent / "crosscheck" / "RailCart"  # the cross-check case (crosscheck/README.md)
 
 
 def callbacks_logging_to(log: list):

@@ -35,6 +35,7 @@ RUNTIME_FILES = (
     "fmi/__init__.py", "fmi/slave.py",
     "physics/__init__.py", "physics/generated.py", "physics/parameters.py",
     "physics/cart.py", "physics/integrate.py", "physics/motor.py",
+    "physics/compiled.py", "physics/cart_c/stepper.c", "physics/cart_c/generated.c",
 )
 REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
 
@@ -221,6 +222,9 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
         staging = Path(tmp) / "staging"
         staging.mkdir()
         pkg = _vendor(staging, tag)
+        from ..physics import compiled  # the compiled stepper's library, beside its C sources
+
+        compiled.build_into(pkg / "physics" / "cart_c", log=log)
         script = _script(spec, staging, tag)
         cls = _load_class(script, spec.name)
         raw = FmuBuilder.build_FMU(script, dest=Path(tmp) / "raw", project_files=[pkg])
@@ -249,7 +253,9 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
 def build_all(dest: Path | None = None, log=print) -> list[Path]:
     root = repo_root()
     dest = dest or root / "build"
-    return [build_model(spec, dest, log=log) for spec in models(root)]
+    from . import ssp  # the cart system as build/RailCartSystem.ssp (railcart.fmi.ssp)
+
+    return ssp.add_to_build([build_model(spec, dest, log=log) for spec in models(root)], dest, log=log)
 
 
 def clean(dest: Path) -> None:

@@ -1,0 +1,587 @@
+"""The cart with both motors as a system for other hosts: SSP archive and OSP system structure.
+
+``railcart build`` (``builder.build_all``) ends with ``add_to_build``, which writes
+``build/RailCartSystem.ssp`` (System Structure and Parameterization 1.0):
+
+    SystemStructure.ssd            components cart, travel, hoist; connectors with units;
+                                   connections; DefaultExperiment with the OSP step annotation
+    resources/RailCart.fmu         the FMUs of the same build
+    resources/MotorCharacteristic.fmu
+    resources/<component>.ssv      parameter set "defaults" per component
+
+The system is the one the co-simulation master runs (``railcart.cosim.master``):
+
+    cart.dq[1] -> travel.w,  travel.M -> cart.M1      (travel drive)
+    cart.dq[5] -> hoist.w,   hoist.M  -> cart.M2      (hoist drive)
+
+Parameter set "defaults": every parameter of the cart at the FMU's default, the
+motors at the presets ``travel_kloss`` and ``hoist_kloss`` (``railcart.physics.motor``),
+and the start values of the inputs no connection drives (``OPERATING_STATE``): both
+motors switched on (travel forward, hoist lifting), both brakes released. A schedule
+that switches them (a scenario) is not part of SSP 1.0: hosts take it separately
+(``ecos_scenario``, ``libcosim_scenario``; see docs/hosts.md).
+
+Connectors: the connected inputs and every output (the hosts record connectors).
+The unconnected inputs (M1st, M2st, direction) have no connector because fmpy's SSP
+runner requires a connection for every input connector; SSP requires connectors
+only for the variables that connections reference, and parameter bindings address
+FMU variables by name.
+
+Prefixes are fixed (ssd:, ssc:, ssv:, osp:): ecos and libcosim match element names
+literally.
+
+``osp_system_structure`` writes the same system as an ``OspSystemStructure.xml`` for
+libcosim (shipped as crosscheck/RailCartSystem/OspSystemStructure.xml).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.dom import minidom
+from xml.etree import ElementTree as ET
+
+SYSTEM_NAME = "RailCartSystem"
+ARCHIVE = f"{SYSTEM_NAME}.ssp"
+PARAMETER_SET = "defaults"
+STEP = 1e-3  # s, communication step (the master's DEFAULT_STEP; see railcart.cosim.master)
+STOP_TIME = 20.0  # s, DefaultExperiment
+MODELS = ("RailCart", "MotorCharacteristic")
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+OSP_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
+ECOS_SCENARIO_NS = "http://github.com/Ecos-platform/libecos/resources/schema/ScenarioConfig"
+
+
+@dataclass(frozen=True)
+class Part:
+    """A component of the cart system: an instance of one of the project's FMUs."""
+
+    name: str  # instance name in the system
+    model: str  # FMU model name
+    description: str
+    preset: str | None = None  # motor preset (railcart.physics.motor.PRESETS)
+
+
+PARTS = (
+    Part("cart", "RailCart", "rail-guided cart with the rope-suspended payload (6-DOF)"),
+    Part("travel", "MotorCharacteristic", "travel drive: cage motor by Kloss, i = 75", "travel_kloss"),
+    Part("hoist", "MotorCharacteristic", "hoist drive: crane-duty cage motor by Kloss, i = 150",
+         "hoist_kloss"),
+)
+#: (start element, start connector) -> (end element, end connector)
+CONNECTIONS = (
+    (("cart", "dq[1]"), ("travel", "w")),
+    (("travel", "M"), ("cart", "M1")),
+    (("cart", "dq[5]"), ("hoist", "w")),
+    (("hoist", "M"), ("cart", "M2")),
+)
+#: start values of the inputs no connection drives: motors on (forward, lifting), brakes released
+OPERATING_STATE = {
+    "cart": {"M1st": 0.0, "M2st": 0.0},
+    "travel": {"direction": 1},
+    "hoist": {"direction": 1},
+}
+
+
+@dataclass(frozen=True)
+class Value:
+    """A start value of an FMU variable (a parameter binding, an OSP initial value)."""
+
+    name: str
+    type: str  # Real, Integer, Boolean, String
+    value: float | int | bool | str
+    unit: str | None = None
+
+    def literal(self) -> str:
+        if self.type == "Real":
+            return repr(float(self.value))
+        if self.type == "Integer":
+            return str(int(self.value))
+        if self.type == "Boolean":
+            return "true" if _as_bool(self.value) else "false"
+        return str(self.value)
+
+
+@dataclass(frozen=True)
+class Connector:
+    name: str
+    kind: str  # input, output
+    type: str
+    unit: str | None = None
+
+
+@dataclass
+class Component:
+    """One component of an SSD: its FMU (source inside the SSP), connectors and start values."""
+
+    name: str
+    source: str  # e.g. resources/RailCart.fmu
+    fmu: Path
+    connectors: list[Connector]
+    values: list[Value]
+    description: str = ""
+
+
+@dataclass
+class System:
+    """What an SSP holds: components, connections, units, default experiment."""
+
+    name: str
+    components: list[Component]
+    connections: list[tuple[tuple[str, str], tuple[str, str]]] = field(default_factory=list)
+    description: str = ""
+    start_time: float = 0.0
+    stop_time: float = STOP_TIME
+    step: float = STEP
+    parameter_set: str = PARAMETER_SET
+    units: dict[str, tuple[dict[str, int], float]] = field(default_factory=dict)
+
+    def component(self, name: str) -> Component:
+        return next(c for c in self.components if c.name == name)
+
+    # -- files ---------------------------------------------------------------------------
+    def files(self) -> dict[str, bytes]:
+        """Archive member name -> content."""
+        out = {"SystemStructure.ssd": self.ssd()}
+        for c in self.components:
+            if c.values:
+                out[self.ssv_name(c)] = self.ssv(c)
+            out.setdefault(c.source, Path(c.fmu).read_bytes())
+        return dict(sorted(out.items()))
+
+    def write(self, path: str | Path) -> Path:
+        """An SSP archive (``*.ssp``) or, for any other path, an unpacked SSP folder."""
+        path = Path(path)
+        files = self.files()
+        if path.suffix == ".ssp":
+            path.parent.mkdir(parents=True, exist_ok=True)
+            buf = io.BytesIO()
+            with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+                for name, data in files.items():
+                    z.writestr(name, data)
+            path.write_bytes(buf.getvalue())
+        else:
+            for name, data in files.items():
+                target = path / name
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(data)
+        return path
+
+    @staticmethod
+    def ssv_name(c: Component) -> str:
+        return f"resources/{c.name}.ssv"
+
+    # -- SystemStructure.ssd -------------------------------------------------------------------
+    def ssd(self) -> bytes:
+        _register()
+        root = ET.Element(_q("ssd", "SystemStructureDescription"),
+                          {"version": "1.0", "name": self.name, "generationTool": _tool()})
+        system = ET.SubElement(root, _q("ssd", "System"), {"name": self.name})
+        if self.description:
+            system.set("description", self.description)
+        elements = ET.SubElement(system, _q("ssd", "Elements"))
+        used_units = set()
+        for c in self.components:
+            attrs = {"name": c.name, "type": "application/x-fmu-sharedlibrary", "source": c.source}
+            if c.description:
+                attrs["description"] = c.description
+            comp = ET.SubElement(elements, _q("ssd", "Component"), attrs)
+            if c.connectors:
+                conns = ET.SubElement(comp, _q("ssd", "Connectors"))
+                for k in c.connectors:
+                    el = ET.SubElement(conns, _q("ssd", "Connector"), {"name": k.name, "kind": k.kind})
+                    typ = ET.SubElement(el, _q("ssc", k.type))
+                    if k.unit and k.type == "Real":
+                        typ.set("unit", k.unit)
+                        used_units.add(k.unit)
+            if c.values:
+                bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
+                ET.SubElement(bindings, _q("ssd", "ParameterBinding"),
+                              {"type": "application/x-ssp-parameter-set", "source": self.ssv_name(c)})
+        if self.connections:
+            connections = ET.SubElement(system, _q("ssd", "Connections"))
+            for (se, sc), (ee, ec) in self.connections:
+                ET.SubElement(connections, _q("ssd", "Connection"), {
+                    "startElement": se, "startConnector": sc, "endElement": ee, "endConnector": ec})
+        if used_units:
+            self._units(ET.SubElement(root, _q("ssd", "Units")), used_units)
+        de = ET.SubElement(root, _q("ssd", "DefaultExperiment"),
+                           {"startTime": repr(self.start_time), "stopTime": repr(self.stop_time)})
+        ann = ET.SubElement(ET.SubElement(de, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                            {"type": "com.opensimulationplatform"})
+        alg = ET.SubElement(ann, _q("osp", "Algorithm"))
+        ET.SubElement(alg, _q("osp", "FixedStepAlgorithm"), {"baseStepSize": repr(self.step)})
+        return _pretty(root)
+
+    def ssv(self, c: Component) -> bytes:
+        _register()
+        root = ET.Element(_q("ssv", "ParameterSet"), {"version": "1.0", "name": self.parameter_set})
+        params = ET.SubElement(root, _q("ssv", "Parameters"))
+        used_units = set()
+        for v in c.values:
+            p = ET.SubElement(params, _q("ssv", "Parameter"), {"name": v.name})
+            attrs = {"value": v.literal()}
+            if v.type == "Real" and v.unit:
+                attrs["unit"] = v.unit
+                used_units.add(v.unit)
+            ET.SubElement(p, _q("ssv", v.type), attrs)
+        if used_units:
+            self._units(ET.SubElement(root, _q("ssv", "Units")), used_units)
+        return _pretty(root)
+
+    def _units(self, parent: ET.Element, names: Iterable[str]) -> None:
+        for name in sorted(names):
+            exps, factor = self.units.get(name, ({}, 1.0))
+            unit = ET.SubElement(parent, _q("ssc", "Unit"), {"name": name})
+            attrs = {k: str(v) for k, v in exps.items()}
+            if factor != 1.0:
+                attrs["factor"] = repr(float(factor))
+            ET.SubElement(unit, _q("ssc", "BaseUnit"), attrs)
+
+    # -- OspSystemStructure.xml -------------------------------------------------------------
+    def osp(self, sources: Mapping[str, str] | None = None) -> bytes:
+        """The same system for libcosim; sources: component -> FMU URI (default: component.source)."""
+        root = ET.Element("OspSystemStructure", {"xmlns": OSP_NS, "version": "0.1"})
+        ET.SubElement(root, "StartTime").text = repr(self.start_time)
+        ET.SubElement(root, "BaseStepSize").text = repr(self.step)
+        ET.SubElement(root, "Algorithm").text = "fixedStep"
+        sims = ET.SubElement(root, "Simulators")
+        for c in self.components:
+            src = (sources or {}).get(c.name, c.source)
+            sim = ET.SubElement(sims, "Simulator", {"name": c.name, "source": src})
+            if c.values:
+                ivs = ET.SubElement(sim, "InitialValues")
+                for v in c.values:
+                    iv = ET.SubElement(ivs, "InitialValue", {"variable": v.name})
+                    ET.SubElement(iv, v.type, {"value": v.literal()})
+        if self.connections:
+            conns = ET.SubElement(root, "Connections")
+            for (se, sc), (ee, ec) in self.connections:
+                vc = ET.SubElement(conns, "VariableConnection")
+                ET.SubElement(vc, "Variable", {"simulator": se, "name": sc})
+                ET.SubElement(vc, "Variable", {"simulator": ee, "name": ec})
+        return _pretty(root)
+
+
+# ---- the cart system ---------------------------------------------------------------------
+def _variables(fmu: Path):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    return md, {v.name: v for v in md.modelVariables}
+
+
+def _start(var) -> float | int | bool | str:
+    if var.type == "Real":
+        return float(var.start)
+    if var.type in ("Integer", "Enumeration"):
+        return int(var.start)
+    if var.type == "Boolean":
+        return _as_bool(var.start)
+    return "" if var.start is None else str(var.start)
+
+
+def _as_bool(x) -> bool:
+    if isinstance(x, str):
+        return x.strip().lower() in ("true", "1")
+    return bool(x)
+
+
+def default_values(part: Part, fmu: Path) -> list[Value]:
+    """Parameters (FMU defaults, or the part's motor preset) and the operating state of a part."""
+    from railcart.physics import motor
+
+    _, by_name = _variables(fmu)
+    preset = motor.PRESETS[part.preset].values if part.preset else {}
+    unknown = set(preset) - set(by_name)
+    if unknown:
+        raise ValueError(f"{part.name}: preset {part.preset!r} sets {sorted(unknown)}, which {fmu.name} "
+                         "does not have")
+    out = []
+    for name, var in by_name.items():
+        if var.causality != "parameter":
+            continue
+        value = preset[name] if name in preset else _start(var)
+        out.append(Value(name, var.type, value, var.unit))
+    for name, value in OPERATING_STATE.get(part.name, {}).items():
+        var = by_name[name]
+        if var.causality != "input":
+            raise ValueError(f"{part.name}.{name} is not an input of {fmu.name}")
+        out.append(Value(name, var.type, value, var.unit))
+    return out
+
+
+def connectors(part: Part, fmu: Path, connections=CONNECTIONS) -> list[Connector]:
+    """Connected inputs and every output of a part."""
+    _, by_name = _variables(fmu)
+    driven = {ec for _, (ee, ec) in connections if ee == part.name}
+    out = []
+    for name, var in by_name.items():
+        if (var.causality == "input" and name in driven) or var.causality == "output":
+            out.append(Connector(name, var.causality, var.type, var.unit))
+    missing = driven - {c.name for c in out}
+    if missing:
+        raise ValueError(f"{part.name}: {sorted(missing)} are not inputs of {fmu.name}")
+    return out
+
+
+def unit_table(fmus: Iterable[Path]) -> dict[str, tuple[dict[str, int], float]]:
+    """Unit definitions of the FMUs (name -> (base unit exponents, factor))."""
+    from fmpy import read_model_description
+
+    units = {}
+    for fmu in fmus:
+        for u in read_model_description(str(fmu)).unitDefinitions:
+            b = u.baseUnit
+            exps = {k: getattr(b, k) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+                    if b is not None and getattr(b, k)}
+            units[u.name] = (exps, float(b.factor) if b is not None else 1.0)
+    return units
+
+
+def cart_system(fmus: Mapping[str, Path]) -> System:
+    """The cart with both motors (PARTS, CONNECTIONS, defaults) from the FMUs model -> path."""
+    missing = [m for m in MODELS if m not in fmus]
+    if missing:
+        raise FileNotFoundError(f"the cart system needs {', '.join(missing)}.fmu")
+    comps = []
+    for part in PARTS:
+        fmu = Path(fmus[part.model])
+        comps.append(Component(part.name, f"resources/{part.model}.fmu", fmu, connectors(part, fmu),
+                               default_values(part, fmu), part.description))
+    return System(SYSTEM_NAME, comps, list(CONNECTIONS),
+                  description="RailCart with its travel and hoist drives (railcart.fmi.ssp)",
+                  units=unit_table(fmus[m] for m in MODELS))
+
+
+def single(fmu: str | Path, instance: str, values: Mapping[str, float | int | bool | str]) -> System:
+    """One FMU with start values and no connections: a host without an input file or parameter
+    option (``ecos simulate``) gets its parameters and initial inputs through the parameter set."""
+    fmu = Path(fmu)
+    _, by_name = _variables(fmu)
+    vals = [Value(n, by_name[n].type, v, by_name[n].unit) for n, v in values.items()]
+    outs = [Connector(n, "output", v.type, v.unit) for n, v in by_name.items() if v.causality == "output"]
+    comp = Component(instance, f"resources/{fmu.name}", fmu, outs, vals)
+    return System(fmu.stem, [comp], units=unit_table([fmu]))
+
+
+def add_to_build(fmus: list[Path], dest: Path, log=print) -> list[Path]:
+    """Called at the end of builder.build_all: writes dest/RailCartSystem.ssp; returns fmus."""
+    by_model = {Path(f).stem: Path(f) for f in fmus}
+    if not all(m in by_model for m in MODELS):
+        log(f"{ARCHIVE} not written: it needs {' and '.join(m + '.fmu' for m in MODELS)}")
+        return fmus
+    path = cart_system(by_model).write(Path(dest) / ARCHIVE)
+    log(f"built {path}")
+    return fmus
+
+
+def osp_system_structure(path: str | Path, fmu_dir: str | Path) -> Path:
+    """Write the cart system as OspSystemStructure.xml at path, FMU sources relative to it."""
+    import os
+
+    path, fmu_dir = Path(path), Path(fmu_dir)
+    fmus = {m: fmu_dir / f"{m}.fmu" for m in MODELS}
+    system = cart_system(fmus)
+    rel = {p.name: Path(os.path.relpath(fmus[p.model].resolve(), path.parent.resolve())).as_posix()
+           for p in PARTS}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(system.osp(rel))
+    return path
+
+
+# ---- fmpy's SSP runner ---------------------------------------------------------------------
+def fmpy_parameter_set(ssp: str | Path):
+    """The archive's parameter bindings as one ``fmpy.ssp.ssd.ParameterSet`` for
+    ``fmpy.ssp.simulation.simulate_ssp(..., parameter_set=...)``.
+
+    simulate_ssp does not apply the SSD's own bindings; it applies a parameter set whose
+    names are ``<component>.<variable>``. Strings are left out (its set_value raises
+    for them) and so are Booleans (it sets every literal, "false" included, as True):
+    those keep the FMU's default. In the cart system these are ``table`` of the motors
+    (unused by the Kloss characteristic) and ``small_angle`` of the cart (default false).
+    """
+    from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
+
+    ssd = read_ssd(str(ssp))
+    out = ParameterSet(name=PARAMETER_SET)
+    for comp in find_components(ssd.system):
+        for binding in comp.parameterBindings:
+            for pset in binding.parameterValues:
+                for p in pset.parameters:
+                    if p.type in ("Real", "Integer"):
+                        out.parameters.append(Parameter(name=f"{comp.name}.{p.name}", type=p.type,
+                                                        value=p.value, unit=p.unit))
+    return out
+
+
+# ---- schedules for hosts with time events ---------------------------------------------------
+#: scenario setting -> (component, variable, type)
+SCHEDULE_TARGETS = {
+    "travel": ("travel", "direction", "Integer"),
+    "hoist": ("hoist", "direction", "Integer"),
+    "travel_brake": ("cart", "M1st", "Real"),
+    "hoist_brake": ("cart", "M2st", "Real"),
+}
+
+
+@dataclass(frozen=True)
+class Action:
+    """Set component.variable to value at time t (s)."""
+
+    time: float
+    component: str
+    variable: str
+    type: str
+    value: float | int
+
+
+def schedule_actions(scenario) -> tuple[dict[str, dict[str, float | int]], list[Action]]:
+    """A master scenario's schedule (``railcart.cosim.Scenario``) as host actions.
+
+    Returns (initial values by component: the entries at t = 0 on top of OPERATING_STATE,
+    actions for t > 0). Only time entries (``at = ...``) translate: the hosts' schedules
+    have no conditions.
+    """
+    initial = {k: dict(v) for k, v in OPERATING_STATE.items()}
+    # before any entry the master has motors off and brakes released
+    initial["travel"]["direction"] = 0
+    initial["hoist"]["direction"] = 0
+    actions = []
+    for e in sorted(scenario.schedule, key=lambda e: (e.at is None, e.at or 0.0)):
+        if e.at is None or e.after is not None:
+            raise ValueError(f"schedule entry {e.name!r} ({e.trigger()}): only time entries without "
+                             "'after' translate to a host schedule")
+        for key, (comp, var, typ) in SCHEDULE_TARGETS.items():
+            value = getattr(e.action, key)
+            if value is None:
+                continue
+            value = int(value) if typ == "Integer" else float(value)
+            if e.at == 0.0:
+                initial[comp][var] = value
+            else:
+                actions.append(Action(float(e.at), comp, var, typ, value))
+    return initial, actions
+
+
+def input_actions(fmu: str | Path, input_csv: str | Path, start: float, stop: float, step: float,
+                  component: str = "instance") -> tuple[dict[str, float | int], list[Action]]:
+    """An FMI cross-check input file as fmpy's ``simulate_fmu`` applies it, for hosts that take
+    time events instead of an input file.
+
+    Returns (the values fmpy sets in initialization mode: interpolated at the start time,
+    before a discontinuity there; actions at the communication points t_k = start + k step,
+    k = 0 .. n-1: the values interpolated at t_k, after a discontinuity at t_k, each held
+    over the step). An action is emitted only where a value changes.
+    """
+    import numpy as np
+    from fmpy import read_model_description
+    from fmpy.simulation import Input
+    from fmpy.util import read_csv
+
+    md = read_model_description(str(fmu))
+    by_name = {v.name: v for v in md.modelVariables}
+    signals = read_csv(str(input_csv))
+    t_in = signals[signals.dtype.names[0]]
+    initial: dict[str, float | int] = {}
+    actions: list[Action] = []
+    n = int(round((stop - start) / step))
+    for name in signals.dtype.names[1:]:
+        var = by_name.get(name)
+        if var is None or var.causality != "input":
+            continue
+        continuous = var.type == "Real" and var.variability == "continuous"
+        table = np.asarray(signals[name], float).reshape(1, -1)
+
+        def at(t: float, after: bool, var=var, continuous=continuous, table=table):
+            x, _ = Input.interpolate(time=t, t=t_in, table=table, discrete=not continuous, after_event=after)
+            x = float(np.asarray(x).ravel()[0])
+            return int(round(x)) if var.type in ("Integer", "Enumeration") else x
+
+        last = initial[name] = at(start, False)
+        for k in range(n):
+            t = start + k * step
+            value = at(t, True)
+            if value != last:
+                actions.append(Action(t, component, name, "Integer" if isinstance(value, int) else "Real",
+                                      value))
+                last = value
+    actions.sort(key=lambda a: a.time)
+    return initial, actions
+
+
+def ecos_csv_config(columns: Mapping[str, Iterable[str]], decimation: int = 1) -> bytes:
+    """An ecos CSV configuration (``--csvConfig``): the variables to log per component, every
+    ``decimation``-th step. Without it ecos logs every variable, Strings too, unquoted: a
+    String with commas (the motors' ``table``) shifts the columns after it."""
+    ns_uri = "http://github.com/Ecos-platform/libecos/resources/schema/CsvConfig"
+    ET.register_namespace("ecos", ns_uri)
+    q = f"{{{ns_uri}}}"
+    root = ET.Element(q + "CsvConfig", {"decimationFactor": str(int(decimation))})
+    comps = ET.SubElement(root, q + "components")
+    for comp, names in columns.items():
+        c = ET.SubElement(comps, q + "component", {"name": comp})
+        for n in names:
+            ET.SubElement(c, q + "variable", {"name": n})
+    return _pretty(root)
+
+
+def ecos_scenario(actions: Iterable[Action], name: str = SYSTEM_NAME) -> bytes:
+    """An ecos scenario file (``ecos simulate --scenarioConfig``)."""
+    ET.register_namespace("ecos", ECOS_SCENARIO_NS)
+    q = f"{{{ECOS_SCENARIO_NS}}}"
+    root = ET.Element(q + "Scenario", {"name": name})
+    by_time: dict[float, list[Action]] = {}
+    for a in actions:
+        by_time.setdefault(a.time, []).append(a)
+    for t in sorted(by_time):
+        act = ET.SubElement(root, q + "action", {"t": repr(t)})
+        for a in by_time[t]:
+            var = ET.SubElement(act, q + "variable", {"id": f"{a.component}::{a.variable}"})
+            lit = repr(float(a.value)) if a.type == "Real" else str(int(a.value))
+            ET.SubElement(var, q + a.type.lower(), {"value": lit})
+    return _pretty(root)
+
+
+def libcosim_scenario(actions: Iterable[Action], end: float, description: str = "") -> str:
+    """A libcosim scenario file (JSON, which its YAML reader reads), for
+    ``CosimExecution.load_scenario``. ``end`` must lie beyond the run's stop time: when the
+    scenario ends, libcosim removes its overrides and the inputs fall back."""
+    events = [{"time": a.time, "model": a.component, "variable": a.variable, "action": "override",
+               "value": a.value} for a in actions]
+    doc = {"description": description, "events": events, "end": float(end)}
+    return json.dumps(doc, indent=2) + "\n"
+
+
+# ---- XML helpers ---------------------------------------------------------------------------
+def _register() -> None:
+    for prefix, uri in NS.items():
+        ET.register_namespace(prefix, uri)
+
+
+def _q(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def _tool() -> str:
+    try:
+        from importlib.metadata import version
+
+        return f"railcart {version('railcart')}"
+    except Exception:  # noqa: BLE001 - not installed as a distribution
+        return "railcart"
+
+
+def _pretty(root: ET.Element) -> bytes:
+    text = ET.tostring(root, encoding="unicode")
+    return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
