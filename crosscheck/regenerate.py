@@ -91,7 +91,10 @@ def references(fmu_dir: Path, dest: Path = HERE, fmus: bool = True) -> None:
     from fmpy import read_model_description
 
     for model, extra in (("RailCart", ["--stop-time", "20", "--output-interval", "0.05",
-                                       "--relative-tolerance", "1e-9"]),
+                                       "--relative-tolerance", "1e-9",
+                                       # the Python reference integrator (scipy Radau), not the
+                                       # default compiled RODAS4: the faster path is checked against it
+                                       "--start-values", "solver", "1"]),
                          ("MotorCharacteristic", [])):
         fmu = fmu_dir / f"{model}.fmu"
         md = read_model_description(str(fmu))
