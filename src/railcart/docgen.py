@@ -1,7 +1,8 @@
 """Markdown tables printed from the code, so the docs cannot drift from it.
 
-``python -m railcart.docgen`` rewrites the generated parts of docs/errata.md
-and docs/parameters.md (between the BEGIN/END GENERATED markers).
+``python -m railcart.docgen`` rewrites the generated parts of docs/errata.md,
+docs/parameters.md, docs/interface.md and README.md (between the BEGIN/END
+GENERATED markers).
 """
 
 from __future__ import annotations
@@ -34,6 +35,49 @@ def parameters_markdown() -> str:
     return "\n".join(lines)
 
 
+def model_class(root: Path, model: str):
+    """The slave class of fmu_src/<model>/<model>.py (its VARIABLES are the FMU's interface)."""
+    import importlib.util
+
+    path = root / "fmu_src" / model / f"{model}.py"
+    spec = importlib.util.spec_from_file_location(f"_railcart_doc_{model}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return getattr(mod, model)
+
+
+def _cell(x) -> str:
+    return "" if x is None else str(x).replace("|", "\\|")
+
+
+def variables_markdown(cls, causalities=("input", "output"), full=False) -> str:
+    """Markdown table of the variables of a slave class with the given causalities."""
+    head = ["name", "causality", "type", "unit", "description"]
+    if full:
+        head[4:4] = ["start", "min", "max"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for v in cls.VARIABLES:
+        if v.causality not in causalities:
+            continue
+        cells = [f"`{v.name}`", v.causality, v.type, v.unit or ("1" if v.type == "Real" else "")]
+        if full:
+            cells += ["" if v.start is None else repr(v.start), "" if v.min is None else repr(v.min),
+                      "" if v.max is None else repr(v.max)]
+        cells.append(v.description)
+        lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
+    return "\n".join(lines)
+
+
+def interface_markdown(root: Path, full: bool) -> str:
+    parts = []
+    for model in ("RailCart", "MotorCharacteristic"):
+        cls = model_class(root, model)
+        causalities = ("parameter", "input", "output") if full else ("input", "output")
+        title = f"`{model}.fmu`" + (" (all variables)" if full else ": inputs and outputs")
+        parts.append(f"{'###' if not full else '##'} {title}\n\n{variables_markdown(cls, causalities, full)}")
+    return "\n\n".join(parts)
+
+
 def fill(path: Path, table: str) -> str:
     """Text of path with the generated block replaced by table."""
     text = path.read_text()
@@ -45,7 +89,9 @@ def fill(path: Path, table: str) -> str:
 
 def targets(root: Path) -> dict[Path, str]:
     return {root / "docs" / "errata.md": errata_markdown(),
-            root / "docs" / "parameters.md": parameters_markdown()}
+            root / "docs" / "parameters.md": parameters_markdown(),
+            root / "docs" / "interface.md": interface_markdown(root, full=True),
+            root / "README.md": interface_markdown(root, full=False)}
 
 
 def main() -> None:
