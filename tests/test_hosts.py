@@ -26,9 +26,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import json
-import os
 import shutil
-import stat
 import subprocess
 import sys
 import textwrap
@@ -38,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ecos_binary, require_module
 from fmpy import read_model_description, simulate_fmu
 from fmpy.util import read_csv, read_ref_opt_file, validate_result
 
@@ -60,30 +59,6 @@ TIMEOUT = 900  # s per host run
 #: the energy balance's residual, zero but for the integrator's error (1e-6 J of 1e6 J); a band of
 #: 1 % of its range tells apart integrators (RODAS4 vs Radau), not right from wrong
 BAND_EXCLUDED = ("E_residual",)
-
-
-# ---- hosts: present, or a failure that says what to install --------------------------------
-def require_module(name: str, install: str) -> None:
-    if importlib.util.find_spec(name) is None:
-        pytest.fail(f"{name} is not installed: {install}")
-
-
-def ecos_binary() -> Path:
-    """ecospy's ecos, made executable as CI does (pip installs it without the run bit)."""
-    require_module("ecospy", "pip install ecospy (and apt-get install -y libtbb12)")
-    import ecospy
-
-    exe = Path(ecospy.__file__).parent / "binaries" / "ecos"
-    if not exe.is_file():
-        pytest.fail(f"ecospy has no bundled ecos binary at {exe}")
-    for binary in (exe, exe.with_name("proxyfmu")):
-        if binary.is_file() and not os.access(binary, os.X_OK):
-            binary.chmod(binary.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
-    ldd = subprocess.run(["ldd", str(exe)], capture_output=True, text=True).stdout
-    missing = [line.split()[0] for line in ldd.splitlines() if "not found" in line]
-    if missing:
-        pytest.fail(f"ecos needs {', '.join(missing)}: apt-get update && apt-get install -y libtbb12")
-    return exe
 
 
 def links_libpython(exe: Path) -> bool:

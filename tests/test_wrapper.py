@@ -11,7 +11,6 @@ import csv
 import math
 import os
 import shutil
-import stat
 import subprocess
 import sys
 import textwrap
@@ -21,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ecos_binary
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
@@ -614,24 +614,6 @@ def test_native_host_falls_back_to_system_libpython_and_build_site_packages(nati
     expected = reference(railcart_fmu, 10)
     for n in OUT:
         assert got[n][0] == pytest.approx(expected[n], rel=1e-12, abs=1e-12), n
-
-
-def ecos_binary() -> Path:
-    try:
-        import ecospy
-    except ImportError:
-        pytest.fail("ecospy is not installed: pip install ecospy (and apt-get install -y libtbb12)")
-    exe = Path(ecospy.__file__).parent / "binaries" / "ecos"
-    if not exe.is_file():
-        pytest.fail(f"ecospy has no bundled ecos binary at {exe}")
-    for binary in (exe, exe.with_name("proxyfmu")):  # pip installs them without the run bit
-        if binary.is_file() and not os.access(binary, os.X_OK):
-            binary.chmod(binary.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
-    ldd = subprocess.run(["ldd", str(exe)], capture_output=True, text=True).stdout
-    missing = [line.split()[0] for line in ldd.splitlines() if "not found" in line]
-    if missing:
-        pytest.fail(f"ecos needs {', '.join(missing)}: apt-get update && apt-get install -y libtbb12")
-    return exe
 
 
 def test_ecos_simulates_railcart_without_environment(railcart_fmu, tmp_path):
