@@ -422,6 +422,18 @@ PRESETS: dict[str, Preset] = {
         "(real starting torque 2.2 M_n, which Kloss's formula underestimates)",
         {**DEFAULTS, "characteristic": TABLE},
         {**_TRAVEL_WHY, "characteristic": "table: the starting branch as catalogues give it"}),
+    "travel_linear_soft": Preset(
+        "travel_linear_soft", "travel drive with the paper's linear law, soft: starting torque 1.8 W r "
+        "at the slow-speed shaft (1395 N.m, motor side 19.79 N.m), zero at synchronous speed; "
+        "the cart then peaks at about 2.5 W r in the coupling (the paper's Fig. 4)",
+        {**DEFAULTS, "characteristic": LINEAR, "M_start": round(1.8 * 3100.0 * 0.25 / (75.0 * 0.94), 2),
+         "n_0": 1500.0},
+        {**_TRAVEL_WHY,
+         "characteristic": "linear: the paper computes with linear motor characteristics",
+         "M_start": "1.8 W r / (i eta) = 1.8 x 3100 N x 0.25 m / (75 x 0.94): a soft start "
+                    "(slip-ring motor with rotor resistors, or a soft starter) with 1.8 times the "
+                    "travel resistance at standstill",
+         "n_0": "synchronous speed of the 4-pole motor: the torque falls to zero there"}),
     "hoist_kloss": Preset(
         "hoist_kloss", "hoist drive: 4-pole 15 kW crane motor by Kloss's formula from its nameplate, "
         "i = 150 to the drum (M2 from dq[5]); static drum torque m2 g R = 9810 N.m",

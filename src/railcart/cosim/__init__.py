@@ -1,0 +1,22 @@
+"""Co-simulation of the cart: scenarios as data, the fmpy master, its error against a monolithic run.
+
+Modules, each importing only those above it:
+  scenario   TOML scenario files -> Scenario (ScenarioError names file, key, value)
+  schedule   entries that fire at a time or on a condition; settings they switch
+  fmus       fmpy FMU2Slave instances with the FMU log captured; build when needed
+  result     the recorded table (numpy structured array), CSV
+  stability  stability limit of the explicit motor coupling (communication step)
+  master     the master: Gauss-Seidel / Jacobi, fixed step, recording, failures
+  reference  the same scenario in one integration (railcart.physics.run.simulate)
+  error      co-simulation error: master against reference, sweep over the step
+  verify     the paper's verification against the classical 2-DOF model (Eq. 13)
+  report     summary figures of a run (peak coupling torque, swing, speeds)
+  plots      the figures (matplotlib)
+  jobs       demo, verify and error sweep as the CLI runs them
+"""
+
+from .master import DEFAULT_STEP, run
+from .result import Result, RunError
+from .scenario import Scenario, ScenarioError, load, loads
+
+__all__ = ["DEFAULT_STEP", "Result", "RunError", "Scenario", "ScenarioError", "load", "loads", "run"]

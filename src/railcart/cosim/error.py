@@ -1,0 +1,140 @@
+"""Co-simulation error: a master run against the monolithic reference, and its change with the step.
+
+Error of a signal x: max over the common time points of |x_cosim - x_ref|, divided
+by the range (max - min) of x_ref over the run, so 0.01 is 1 % of the signal's swing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .master import DEFAULT_STEP, run
+from .reference import reference
+from .result import Result
+from .scenario import Scenario
+
+SIGNALS = ("M_coupling", "v_cart", "swing_deg", "rope_length")
+#: documented tolerance at the default step (Gauss-Seidel and Jacobi), relative to the range
+TOLERANCE = {"M_coupling": 0.02, "v_cart": 0.005, "swing_deg": 0.005, "rope_length": 0.005}
+DEFAULT_STEPS = (5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2)  # s
+
+
+def common_rows(a: Result, b: Result) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices of a and b at the same times (within 1e-9 s)."""
+    ta, tb = a.time, b.time
+    j = np.searchsorted(tb, ta - 1e-9)
+    j = np.minimum(j, len(tb) - 1)
+    hit = np.abs(tb[j] - ta) <= 1e-9
+    return np.flatnonzero(hit), j[hit]
+
+
+def compare(result: Result, ref: Result, signals=SIGNALS) -> dict[str, float]:
+    """Relative error of each signal (see module docstring); inf where the run failed first."""
+    ia, ib = common_rows(result, ref)
+    out = {}
+    for name in signals:
+        if name not in result or name not in ref:
+            continue
+        x, y = result[name][ia], ref[name][ib]
+        span = float(np.ptp(ref[name])) or 1.0
+        err = float(np.max(np.abs(x - y))) / span if len(ia) else math.inf
+        out[name] = err if np.all(np.isfinite(x)) else math.inf
+    if not result.ok or len(ia) == 0 or result.t_end < ref.t_end - 1e-9:
+        out = {k: math.inf for k in signals if k in ref}
+    return out
+
+
+def within_tolerance(errors: dict[str, float], tolerance=None) -> list[str]:
+    """Signals whose error exceeds the tolerance (empty: all within)."""
+    tol = tolerance or TOLERANCE
+    return [f"{k}: {v:.3g} > {tol[k]:.3g}" for k, v in errors.items() if k in tol and not v <= tol[k]]
+
+
+@dataclass
+class Point:
+    """One run of the sweep."""
+
+    step: float
+    algorithm: str
+    errors: dict[str, float]
+    status: str
+    message: str = ""
+    elapsed: float = 0.0
+
+
+@dataclass
+class Sweep:
+    """Errors over step sizes for both orders, with the stability limits of the drives."""
+
+    scenario: str
+    stop_time: float
+    points: list[Point] = field(default_factory=list)
+    limits: dict[str, float] = field(default_factory=dict)  # algorithm -> stable step limit (s)
+
+    def series(self, algorithm: str, signal: str) -> tuple[np.ndarray, np.ndarray]:
+        pts = [p for p in self.points if p.algorithm == algorithm]
+        return np.array([p.step for p in pts]), np.array([p.errors.get(signal, math.nan) for p in pts])
+
+    def table(self) -> str:
+        names = list(SIGNALS)
+        lines = [f"{'step ms':>8} {'algorithm':<13}" + "".join(f"{n:>13}" for n in names) + "  status"]
+        for p in sorted(self.points, key=lambda p: (p.algorithm, p.step)):
+            errs = "".join(f"{p.errors.get(n, math.nan):13.3g}" for n in names)
+            lines.append(f"{p.step * 1e3:8.3g} {p.algorithm:<13}{errs}  {p.status}"
+                         + (f" ({p.message[:70]})" if p.message else ""))
+        return "\n".join(lines)
+
+
+def at_default_step(scenario: Scenario, stop_time: float | None = None, algorithm: str = "gauss-seidel",
+                    step: float = DEFAULT_STEP, fmu_dir=None, progress=None, ref_step: float | None = None):
+    """(errors, co-simulation result, reference) at one step.
+
+    ref_step: the reference is recorded (and the error taken) every ref_step s, a multiple of
+    step; default: every step. The reference costs far more than the co-simulation per output
+    point (its integrator restarts at each one), so a coarser grid saves most of its time.
+    """
+    res = run(scenario, step=step, algorithm=algorithm, stop_time=stop_time, fmu_dir=fmu_dir,
+              progress=progress)
+    h_ref = ref_step or step
+    if abs(h_ref / step - round(h_ref / step)) > 1e-6:
+        raise ValueError(f"ref_step {h_ref:g} s is not a multiple of the step {step:g} s")
+    ref = reference(scenario, h_ref, stop_time=res.stop_time, events=res.events)
+    return compare(res, ref), res, ref
+
+
+def sweep(scenario: Scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "jacobi"),
+          stop_time: float | None = None, fmu_dir=None, progress=None, log=None) -> Sweep:
+    """Coupling error against the reference for each step and order.
+
+    The reference is recorded at the smallest step (every step is a multiple of it)
+    and recomputed only when a run's condition entries fire at other times.
+    """
+    from . import stability
+
+    t_end = float(stop_time or scenario.stop_time)
+    h_ref = min(steps)
+    for h in steps:
+        if abs(h / h_ref - round(h / h_ref)) > 1e-6:
+            raise ValueError(f"step {h:g} s is not a multiple of the smallest step {h_ref:g} s")
+    drives = scenario.drives()
+    tr = drives["travel"].physics() if "travel" in drives else None
+    ho = drives["hoist"].physics() if "hoist" in drives else None
+    lim = stability.limit(scenario.cart_values(), tr, ho)
+    out = Sweep(scenario.name, t_end, limits={"gauss-seidel": lim.gauss_seidel, "jacobi": lim.jacobi})
+    refs: dict[tuple, Result] = {}
+    for alg in algorithms:
+        for h in steps:
+            res = run(scenario, step=h, algorithm=alg, stop_time=t_end, fmu_dir=fmu_dir, progress=progress)
+            conds = {e.name for e in scenario.schedule if e.when is not None}
+            key = tuple(sorted((e.name, round(e.time, 9)) for e in res.events if e.name in conds))
+            if key not in refs:
+                refs[key] = reference(scenario, h_ref, stop_time=t_end, events=dict(key))
+            errs = compare(res, refs[key])
+            out.points.append(Point(h, alg, errs, res.status, res.message, res.elapsed))
+            if log:
+                log(f"{alg:>12} h = {h * 1e3:5.3g} ms: " + ", ".join(f"{k} {v:.3g}" for k, v in errs.items())
+                    + ("" if res.ok else f"  [{res.status}: {res.message[:80]}]"))
+    return out

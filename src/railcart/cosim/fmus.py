@@ -1,0 +1,269 @@
+"""FMU instances for the master: fmpy's FMU2Slave with the FMU's log captured, variables by name.
+
+Also finds (and builds when missing or out of date) the project's FMUs.
+"""
+
+from __future__ import annotations
+
+import atexit
+import itertools
+import re
+import shutil
+import sys
+from ctypes import byref
+from dataclasses import dataclass
+from pathlib import Path
+
+MODELS = ("RailCart", "MotorCharacteristic")
+STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+
+@dataclass(frozen=True)
+class LogRecord:
+    """A message an FMU sent to the logger callback."""
+
+    instance: str
+    status: int  # fmi2Status: 0 ok, 1 warning, 2 discard, 3 error, 4 fatal
+    category: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"[{self.instance}] {STATUS[self.status] if 0 <= self.status < 6 else self.status}: " \
+               f"{self.message}"
+
+
+class FMUCallError(RuntimeError):
+    """An FMI call failed; the message is the FMU's own log message for that call."""
+
+    def __init__(self, instance: str, function: str, status: int, messages: list[LogRecord], time=None):
+        self.instance, self.function, self.status, self.time = instance, function, status, time
+        self.messages = messages
+        label = STATUS[status] if 0 <= status < 6 else str(status)
+        text = "; ".join(r.message for r in messages if r.status >= 1) or \
+            "; ".join(r.message for r in messages) or "(the FMU logged no message)"
+        at = f" at t = {time:.6g} s" if time is not None else ""
+        super().__init__(f"{instance}: {function}{at} returned {label}: {text}")
+
+
+# ---- extraction, cached per process ---------------------------------------------------
+_extracted: dict[tuple, str] = {}
+
+
+def _cleanup():
+    for d in _extracted.values():
+        shutil.rmtree(d, ignore_errors=True)
+
+
+atexit.register(_cleanup)
+
+
+def extract(path: Path) -> str:
+    """Unzipped FMU folder, one per FMU file version and process (removed at exit)."""
+    from fmpy import extract as fmpy_extract
+
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    if key not in _extracted or not Path(_extracted[key]).is_dir():
+        _extracted[key] = fmpy_extract(str(path))
+    return _extracted[key]
+
+
+def drop_stale_modules() -> None:
+    """Forget modules of FMU builds whose files are gone (builds and deleted extractions in this
+    process); the FMUs' model scripts would otherwise import half of them from a deleted folder."""
+    pattern = re.compile(r"^(railcart_[0-9a-f]+|[A-Za-z]\w*_[0-9a-f]{10})(\.|$)")
+    stale_roots = set()
+    for name, mod in list(sys.modules.items()):
+        m = pattern.match(name)
+        if not m:
+            continue
+        files = [getattr(mod, "__file__", None), *list(getattr(mod, "__path__", []) or [])]
+        if any(f and not Path(f).exists() for f in files):
+            stale_roots.add(m.group(1))
+    for name in list(sys.modules):
+        m = pattern.match(name)
+        if m and m.group(1) in stale_roots:
+            del sys.modules[name]
+
+
+# ---- the logger ------------------------------------------------------------------------
+# fmpy's native logger proxy (which formats the variadic message) keeps one Python callback
+# for the whole process, the one registered last; so every instance uses this one dispatcher,
+# which routes each message by the instance name it carries.
+_routes: dict[str, tuple[str, list]] = {}
+_counter = itertools.count(1)
+
+
+def _dispatch(env, instance, status, category, message):
+    key = instance.decode(errors="replace") if instance else ""
+    name, log = _routes.get(key, (key, None))
+    if log is not None:
+        log.append(LogRecord(name, int(status), category.decode(errors="replace") if category else "",
+                             message.decode(errors="replace") if message else ""))
+
+
+_logger = None
+
+
+def _callbacks():
+    from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.logging import addLoggerProxy
+
+    global _logger
+    if _logger is None:
+        _logger = fmi2CallbackLoggerTYPE(_dispatch)
+    cb = fmi2CallbackFunctions()
+    cb.logger = _logger
+    cb.allocateMemory = defaultCallbacks.allocateMemory
+    cb.freeMemory = defaultCallbacks.freeMemory
+    addLoggerProxy(byref(cb))
+    return cb
+
+
+# ---- one instance ---------------------------------------------------------------------
+class Instance:
+    """One co-simulation instance of an FMU, its variables by name, its log kept."""
+
+    def __init__(self, path: Path, name: str, log: list[LogRecord]):
+        from fmpy import read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        self.path, self.name, self.log = Path(path), name, log
+        self.md = read_model_description(str(path))
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.vr = {n: v.valueReference for n, v in self.variables.items()}
+        self.types = {n: v.type for n, v in self.variables.items()}
+        self.units = {n: (v.unit or (v.declaredType.unit if v.declaredType else None) or "")
+                      for n, v in self.variables.items()}
+
+        self._key = f"{name}-{next(_counter)}"  # unique in the process, for the log routing
+        _routes[self._key] = (name, log)
+        self._callbacks = _callbacks()  # kept alive with the instance
+        drop_stale_modules()
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(self.path),
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self._key)
+        self._live = False
+        self.call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True))
+        self._live = True
+
+    def names(self, causality: str) -> list[str]:
+        return [v.name for v in self.md.modelVariables if v.causality == causality]
+
+    def call(self, function: str, fn, time: float | None = None):
+        """Run an FMI call; a failure raises FMUCallError with what the FMU logged during it."""
+        from fmpy.fmi1 import FMICallException
+
+        mark = len(self.log)
+        try:
+            return fn()
+        except FMICallException as exc:
+            raise FMUCallError(self.name, exc.function, exc.status, self.log[mark:], time) from None
+        except Exception as exc:  # instantiate raises a plain Exception
+            raise FMUCallError(self.name, function, 4, self.log[mark:] or
+                               [LogRecord(self.name, 4, "", str(exc))], time) from None
+
+    def set(self, values: dict[str, float | int | bool | str]) -> None:
+        """Set variables by name, each with the setter of its type."""
+        by_type: dict[str, tuple[list, list]] = {}
+        for name, value in values.items():
+            vrs, vals = by_type.setdefault(self.types[name], ([], []))
+            vrs.append(self.vr[name])
+            vals.append(value)
+        for typ, (vrs, vals) in by_type.items():
+            if typ == "Real":
+                self.call("fmi2SetReal", lambda v=vrs, x=vals: self.fmu.setReal(v, [float(a) for a in x]))
+            elif typ in ("Integer", "Enumeration"):
+                self.call("fmi2SetInteger", lambda v=vrs, x=vals: self.fmu.setInteger(v, [int(a) for a in x]))
+            elif typ == "Boolean":
+                self.call("fmi2SetBoolean",
+                          lambda v=vrs, x=vals: self.fmu.setBoolean(v, [bool(a) for a in x]))
+            else:
+                self.call("fmi2SetString", lambda v=vrs, x=vals: self.fmu.setString(v, [str(a) for a in x]))
+
+    def getter(self, names: list[str]):
+        """A function returning the values of names (floats; Booleans as 0/1) in that order."""
+        groups = {}
+        for k, n in enumerate(names):
+            groups.setdefault(self.types[n], ([], []))
+            groups[self.types[n]][0].append(k)
+            groups[self.types[n]][1].append(self.vr[n])
+        funcs = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
+                 "Enumeration": self.fmu.getInteger, "Boolean": self.fmu.getBoolean}
+        plan = [(idx, vrs, funcs[typ]) for typ, (idx, vrs) in groups.items()]
+        out = [0.0] * len(names)
+
+        def get():
+            for idx, vrs, fn in plan:
+                vals = self.call("fmi2Get", lambda f=fn, v=vrs: f(v))
+                for k, x in zip(idx, vals):
+                    out[k] = float(x)
+            return list(out)
+        return get
+
+    def close(self) -> None:
+        if not self._live:
+            return
+        self._live = False
+        for fn in (self.fmu.terminate, self.fmu.freeInstance):
+            try:
+                fn()
+            except Exception:  # noqa: BLE001 - an instance that failed may refuse terminate
+                if fn == self.fmu.freeInstance:
+                    try:
+                        self.fmu.freeLibrary()
+                    except Exception:  # noqa: BLE001
+                        pass
+        _routes.pop(self._key, None)
+
+
+# ---- the project's FMUs ---------------------------------------------------------------
+def default_dir() -> Path:
+    from railcart.fmi.builder import repo_root
+
+    try:
+        return repo_root() / "build"
+    except FileNotFoundError:
+        return Path.cwd() / "build"
+
+
+def _sources(model: str) -> list[Path]:
+    from railcart.fmi import builder
+
+    root = builder.repo_root()
+    files = list((root / "fmu_src" / model).glob("*"))
+    files += [builder.PACKAGE_DIR / rel for rel in builder.RUNTIME_FILES]
+    fmi = builder.PACKAGE_DIR / "fmi"
+    files += list(fmi.glob("*.py")) + list(fmi.glob("*.c"))
+    return [f for f in files if f.is_file()]
+
+
+def stale(fmu: Path, model: str) -> str | None:
+    """Why fmu must be (re)built, or None."""
+    if not fmu.is_file():
+        return f"{fmu} does not exist"
+    try:
+        sources = _sources(model)
+    except FileNotFoundError:
+        return None  # no checkout to build from: use what is there
+    newer = [s for s in sources if s.stat().st_mtime > fmu.stat().st_mtime]
+    if newer:
+        return f"{newer[0].name} is newer than {fmu.name}"
+    return None
+
+
+def ensure(dest: Path | None = None, log=print, stale_ok: bool = False,
+           rebuild: bool = False) -> dict[str, Path]:
+    """Paths of RailCart.fmu and MotorCharacteristic.fmu in dest, built when missing, out of date
+    (unless stale_ok) or rebuild is asked for."""
+    from railcart.fmi import builder
+
+    dest = Path(dest) if dest else default_dir()
+    paths = {m: dest / f"{m}.fmu" for m in MODELS}
+    missing = [f"{p} does not exist" for p in paths.values() if not p.is_file()]
+    old = [] if stale_ok else [r for m, p in paths.items() if (r := stale(p, m))]
+    reasons = missing + old
+    if rebuild or reasons:
+        log(f"building the FMUs into {dest} ({reasons[0] if reasons else 'rebuild requested'})")
+        builder.build_all(dest, log=log)
+        drop_stale_modules()
+    return paths

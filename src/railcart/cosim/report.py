@@ -1,0 +1,125 @@
+"""Summary figures of a run: peak coupling torque, swing, speeds, the stop and the brake."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import find_peaks
+
+from .result import Result
+
+
+@dataclass
+class Summary:
+    """What `railcart demo` prints for one run (SI units; angles in degrees)."""
+
+    scenario: str
+    t_end: float  # s
+    static: float  # W r (N·m)
+    peak_coupling: float  # N·m
+    t_peak: float  # s
+    swing_amplitude: float  # max |swing| (deg)
+    t_swing_max: float  # s
+    swing_period: float  # s, from successive extrema (nan if fewer than 3)
+    v_max: float  # m/s
+    distance: float  # m, q4 at the end
+    t_stop: float | None = None  # s, brake holding from then on
+    stop_position: float | None = None  # m
+    residual_swing: float | None = None  # max |swing| after the stop (deg)
+    residual_swing_end: float | None = None  # max |swing| over the last swing period (deg)
+    brake_moment: float | None = None  # M1st applied (N·m)
+    brake_peak: float | None = None  # max |M_brake| after the stop (N·m)
+    brake_held: bool | None = None  # brake_holding stayed 1 to the end
+    creep: float | None = None  # largest travel back below the stop position (m)
+    creep_bound: float | None = None  # 2 F_max/k: elastic deflection of the held driveline (m)
+    rocking: float | None = None  # range of q4 after the stop: elastic rocking on the held brake (m)
+    v_reverse: float | None = None  # largest backward speed after the brake was applied (m/s)
+    v_end: float | None = None  # max |v_cart| over the last swing period (m/s)
+
+    @property
+    def ratio(self) -> float:
+        return self.peak_coupling / self.static if self.static else math.nan
+
+    def lines(self) -> list[str]:
+        out = [
+            f"peak coupling torque {self.peak_coupling:.0f} N.m at t = {self.t_peak:.3f} s = "
+            f"{self.ratio:.2f} x the static value W r = {self.static:.0f} N.m",
+            f"swing: amplitude {self.swing_amplitude:.2f} deg (at t = {self.t_swing_max:.2f} s), period "
+            + (f"{self.swing_period:.2f} s" if math.isfinite(self.swing_period) else "n/a (too few swings)"),
+            f"maximum cart speed {self.v_max:.3f} m/s; travelled {self.distance:.2f} m in {self.t_end:g} s",
+        ]
+        if self.t_stop is not None:
+            out.append(f"stopped (brake holding from then on) at t = {self.t_stop:.2f} s, at "
+                       f"{self.stop_position:.3f} m; residual swing after the stop "
+                       f"{self.residual_swing:.2f} deg, {self.residual_swing_end:.2f} deg at the end")
+            verdict = "holds to the end" if self.brake_held else "SLIPS: not holding at the end"
+            use = self.brake_peak / self.brake_moment
+            out.append(f"brake {verdict}: peak brake moment {self.brake_peak:.0f} N.m of M1st = "
+                       f"{self.brake_moment:.0f} N.m ({use:.0%})")
+            out.append(f"the held cart rocks elastically over "
+                       f"{self.rocking * 1e3:.2f} mm, {self.creep * 1e3:.2f} mm back of the stop "
+                       f"(elastic deflection bound {self.creep_bound * 1e3:.2f} mm), at most "
+                       f"{self.v_reverse * 1e3:.1f} mm/s backwards; |v| <= {self.v_end * 1e3:.1f} mm/s "
+                       "over the last swing period")
+        elif self.brake_moment:
+            out.append(f"brake applied (M1st = {self.brake_moment:.0f} N.m) but not yet holding at the end")
+        return out
+
+
+def swing_period(t: np.ndarray, swing: np.ndarray) -> float:
+    """Period (s) from successive maxima and minima of the swing angle (nan if < 3 extrema)."""
+    span = float(np.ptp(swing)) if len(swing) else 0.0
+    if span <= 0:
+        return math.nan
+    hi, _ = find_peaks(swing, prominence=0.05 * span)
+    lo, _ = find_peaks(-swing, prominence=0.05 * span)
+    ext = np.sort(np.concatenate([hi, lo]))
+    if len(ext) < 3:
+        return math.nan
+    return float(2 * np.median(np.diff(t[ext])))
+
+
+def summarize(res: Result, values: dict[str, float]) -> Summary:
+    """Summary of a run with the cart parameters it used (``Scenario.cart_values()``)."""
+    t = res.time
+    Mc = res["M_coupling"]
+    i_pk = int(np.argmax(np.abs(Mc)))
+    sw = res["swing_deg"]
+    i_sw = int(np.argmax(np.abs(sw)))
+    s = Summary(res.scenario_name, res.t_end, values["W"] * values["r"], float(Mc[i_pk]), float(t[i_pk]),
+                float(abs(sw[i_sw])), float(t[i_sw]), swing_period(t, sw), float(np.max(res["v_cart"])),
+                float(res["q[4]"][-1]))
+    braking = res["M1st"] > 0 if "M1st" in res else np.zeros(len(t), bool)
+    if np.any(braking):
+        k0 = int(np.argmax(braking))
+        s.brake_moment = float(res["M1st"][k0])
+        bh = res["brake_holding"]
+        v = res["v_cart"]
+        s.v_reverse = float(max(0.0, -np.min(v[k0:])))
+        if bh[-1] == 1:
+            # the stop: from where the brake holds to the end (it may slip once more while the
+            # driveline's wind-up from the braking swings back, before it holds for good)
+            slipping = np.flatnonzero(bh[k0:] != 1)
+            k = k0 + (int(slipping[-1]) + 1 if slipping.size else 0)
+            s.brake_held = True
+        else:
+            held = np.flatnonzero((bh == 1) & (np.arange(len(t)) >= k0))
+            k = int(held[0]) if held.size else None
+            s.brake_held = False
+        if k is not None:
+            s.t_stop, s.stop_position = float(t[k]), float(res["q[4]"][k])
+            after = sw[k:]
+            s.residual_swing = float(np.max(np.abs(after)))
+            T = s.swing_period if math.isfinite(s.swing_period) else 5.0
+            s.residual_swing_end = float(np.max(np.abs(sw[t >= t[-1] - T]))) if t[-1] - t[k] > T else \
+                s.residual_swing
+            s.v_end = float(np.max(np.abs(v[t >= t[-1] - T])))
+            s.brake_peak = float(np.max(np.abs(res["M_brake"][k:])))
+            s.creep = float(max(0.0, s.stop_position - np.min(res["q[4]"][k:])))
+            s.rocking = float(np.ptp(res["q[4]"][k:]))
+            kc = 1 / (1 / values["c1"] + 1 / values["c2"] + 1 / values["c3"]) / values["r"] ** 2  # N/m
+            F_max = values["m2"] * values["g"] * math.sin(math.radians(s.residual_swing)) + values["W"]
+            s.creep_bound = 2 * F_max / kc
+    return s

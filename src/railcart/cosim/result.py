@@ -1,0 +1,164 @@
+"""The table a run returns: one row per recorded communication point, columns by name."""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .fmus import LogRecord
+from .schedule import Event
+
+INPUT_COLUMNS = ("time", "M1", "M2", "M1st", "M2st")
+
+
+@dataclass
+class Result:
+    """Recorded signals (``table``: numpy structured array; ``result["v_cart"]`` a column).
+
+    status: "ok", "failed" (an FMU call failed; ``message`` is the FMU's message and
+    the table ends at the last completed communication point) or "interrupted".
+    """
+
+    table: np.ndarray
+    scenario_name: str
+    algorithm: str  # gauss-seidel, jacobi or monolithic
+    step: float  # communication (or output) step (s)
+    status: str = "ok"
+    message: str = ""
+    events: list[Event] = field(default_factory=list)
+    log: list[LogRecord] = field(default_factory=list)
+    units: dict[str, str] = field(default_factory=dict)
+    stop_time: float = 0.0  # requested (s)
+    elapsed: float = 0.0  # wall-clock time (s)
+    steps: int = 0  # communication steps done
+    notes: list[str] = field(default_factory=list)
+
+    # -- access ------------------------------------------------------------------------------
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self.table.dtype.names
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.table[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.table.dtype.names
+
+    def __len__(self) -> int:
+        return len(self.table)
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.table["time"]
+
+    @property
+    def t_end(self) -> float:
+        return float(self.table["time"][-1]) if len(self.table) else 0.0
+
+    def to_dict(self) -> dict[str, np.ndarray]:
+        return {n: self.table[n] for n in self.names}
+
+    def event_times(self) -> dict[str, float]:
+        return {e.name: e.time for e in self.events}
+
+    def raise_for_status(self) -> Result:
+        if not self.ok:
+            raise RunError(self)
+        return self
+
+    def describe(self) -> str:
+        """One line: what ran and how it ended."""
+        head = (f"{self.scenario_name}: {self.algorithm}, step {self.step * 1e3:g} ms, "
+                f"{len(self)} rows to t = {self.t_end:.6g} s")
+        if self.ok:
+            return head + f" ({self.elapsed:.1f} s wall clock)"
+        return head + f"; {self.status.upper()}: {self.message}"
+
+    # -- files -------------------------------------------------------------------------------
+    def to_csv(self, path: str | Path, columns=None) -> Path:
+        """Write the table (or some columns) as CSV with a header of names; returns the path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cols = list(columns or self.names)
+        data = [self.table[c] for c in cols]
+        with path.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            for row in zip(*data):
+                w.writerow([_fmt(x) for x in row])
+        return path
+
+    def write_inputs_csv(self, path: str | Path, interval: float | None = 0.01, average: bool = True) -> Path:
+        """time, M1, M2, M1st, M2st every ``interval`` s (None: every row): an input file for
+        ``fmpy simulate build/RailCart.fmu --input-file``.
+
+        average: each row holds the mean of the inputs over the interval that starts there
+        (the master holds each input over its communication step, so the mean is exact); an
+        importer that holds the row's values over its step of ``interval`` s (fmpy simulate
+        with ``--output-interval`` equal to it) then gives the cart the same impulse in every
+        interval as the master did. The torques at the drum and at the slow-speed shaft enter
+        open loop there: point samples would let the drum and cart speeds drift.
+        False: the inputs at the row times (as the master set them there).
+        """
+        t = self.time
+        cols = INPUT_COLUMNS[1:]
+        if not interval:
+            return self.to_csv(path, INPUT_COLUMNS)
+        grid = np.arange(0.0, t[-1] + interval / 2, interval)
+        grid = grid[grid <= t[-1] + 1e-9]
+        if average:
+            # each recorded row's inputs hold from its time to the next row's (the master records
+            # every communication point and every event unless output_interval is set)
+            dt = np.diff(t)
+            out = {"time": grid}
+            for c in cols:
+                u = self.table[c]
+                cum = np.concatenate([[0.0], np.cumsum(u[:-1] * dt)])
+                ends = np.minimum(grid + interval, t[-1])
+                width = ends - grid
+                mean = (np.interp(ends, t, cum) - np.interp(grid, t, cum)) / np.where(width > 0, width, 1.0)
+                last = u[np.searchsorted(t, grid - 1e-9).clip(max=len(t) - 1)]
+                out[c] = np.where(width > 1e-12, mean, last)
+            sub = Result(table_from_columns(out), self.scenario_name, self.algorithm, interval)
+        else:
+            idx = np.searchsorted(t, grid - 1e-9)
+            idx = idx[(idx < len(t)) & (np.abs(t[np.minimum(idx, len(t) - 1)] - grid) < 1e-9)]
+            sub = Result(self.table[idx], self.scenario_name, self.algorithm, self.step)
+        return sub.to_csv(path, INPUT_COLUMNS)
+
+
+class RunError(RuntimeError):
+    """A run that did not finish; ``.result`` keeps what was computed."""
+
+    def __init__(self, result: Result):
+        self.result = result
+        super().__init__(result.describe())
+
+
+def _fmt(x) -> str:
+    return f"{float(x):.12g}"
+
+
+def read_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """A CSV written by ``Result.to_csv`` back as columns by name."""
+    with Path(path).open() as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], np.array(rows[1:], float).reshape(-1, len(rows[0]))
+    return {name: body[:, k] for k, name in enumerate(header)}
+
+
+def table_from_columns(columns: dict[str, list | np.ndarray]) -> np.ndarray:
+    """A structured array (float64 columns) from columns by name."""
+    names = list(columns)
+    n = len(columns[names[0]]) if names else 0
+    arr = np.zeros(n, dtype=[(name, "f8") for name in names])
+    for name in names:
+        arr[name] = columns[name]
+    return arr

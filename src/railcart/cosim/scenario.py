@@ -1,0 +1,518 @@
+"""Scenarios as data: a TOML file read into a ``Scenario`` (format: examples/scenarios/README.md).
+
+Every problem raises ``ScenarioError`` naming the file, the key and the value.
+Times in s, torques in N·m reduced to the driven shaft, as in the FMUs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+from railcart.physics import cart as cart_model
+from railcart.physics import motor
+from railcart.physics import parameters as par
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+_ALGORITHM_ALIASES = {"gauss-seidel": "gauss-seidel", "gauss_seidel": "gauss-seidel", "gs": "gauss-seidel",
+                      "seidel": "gauss-seidel", "jacobi": "jacobi"}
+DRIVES = ("travel", "hoist")
+
+#: RailCart.fmu parameters that are not physics parameters: name -> (type, description)
+CART_SETTINGS = {
+    "small_angle": (bool, "the paper's small-angle model"),
+    "solver": (int, "integrator inside doStep (see `fmpy info build/RailCart.fmu`)"),
+    "rk4_dt": (float, "internal step of the RK4 solver (s)"),
+    "default_tolerance": (float, "relative tolerance when the scenario gives none"),
+}
+CART_INPUTS = ("M1", "M2", "M1st", "M2st")
+CART_OUTPUTS = tuple([f"q[{i}]" for i in range(1, 7)] + [f"dq[{i}]" for i in range(1, 7)]
+                     + [name for name, _, _ in cart_model.OUTPUTS])
+CART_START = tuple([f"q[{i}]" for i in range(1, 7)] + [f"dq[{i}]" for i in range(1, 7)])
+MOTOR_INPUTS = ("w", "direction")
+MOTOR_OUTPUTS = motor.DriveOutput._fields  # M, M_motor, n_motor, slip, P
+#: every name a condition or the ``outputs`` list may use
+SIGNALS = ("time", *CART_OUTPUTS, *CART_INPUTS,
+           *[f"{d}.{n}" for d in DRIVES for n in (*MOTOR_INPUTS, *MOTOR_OUTPUTS)])
+
+#: words for the motor contactor states (+1 forward / lifting, -1 reverse / lowering, 0 off)
+DIRECTION_WORDS = {
+    "travel": {"forward": 1, "on": 1, "reverse": -1, "off": 0},
+    "hoist": {"lift": 1, "up": 1, "on": 1, "lower": -1, "down": -1, "off": 0},
+}
+CHARACTERISTIC_WORDS = {"linear": motor.LINEAR, "kloss": motor.KLOSS,
+                        "kloss_nameplate": motor.KLOSS_NAMEPLATE, "table": motor.TABLE}
+_OPS = {"<=": lambda a, b: a <= b, ">=": lambda a, b: a >= b, "<": lambda a, b: a < b,
+        ">": lambda a, b: a > b}
+_CONDITION = re.compile(r"^\s*([A-Za-z_][\w.\[\]]*)\s*(<=|>=|<|>)\s*(\S+)\s*$")
+
+
+class ScenarioError(ValueError):
+    """A scenario file or value that cannot be used; the message names file, key and value."""
+
+
+# ---- the data -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Drive:
+    """A drive of the cart: a MotorCharacteristic.fmu (``values``) or a constant torque (N·m)."""
+
+    role: str  # travel or hoist
+    preset: str | None = None
+    values: dict | None = None  # complete motor parameter values for the FMU
+    torque: float | None = None  # constant torque source instead of a motor
+
+    @property
+    def is_motor(self) -> bool:
+        return self.values is not None
+
+    def physics(self) -> motor.Drive | None:
+        """The same characteristic in-process (for the monolithic reference); None for a torque."""
+        return motor.drive(self.values) if self.is_motor else None
+
+    def torque_at(self, w: float, direction: int) -> float:
+        """Torque at the driven shaft (N·m) at shaft speed w (rad/s)."""
+        if direction == 0:
+            return 0.0
+        if self.is_motor:
+            return float(motor.drive(self.values).evaluate(w, direction).M)
+        return direction * float(self.torque)
+
+    def describe(self) -> str:
+        if not self.is_motor:
+            return f"constant torque {self.torque:g} N.m"
+        d = self.physics()
+        name = self.preset or "motor"
+        return f"{name}: {motor.CHARACTERISTICS[int(self.values['characteristic'])]}; {motor.summary(d)}"
+
+
+@dataclass(frozen=True)
+class Condition:
+    """``signal op value``, e.g. ``q[4] >= 10``, on the outputs at a communication point."""
+
+    signal: str
+    op: str
+    value: float
+
+    def holds(self, values: dict[str, float]) -> bool:
+        return bool(_OPS[self.op](values[self.signal], self.value))
+
+    def __str__(self) -> str:
+        return f"{self.signal} {self.op} {self.value:g}"
+
+
+@dataclass(frozen=True)
+class Action:
+    """What an entry of the schedule switches; None leaves a setting as it is."""
+
+    travel: int | None = None  # direction of the travel motor
+    hoist: int | None = None  # direction of the hoist motor
+    travel_brake: float | None = None  # M1st (N·m at the slow-speed shaft)
+    hoist_brake: float | None = None  # M2st (N·m at the drum)
+
+    def __str__(self) -> str:
+        parts = []
+        for name in ("travel", "hoist"):
+            d = getattr(self, name)
+            if d is not None:
+                words = {v: k for k, v in reversed(list(DIRECTION_WORDS[name].items()))}
+                parts.append(f"{name} {words[d]}")
+        for name, sym in (("travel_brake", "M1st"), ("hoist_brake", "M2st")):
+            v = getattr(self, name)
+            if v is not None:
+                parts.append(f"{sym} = {v:g} N.m")
+        return ", ".join(parts)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One entry of the schedule; it fires once, at a time or when a condition holds."""
+
+    name: str
+    action: Action
+    at: float | None = None  # s
+    when: Condition | None = None
+    after: str | None = None  # armed only once the entry of that name has fired
+
+    def trigger(self) -> str:
+        text = f"t = {self.at:g} s" if self.at is not None else str(self.when)
+        return text + (f" (after '{self.after}')" if self.after else "")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one co-simulation run needs besides the FMUs."""
+
+    name: str
+    stop_time: float
+    schedule: tuple[Entry, ...]
+    travel: Drive | None = None
+    hoist: Drive | None = None
+    cart: dict = field(default_factory=dict)  # RailCart.fmu parameter overrides
+    initial: dict = field(default_factory=dict)  # start values q[i], dq[i]
+    step: float | None = None  # communication step (s); None: master.DEFAULT_STEP
+    algorithm: str = "gauss-seidel"
+    tolerance: float | None = None  # relative tolerance passed to fmi2SetupExperiment
+    output_interval: float | None = None  # s; None: every communication point
+    outputs: tuple[str, ...] | None = None  # recorded columns; None: all
+    description: str = ""
+    path: Path | None = None
+
+    def replace(self, **changes) -> Scenario:
+        """A copy with fields changed (validated like a file)."""
+        new = dataclasses.replace(self, **changes)
+        _check_scenario(new, str(self.path or self.name))
+        return new
+
+    def drives(self) -> dict[str, Drive]:
+        return {d.role: d for d in (self.travel, self.hoist) if d is not None}
+
+    def cart_values(self) -> dict[str, float]:
+        """Physics parameters of the cart: defaults with the scenario's overrides."""
+        return {**par.DEFAULTS, **{k: float(v) for k, v in self.cart.items() if k in par.BY_NAME}}
+
+
+# ---- reading ----------------------------------------------------------------------------
+def find(name_or_path: str | Path) -> Path:
+    """A scenario file by path, or by name in examples/scenarios/ of the checkout."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    folder = scenario_folder()
+    for cand in (folder / p.name, folder / f"{p.name}.toml"):
+        if cand.is_file():
+            return cand
+    known = ", ".join(sorted(f.stem for f in folder.glob("*.toml"))) if folder.is_dir() else "none"
+    raise ScenarioError(f"{name_or_path}: no such scenario file (shipped scenarios: {known})")
+
+
+def scenario_folder() -> Path:
+    from railcart.fmi.builder import repo_root
+
+    try:
+        return repo_root() / "examples" / "scenarios"
+    except FileNotFoundError:
+        return Path.cwd() / "examples" / "scenarios"
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and check a scenario file (a path or a shipped scenario's name)."""
+    path = find(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    return parse(data, path)
+
+
+def loads(text: str, name: str = "<string>") -> Scenario:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{name}: not valid TOML: {exc}") from None
+    return parse(data, Path(name))
+
+
+class _Reader:
+    """Error messages with file and key."""
+
+    def __init__(self, path: Path):
+        self.file = str(path)
+
+    def fail(self, key: str, value: Any, problem: str) -> ScenarioError:
+        return ScenarioError(f"{self.file}: {key} = {_show(value)}: {problem}")
+
+    def unknown(self, table: dict, allowed, where: str) -> None:
+        for key in table:
+            if key not in allowed:
+                close = difflib.get_close_matches(key, list(allowed), n=3)
+                hint = f"; did you mean {' or '.join(close)}?" if close else \
+                    f"; known keys: {', '.join(sorted(allowed))}"
+                raise self.fail(f"{where}{key}", table[key], "unknown key" + hint)
+
+    def table(self, data: dict, key: str, where: str = "") -> dict:
+        value = data.get(key, {})
+        if not isinstance(value, dict):
+            raise self.fail(where + key, value, "must be a table ([" + key + "])")
+        return value
+
+    def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(key, value, "must be a number")
+        x = float(value)
+        if not math.isfinite(x):
+            raise self.fail(key, value, "must be finite")
+        if positive and not x > 0:
+            raise self.fail(key, value, "must be > 0")
+        if nonneg and x < 0:
+            raise self.fail(key, value, "must be >= 0")
+        return x
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+TOP_KEYS = ("name", "description", "simulation", "cart", "initial", "motors", "schedule")
+SIMULATION_KEYS = ("stop_time", "step", "algorithm", "tolerance", "output_interval", "outputs")
+
+
+def parse(data: dict, path: Path) -> Scenario:
+    """A Scenario from the parsed TOML (a dict); path names the file in messages."""
+    rd = _Reader(path)
+    rd.unknown(data, TOP_KEYS, "")
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name.strip():
+        raise rd.fail("name", name, "must be a non-empty string")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise rd.fail("description", description, "must be a string")
+
+    sim = rd.table(data, "simulation")
+    rd.unknown(sim, SIMULATION_KEYS, "simulation.")
+    if "stop_time" not in sim:
+        raise ScenarioError(f"{rd.file}: simulation.stop_time is missing (the run's end time in s)")
+    stop_time = rd.number("simulation.stop_time", sim["stop_time"], positive=True)
+    step = rd.number("simulation.step", sim["step"], positive=True) if "step" in sim else None
+    algorithm = _algorithm(rd, sim.get("algorithm", "gauss-seidel"), "simulation.algorithm")
+    tolerance = None
+    if "tolerance" in sim:
+        tolerance = rd.number("simulation.tolerance", sim["tolerance"], positive=True)
+        if not tolerance < 1:
+            raise rd.fail("simulation.tolerance", sim["tolerance"], "must lie in (0, 1)")
+    interval = None
+    if "output_interval" in sim:
+        interval = rd.number("simulation.output_interval", sim["output_interval"], positive=True)
+    outputs = None
+    if "outputs" in sim:
+        outs = sim["outputs"]
+        if not isinstance(outs, list) or not all(isinstance(o, str) for o in outs):
+            raise rd.fail("simulation.outputs", outs, "must be a list of output names")
+        if outs != ["*"]:
+            for k, o in enumerate(outs):
+                if o not in SIGNALS or o == "time":
+                    raise rd.fail(f"simulation.outputs[{k}]", o, "unknown output" + _suggest(o))
+            outputs = tuple(outs)
+
+    cart = _cart(rd, rd.table(data, "cart"))
+    initial = {}
+    for key, value in rd.table(data, "initial").items():
+        if key not in CART_START:
+            raise rd.fail(f"initial.{key}", value, "unknown start value; known: q[1]..q[6], dq[1]..dq[6] "
+                                                   "(quote them in TOML: \"q[6]\" = 0.05)")
+        initial[key] = rd.number(f'initial."{key}"', value)
+
+    motors = rd.table(data, "motors")
+    rd.unknown(motors, DRIVES, "motors.")
+    drives = {}
+    for role in DRIVES:
+        if role in motors:
+            drives[role] = _drive(rd, role, motors[role])
+
+    raw = data.get("schedule", [])
+    if not isinstance(raw, list) or not raw or not all(isinstance(e, dict) for e in raw):
+        raise rd.fail("schedule", raw, "must be one or more [[schedule]] tables")
+    entries = tuple(_entry(rd, k, e) for k, e in enumerate(raw))
+    sc = Scenario(name=name, stop_time=stop_time, schedule=entries, travel=drives.get("travel"),
+                  hoist=drives.get("hoist"), cart=cart, initial=initial, step=step, algorithm=algorithm,
+                  tolerance=tolerance, output_interval=interval, outputs=outputs,
+                  description=description.strip(), path=path)
+    _check_scenario(sc, rd.file)
+    return sc
+
+
+def _suggest(name: str) -> str:
+    close = difflib.get_close_matches(name, SIGNALS, n=3)
+    return f"; did you mean {' or '.join(close)}?" if close else "; see `fmpy info build/RailCart.fmu`"
+
+
+def _algorithm(rd: _Reader, value: Any, key: str) -> str:
+    if not isinstance(value, str) or value.lower() not in _ALGORITHM_ALIASES:
+        raise rd.fail(key, value, f"must be one of {', '.join(ALGORITHMS)}")
+    return _ALGORITHM_ALIASES[value.lower()]
+
+
+def normalize_algorithm(value: str) -> str:
+    """'gauss-seidel' or 'jacobi' from a name or alias (gs, seidel, gauss_seidel)."""
+    return _algorithm(_Reader(Path("<argument>")), value, "algorithm")
+
+
+def _cart(rd: _Reader, table: dict) -> dict:
+    out = {}
+    allowed = {*par.BY_NAME, *CART_SETTINGS}
+    rd.unknown(table, allowed, "cart.")
+    for key, value in table.items():
+        if key in CART_SETTINGS:
+            typ = CART_SETTINGS[key][0]
+            if typ is bool:
+                if not isinstance(value, bool):
+                    raise rd.fail(f"cart.{key}", value, "must be true or false")
+            elif typ is int:
+                if isinstance(value, bool) or not isinstance(value, int):
+                    raise rd.fail(f"cart.{key}", value, "must be an integer")
+            else:
+                value = rd.number(f"cart.{key}", value, positive=True)
+            out[key] = value
+        else:
+            out[key] = rd.number(f"cart.{key}", value)
+    vals = {**par.DEFAULTS, **{k: v for k, v in out.items() if k in par.BY_NAME}}
+    for msg in par.problems(vals):
+        culprit = next((k for k in out if re.search(rf"\b{re.escape(k)}\b", msg)), None)
+        key = f"cart.{culprit}" if culprit else "cart"
+        raise ScenarioError(f"{rd.file}: {key} = {_show(out.get(culprit, vals))}: {msg}"
+                            if culprit else f"{rd.file}: [cart]: {msg}")
+    return out
+
+
+DRIVE_KEYS = ("preset", "torque", *motor.PARAMETER_NAMES)
+
+
+def _drive(rd: _Reader, role: str, table: Any) -> Drive:
+    where = f"motors.{role}"
+    if not isinstance(table, dict):
+        raise rd.fail(where, table, "must be a table ([motors." + role + "])")
+    rd.unknown(table, DRIVE_KEYS, where + ".")
+    if "torque" in table:
+        if len(table) > 1:
+            raise rd.fail(where, table, "a constant torque source takes no other keys")
+        return Drive(role, torque=rd.number(f"{where}.torque", table["torque"]))
+    if "preset" not in table:
+        raise ScenarioError(f"{rd.file}: {where}.preset is missing; choose one of "
+                            f"{', '.join(motor.PRESETS)} (or give torque = ... N.m)")
+    preset = table["preset"]
+    if preset not in motor.PRESETS:
+        raise rd.fail(f"{where}.preset", preset, f"unknown preset; choose one of {', '.join(motor.PRESETS)}")
+    overrides = {}
+    for key, value in table.items():
+        if key == "preset":
+            continue
+        k = f"{where}.{key}"
+        if key == "characteristic":
+            if isinstance(value, str):
+                if value not in CHARACTERISTIC_WORDS:
+                    raise rd.fail(k, value, f"must be one of {', '.join(CHARACTERISTIC_WORDS)} or 1..4")
+                value = CHARACTERISTIC_WORDS[value]
+            elif isinstance(value, bool) or not isinstance(value, int):
+                raise rd.fail(k, value, f"must be one of {', '.join(CHARACTERISTIC_WORDS)} or 1..4")
+        elif key == "table":
+            if isinstance(value, list):
+                try:
+                    value = ", ".join(f"{float(n):g}:{float(m):g}" for n, m in value)
+                except (TypeError, ValueError):
+                    raise rd.fail(k, value, "must be 'n:M, n:M, ...' or [[n, M], ...] "
+                                            "(motor rpm, motor N.m)") from None
+            elif not isinstance(value, str):
+                raise rd.fail(k, value, "must be 'n:M, n:M, ...' or [[n, M], ...] (motor rpm, motor N.m)")
+        else:
+            value = rd.number(k, value)
+        overrides[key] = value
+    values = motor.PRESETS[preset].values_with(**overrides)
+    for msg in motor.problems(values):
+        culprit = next((key for key in overrides if re.search(rf"\b{re.escape(key)}\b", msg)), None)
+        if culprit:
+            raise rd.fail(f"{where}.{culprit}", table[culprit], msg)
+        raise ScenarioError(f"{rd.file}: {where} (preset {preset!r}): {msg}")
+    return Drive(role, preset=preset, values=values)
+
+
+ENTRY_KEYS = ("name", "at", "when", "after", "travel", "hoist", "travel_brake", "hoist_brake")
+
+
+def _entry(rd: _Reader, k: int, e: dict) -> Entry:
+    where = f"schedule[{k}]"
+    rd.unknown(e, ENTRY_KEYS, where + ".")
+    name = e.get("name", f"entry {k}")
+    if not isinstance(name, str) or not name.strip():
+        raise rd.fail(f"{where}.name", name, "must be a non-empty string")
+    where = f"schedule[{k}] ('{name}')"
+    if ("at" in e) == ("when" in e):
+        raise ScenarioError(f"{rd.file}: {where}: give exactly one trigger, at = <time s> or "
+                            "when = \"<output> <op> <value>\" (e.g. when = \"q[4] >= 10\")")
+    at = when = None
+    if "at" in e:
+        at = rd.number(f"{where}.at", e["at"], nonneg=True)
+    else:
+        when = parse_condition(e["when"], lambda problem: rd.fail(f"{where}.when", e["when"], problem))
+    after = e.get("after")
+    if after is not None and not isinstance(after, str):
+        raise rd.fail(f"{where}.after", after, "must be the name of another schedule entry")
+    kw = {}
+    for role in DRIVES:
+        if role in e:
+            v = e[role]
+            words = DIRECTION_WORDS[role]
+            if isinstance(v, str) and v.lower() in words:
+                kw[role] = words[v.lower()]
+            elif isinstance(v, int) and not isinstance(v, bool) and v in (-1, 0, 1):
+                kw[role] = v
+            else:
+                raise rd.fail(f"{where}.{role}", v, f"must be one of {', '.join(words)} (or -1, 0, 1)")
+    for key in ("travel_brake", "hoist_brake"):
+        if key in e:
+            kw[key] = rd.number(f"{where}.{key}", e[key], nonneg=True)
+    if not kw:
+        raise ScenarioError(f"{rd.file}: {where}: switches nothing; give travel, hoist, travel_brake "
+                            "or hoist_brake")
+    return Entry(name=name, action=Action(**kw), at=at, when=when, after=after)
+
+
+def parse_condition(text: Any, fail=None) -> Condition:
+    """``signal op value`` (op one of <=, >=, <, >); fail(problem) makes the error."""
+    fail = fail or (lambda problem: ScenarioError(f"condition {text!r}: {problem}"))
+    if not isinstance(text, str):
+        raise fail("must be a string \"<output> <op> <value>\", e.g. \"q[4] >= 10\"")
+    m = _CONDITION.match(text)
+    if not m:
+        raise fail("must read \"<output> <op> <value>\" with op one of <=, >=, <, >, e.g. \"q[4] >= 10\"")
+    signal, op, value = m.groups()
+    if signal not in SIGNALS:
+        raise fail(f"unknown output {signal!r}" + _suggest(signal))
+    try:
+        x = float(value)
+    except ValueError:
+        raise fail(f"{value!r} is not a number") from None
+    if not math.isfinite(x):
+        raise fail(f"{value!r} is not finite")
+    return Condition(signal, op, x)
+
+
+def _check_scenario(sc: Scenario, file: str) -> None:
+    """Consistency across tables (after each table was checked on its own)."""
+    if sc.algorithm not in ALGORITHMS:
+        raise ScenarioError(f"{file}: simulation.algorithm = {sc.algorithm!r}: must be one of "
+                            f"{', '.join(ALGORITHMS)}")
+    if not (math.isfinite(sc.stop_time) and sc.stop_time > 0):
+        raise ScenarioError(f"{file}: simulation.stop_time = {sc.stop_time!r}: must be > 0")
+    if sc.step is not None:
+        if not (math.isfinite(sc.step) and 0 < sc.step <= sc.stop_time):
+            raise ScenarioError(f"{file}: simulation.step = {sc.step!r}: must lie in (0, stop_time = "
+                                f"{sc.stop_time:g}] s")
+    if sc.output_interval is not None and sc.step is not None:
+        n = sc.output_interval / sc.step
+        if n < 1 - 1e-9 or abs(n - round(n)) > 1e-6:
+            raise ScenarioError(f"{file}: simulation.output_interval = {sc.output_interval!r}: must be a "
+                                f"multiple of the step {sc.step:g} s")
+    names = [e.name for e in sc.schedule]
+    for k, e in enumerate(sc.schedule):
+        if names.count(e.name) > 1:
+            raise ScenarioError(f"{file}: schedule[{k}].name = {e.name!r}: used by more than one entry")
+        if e.after is not None and e.after not in names:
+            raise ScenarioError(f"{file}: schedule[{k}].after = {e.after!r}: no entry of that name "
+                                f"(entries: {', '.join(names)})")
+        if e.after == e.name:
+            raise ScenarioError(f"{file}: schedule[{k}].after = {e.after!r}: an entry cannot wait for itself")
+        for role in DRIVES:
+            if getattr(e.action, role) not in (None, 0) and role not in sc.drives():
+                raise ScenarioError(f"{file}: schedule[{k}].{role} = {getattr(e.action, role)!r}: "
+                                    f"there is no [motors.{role}]")
+        if e.when is not None and e.when.signal.split(".")[0] in DRIVES \
+                and e.when.signal.split(".")[0] not in sc.drives():
+            raise ScenarioError(f"{file}: schedule[{k}].when = {str(e.when)!r}: there is no "
+                                f"[motors.{e.when.signal.split('.')[0]}]")

@@ -1,0 +1,100 @@
+"""The schedule at run time: which motor is on, which brake applied, and when entries fire.
+
+Each entry fires once: a time entry when the master reaches its time (the master
+shortens a step to land on it), a condition entry at the first communication
+point where its condition holds on the outputs there. An entry with ``after``
+is armed only once that entry has fired. Before any entry, motors are off and
+brakes released.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .scenario import Entry
+
+TIME_EPS = 1e-9  # s: a time entry fires when t >= at - TIME_EPS
+
+
+@dataclass(frozen=True)
+class Event:
+    """An entry that fired: at time t (s), name, trigger and what it switched."""
+
+    time: float
+    name: str
+    trigger: str
+    action: str
+
+    def __str__(self) -> str:
+        return f"t = {self.time:.6g} s: {self.name} ({self.trigger}): {self.action}"
+
+
+@dataclass
+class Settings:
+    """Schedule outputs: motor directions and brake moments (N·m)."""
+
+    travel: int = 0
+    hoist: int = 0
+    travel_brake: float = 0.0  # M1st
+    hoist_brake: float = 0.0  # M2st
+
+    def apply(self, entry: Entry) -> None:
+        for key in ("travel", "hoist", "travel_brake", "hoist_brake"):
+            value = getattr(entry.action, key)
+            if value is not None:
+                setattr(self, key, value)
+
+
+class Schedule:
+    """Fires the entries of a scenario and holds the settings they produce."""
+
+    def __init__(self, entries: tuple[Entry, ...]):
+        self.entries = entries
+        self.fired: dict[str, float] = {}
+        self.settings = Settings()
+        self.events: list[Event] = []
+
+    def _armed(self, e: Entry) -> bool:
+        return e.name not in self.fired and (e.after is None or e.after in self.fired)
+
+    def update(self, t: float, values: dict[str, float] | None) -> list[Event]:
+        """Fire every armed entry due at t; values (outputs at t) for conditions, None: times only."""
+        new = []
+        changed = True
+        while changed:  # an entry may arm another that is due at the same instant
+            changed = False
+            for e in self.entries:
+                if not self._armed(e):
+                    continue
+                if e.at is not None:
+                    due = t >= e.at - TIME_EPS
+                else:
+                    due = values is not None and e.when.holds(values)
+                if due:
+                    self.fired[e.name] = t
+                    self.settings.apply(e)
+                    ev = Event(t, e.name, e.trigger(), str(e.action))
+                    self.events.append(ev)
+                    new.append(ev)
+                    changed = True
+        return new
+
+    def next_time(self, t: float) -> float | None:
+        """The earliest time entry after t that is (or may become) due; None if there is none."""
+        times = [e.at for e in self.entries if e.name not in self.fired and e.at is not None
+                 and e.at > t + TIME_EPS]
+        return min(times) if times else None
+
+
+def settings_at(entries: tuple[Entry, ...], times: dict[str, float], t: float,
+                strict: bool = True) -> Settings:
+    """Settings at time t when entry ``name`` fires at ``times[name]`` (replaying a run).
+
+    strict: an entry firing at t_e acts for t > t_e (the step that ends at t_e does not see it).
+    """
+    s = Settings()
+    order = sorted((tt, k) for k, e in enumerate(entries) if (tt := times.get(e.name)) is not None)
+    for tt, k in order:
+        if (t > tt) if strict else (t >= tt):
+            s.apply(entries[k])
+    return s
