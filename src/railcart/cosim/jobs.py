@@ -32,6 +32,13 @@ class Job:
     ok: bool = True
 
 
+def _headline(sc: Scenario) -> str:
+    """The first sentence of the scenario's description."""
+    text = " ".join(sc.description.split())
+    head, dot, _ = text.partition(". ")
+    return head + ("." if dot else "")
+
+
 def _finish(res: Result, job: Job, csv: Path, log) -> None:
     job.files.append(res.to_csv(csv))
     job.results[res.scenario_name] = res
@@ -52,7 +59,7 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
     csv = Path(output) if output else Path("out") / f"{sc.name}.csv"
     job = Job(csv.parent)
     ensure(fmu_dir, log=log, stale_ok=True)
-    log(f"{sc.name}: {sc.description.splitlines()[0] if sc.description else ''}")
+    log(f"{sc.name}: {_headline(sc)}")
     res = run(sc, step=step, algorithm=algorithm, stop_time=stop_time, fmu_dir=fmu_dir, progress=progress)
     _finish(res, job, csv, log)
     if len(res) > 1 and "M_coupling" in res and "swing_deg" in res:
@@ -78,7 +85,7 @@ def demo(output: str | Path = "out", fmu_dir=None, step: float | None = None, st
         sc = load(name)
         h = step or sc.step or DEFAULT_STEP
         log(f"\n{sc.name} ({sc.stop_time if stop_time is None else stop_time:g} s, step {h * 1e3:g} ms, "
-            f"{sc.algorithm}): {sc.description.splitlines()[0] if sc.description else ''}")
+            f"{sc.algorithm}): {_headline(sc)}")
         res = run(sc, step=step, stop_time=stop_time, fmu_dir=fmu_dir, progress=progress)
         _finish(res, job, out / f"{sc.name}.csv", log)
         s = summarize(res, sc.cart_values()) if len(res) > 1 else None

@@ -68,6 +68,12 @@ class Result:
     def event_times(self) -> dict[str, float]:
         return {e.name: e.time for e in self.events}
 
+    def until(self, t: float) -> Result:
+        """A copy with the rows up to time t (s) only."""
+        import dataclasses
+
+        return dataclasses.replace(self, table=self.table[self.time <= t + 1e-9])
+
     def raise_for_status(self) -> Result:
         if not self.ok:
             raise RunError(self)
