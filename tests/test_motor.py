@@ -449,3 +449,22 @@ def test_fmu_bad_direction_fails_the_step(slave):
     with pytest.raises(FMICallException):
         slave.fmu.doStep(0.0, 0.1)
     assert any("fmi2DoStep" in m and "direction = 2" in m for _, m in slave.messages)
+
+
+@pytest.mark.parametrize("preset", sorted(motor.PRESETS))
+def test_scalar_path_equals_the_array_formulas(preset):
+    """evaluate() on a float (plain-float code, the FMU's hot path) equals the numpy formulas."""
+    d = motor.drive(motor.PRESETS[preset].values)
+    n_ref = d.characteristic.n_ref
+    nodes = np.array(getattr(d.characteristic, "n", ()), float)
+    n = np.concatenate([np.linspace(-2.5, 2.5, 401) * n_ref, nodes, [0.0, n_ref, -n_ref]])
+    w = n * RPM / d.i
+    for direction in (-1, 0, 1):
+        arrays = d.evaluate(w, direction)
+        for k, wk in enumerate(w):
+            scalar = d.evaluate(float(wk), direction)
+            assert all(type(x) is float for x in scalar)
+            for name, a, s in zip(motor.DriveOutput._fields, arrays, scalar):
+                assert s == pytest.approx(float(a[k]), rel=1e-12, abs=1e-12), (name, direction, n[k])
+    with pytest.raises(ValueError, match="direction = 2"):
+        d.evaluate(1.0, 2)

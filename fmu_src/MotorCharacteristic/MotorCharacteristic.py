@@ -58,6 +58,9 @@ class MotorCharacteristic(Slave):
         super().__init__(**kwargs)
         self.drive = None
         self._output_vrs = {self.vr[name] for name in self.OUTPUTS}
+        self._out_list = [self.vr[name] for name in self.OUTPUTS]
+        self._in_vrs = (self.vr["w"], self.vr["direction"])
+        self._evaluated = None  # (w, direction) the outputs were computed for, with self.drive
 
     def parameter_values(self) -> dict:
         values = {p.name: float(self[p.name]) for p in motor.REAL_PARAMETERS}
@@ -82,6 +85,7 @@ class MotorCharacteristic(Slave):
         if problems:
             return problems
         self.drive = motor.drive(values)
+        self._evaluated = None
         self._log(OK, f"{motor.CHARACTERISTICS[values['characteristic']]}: {motor.summary(self.drive)}")
         return []
 
@@ -90,9 +94,15 @@ class MotorCharacteristic(Slave):
         return (ERROR, f"fmi2DoStep: {problem}") if problem else (OK, "")
 
     def update_outputs(self):
-        out = self.drive.evaluate(float(self["w"]), int(self["direction"]))
-        for name, value in zip(self.OUTPUTS, out):
-            self[name] = value
+        # called after every set and doStep: evaluate only when an input changed
+        w, d = self.values.item(self._in_vrs[0]), int(self.values.item(self._in_vrs[1]))
+        if self._evaluated == (w, d):
+            return
+        out = self.drive.evaluate(w, d)
+        store = self.values
+        for vr, value in zip(self._out_list, out):
+            store[vr] = value
+        self._evaluated = (w, d)
 
     # direct feedthrough: outputs follow an input as soon as it is set
     def _refresh(self):

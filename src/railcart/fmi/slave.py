@@ -127,9 +127,9 @@ class Slave(Fmi2Slave):
                                     if v.causality == "input" and v.type == "Real"], int)
         #: Real inputs of the current doStep, in the order of _input_vrs (set by do_step)
         self.u = self.values[self._input_vrs]
-        # plain lists for the hot path (indexing a list is cheaper than a numpy array)
-        self._set_ok_after = self._settable_after_init.tolist()
-        self._set_ok_before = self._settable_before_init.tolist()
+        # sets for the hot path: one issuperset per call instead of a loop over the references
+        self._settable_after = frozenset(np.flatnonzero(self._settable_after_init).tolist()) - {0}
+        self._settable_before = frozenset(np.flatnonzero(self._settable_before_init).tolist()) - {0}
 
     def _pythonfmu_variable(self, var: Var, vr: int):
         kind = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}[var.type]
@@ -159,9 +159,10 @@ class Slave(Fmi2Slave):
         return self.strings[self.vr[name]]
 
     def _check_set(self, vrs) -> bool:
-        allowed = self._set_ok_after if self.initialized else self._set_ok_before
-        n = len(allowed)
-        bad = [vr for vr in vrs if not (0 < vr < n and allowed[vr])]
+        allowed = self._settable_after if self.initialized else self._settable_before
+        if allowed.issuperset(vrs):
+            return True
+        bad = [vr for vr in vrs if vr not in allowed]
         if bad:
             names = ", ".join(self.vars[vr].name if vr in self.vars else str(vr) for vr in bad)
             when = "after initialization" if self.initialized else "before initialization"
@@ -193,8 +194,7 @@ class Slave(Fmi2Slave):
 
     def get_real(self, vrs):
         if len(vrs) <= 8:  # a few scalars: cheaper than numpy's fancy indexing
-            item = self.values.item
-            return [item(vr) for vr in vrs]
+            return list(map(self.values.item, vrs))
         return self.values[vrs].tolist()
 
     def get_integer(self, vrs):

@@ -22,6 +22,7 @@ All functions take floats or numpy arrays.
 
 from __future__ import annotations
 
+import bisect
 import math
 import re
 from dataclasses import dataclass, field
@@ -75,6 +76,10 @@ class Linear:
     def torque(self, n):
         return self.M_start * (1.0 - np.asarray(n, float) / self.n_0)
 
+    def torque_scalar(self, n: float) -> float:
+        """torque() for one float speed, in plain floats (the FMU's hot path)."""
+        return self.M_start * (1.0 - n / self.n_0)
+
 
 @dataclass(frozen=True)
 class Kloss:
@@ -105,6 +110,10 @@ class Kloss:
         s = self.slip(n)
         return 2.0 * self.M_k * s * self.s_k / (s * s + self.s_k * self.s_k)
 
+    def torque_scalar(self, n: float) -> float:
+        s = (self.n_s - n) / self.n_s
+        return 2.0 * self.M_k * s * self.s_k / (s * s + self.s_k * self.s_k)
+
 
 @dataclass(frozen=True)
 class Table:
@@ -126,8 +135,8 @@ class Table:
         if problem:
             raise ValueError(problem)
         n, M = np.array(self.n, float), np.array(self.M, float)
-        slope_lo = (M[1] - M[0]) / (n[1] - n[0])
-        slope_hi = (M[-1] - M[-2]) / (n[-1] - n[-2])
+        slope_lo = float((M[1] - M[0]) / (n[1] - n[0]))
+        slope_hi = float((M[-1] - M[-2]) / (n[-1] - n[-2]))
         object.__setattr__(self, "_arrays", (n, M, slope_lo, slope_hi, float(np.max(np.abs(M)))))
 
     @classmethod
@@ -143,6 +152,18 @@ class Table:
         out = np.where(x < nodes[0], M[0] + slope_lo * (x - nodes[0]), out)
         out = np.where(x > nodes[-1], M[-1] + slope_hi * (x - nodes[-1]), out)
         return np.clip(out, -M_max, M_max)
+
+    def torque_scalar(self, n: float) -> float:
+        _, _, slope_lo, slope_hi, M_max = self._arrays
+        xs, Ms = self.n, self.M
+        if n < xs[0]:
+            out = Ms[0] + slope_lo * (n - xs[0])
+        elif n >= xs[-1]:
+            out = Ms[-1] + slope_hi * (n - xs[-1])
+        else:  # as numpy.interp: slope of the segment times the distance from its start
+            j = bisect.bisect_right(xs, n) - 1
+            out = (Ms[j + 1] - Ms[j]) / (xs[j + 1] - xs[j]) * (n - xs[j]) + Ms[j]
+        return min(max(out, -M_max), M_max)
 
 
 _PAIR = re.compile(r"^\s*([^:\s]+)\s*:\s*([^:\s]+)\s*$")
@@ -223,6 +244,8 @@ class Drive:
 
     def evaluate(self, w, direction: int) -> DriveOutput:
         """All outputs at shaft speed w (rad/s); floats for a float w, else arrays."""
+        if isinstance(w, float | int):
+            return self.evaluate_scalar(float(w), direction)
         w = np.asarray(w, float)
         n = self.i * w / RPM
         M_motor = self.motor_torque(n, direction)
@@ -231,6 +254,21 @@ class Drive:
         if w.ndim == 0:
             return DriveOutput(*(float(x) for x in out))
         return out
+
+    def evaluate_scalar(self, w: float, direction: int) -> DriveOutput:
+        """evaluate() for one float w, in plain floats: the same formulas without numpy's
+        per-call cost (tests/test_motor.py checks both agree)."""
+        n = self.i * w / RPM
+        d = int(direction)
+        if d == 0:
+            M_motor = 0.0
+        elif d == 1 or d == -1:
+            M_motor = d * self.characteristic.torque_scalar(d * n)
+        else:
+            raise ValueError(f"direction = {direction!r} must be -1, 0 or +1")
+        M = self.i * self.eta * M_motor if M_motor * n >= 0.0 else self.i * M_motor / self.eta
+        slip = 1.0 - (1 if d == 0 else d) * n / self.characteristic.n_ref
+        return DriveOutput(M, M_motor, n, slip, M * w)
 
 
 # ---- parameters as the FMU and the scenarios name them ----------------------------------
