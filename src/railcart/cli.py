@@ -81,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     from railcart.cosim import jobs
     from railcart.cosim.fmus import FMUCallError
     from railcart.cosim.scenario import ScenarioError
+    from railcart.physics.cart import ModelError
 
     try:
         if args.command == "build":
@@ -105,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
                                       fmu_dir=args.fmu_dir)
         else:  # pragma: no cover - argparse rejects other commands
             return 2
-    except (ScenarioError, FMUCallError, ValueError, FileNotFoundError) as exc:
+    except (ScenarioError, FMUCallError, ModelError, ValueError, FileNotFoundError) as exc:
         print(f"railcart {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

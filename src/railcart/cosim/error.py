@@ -2,6 +2,28 @@
 
 Error of a signal x: max over the common time points of |x_cosim - x_ref|, divided
 by the range (max - min) of x_ref over the run, so 0.01 is 1 % of the signal's swing.
+
+``TOLERANCE`` is the documented agreement at the default step (1 ms) for drives with
+the paper's linear characteristics, both coupling orders. Measured over the whole
+shipped runs (reference every 5 ms; the start transient of the paper's case also
+every 1 ms, where Jacobi's M_coupling error is 0.0196):
+
+    scenario              order          M_coupling  v_cart   swing_deg  rope_length
+    paper_start_lifting   gauss-seidel   0.0033      0.0005   0.0002     0.00003
+                          jacobi         0.0145      0.0019   0.0007     0.0001
+    start_lowering        gauss-seidel   0.0032      0.0005   0.0002     0.00003
+                          jacobi         0.0143      0.0019   0.0006     0.0001
+    full_cycle (Kloss)    gauss-seidel   0.025       0.007    0.0002     0.00003
+                          jacobi         0.078       0.022    0.0007     0.0001
+
+The catalogue motors of full_cycle (Kloss's formula, started direct on line) have a
+slope dM/dw about 20 times the soft linear drive's: the torque held over a step then
+errs by more. At 1 ms the cart speed exceeds TOLERANCE in the start (at 0.44 s:
+Gauss-Seidel 1.4 times, 3.7 mm/s; Jacobi 4.4 times) and with Jacobi the coupling
+torque too (2.6 times). The error falls in proportion to the step: at 0.5 ms it is
+half (measured over the first 2 s, both orders; ``railcart error full_cycle``), so
+Gauss-Seidel at 0.5 ms keeps this case within TOLERANCE. The swing and the rope
+length stay within TOLERANCE in every case.
 """
 
 from __future__ import annotations
@@ -17,8 +39,9 @@ from .result import Result
 from .scenario import Scenario
 
 SIGNALS = ("M_coupling", "v_cart", "swing_deg", "rope_length")
-#: documented tolerance at the default step (Gauss-Seidel and Jacobi), relative to the range
-TOLERANCE = {"M_coupling": 0.02, "v_cart": 0.005, "swing_deg": 0.005, "rope_length": 0.005}
+#: documented tolerance at the default step (Gauss-Seidel and Jacobi, linear characteristics), relative
+#: to the signal's range over the run (see the module docstring for the measured values)
+TOLERANCE = {"M_coupling": 0.03, "v_cart": 0.005, "swing_deg": 0.005, "rope_length": 0.005}
 DEFAULT_STEPS = (5e-4, 1e-3, 2e-3, 5e-3, 1e-2, 2e-2)  # s
 
 

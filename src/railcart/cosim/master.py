@@ -18,8 +18,10 @@ inertia J1 as an explicit (delayed) damper, stable only for h < 2 J1/|dM/dw|
 characteristic, the travel motor by Kloss (dM/dw = -14,500 N.m.s/rad at the
 shaft, J1 = 56 kg.m2), gives 7.7 / 3.9 ms for the rotor alone and 9.7 / 4.8 ms
 for the linearized 6-DOF cart; 1 ms keeps a factor of about 10 (Gauss-Seidel)
-and 5 (Jacobi), and also resolves the 130 Hz coupling mode c1 (J1, J2) that
-carries the peak coupling torque with 8 points per period.
+and 5 (Jacobi), resolves the 10 Hz torsional mode of the driveline (slow-speed
+shaft c3) that carries the peak coupling torque with 100 points per period and the
+130 Hz mode of the coupling c1 (J1, J2) with 8. Accuracy at 1 ms against the
+monolithic run: ``railcart.cosim.error`` (TOLERANCE, and the stiffer Kloss motors).
 """
 
 from __future__ import annotations
