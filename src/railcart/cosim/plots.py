@@ -67,7 +67,7 @@ def fig4_coupling_torque(res: Result, s: Summary, path: Path, zoom: float = 1.0)
     a.set_xlim(0, res.t_end)
     a.set_xlabel("time (s)")
     a.set_title(f"Fig. 4 - Torsional moment in the elastic coupling ({res.scenario_name})")
-    a.legend(loc="upper right", fontsize=8)
+    a.legend(loc="upper center", fontsize=8)
     b.plot([s.t_peak], [s.peak_coupling], "v", color="C3", markersize=7)
     b.set_xlim(0, min(zoom, res.t_end))
     b.set_xlabel("time (s)")
@@ -130,8 +130,10 @@ def full_cycle(res: Result, s: Summary, path: Path) -> Path:
     b.set_ylabel("swing angle (deg)")
     if s.t_stop is not None:
         b.axvspan(s.t_stop, t[-1], color="C2", alpha=0.08, label="brake holding")
-        b.annotate(f"residual swing {s.residual_swing:.2f} deg", (s.t_stop, s.residual_swing),
-                   xytext=(8, 4), textcoords="offset points", fontsize=8)
+        after = t >= s.t_stop
+        k = int(np.argmax(np.abs(res["swing_deg"][after])))
+        b.annotate(f"residual swing {s.residual_swing:.2f} deg", (t[after][k], res["swing_deg"][after][k]),
+                   xytext=(10, -4), textcoords="offset points", fontsize=8, va="top")
     b.legend(loc="upper left", fontsize=8)
     c.plot(t, res["M_coupling"], color="C0", linewidth=0.8, label="coupling torque $M_c$")
     c.plot(t, res["M_brake"], color="C3", linewidth=0.9, label="brake moment on $q_1$")
