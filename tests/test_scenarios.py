@@ -33,19 +33,28 @@ def test_scenario_file_parses_and_runs(path, fmu_dir):
     sc = load(path)
     assert sc.name == path.stem and sc.path == path
     assert sc.stop_time > 1.0 and sc.description
-    assert sc.travel is not None and sc.travel.preset in motor.PRESETS
-    # the torque the master will apply at standstill is the preset's formula, reduced
-    d = sc.travel.physics()
-    assert sc.travel.torque_at(0.0, 1) == pytest.approx(d.i * d.eta * float(d.characteristic.torque(0.0)))
+    for drive in sc.drives().values():
+        assert drive.preset in motor.PRESETS
+        # the torque the master will apply at standstill is the preset's formula, reduced
+        d = drive.physics()
+        M0 = float(d.characteristic.torque(0.0))
+        assert drive.torque_at(0.0, 1) == pytest.approx(d.i * d.eta * M0)
     res = run(sc, stop_time=0.2, fmu_dir=fmu_dir, progress=False)
     assert res.ok, res.message
     assert res.t_end == pytest.approx(0.2)
-    assert len(res) == 201  # every 1 ms communication point
-    assert res.events[0].name == "start" and res.events[0].time == 0.0
-    # the drives are switched on: the cart and the drum start to move the way the file says
-    assert res["v_cart"][-1] > 0
-    hoist = next(e.action.hoist for e in sc.schedule if e.action.hoist)
-    assert np.sign(res["v_hoist"][-1]) == hoist
+    if sc.output_interval is None:
+        assert len(res) == 201  # every 1 ms communication point
+    first = res.events[0]
+    assert first.time == 0.0
+    # what the entries at t = 0 switch on moves: the cart forward or back, the drum up or down
+    start = [e.action for e in sc.schedule if e.at == 0.0]
+    travel = next((a.travel for a in start if a.travel is not None), 0)
+    hoist = next((a.hoist for a in start if a.hoist is not None), 0)
+    assert travel or hoist
+    if travel:
+        assert np.sign(res["v_cart"][-1]) == travel
+    if hoist:
+        assert np.sign(res["v_hoist"][-1]) == hoist
 
 
 def test_readme_example_parses_and_runs(fmu_dir):
