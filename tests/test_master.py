@@ -10,8 +10,9 @@ import pytest
 from railcart.cosim import DEFAULT_STEP, RunError, load, loads, run
 from railcart.cosim.error import TOLERANCE, compare, within_tolerance
 from railcart.cosim.master import check_step
-from railcart.cosim.reference import N_SMOOTH, reference, shaft_torque
+from railcart.cosim.reference import reference
 from railcart.cosim.result import read_csv
+from railcart.physics.motor import N_SMOOTH
 from railcart.physics.parameters import DEFAULTS
 
 T = 1.5  # s: the start transient (peak coupling torque at 0.05 s) and the first swing (max at 1.4 s)
@@ -50,24 +51,12 @@ def test_reference_is_the_paper_case(paper, ref):
     n = d.i * ref["dq[1]"] * 30 / math.pi
     M = c.M_start * (1 - n / c.n_0)
     expected = np.where(M * n >= 0, d.i * d.eta * M, d.i * M / d.eta)
-    outside = np.abs(n) >= N_SMOOTH  # (inside, the reference smooths the efficiency switch)
+    outside = np.abs(n) >= N_SMOOTH  # (inside, the efficiency switch is smoothed: test_motor.py)
     assert outside.mean() > 0.95
     assert np.allclose(ref["M1"][outside], expected[outside], rtol=1e-9, atol=1e-6)
+    assert np.allclose(ref["M1"], d.evaluate(ref["dq[1]"], 1).M, rtol=1e-9, atol=1e-6)
     ratio = ref["M_coupling"].max() / (DEFAULTS["W"] * DEFAULTS["r"])
     assert 2.0 < ratio < 3.0
-
-
-def test_reference_smooths_only_the_efficiency_switch(paper):
-    d = paper.travel.physics()
-    w_band = N_SMOOTH / d.i * math.pi / 30  # shaft speed at N_SMOOTH rpm of the motor
-    for w in (-3.0, -0.5, -1.01 * w_band, 1.01 * w_band, 0.5, 2.0, 5.0):
-        for direction in (1, -1):
-            assert shaft_torque(d, w, direction) == pytest.approx(d.evaluate(w, direction).M, rel=1e-12)
-    # inside the band: between the two branches, continuous through zero speed
-    lo, hi = d.i * d.eta * 19.79, d.i * 19.79 / d.eta
-    assert lo < shaft_torque(d, 0.0, 1) < hi
-    assert shaft_torque(d, -w_band, 1) == pytest.approx(d.evaluate(-w_band, 1).M, rel=1e-9)
-    assert shaft_torque(d, 1.0, 0) == 0.0
 
 
 @pytest.fixture(scope="module")

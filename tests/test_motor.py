@@ -468,3 +468,24 @@ def test_scalar_path_equals_the_array_formulas(preset):
                 assert s == pytest.approx(float(a[k]), rel=1e-12, abs=1e-12), (name, direction, n[k])
     with pytest.raises(ValueError, match="direction = 2"):
         d.evaluate(1.0, 2)
+
+
+@pytest.mark.parametrize("preset", ["travel_kloss", "hoist_linear"])
+def test_efficiency_switch_is_continuous_and_exact_outside_its_band(preset):
+    """eta while driving, 1/eta when back-driven by more than N_SMOOTH rpm, linear in between."""
+    d = motor.drive(motor.PRESETS[preset].values)
+    n = np.linspace(-3 * motor.N_SMOOTH, 3 * motor.N_SMOOTH, 6001)  # rpm at the motor
+    w = n * RPM / d.i
+    out = d.evaluate(w, 1)
+    M_motor = out.M_motor
+    assert np.all(M_motor > 0)  # forward torque at low speed: n < 0 is back-driving
+    driving, driven = n >= 0, n <= -motor.N_SMOOTH
+    assert np.allclose(out.M[driving], d.i * d.eta * M_motor[driving], rtol=1e-14)
+    assert np.allclose(out.M[driven], d.i * M_motor[driven] / d.eta, rtol=1e-14)
+    band = ~driving & ~driven
+    share = 1 + n[band] / motor.N_SMOOTH
+    assert np.allclose(out.M[band], d.i * M_motor[band] * (share * d.eta + (1 - share) / d.eta), rtol=1e-12)
+    eps = 1e-9 * motor.N_SMOOTH  # rpm: either side of the band's ends, no step
+    for n_end in (0.0, -motor.N_SMOOTH):
+        lo, hi = (d.evaluate((n_end + s) * RPM / d.i, 1).M for s in (-eps, eps))
+        assert hi == pytest.approx(lo, rel=1e-8), n_end

@@ -8,16 +8,9 @@ entry switches at its time, a condition entry at the time the co-simulation run
 it is compared with fired it (``events``), so that the difference between the
 two runs is the coupling error alone. An entry fired at t_e acts for t > t_e.
 
-One change to the characteristic: the gear efficiency. The drive hands on
-i eta M_motor while the motor drives (M n >= 0) and i M_motor / eta while the shaft
-drives the motor, a jump of 1/eta^2 at zero speed. When the driveline's torque
-falls inside that band as the shaft speed passes zero (the direct-on-line start
-of the Kloss travel motor does so at 0.17 s), the rotor sticks at zero speed (a
-sliding mode): an implicit integrator finds no solution there and fails, the
-co-simulation chatters around it at the step. Here the factor goes linearly from
-eta to 1/eta over |n| < ``N_SMOOTH`` at the motor, which turns the sliding mode
-into a stuck rotor the integrator can follow; outside that band the torque is
-the FMU's exactly.
+The motor torque is ``Drive.evaluate`` of the state's shaft speed: the same code
+and formula as MotorCharacteristic.fmu, the efficiency switch at zero speed included
+(smoothed over ``railcart.physics.motor.N_SMOOTH``, see the motor readme).
 """
 
 from __future__ import annotations
@@ -34,21 +27,6 @@ from .scenario import Scenario
 from .schedule import Event, settings_at
 
 SOLVERS = {1: "radau", 2: "bdf", 3: "lsoda"}  # RailCart.fmu's solver parameter; others: radau
-N_SMOOTH = 1.0  # rpm at the motor: band of the smoothed efficiency switch (see the module docstring)
-
-
-def shaft_torque(d, w: float, direction: int) -> float:
-    """Torque at the driven shaft (N.m) of drive d (railcart.physics.motor.Drive) at shaft speed w
-    (rad/s), with the efficiency switch smoothed over |n| < N_SMOOTH."""
-    if direction == 0:
-        return 0.0
-    n = d.i * w * 30.0 / np.pi
-    M = float(d.motor_torque(n, direction))
-    x = np.sign(M) * n / N_SMOOTH  # > 0: the motor drives
-    share = min(1.0, max(0.0, 0.5 + 0.5 * x))  # 1: driving, 0: driven
-    return d.i * M * (share * d.eta + (1.0 - share) / d.eta)
-
-
 def reference(scenario: Scenario, step: float, stop_time: float | None = None,
               events: list[Event] | dict[str, float] | None = None) -> Result:
     """The scenario without co-simulation, recorded every ``step`` s.
@@ -72,9 +50,9 @@ def reference(scenario: Scenario, step: float, stop_time: float | None = None,
     def torques(t, y, s):
         M1 = M2 = 0.0
         if travel is not None and s.travel:
-            M1 = shaft_torque(tr, y[I_V], s.travel) if tr else s.travel * float(travel.torque)
+            M1 = tr.evaluate(float(y[I_V]), s.travel).M if tr else s.travel * float(travel.torque)
         if hoist is not None and s.hoist:
-            M2 = shaft_torque(ho, y[I_V + 4], s.hoist) if ho else s.hoist * float(hoist.torque)
+            M2 = ho.evaluate(float(y[I_V + 4]), s.hoist).M if ho else s.hoist * float(hoist.torque)
         return M1, M2
 
     def u(t, y):

@@ -42,6 +42,11 @@ CHARACTERISTICS = {
     TABLE: "tabulated torque-speed curve (table), linearly interpolated",
 }
 DIRECTIONS = (-1, 0, 1)
+#: rpm at the motor over which the gear efficiency goes from eta (driving) to 1/eta (driven)
+#: when the shaft back-drives the motor: a static gear model with losses jumps by 1/eta^2 at
+#: zero speed, and a rotor whose load torque lies inside that jump sticks there in a sliding
+#: mode that a co-simulation can only chatter around and an implicit integrator cannot pass
+N_SMOOTH = 10.0
 
 
 # ---- the characteristics (motor side, forward field) -----------------------------
@@ -233,10 +238,15 @@ class Drive:
         return d * self.characteristic.torque(d * np.asarray(n, float))
 
     def reduce(self, M_motor, n):
-        """Torque at the driven shaft (N·m) of motor torque M_motor at motor speed n (rpm)."""
+        """Torque at the driven shaft (N·m) of motor torque M_motor at motor speed n (rpm):
+        i eta M_motor while the motor drives, i M_motor / eta while the shaft drives it, and
+        in between over the first N_SMOOTH rpm of back-driving (see the readme)."""
         M_motor = np.asarray(M_motor, float)
-        driving = M_motor * np.asarray(n, float) >= 0.0
-        return np.where(driving, self.i * self.eta * M_motor, self.i * M_motor / self.eta)
+        x = np.sign(M_motor) * np.asarray(n, float)  # rpm, >= 0: the motor drives
+        share = np.clip(1.0 + x / N_SMOOTH, 0.0, 1.0)  # 1: driving, 0: driven
+        blend = self.i * M_motor * (share * self.eta + (1.0 - share) / self.eta)
+        return np.where(x >= 0.0, self.i * self.eta * M_motor,
+                        np.where(x <= -N_SMOOTH, self.i * M_motor / self.eta, blend))
 
     def slip(self, n, direction: int):
         d = 1 if int(direction) == 0 else int(direction)
@@ -266,7 +276,14 @@ class Drive:
             M_motor = d * self.characteristic.torque_scalar(d * n)
         else:
             raise ValueError(f"direction = {direction!r} must be -1, 0 or +1")
-        M = self.i * self.eta * M_motor if M_motor * n >= 0.0 else self.i * M_motor / self.eta
+        x = n if M_motor > 0.0 else (-n if M_motor < 0.0 else 0.0)  # rpm, >= 0: the motor drives
+        if x >= 0.0:
+            M = self.i * self.eta * M_motor
+        elif x <= -N_SMOOTH:
+            M = self.i * M_motor / self.eta
+        else:
+            share = 1.0 + x / N_SMOOTH
+            M = self.i * M_motor * (share * self.eta + (1.0 - share) / self.eta)
         slip = 1.0 - (1 if d == 0 else d) * n / self.characteristic.n_ref
         return DriveOutput(M, M_motor, n, slip, M * w)
 
