@@ -180,6 +180,22 @@ class Instance:
             else:
                 self.call("fmi2SetString", lambda v=vrs, x=vals: self.fmu.setString(v, [str(a) for a in x]))
 
+    def real_setter(self, names: list[str]):
+        """A function setting the Real variables names (in that order) with one fmi2SetReal."""
+        from fmpy.fmi1 import FMICallException
+
+        if any(self.types[n] != "Real" for n in names):
+            raise ValueError(f"{self.name}: real_setter takes Real variables only: {names}")
+        vrs = [self.vr[n] for n in names]
+        set_real = self.fmu.setReal
+
+        def put(values) -> None:
+            try:
+                set_real(vrs, values)
+            except FMICallException:  # the error with the FMU's log, through call()
+                self.call("fmi2SetReal", lambda: set_real(vrs, values))
+        return put
+
     def getter(self, names: list[str]):
         """A function returning the values of names (floats; Booleans as 0/1) in that order."""
         groups = {}

@@ -72,6 +72,10 @@ class Master:
         self.motor_in: dict[str, dict] = {}
         self.inputs: dict[str, float] = {}
         self._override: dict[str, dict] = {}  # by instance: name -> value, for this exchange
+        # hot path: one fmi2SetReal per instance and exchange; direction set only when it changes
+        self._set_cart = self.cart.real_setter(list(CART_INPUTS))
+        self._set_w = {role: m.real_setter(["w"]) for role, m in self.motors.items()}
+        self._direction_set: dict[str, int] = {}
 
     def _open(self, path: Path, name: str) -> Instance:
         inst = Instance(path, name, self.log)
@@ -117,17 +121,28 @@ class Master:
                 m = self.motors[role]
                 if not gs:  # Jacobi: the torque the motor computed from the previous exchange
                     self.motor_out[role] = dict(zip(MOTOR_OUTPUTS, self._get_motor[role]()))
-                extra = self._override.get(role, {})
-                m.set({**motor_in[role], **extra})
-                motor_in[role].update(extra)
+                extra = self._override.get(role)
+                if extra:
+                    m.set({**motor_in[role], **extra})
+                    motor_in[role].update(extra)
+                    self._direction_set.pop(role, None)  # set again at the next exchange
+                else:
+                    if self._direction_set.get(role) != direction:
+                        m.set({"direction": direction})
+                        self._direction_set[role] = direction
+                    self._set_w[role]([motor_in[role]["w"]])
                 if gs:
                     self.motor_out[role] = dict(zip(MOTOR_OUTPUTS, self._get_motor[role]()))
                 inputs[M_name] = self.motor_out[role]["M"]
             else:
                 inputs[M_name] = d.torque_at(motor_in[role]["w"], direction)
                 self.motor_out[role] = {"M": inputs[M_name]}
-        inputs.update(self._override.get("cart", {}))
-        self.cart.set(inputs)
+        extra = self._override.get("cart")
+        if extra:
+            inputs.update(extra)
+            self.cart.set(inputs)
+        else:
+            self._set_cart([inputs[n] for n in CART_INPUTS])
         self.inputs = inputs
         self.motor_in = motor_in
         return inputs
