@@ -1,4 +1,5 @@
-"""railcart command line: demo, verify, simulate, build, error (a thin layer over railcart.cosim.jobs)."""
+"""railcart command line: demo, verify, simulate, build, error, bench (a thin layer over
+railcart.cosim.jobs and railcart.bench)."""
 
 from __future__ import annotations
 
@@ -60,6 +61,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", help="also write an overview PNG to this file")
     s.add_argument("--fmu-dir", help="where the FMUs are: default build/ of the checkout")
 
+    sub.add_parser("bench", help="benchmarks: floor, RailCart.fmu, co-simulation, baseline "
+                                 "(benchmarks/RESULTS.md); railcart bench --help")
+
     b = sub.add_parser("build", help="build RailCart.fmu and MotorCharacteristic.fmu")
     b.add_argument("--dest", help="folder (default: build/ of the checkout)")
 
@@ -74,6 +78,11 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["bench"]:  # options of its own: railcart bench --help
+        from railcart import bench
+
+        return bench.main(argv[1:])
     args = parser().parse_args(argv)
     if args.command is None:
         parser().print_help()
