@@ -225,13 +225,19 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     notes = check_step(scenario, h, alg)
 
     started = _time.perf_counter()
-    rows: list[dict] = []
+    rows: list[np.ndarray] = []  # one float array per recorded point, in the order of cols
+    cols: list[str] = ["time"]
     status, message = "ok", ""
     master = None
     bar = None
     n_steps = 0
     try:
         master = Master(scenario, fmus, h, alg, override)
+        cols = master.columns()
+
+        def record(signals: dict) -> None:
+            rows.append(np.array([signals.get(c, np.nan) for c in cols]))
+
         master.initialize(t_end)
         n_total = int(math.ceil(t_end / h - 1e-9))
         bar = _progress_bar(progress, n_total, t_end, scenario.name)
@@ -242,7 +248,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
             on_grid = abs(master.t - k * h) <= TIME_EPS
             done = master.t >= t_end - TIME_EPS
             if (on_grid and k % every == 0) or events or done:
-                rows.append(master.signals)
+                record(master.signals)
                 last_recorded = master.t
             if done:
                 break
@@ -254,7 +260,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
                 master.do_step(t_next - master.t)
             except FMUCallError:
                 if last_recorded != master.t:
-                    rows.append(master.signals)
+                    record(master.signals)
                 raise
             n_steps += 1
             if abs(t_next - (k + 1) * h) <= TIME_EPS:
@@ -269,14 +275,14 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     finally:
         if bar is not None:
             bar.close()
-        columns = master.columns() if master else ["time"]
         units = master.units() if master else {}
         log = list(master.log) if master else []
         events = list(master.schedule.events) if master else []
         if master is not None:
             master.close()
-    wanted = ["time", *scenario.outputs] if scenario.outputs else columns
-    table = table_from_columns({c: [r.get(c, np.nan) for r in rows] for c in wanted if c in columns})
+    wanted = ["time", *scenario.outputs] if scenario.outputs else cols
+    data = np.vstack(rows) if rows else np.empty((0, len(cols)))
+    table = table_from_columns({c: data[:, cols.index(c)] for c in wanted if c in cols})
     res = Result(table, scenario.name, alg, h, status, message, events, log,
                  {c: units.get(c, "") for c in wanted}, t_end, _time.perf_counter() - started, n_steps, notes)
     if output is not None:
