@@ -67,7 +67,8 @@ class Master:
         self._get_cart = self.cart.getter(self.cart_outputs)
         self._get_motor = {role: m.getter(list(MOTOR_OUTPUTS)) for role, m in self.motors.items()}
         self.t = 0.0
-        self.signals: dict[str, float] = {}
+        #: the values of columns() at the last exchange (what run() records)
+        self.row: list[float] = []
         self.motor_out = {role: dict.fromkeys(MOTOR_OUTPUTS, 0.0) for role in self.motors}
         self.motor_in: dict[str, dict] = {}
         self.inputs: dict[str, float] = {}
@@ -76,6 +77,9 @@ class Master:
         self._set_cart = self.cart.real_setter(list(CART_INPUTS))
         self._set_w = {role: m.real_setter(["w"]) for role, m in self.motors.items()}
         self._direction_set: dict[str, int] = {}
+        drives = scenario.drives()
+        self._roles = [role for role in DRIVES if role in drives]  # in the order of columns()
+        self._out_names = {role: MOTOR_OUTPUTS if drives[role].is_motor else ("M",) for role in self._roles}
 
     def _open(self, path: Path, name: str) -> Instance:
         inst = Instance(path, name, self.log)
@@ -149,13 +153,16 @@ class Master:
 
     def exchange(self) -> list:
         """Read the cart at self.t, fire the schedule, connect; returns the events fired."""
-        cart_out = dict(zip(self.cart_outputs, self._get_cart()))
-        signals = {"time": self.t, **cart_out}
-        for role, out in self.motor_out.items():
-            signals.update({f"{role}.{k}": v for k, v in out.items()})
-        for role, ins in self.motor_in.items():
-            signals.update({f"{role}.{k}": v for k, v in ins.items()})
-        signals.update(self.inputs)
+        cart_vals = self._get_cart()
+        cart_out = dict(zip(self.cart_outputs, cart_vals))
+        signals = None
+        if self.override is not None or self.schedule.waits_on_condition():
+            signals = {"time": self.t, **cart_out}
+            for role, out in self.motor_out.items():
+                signals.update({f"{role}.{k}": v for k, v in out.items()})
+            for role, ins in self.motor_in.items():
+                signals.update({f"{role}.{k}": v for k, v in ins.items()})
+            signals.update(self.inputs)
         events = self.schedule.update(self.t, signals)
         self._override = {}
         if self.override is not None:
@@ -163,16 +170,18 @@ class Master:
                 role, _, name = key.rpartition(".")
                 self._override.setdefault(role or "cart", {})[name] = value
         self._connect(cart_out)
-        self.signals = self._row(cart_out)
+        row = [self.t, *cart_vals, *[self.inputs[n] for n in CART_INPUTS]]
+        for role in self._roles:
+            ins, out = self.motor_in[role], self.motor_out[role]
+            row += [ins[n] for n in MOTOR_INPUTS]
+            row += [out[n] for n in self._out_names[role]]
+        self.row = row
         return events
 
-    def _row(self, cart_out: dict) -> dict[str, float]:
-        row = {"time": self.t, **cart_out, **self.inputs}
-        for role in DRIVES:
-            if role in self.motor_in:
-                row.update({f"{role}.{k}": float(v) for k, v in self.motor_in[role].items()})
-                row.update({f"{role}.{k}": float(v) for k, v in self.motor_out[role].items()})
-        return row
+    @property
+    def signals(self) -> dict[str, float]:
+        """The last exchange's values by column name."""
+        return dict(zip(self.columns(), self.row))
 
     def do_step(self, h: float) -> None:
         t = self.t
@@ -235,8 +244,8 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
         master = Master(scenario, fmus, h, alg, override)
         cols = master.columns()
 
-        def record(signals: dict) -> None:
-            rows.append(np.array([signals.get(c, np.nan) for c in cols]))
+        def record(row: list[float]) -> None:
+            rows.append(np.array(row, float) if len(row) == len(cols) else np.full(len(cols), np.nan))
 
         master.initialize(t_end)
         n_total = int(math.ceil(t_end / h - 1e-9))
@@ -248,7 +257,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
             on_grid = abs(master.t - k * h) <= TIME_EPS
             done = master.t >= t_end - TIME_EPS
             if (on_grid and k % every == 0) or events or done:
-                record(master.signals)
+                record(master.row)
                 last_recorded = master.t
             if done:
                 break
@@ -260,7 +269,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
                 master.do_step(t_next - master.t)
             except FMUCallError:
                 if last_recorded != master.t:
-                    record(master.signals)
+                    record(master.row)
                 raise
             n_steps += 1
             if abs(t_next - (k + 1) * h) <= TIME_EPS:

@@ -79,6 +79,10 @@ class Schedule:
                     changed = True
         return new
 
+    def waits_on_condition(self) -> bool:
+        """True while an entry that fires on a condition has not fired (it needs the outputs)."""
+        return any(e.when is not None and e.name not in self.fired for e in self.entries)
+
     def next_time(self, t: float) -> float | None:
         """The earliest time entry after t that is (or may become) due; None if there is none."""
         times = [e.at for e in self.entries if e.name not in self.fired and e.at is not None
