@@ -190,10 +190,11 @@ class Instance:
         set_real = self.fmu.setReal
 
         def put(values) -> None:
+            mark = len(self.log)
             try:
                 set_real(vrs, values)
-            except FMICallException:  # the error with the FMU's log, through call()
-                self.call("fmi2SetReal", lambda: set_real(vrs, values))
+            except FMICallException as exc:
+                raise FMUCallError(self.name, exc.function, exc.status, self.log[mark:]) from None
         return put
 
     def getter(self, names: list[str]):
@@ -208,13 +209,33 @@ class Instance:
         plan = [(idx, vrs, funcs[typ]) for typ, (idx, vrs) in groups.items()]
         out = [0.0] * len(names)
 
+        from fmpy.fmi1 import FMICallException
+
         def get():
             for idx, vrs, fn in plan:
-                vals = self.call("fmi2Get", lambda f=fn, v=vrs: f(v))
+                mark = len(self.log)
+                try:
+                    vals = fn(vrs)
+                except FMICallException as exc:
+                    raise FMUCallError(self.name, exc.function, exc.status, self.log[mark:]) from None
                 for k, x in zip(idx, vals):
                     out[k] = float(x)
             return list(out)
         return get
+
+    def stepper(self):
+        """A function (t, h) doing fmi2DoStep; a failure raises FMUCallError as call() does."""
+        from fmpy.fmi1 import FMICallException
+
+        do_step = self.fmu.doStep
+
+        def step(t: float, h: float) -> None:
+            mark = len(self.log)
+            try:
+                do_step(t, h)
+            except FMICallException as exc:
+                raise FMUCallError(self.name, exc.function, exc.status, self.log[mark:], t) from None
+        return step
 
     def close(self) -> None:
         if not self._live:

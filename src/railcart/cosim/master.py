@@ -77,6 +77,7 @@ class Master:
         self._set_cart = self.cart.real_setter(list(CART_INPUTS))
         self._set_w = {role: m.real_setter(["w"]) for role, m in self.motors.items()}
         self._direction_set: dict[str, int] = {}
+        self._steppers = [inst.stepper() for inst in (*self.motors.values(), self.cart)]
         drives = scenario.drives()
         self._roles = [role for role in DRIVES if role in drives]  # in the order of columns()
         self._out_names = {role: MOTOR_OUTPUTS if drives[role].is_motor else ("M",) for role in self._roles}
@@ -185,10 +186,8 @@ class Master:
 
     def do_step(self, h: float) -> None:
         t = self.t
-        order = [*self.motors.values(), self.cart]  # motors are stateless: the order only matters
-        for inst in order:                          # through what _connect read before
-            inst.call("fmi2DoStep", lambda i=inst: i.fmu.doStep(currentCommunicationPoint=t,
-                                                                communicationStepSize=h), t)
+        for step in self._steppers:  # motors, then the cart; the motors are stateless: the order
+            step(t, h)               # only matters through what _connect read before
         self.t = t + h
 
     def columns(self) -> list[str]:
