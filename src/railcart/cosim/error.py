@@ -16,6 +16,12 @@ every 1 ms, where Jacobi's M_coupling error is 0.0196):
     full_cycle (Kloss)    gauss-seidel   0.025       0.007    0.0002     0.00003
                           jacobi         0.078       0.022    0.0007     0.0001
 
+Remeasured on 2026-12-16 after the efficiency switch became continuous (motor.N_SMOOTH),
+every 1 ms over the whole run (``railcart error NAME --steps 1 --stop-time T``):
+paper_start_lifting gauss-seidel 0.0066 / 0.00066 / 0.00023 / 0.000026, jacobi 0.0196 /
+0.0020 / 0.00071 / 0.000096; full_cycle gauss-seidel 0.027 / 0.0072 / 0.00019 / 0.000028,
+jacobi 0.079 / 0.022 / 0.00062 / 0.000084 (M_coupling / v_cart / swing_deg / rope_length).
+
 The catalogue motors of full_cycle (Kloss's formula, started direct on line) have a
 slope dM/dw about 20 times the soft linear drive's: the torque held over a step then
 errs by more. At 1 ms the cart speed exceeds TOLERANCE in the start (at 0.44 s:
