@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
-import textwrap
 import time
 from pathlib import Path
 
@@ -73,37 +72,13 @@ def bench_compiled(h: float, t_end: float) -> tuple[float, dict]:
     return us, {"internal steps per step": stats["steps"] / n, "rejected per step": stats["rejected"] / n}
 
 
-FLOOR_SCRIPT = textwrap.dedent('''
-    from pythonfmu import Fmi2Causality, Fmi2Slave, Real
-
-
-    class Floor(Fmi2Slave):
-        """One state, one input, explicit update."""
-
-        def __init__(self, **kwargs):
-            super().__init__(**kwargs)
-            self.u = 0.0
-            self.x = 0.0
-            self.y = 0.0
-            self.register_variable(Real("u", causality=Fmi2Causality.input))
-            self.register_variable(Real("x", causality=Fmi2Causality.output))
-            self.register_variable(Real("y", causality=Fmi2Causality.output))
-
-        def do_step(self, current_time, step_size):
-            self.x += step_size * (self.u - self.x)
-            self.y = 2.0 * self.x
-            return True
-''')
-
-
 def build_fmus(dest: Path) -> dict[str, Path]:
     from pythonfmu import FmuBuilder
 
+    from railcart.bench import floor_script
     from railcart.fmi import builder
 
-    script = dest / "Floor.py"
-    script.write_text(FLOOR_SCRIPT)
-    out = {"floor": Path(FmuBuilder.build_FMU(script, dest=dest))}
+    out = {"floor": Path(FmuBuilder.build_FMU(floor_script(dest), dest=dest))}
     spec = next(s for s in builder.models() if s.name == "RailCart")
     out["railcart"] = builder.build_model(spec, dest, log=lambda *a: None)
     return out

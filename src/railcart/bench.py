@@ -56,30 +56,6 @@ TARGET_RTF = {1e-3: 25.0, 1e-2: 200.0}  # at least, full co-simulation of 30 s
 TARGET_COSIM_OVER_BASELINE = 2.0  # at most, at 10 ms
 TARGET_FLAT = 1.2  # cost per simulated second, 300 s / 10 s: at most this (flat within 20 %)
 
-FLOOR_SOURCE = '''
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-
-
-class Floor(Fmi2Slave):
-    description = "trivial FMU: x' = u, explicit Euler"
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.u = 0.0
-        self.x = 0.0
-        self.y = 0.0
-        cont = Fmi2Variability.continuous
-        self.register_variable(Real("u", causality=Fmi2Causality.input, variability=cont))
-        self.register_variable(Real("x", causality=Fmi2Causality.output, variability=cont))
-        self.register_variable(Real("y", causality=Fmi2Causality.output, variability=cont))
-
-    def do_step(self, current_time, step_size):
-        self.x += self.u * step_size
-        self.y = self.u
-        return True
-'''
-
-
 @dataclass
 class Config:
     quick: bool = False
@@ -178,15 +154,13 @@ def repo_root() -> Path | None:
 
 
 def floor_script(dest: Path) -> Path:
-    """benchmarks/floor/Floor.py of the checkout (else the same source from this module) in dest."""
+    """benchmarks/floor/Floor.py of the checkout (the floor FMU's one source), copied into dest."""
     root = repo_root()
     src = root / "benchmarks" / "floor" / "Floor.py" if root else None
-    script = dest / "Floor.py"
-    if src is not None and src.is_file():
-        shutil.copy(src, script)
-    else:
-        script.write_text(FLOOR_SOURCE)
-    return script
+    if src is None or not src.is_file():
+        raise FileNotFoundError("benchmarks/floor/Floor.py not found: run the benchmarks from the "
+                                "railcart checkout")
+    return Path(shutil.copy(src, dest / "Floor.py"))
 
 
 def prepare_fmus(tmp: Path, fmu_dir: str | Path | None, log=print) -> dict[str, Path]:
