@@ -103,7 +103,7 @@ def references(fmu_dir: Path, dest: Path = HERE, fmus: bool = True) -> None:
             outs = ["w", "direction", *outs]
         (dest / model).mkdir(parents=True, exist_ok=True)
         out = dest / model / f"{model}_ref.csv"
-        cmd = [sys.executable, "-m", "fmpy.command.cli", "simulate", str(fmu),
+        cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(fmu),
                "--input-file", str(HERE / model / f"{model}_in.csv"), *extra,
                "--output-file", str(out), "--output-variables", *outs]
         subprocess.run(cmd, check=True)
