@@ -178,7 +178,7 @@ def fmu(args) -> None:
         initial, actions = ssp_mod.input_actions(path, args.input, start, stop, step, instance)
     for item in args.set or []:
         name, _, text = item.partition("=")
-        initial[name] = _parse(text)
+        initial[name] = ssp_mod.parse_value(text)
     work = Path(args.work or tempfile.mkdtemp(prefix="railcart_ecos_")).resolve()
     folder = work / md.modelName
     shutil.rmtree(folder, ignore_errors=True)
@@ -195,16 +195,6 @@ def fmu(args) -> None:
     cols, rows = read_ecos_csv(out, prefix=False)
     write_csv(Path(args.output), cols, rows)
     print(f"wrote {args.output} ({len(rows)} rows)")
-
-
-def _parse(text: str):
-    low = text.strip().lower()
-    if low in ("true", "false"):
-        return low == "true"
-    try:
-        return int(text)
-    except ValueError:
-        return float(text)
 
 
 def main(argv=None) -> None:

@@ -56,16 +56,6 @@ def ns(seconds: float) -> int:
     return int(round(seconds * NS))
 
 
-def parse_value(text: str):
-    low = text.strip().lower()
-    if low in ("true", "false"):
-        return low == "true"
-    try:
-        return int(text)
-    except ValueError:
-        return float(text)
-
-
 class Recorder:
     """Reads inputs and outputs of every simulator through a last-value observer."""
 
@@ -132,6 +122,8 @@ def system(args) -> None:
     index = {i.name.decode(): i.index for i in execution.slave_infos()}
     refs = {n: {v.name.decode(): (v.reference, types(v.type)) for v in execution.slave_variables(i)}
             for n, i in index.items()}
+    from railcart.fmi.ssp import parse_value
+
     for item in args.set or []:
         key, _, text = item.partition("=")
         inst, _, var = key.partition(".")
@@ -217,7 +209,7 @@ def fmu(args) -> None:
         initial, actions = ssp.input_actions(args.path, args.input, start, stop, step, args.instance)
     for item in args.set or []:
         name, _, text = item.partition("=")
-        initial[name] = parse_value(text)
+        initial[name] = ssp.parse_value(text)
     for name, value in initial.items():
         if name not in by_name:
             sys.exit(f"{args.path} has no variable {name!r}")

@@ -297,6 +297,17 @@ def _as_bool(x) -> bool:
     return bool(x)
 
 
+def parse_value(text: str) -> bool | int | float:
+    """A value given on a command line (``--set name=value``): true/false, an integer, else a float."""
+    low = text.strip().lower()
+    if low in ("true", "false"):
+        return low == "true"
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
 def default_values(part: Part, fmu: Path) -> list[Value]:
     """Parameters (FMU defaults, or the part's motor preset) and the operating state of a part."""
     from railcart.physics import motor
