@@ -1,14 +1,32 @@
-"""Shared fixtures: the FMUs are built once per test session, as a user builds them."""
+"""Shared fixtures and the FMU test harness: the FMUs are built once per test session, as a user
+builds them; ``Fmu``/``Log`` drive an extracted FMU through fmpy's low-level API."""
 
 import importlib.util
 import os
 import stat
 import subprocess
+from ctypes import byref
 from pathlib import Path
 
 import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    calloc,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    free,
+)
+from fmpy.logging import addLoggerProxy
 
 from railcart.fmi import builder
+
+HERE = Path(__file__).resolve().parent
+OK, WARNING, DISCARD, ERROR, FATAL = range(5)
+CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"}  # what a native host may see: nothing of ours
 
 
 @pytest.fixture(scope="session")
@@ -46,3 +64,61 @@ def ecos_binary() -> Path:
     if missing:
         pytest.fail(f"ecos needs {', '.join(missing)}: apt-get update && apt-get install -y libtbb12")
     return exe
+
+
+# ---- the FMU harness: an extracted FMU through fmpy's low-level API ---------------------------
+class Log:
+    """fmpy callbacks that collect (status, category, message); formatted by fmpy's proxy."""
+
+    def __init__(self):
+        self.records: list[tuple[int, str, str]] = []
+
+        def logger(env, name, status, category, message):
+            self.records.append((status, (category or b"").decode(), message.decode()))
+
+        self._fn = fmi2CallbackLoggerTYPE(logger)
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = self._fn
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(self.callbacks))  # as fmpy does: formats the variadic message
+
+    def text(self, min_status: int = OK) -> str:
+        return "\n".join(m for s, _, m in self.records if s >= min_status)
+
+    def clear(self):
+        self.records.clear()
+
+
+class Fmu:
+    """An extracted FMU and its value references."""
+
+    def __init__(self, path: Path, where: Path):
+        self.path = path
+        self.md = read_model_description(str(path))
+        self.dir = extract(str(path), unzipdir=str(where))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.id = self.md.coSimulation.modelIdentifier
+
+    def slave(self, log: Log, name: str = "inst", logging_on: bool = False) -> FMU2Slave:
+        s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir, modelIdentifier=self.id, instanceName=name)
+        s.instantiate(callbacks=log.callbacks, loggingOn=logging_on)
+        return s
+
+    def initialized(self, log: Log, name: str = "inst", params: dict | None = None) -> FMU2Slave:
+        s = self.slave(log, name)
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        for k, v in (params or {}).items():
+            s.setReal([self.vr[k]], [v])
+        s.exitInitializationMode()
+        return s
+
+
+def status_of(call, *args) -> int:
+    """The FMI status of a call through fmpy (which raises for error and worse)."""
+    try:
+        call(*args)
+    except FMICallException as exc:
+        return exc.status
+    return OK

@@ -13,91 +13,31 @@ import os
 import shutil
 import subprocess
 import sys
-import textwrap
 import zipfile
-from ctypes import byref
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ecos_binary
-from fmpy import extract, read_model_description, simulate_fmu
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    calloc,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    free,
+from conftest import (
+    CLEAN_ENV,
+    ERROR,
+    FATAL,
+    HERE,
+    OK,
+    WARNING,
+    FMICallException,
+    Fmu,
+    Log,
+    ecos_binary,
+    status_of,
 )
-from fmpy.logging import addLoggerProxy
+from fmpy import read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
 
 from railcart.fmi import builder, shim
+from railcart.runtime import register_python
 
-OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 H = 0.01  # communication step, s
-CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"}  # what a native host may see: nothing of ours
-
-
-# -- helpers ------------------------------------------------------------------------------------
-
-class Log:
-    """fmpy callbacks that collect (status, category, message); formatted by fmpy's proxy."""
-
-    def __init__(self):
-        self.records: list[tuple[int, str, str]] = []
-
-        def logger(env, name, status, category, message):
-            self.records.append((status, (category or b"").decode(), message.decode()))
-
-        self._fn = fmi2CallbackLoggerTYPE(logger)
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = self._fn
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self.callbacks))  # as fmpy does: formats the variadic message
-
-    def text(self, min_status: int = OK) -> str:
-        return "\n".join(m for s, _, m in self.records if s >= min_status)
-
-    def clear(self):
-        self.records.clear()
-
-
-class Fmu:
-    """An extracted FMU and its value references."""
-
-    def __init__(self, path: Path, where: Path):
-        self.path = path
-        self.md = read_model_description(str(path))
-        self.dir = extract(str(path), unzipdir=str(where))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.id = self.md.coSimulation.modelIdentifier
-
-    def slave(self, log: Log, name: str = "inst", logging_on: bool = False) -> FMU2Slave:
-        s = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir, modelIdentifier=self.id, instanceName=name)
-        s.instantiate(callbacks=log.callbacks, loggingOn=logging_on)
-        return s
-
-    def initialized(self, log: Log, name: str = "inst", params: dict | None = None) -> FMU2Slave:
-        s = self.slave(log, name)
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-        for k, v in (params or {}).items():
-            s.setReal([self.vr[k]], [v])
-        s.exitInitializationMode()
-        return s
-
-
-def status_of(call, *args) -> int:
-    """The FMI status of a call through fmpy (which raises for error and worse)."""
-    try:
-        call(*args)
-    except FMICallException as exc:
-        return exc.status
-    return OK
 
 
 @pytest.fixture(scope="module")
@@ -130,12 +70,11 @@ def test_fmu_contains_wrapper_and_pythonfmu_binary(railcart_fmu):
         names = set(z.namelist())
         wrapper = z.read("binaries/linux64/RailCart.so")
         inner = z.read("binaries/linux64/RailCart_pythonfmu.so")
-        env = z.read("resources/build_env.json")
     assert {"binaries/linux64/RailCart.so", "binaries/linux64/RailCart_pythonfmu.so",
-            "resources/build_env.json"} <= names
+            "resources/register_python.py", "resources/requirements.txt"} <= names
+    assert "resources/build_env.json" not in names
     assert b"RailCart_pythonfmu.so" in wrapper and b"pythonfmu" in inner
     assert b"PyLogger" not in wrapper  # the wrapper is ours, not a copy of pythonfmu's binary
-    assert str(Path(np.__file__).resolve().parents[1]).encode() in env
 
 
 def test_set_rules_follow_fmi2():
@@ -159,7 +98,6 @@ def test_without_gcc_pythonfmu_binary_is_kept_with_a_warning(tmp_path):
     shim.install(entries, "M", None, tmp_path, log=messages.append, cc="no-such-compiler-railcart")
     assert entries["binaries/linux64/M.so"] == b"pythonfmu"
     assert "binaries/linux64/M_pythonfmu.so" not in entries
-    assert "resources/build_env.json" in entries
     assert len(messages) == 1 and "WARNING" in messages[0] and "fmi2Error" in messages[0]
     assert "native hosts" in messages[0]
 
@@ -302,7 +240,7 @@ def test_serialized_state_round_trip(cart, log):
     t = run(cart, s, 0.0, 4)
     state = s.getFMUstate()
     data = s.serializeFMUstate(state)
-    assert bytes(data[:4]) == b"RCS1"
+    assert bytes(data[:4]) == b"RCS2"
     run(cart, s, t, 3)
     reference = values(cart, s)
     s.freeFMUstate(state)
@@ -315,44 +253,14 @@ def test_serialized_state_round_trip(cart, log):
     s.freeInstance()
 
 
-# -- a probe model: messages with '%', logging categories, fmi2Fatal ----------------------------------
+# -- a probe model (tests/models/Probe): messages with '%', logging categories, fmi2Fatal ------------
 
-PROBE = '''
-"""Probe model for the wrapper tests."""
-
-from railcart.fmi.slave import ERROR, OK, Slave, Var
-
-
-class Probe(Slave):
-    VARIABLES = (
-        Var("u", causality="input", variability="continuous", start=0.0, unit="1"),
-        Var("k", causality="parameter", variability="tunable", initial="exact", start=1.0, unit="1"),
-        Var("y", causality="output", variability="continuous", initial="calculated", unit="1"),
-    )
-
-    def step(self, t, h):
-        if self["u"] == 1:
-            return ERROR, "load at 100% of 5%s %d%%"
-        if self["u"] == 3:
-            return OK, "event: 50% done"
-        return OK, ""
-
-    def update_outputs(self):
-        self["y"] = self["k"] * self["u"]
-
-    def do_step(self, current_time, step_size):
-        if self["u"] == 2:
-            raise RuntimeError("escaped exception")  # reaches pythonfmu: fmi2Fatal
-        return super().do_step(current_time, step_size)
-'''
 PERCENT = "load at 100% of 5%s %d%%"
 
 
 def build_probe(dest: Path) -> Path:
-    src = dest / "src" / "Probe"
-    src.mkdir(parents=True, exist_ok=True)
-    (src / "Probe.py").write_text(PROBE)
-    return builder.build_model(builder.ModelSpec("Probe", src, {}), dest, log=lambda *a: None)
+    return builder.build_model(builder.ModelSpec("Probe", HERE / "models" / "Probe", {}), dest,
+                               log=lambda *a: None)
 
 
 @pytest.fixture(scope="module")
@@ -396,33 +304,11 @@ def test_debug_messages_only_with_logging_on_and_category(probe, log):
     s.freeInstance()
 
 
-FATAL_SCRIPT = textwrap.dedent('''
-    import sys
-    sys.path.insert(0, {tests!r})
-    from test_wrapper import Fmu, Log, status_of
-    from pathlib import Path
-    log = Log()
-    fmu = Fmu(Path({fmu!r}), Path({where!r}))
-    s = fmu.initialized(log)
-    state = s.getFMUstate()
-    s.setReal([fmu.vr["u"]], [2.0])
-    print("fatal", status_of(s.doStep, 0.0, 0.01))
-    for name, call, args in [("getReal", s.getReal, ([fmu.vr["y"]],)),
-                             ("setReal", s.setReal, ([fmu.vr["u"]], [0.0])),
-                             ("setFMUstate", s.setFMUstate, (state,)),
-                             ("reset", s.reset, ()),
-                             ("doStep", s.doStep, (0.0, 0.01))]:
-        print(name, status_of(call, *args))
-    s.freeInstance()
-    print("LOG", log.text())
-    print("ALIVE")
-''')
-
-
 def test_fatal_error_leaves_a_dead_instance_that_can_be_freed(probe_fmu, tmp_path):
     """In a subprocess: a use of pythonfmu's dangling pointer would crash the test session."""
-    script = FATAL_SCRIPT.format(tests=str(Path(__file__).parent), fmu=str(probe_fmu), where=str(tmp_path))
-    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    script = HERE / "native" / "fatal_probe.py"
+    res = subprocess.run([sys.executable, str(script), str(probe_fmu), str(tmp_path)],
+                         capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout + res.stderr
     lines = dict(line.split(" ", 1) for line in res.stdout.splitlines() if " " in line)
     assert lines["fatal"] == str(FATAL)
@@ -435,84 +321,13 @@ def test_fatal_error_leaves_a_dead_instance_that_can_be_freed(probe_fmu, tmp_pat
 
 # -- native hosts -----------------------------------------------------------------------------------
 
-HOST_C = r'''
-/* Minimal native FMI 2.0 co-simulation host (no Python in it).
-   usage: host <unzipped FMU> <model identifier> <guid> <steps> <step size> [vr ...] */
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...)
-{
-    char buf[16384];
-    va_list ap;
-    (void)env, (void)name;
-    va_start(ap, message);
-    vsnprintf(buf, sizeof buf, message, ap); /* like real hosts: the message is a format */
-    va_end(ap);
-    printf("LOG %d %s %s\n", (int)status, category ? category : "-", buf);
-    fflush(stdout);
-}
-
-int main(int argc, char **argv)
-{
-    if (argc < 6) return 64;
-    char path[4096], uri[4200];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", argv[1], argv[2]);
-    snprintf(uri, sizeof uri, "file://%s/resources", argv[1]);
-    void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (h == NULL) {
-        printf("DLOPEN_FAILED %s\n", dlerror());
-        return 3;
-    }
-#define G(n) n##TYPE *n = (n##TYPE *)dlsym(h, #n)
-    G(fmi2Instantiate); G(fmi2SetupExperiment); G(fmi2EnterInitializationMode);
-    G(fmi2ExitInitializationMode); G(fmi2DoStep); G(fmi2GetReal); G(fmi2Terminate); G(fmi2FreeInstance);
-    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = fmi2Instantiate("host", fmi2CoSimulation, argv[3], uri, &cb, fmi2False, fmi2False);
-    if (c == NULL) {
-        printf("INSTANTIATE_FAILED\n");
-        return 0;
-    }
-    int n = atoi(argv[4]);
-    double dt = atof(argv[5]), t = 0.0;
-    printf("STATUS setup %d\n", (int)fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
-    printf("STATUS enter %d\n", (int)fmi2EnterInitializationMode(c));
-    printf("STATUS exit %d\n", (int)fmi2ExitInitializationMode(c));
-    for (int i = 0; i < n; i++, t += dt) {
-        fmi2Status s = fmi2DoStep(c, t, dt, fmi2True);
-        if (s != fmi2OK) {
-            printf("STATUS doStep %d\n", (int)s);
-            break;
-        }
-    }
-    for (int i = 6; i < argc; i++) {
-        fmi2ValueReference vr = (fmi2ValueReference)atol(argv[i]);
-        double v = 0.0;
-        fmi2Status s = fmi2GetReal(c, &vr, 1, &v);
-        printf("VALUE %u %.17g %d\n", vr, v, (int)s);
-    }
-    printf("STATUS terminate %d\n", (int)fmi2Terminate(c));
-    fmi2FreeInstance(c);
-    printf("DONE\n");
-    fflush(stdout);
-    return 0;
-}
-'''
-
-
 @pytest.fixture(scope="module")
 def native_host(tmp_path_factory) -> Path:
     if shutil.which("gcc") is None:
         pytest.fail("gcc is needed to compile the native test host: apt-get install -y gcc")
-    d = tmp_path_factory.mktemp("host")
-    (d / "host.c").write_text(HOST_C)
-    exe = d / "host"
-    subprocess.run(["gcc", "-O2", "-Wall", "-o", str(exe), str(d / "host.c"), f"-I{shim.fmi_headers()}",
-                    "-ldl"], check=True, capture_output=True)
+    exe = tmp_path_factory.mktemp("host") / "host"
+    subprocess.run(["gcc", "-O2", "-Wall", "-o", str(exe), str(HERE / "native" / "host.c"),
+                    f"-I{shim.fmi_headers()}", "-ldl"], check=True, capture_output=True)
     return exe
 
 
@@ -551,34 +366,41 @@ def test_native_host_runs_railcart_without_environment(native_host, railcart_fmu
             assert got[n] == (pytest.approx(expected[n], rel=1e-12, abs=1e-12), OK), n
 
 
-def test_native_host_without_libpython_gets_a_message_not_a_crash(native_host, tmp_path, monkeypatch):
-    """An FMU whose recorded libpython is gone, on a machine without that Python.
+def runtime_file(folder: Path, *, libpython: str | None = None, home: str | None = None,
+                 site=(), mode: int = 0o600) -> dict[str, str]:
+    """A runtime file (railcart.runtime.register_python) in folder/railcart; the env naming it."""
+    d = folder / "railcart"
+    d.mkdir(parents=True, exist_ok=True, mode=0o700)
+    lines = ["railcart-runtime 1"] + ([f"libpython={libpython}"] if libpython else [])
+    lines += ([f"home={home}"] if home else []) + [f"site={p}" for p in site]
+    f = d / f"python-{sys.version_info[0]}.{sys.version_info[1]}.conf"
+    f.write_text("\n".join(lines) + "\n")
+    f.chmod(mode)
+    return {**CLEAN_ENV, "XDG_CONFIG_HOME": str(folder)}
 
-    The soname fallback is pointed at a library that does not exist either (this
-    machine does have Debian's libpython3.11, which the fallback would find).
-    """
+
+def test_native_host_without_libpython_gets_a_message_not_a_crash(native_host, tmp_path, monkeypatch):
+    """The runtime file names a libpython that is gone, and the soname is not on the machine either
+    (this machine has Debian's libpython3.11, so the probe is built to look for another soname)."""
     missing = tmp_path / "gone" / "lib" / "libpython3.11.so.1.0"
-    monkeypatch.setattr(shim, "libpython", lambda: (str(missing), "libpython3.11-not-installed.so.1.0"))
+    other = "libpython3.11-not-installed.so.1.0"
+    monkeypatch.setattr(register_python, "libpython", lambda: (str(missing), other))
     fmu = build_probe(tmp_path / "build")
-    res, _ = run_native(native_host, fmu, tmp_path, 1)
+    env = runtime_file(tmp_path / "config", libpython=str(missing))
+    res, _ = run_native(native_host, fmu, tmp_path, 1, env=env)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "INSTANTIATE_FAILED" in res.stdout
     msg = next(line for line in res.stdout.splitlines() if line.startswith("LOG"))
     assert msg.startswith(f"LOG {ERROR} ")
     for part in ("no Python runtime", str(missing), "libpython3.11-not-installed.so.1.0", "Python 3.11",
-                 sys.executable, "LD_LIBRARY_PATH"):
+                 "register_python.py", "LD_LIBRARY_PATH"):
         assert part in msg, (part, msg)
 
 
-def test_native_host_without_numpy_names_module_and_build_environment(native_host, tmp_path, monkeypatch):
-    """The build environment is gone and the host's interpreter has no numpy.
-
-    The interpreter gets a home with the standard library only (PYTHONHOME, which
-    the wrapper respects) and build_env.json lists no usable site-packages.
-    """
-    env = shim.build_env()
-    monkeypatch.setattr(shim, "build_env", lambda: {**env, "site_packages": [str(tmp_path / "gone")]})
-    fmu = build_probe(tmp_path / "build")
+def test_native_host_without_numpy_names_module_and_runtime_file(native_host, railcart_fmu, tmp_path):
+    """The registered Python's home has the standard library only (PYTHONHOME, which the wrapper
+    respects) and the runtime file names no site folder: numpy is missing, and the message says
+    what to do."""
     home = tmp_path / "home"
     stdlib = Path(os.__file__).parent
     lib = home / "lib" / stdlib.name
@@ -586,34 +408,43 @@ def test_native_host_without_numpy_names_module_and_build_environment(native_hos
     for entry in stdlib.iterdir():
         if entry.name != "site-packages":
             (lib / entry.name).symlink_to(entry)
-    res, _ = run_native(native_host, fmu, tmp_path, 1, env={**CLEAN_ENV, "PYTHONHOME": str(home)})
+    env = runtime_file(tmp_path / "config", libpython=register_python.libpython()[0])
+    res, _ = run_native(native_host, railcart_fmu, tmp_path, 1, env={**env, "PYTHONHOME": str(home)})
     assert res.returncode == 0, res.stdout + res.stderr
     assert "INSTANTIATE_FAILED" in res.stdout
     text = res.stdout
     assert "numpy" in text and "not importable" in text and "No module named 'numpy'" in text
-    assert sys.prefix in text and "requirements.txt" in text
+    assert "register_python.py" in text and "requirements.txt" in text and "lists 0 site folder" in text
 
 
-def test_native_host_falls_back_to_system_libpython_and_build_site_packages(native_host, railcart_fmu,
-                                                                           tmp_path, monkeypatch):
-    """Recorded libpython gone, the system's libpython3.11 (without numpy) found by soname.
-
-    numpy/scipy then come from the build environment's site-packages (build_env.json).
-    """
-    _, soname = shim.libpython()
+def test_native_host_takes_the_system_libpython_and_the_registered_site_folders(native_host, railcart_fmu,
+                                                                               tmp_path):
+    """A runtime file that names no libpython: the system's libpython3.11 (found by soname) runs
+    the FMU, numpy and scipy come from the registered site folders, and the host hears why."""
+    _, soname = register_python.libpython()
     probe = subprocess.run(["/sbin/ldconfig", "-p"], capture_output=True, text=True).stdout
     if soname not in probe:
-        pytest.skip(f"no system {soname} on this machine (Debian: apt-get install libpython3.11)")
-    monkeypatch.setattr(shim, "libpython", lambda: (str(tmp_path / "gone" / soname), soname))
-    spec = next(m for m in builder.models() if m.name == "RailCart")
-    fmu = builder.build_model(spec, tmp_path / "build", log=lambda *a: None)
-    res, got = run_native(native_host, fmu, tmp_path, 10, OUT)
+        pytest.fail(f"no system {soname} on this machine: apt-get install -y libpython3.11")
+    env = runtime_file(tmp_path / "config", site=register_python.site_folders())
+    res, got = run_native(native_host, railcart_fmu, tmp_path, 10, OUT, env=env)
     assert res.returncode == 0, res.stdout + res.stderr
-    assert f"LOG {WARNING} logStatusWarning RailCart: the libpython recorded at build time" in res.stdout
+    assert f"names no libpython; using {soname} from the library search path" in res.stdout
     assert "DONE" in res.stdout and "STATUS exit 0" in res.stdout
     expected = reference(railcart_fmu, 10)
     for n in OUT:
         assert got[n][0] == pytest.approx(expected[n], rel=1e-12, abs=1e-12), n
+
+
+@pytest.mark.parametrize("what", ["file", "folder"])
+def test_native_host_ignores_a_runtime_file_others_can_write(native_host, railcart_fmu, tmp_path, what):
+    """A runtime file (or its folder) writable by others could name any library: it is not used."""
+    env = runtime_file(tmp_path / "config", libpython=register_python.libpython()[0],
+                       site=register_python.site_folders(), mode=0o666 if what == "file" else 0o600)
+    if what == "folder":
+        (tmp_path / "config" / "railcart").chmod(0o777)
+    res, _ = run_native(native_host, railcart_fmu, tmp_path, 1, env=env)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "is not trusted" in res.stdout and "writable by group or others" in res.stdout, res.stdout
 
 
 def test_ecos_simulates_railcart_without_environment(railcart_fmu, tmp_path):

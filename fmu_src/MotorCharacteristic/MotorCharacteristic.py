@@ -8,8 +8,8 @@ Equations: readme.md beside this file; physics in ``railcart.physics.motor``.
 
 import math
 
-from railcart.fmi.slave import ERROR, OK, WARNING, Slave, Var
 from railcart.physics import motor
+from railcart.runtime.slave import ERROR, OK, WARNING, Slave, Var
 
 
 def _interface():

@@ -9,11 +9,12 @@ import math
 
 import numpy as np
 
-from railcart.fmi.slave import DISCARD, ERROR, OK, WARNING, Slave, Var
 from railcart.physics import compiled
 from railcart.physics import parameters as par
-from railcart.physics.cart import OUTPUTS, Cart, Inputs
+from railcart.physics.cart import N_STATE, OUTPUTS, Cart, Inputs
 from railcart.physics.integrate import CartState, Stepper
+from railcart.runtime.plan import Native, function_address
+from railcart.runtime.slave import DISCARD, ERROR, OK, WARNING, Slave, SlaveError, Var
 
 #: 0: the compiled stepper (RODAS4 in C, railcart.physics.compiled), the default;
 #: 1..4: the scipy/Python reference stepper with that integrator
@@ -70,6 +71,8 @@ class RailCart(Slave):
     """Rail-guided cart with rope-suspended payload (6 DOF, Lagrangian model)."""
 
     VARIABLES = _interface()
+    NATIVE_INPUTS = ("M1", "M2", "M1st", "M2st")  # the order of compiled.CompiledStepper.u
+    NATIVE_OUTPUTS = compiled.OUTPUT_NAMES  # the order of compiled.CompiledStepper.out
     NOTES = {p.name: p.why for p in par.ALL}
     DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 20.0, "stepSize": 0.01, "tolerance": 1e-6}
     description = "Rail-guided cart with rope-suspended payload (6-DOF Lagrangian model)"
@@ -116,6 +119,7 @@ class RailCart(Slave):
         state = CartState(self.start_time, y0, [1, 1, 1], 1e-4)
         state.modes, state.y = self.cart.resolve_modes(y0, self.inputs(), state.modes)
         self.E0 = sum(self.cart.energy(state.y))
+        self._drop_native()
         self.fast = self.stepper = self.state = None
         if solver == 0:
             try:
@@ -160,6 +164,27 @@ class RailCart(Slave):
         vr = self.vr
         for name, value in out.items():
             self.values[vr[name]] = value
+
+    def native(self):
+        f = self.fast
+        if f is None:
+            return None
+        if self._attached is not None and self._attached.ctx == f._handle:
+            return self._attached
+        return Native(ctx=f._handle, step=function_address(f.lib.rc_step), update=None,
+                      message=function_address(f.lib.rc_message), inp=f.u, out=f.out)
+
+    def check_model_state(self, state):
+        try:
+            st = CartState.from_dict(state["cart"])
+            E0 = float(state["E0"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise SlaveError(f"the saved cart state is incomplete ({exc!r})") from None
+        if len(st.y) != N_STATE or not all(m in (-1, 0, 1) for m in st.modes) or len(st.modes) != 3:
+            raise SlaveError("the saved cart state has the wrong shape")
+        if not (math.isfinite(st.t) and math.isfinite(E0) and math.isfinite(st.h_next) and st.h_next > 0
+                and np.all(np.isfinite(st.y))):
+            raise SlaveError("the saved cart state has non-finite values")
 
     def model_state(self):
         st = self.fast.cart_state() if self.fast is not None else self.state

@@ -1,19 +1,23 @@
 """Build the project's FMUs with pythonfmu and complete what it leaves out.
 
 For each model folder ``fmu_src/<Model>/``:
-1. the runtime package (``railcart.physics`` and ``railcart.fmi.slave``) is
-   copied into the FMU as ``railcart_<hash>``, and the model script as
-   ``<Model>_<hash>.py``, so that FMUs of different builds never share
-   modules in one process (pythonfmu issue #228);
-2. pythonfmu builds the FMU;
+1. the model file and exactly the project modules it imports (``runtime_files``:
+   ``railcart.runtime`` and the physics it uses, with their C sources) are copied
+   into the FMU as the package ``railcart_<tag>`` (tag: hash of those files), so
+   FMUs of different builds never share modules in one process (pythonfmu issue
+   #228); the model becomes ``railcart_<tag>.models.<Model>``;
+2. pythonfmu builds the FMU from a two-line entry script ``<Model>_<tag>.py``
+   (``entry_script``; see ``railcart.runtime.loader`` for why it is thin);
 3. the model description gets units, min/max, descriptions, a complete
    ModelStructure, a DefaultExperiment and the real capability flags;
-4. documentation/index.html, resources/requirements.txt and the native
-   wrapper (``railcart.fmi.shim``) are added.
+4. documentation/index.html, resources/requirements.txt, resources/
+   register_python.py and the native wrapper (``railcart.fmi.shim``) are added.
+No path of the build machine goes into the FMU.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib.util
 import io
@@ -30,14 +34,19 @@ from xml.etree import ElementTree as ET
 from .units import UNITS
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # src/railcart
-RUNTIME_FILES = (
-    "__init__.py",
-    "fmi/__init__.py", "fmi/slave.py",
-    "physics/__init__.py", "physics/generated.py", "physics/parameters.py",
-    "physics/cart.py", "physics/integrate.py", "physics/motor.py",
-    "physics/compiled.py", "physics/cart_c/stepper.c", "physics/cart_c/generated.c",
-)
-REQUIREMENTS = "numpy>=1.24\nscipy>=1.10\n"
+#: files a bundled module needs besides its own source (relative to PACKAGE_DIR)
+DATA_FILES = {
+    "physics/compiled.py": ("physics/cart_c/stepper.c", "physics/cart_c/generated.c"),
+    "physics/motor_native.py": ("physics/motor_c/motor.c",),
+    "runtime/slave.py": ("runtime/plan.h",),
+}
+#: always bundled: how the FMU's code enters the host (railcart.runtime.loader)
+ALWAYS = ("__init__.py", "runtime/__init__.py", "runtime/loader.py")
+REGISTER_SCRIPT = PACKAGE_DIR / "runtime" / "register_python.py"
+REQUIREMENTS = {
+    "RailCart": "numpy>=1.24\nscipy>=1.10  # only for solver = 1..4 and without a C compiler\n",
+}
+DEFAULT_REQUIREMENTS = "numpy>=1.24\n"
 
 
 @dataclass(frozen=True)
@@ -45,6 +54,10 @@ class ModelSpec:
     name: str
     folder: Path
     default_experiment: dict
+
+    @property
+    def script(self) -> Path:
+        return self.folder / f"{self.name}.py"
 
 
 def repo_root() -> Path:
@@ -65,55 +78,111 @@ def models(root: Path | None = None) -> list[ModelSpec]:
     return out
 
 
-def runtime_hash() -> str:
+# -- what a model carries -----------------------------------------------------------------------
+def _module_file(name: str) -> str | None:
+    """railcart.a.b -> 'a/b.py' or 'a/b/__init__.py' (relative to PACKAGE_DIR), None if absent."""
+    parts = name.split(".")[1:]
+    if not parts:
+        return "__init__.py"
+    base = PACKAGE_DIR.joinpath(*parts)
+    if base.with_suffix(".py").is_file():
+        return "/".join(parts) + ".py"
+    if (base / "__init__.py").is_file():
+        return "/".join(parts) + "/__init__.py"
+    return None
+
+
+def _imports(source: str, module: str, is_package: bool) -> set[str]:
+    """Names of the railcart modules a source imports (also inside functions)."""
+    out = set()
+    package = module if is_package else module.rpartition(".")[0]
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name.split(".")[0] == "railcart")
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[:len(base) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if target.split(".")[0] != "railcart":
+                continue
+            out.add(target)
+            out.update(f"{target}.{a.name}" for a in node.names)  # kept if it is a module
+    return out
+
+
+def runtime_files(spec: ModelSpec) -> list[str]:
+    """The files of src/railcart a model's FMU carries: what its script imports, transitively."""
+    files = set(ALWAYS)
+    todo = list(_imports(spec.script.read_text(), "railcart.models." + spec.name, False))
+    seen = set()
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        rel = _module_file(name)
+        if rel is None:
+            continue
+        parts = name.split(".")
+        for i in range(1, len(parts)):  # parent packages
+            if (init := _module_file(".".join(parts[:i]))) is not None:
+                files.add(init)
+        files.add(rel)
+        files.update(DATA_FILES.get(rel, ()))
+        todo.extend(_imports((PACKAGE_DIR / rel).read_text(), name, rel.endswith("__init__.py")))
+    return sorted(f for f in files if (PACKAGE_DIR / f).is_file())
+
+
+def runtime_hash(spec: ModelSpec) -> str:
     h = hashlib.sha1()
-    for rel in RUNTIME_FILES:
-        p = PACKAGE_DIR / rel
-        if p.exists():
-            h.update(rel.encode())
-            h.update(p.read_bytes())
+    for rel in runtime_files(spec):
+        h.update(rel.encode())
+        h.update((PACKAGE_DIR / rel).read_bytes())
+    h.update(spec.script.read_bytes())
     return h.hexdigest()[:10]
 
 
-def _vendor(staging: Path, tag: str) -> Path:
+_IMPORT_NAME = re.compile(r"\b(from|import)(\s+)railcart(?=[.\s])")
+
+
+def _retag(text: str, tag: str) -> str:
+    """Absolute imports of railcart become imports of railcart_<tag>."""
+    return _IMPORT_NAME.sub(lambda m: f"{m.group(1)}{m.group(2)}railcart_{tag}", text)
+
+
+def _vendor(spec: ModelSpec, staging: Path, tag: str) -> Path:
     pkg = staging / f"railcart_{tag}"
-    for rel in RUNTIME_FILES:
+    for rel in runtime_files(spec):
         src = PACKAGE_DIR / rel
-        if not src.exists():
-            continue
         dst = pkg / rel
         dst.parent.mkdir(parents=True, exist_ok=True)
-        text = src.read_text()
         if rel == "__init__.py":
-            text = '"""Runtime copy of railcart bundled in an FMU."""\n'
-        dst.write_text(text)
+            dst.write_text(f'"""Runtime copy of railcart bundled in the {spec.name} FMU."""\n')
+        elif rel.endswith(".py"):
+            dst.write_text(_retag(src.read_text(), tag))
+        else:
+            shutil.copyfile(src, dst)
+    models = pkg / "models"
+    models.mkdir(exist_ok=True)
+    (models / "__init__.py").write_text('"""The model of this FMU (fmu_src/<Model>/<Model>.py)."""\n')
+    (models / f"{spec.name}.py").write_text(_retag(spec.script.read_text(), tag))
     return pkg
 
 
+def entry_script(model: str, tag: str) -> str:
+    """The script pythonfmu imports (and runs again at each fmi2Instantiate)."""
+    return (f'"""Entry of the {model} FMU for pythonfmu, generated by railcart build: the model is '
+            f'railcart_{tag}/models/{model}.py;\nhow it is loaded: railcart_{tag}/runtime/loader.py."""\n'
+            f"from railcart_{tag}.runtime.loader import model_class as _model_class\n\n"
+            f"{model} = _model_class({model!r}, globals())\n")
+
+
 def _script(spec: ModelSpec, staging: Path, tag: str) -> Path:
-    import ast
-
-    from . import shim
-
-    text = (spec.folder / f"{spec.name}.py").read_text()
-    text = re.sub(r"\brailcart\.", f"railcart_{tag}.", text)
-    # before the model's imports (after its docstring and __future__ imports): drops stale copies
-    # of railcart_<tag> from sys.modules, finds numpy/scipy of the build environment in hosts
-    # that embed the base interpreter (see shim.script_preamble)
-    body = ast.parse(text).body
-    first = next((node for i, node in enumerate(body)
-                  if not (i == 0 and isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant)
-                          and isinstance(node.value.value, str))
-                  and not (isinstance(node, ast.ImportFrom) and node.module == "__future__")), None)
-    lines = text.splitlines(keepends=True)
-    if first is None:
-        at = len(lines)
-    else:
-        at = min([first.lineno] + [d.lineno for d in getattr(first, "decorator_list", [])]) - 1
-    preamble = shim.script_preamble(spec.name, f"railcart_{tag}")
-    text = "".join(lines[:at]) + preamble + "\n" + "".join(lines[at:])
     target = staging / f"{spec.name}_{tag}.py"
-    target.write_text(text)
+    target.write_text(entry_script(spec.name, tag))
     return target
 
 
@@ -210,52 +279,86 @@ def complete_model_description(xml: bytes, cls, default_experiment: dict) -> byt
     return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
 
 
+def _compile_native(pkg: Path, log) -> None:
+    """The compiled libraries of the bundled physics, beside their sources in the FMU."""
+    if (pkg / "physics" / "compiled.py").is_file():
+        from ..physics import compiled
+
+        compiled.build_into(pkg / "physics" / "cart_c", log=log)
+    if (pkg / "physics" / "motor_native.py").is_file():
+        from ..physics import motor_native
+
+        motor_native.build_into(pkg / "physics" / "motor_c", log=log)
+
+
 def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=print) -> Path:
     """Build one FMU into dest/<Model>.fmu."""
     from pythonfmu import FmuBuilder
 
     from . import docs, shim
 
-    tag = runtime_hash()
+    tag = runtime_hash(spec)
     dest.mkdir(parents=True, exist_ok=True)
+    log(f"{spec.name}: bundling {len(runtime_files(spec))} runtime files as railcart_{tag}")
     with tempfile.TemporaryDirectory(prefix="railcart_build_") as tmp:
         staging = Path(tmp) / "staging"
         staging.mkdir()
-        pkg = _vendor(staging, tag)
-        from ..physics import compiled  # the compiled stepper's library, beside its C sources
-
-        compiled.build_into(pkg / "physics" / "cart_c", log=log)
+        pkg = _vendor(spec, staging, tag)
+        _compile_native(pkg, log)
         script = _script(spec, staging, tag)
-        cls = _load_class(script, spec.name)
-        raw = FmuBuilder.build_FMU(script, dest=Path(tmp) / "raw", project_files=[pkg])
+
+        def ours(m: str) -> bool:
+            return m == script.stem or m.split(".")[0] == f"railcart_{tag}"
+
+        # an FMU of this very build may be loaded in this process: its modules step aside
+        stashed = {m: sys.modules.pop(m) for m in [m for m in sys.modules if ours(m)]}
+        try:
+            cls = _load_class(script, spec.name)
+            log(f"{spec.name}: pythonfmu builds the FMU")
+            raw = FmuBuilder.build_FMU(script, dest=Path(tmp) / "raw", project_files=[pkg])
+        finally:
+            # the staging folder is deleted: forget the modules imported from it
+            for name in [m for m in sys.modules if ours(m)]:
+                del sys.modules[name]
+            sys.modules.update(stashed)
         fmu = dest / f"{spec.name}.fmu"
         with zipfile.ZipFile(raw) as zin:
             entries = {i.filename: zin.read(i.filename) for i in zin.infolist()}
         entries["modelDescription.xml"] = complete_model_description(
             entries["modelDescription.xml"], cls, getattr(cls, "DEFAULT_EXPERIMENT", {}))
-        entries["resources/requirements.txt"] = REQUIREMENTS.encode()
+        entries["resources/requirements.txt"] = REQUIREMENTS.get(spec.name, DEFAULT_REQUIREMENTS).encode()
+        entries["resources/register_python.py"] = REGISTER_SCRIPT.read_bytes()
         entries["documentation/index.html"] = docs.model_html(spec, cls).encode()
         for name in [n for n in entries if n.startswith("binaries/win64/")]:
             del entries[name]  # the native wrapper is built for linux64 only
+        log(f"{spec.name}: compiling the native wrapper")
         shim.install(entries, spec.name, cls, Path(tmp), log=log)
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zout:
             for name, data in sorted(entries.items()):
                 zout.writestr(name, data)
         fmu.write_bytes(buf.getvalue())
-        # the staging folder is deleted: forget the modules imported from it
-        for name in [m for m in sys.modules if m == script.stem or m.split(".")[0] == f"railcart_{tag}"]:
-            del sys.modules[name]
     log(f"built {fmu}")
     return fmu
 
 
-def build_all(dest: Path | None = None, log=print) -> list[Path]:
+def build_all(dest: Path | None = None, log=print, register: bool = True) -> list[Path]:
+    """Every FMU of fmu_src/ and the SSP into dest (default build/ of the checkout).
+
+    register: also record this Python as the runtime of railcart FMUs in native hosts
+    (``railcart.runtime.register_python``; the user's file, not part of any FMU).
+    """
     root = repo_root()
     dest = dest or root / "build"
     from . import ssp  # the cart system as build/RailCartSystem.ssp (railcart.fmi.ssp)
 
-    return ssp.add_to_build([build_model(spec, dest, log=log) for spec in models(root)], dest, log=log)
+    fmus = ssp.add_to_build([build_model(spec, dest, log=log) for spec in models(root)], dest, log=log)
+    if register:
+        from ..runtime import register_python
+
+        path, note = register_python.register()
+        log(f"registered this Python for railcart FMUs in native hosts: {path}{note}")
+    return fmus
 
 
 def clean(dest: Path) -> None:

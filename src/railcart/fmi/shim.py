@@ -1,31 +1,29 @@
 """Native wrapper around pythonfmu's binary (linux64). See wrapper.c.
 
 ``install`` compiles ``wrapper.c`` for one model with a generated header (model
-identifier, GUID, inner library name, the building interpreter's libpython and
-the variable table with the fmi2Set* rules), renames pythonfmu's
+identifier, GUID, inner library name, the soname of libpython of the building
+interpreter's version, the variable table with the fmi2Set* rules and ranges,
+the value reference of the hidden ``_plan``), renames pythonfmu's
 ``binaries/linux64/<model>.so`` to ``<model>_pythonfmu.so`` and puts the
-wrapper in its place. It also writes ``resources/build_env.json``: the build
-environment's site-packages, which the model script (``script_preamble``)
-appends to ``sys.path`` when numpy or scipy is not importable otherwise (hosts
-that embed the base interpreter, e.g. ``ecos``).
+wrapper in its place. No path of the build machine is compiled in: in a host
+without Python the wrapper takes the libpython named in the user's runtime file
+(``railcart.runtime.register_python``), else the soname from the library
+search path.
 """
 
 from __future__ import annotations
 
-import json
+import math
 import platform
 import shutil
-import site
 import subprocess
-import sys
 import sysconfig
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 WRAPPER_SOURCE = Path(__file__).with_name("wrapper.c")
-ENV_RESOURCE = "build_env.json"
-NEEDED_MODULES = ("numpy", "scipy")
+PLAN_HEADER = Path(__file__).resolve().parents[1] / "runtime" / "plan.h"
 _TYPE_CODE = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}
 # fmi2Set* allowed: bit 1 instantiated, 2 initialization mode, 4 step mode
 SET_INSTANTIATED, SET_INIT, SET_STEP = 1, 2, 4
@@ -42,6 +40,8 @@ class Row:
     variability: str
     initial: str | None
     settable: int
+    min: float = -math.inf
+    max: float = math.inf
 
 
 def default_initial(causality: str, variability: str) -> str | None:
@@ -95,7 +95,9 @@ def variable_table(cls, model_description: bytes) -> list[Row]:
                              "model description")
         initial = var.initial or default_initial(var.causality, var.variability)
         rows.append(Row(vr, var.name, var.type, var.causality, var.variability, initial,
-                        settable(var.causality, var.variability, initial)))
+                        settable(var.causality, var.variability, initial),
+                        -math.inf if var.min is None else float(var.min),
+                        math.inf if var.max is None else float(var.max)))
     return rows
 
 
@@ -113,147 +115,57 @@ def c_string(text: str) -> str:
     return '"' + "".join(out) + '"'
 
 
-def libpython() -> tuple[str, str]:
-    """(absolute path, soname) of the building interpreter's shared libpython."""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
-    if not soname.endswith(".so") and ".so." not in soname:
-        soname = f"libpython{sysconfig.get_python_version()}.so.1.0"
-    return str(Path(libdir) / soname), soname
+def _c_double(x: float) -> str:
+    if math.isinf(x):
+        return "-INFINITY" if x < 0 else "INFINITY"
+    return repr(float(x))
 
 
-def python_home() -> str:
-    """sys.base_prefix when it holds the standard library (the home of an embedded interpreter)."""
-    stdlib = Path(sysconfig.get_path("stdlib"))
-    base = Path(sys.base_prefix)
-    return str(base) if (stdlib / "os.py").is_file() and base in stdlib.parents else ""
+def fnv1a64(data: bytes) -> int:
+    """FNV-1a, 64 bit (as rc_fnv1a in wrapper.c): integrity of the entry script and saved states."""
+    h = 0xCBF29CE484222325
+    for b in data:
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
 
 
-def build_env() -> dict:
-    """Where the packages the FMU needs live in the environment that builds it."""
-    paths = []
-    for mod in NEEDED_MODULES:
-        try:
-            module = __import__(mod)
-            paths.append(str(Path(module.__file__).resolve().parents[1]))
-        except ImportError:
-            pass
-    paths += site.getsitepackages()
-    if site.ENABLE_USER_SITE:
-        paths.append(site.getusersitepackages())
-    unique = [p for i, p in enumerate(paths) if p not in paths[:i] and Path(p).is_dir()]
-    return {
-        "python": sys.executable,
-        "prefix": sys.prefix,
-        "version": platform.python_version(),
-        "version_info": list(sys.version_info[:2]),
-        "site_packages": unique,
-        "modules": list(NEEDED_MODULES),
-        "libpython": libpython()[0],
-    }
-
-
-def script_preamble(model: str, runtime: str) -> str:
-    """Code put at the top of the model script, before the model's imports.
-
-    1. Drops modules of the bundled runtime package ``runtime`` (railcart_<tag>)
-       whose files are gone (left by an FMU whose folder was deleted, e.g. by
-       fmpy.simulate_fmu, or by a build), so they are imported from this FMU.
-    2. Finds numpy/scipy: only when one is not importable otherwise, appends the
-       build environment's site-packages (resources/build_env.json) to sys.path;
-       raises an ImportError naming the module and the build environment when it
-       stays missing.
-    """
-    return f'''
-def _railcart_prepare():  # generated by railcart.fmi.shim
-    import importlib
-    import json
-    import os
-    import sys
-
-    runtime = {runtime!r}
-    stale = [name for name, module in list(sys.modules.items())
-             if (name == runtime or name.startswith(runtime + "."))
-             and getattr(module, "__file__", None) and not os.path.exists(module.__file__)]
-    for name in stale:
-        del sys.modules[name]
-    if stale:
-        importlib.invalidate_caches()
-
-    def missing():
-        out = []
-        for name in {NEEDED_MODULES!r}:
-            try:
-                importlib.import_module(name)
-            except ImportError as exc:
-                lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-                out.append((name, lines[-1] if lines else repr(exc)))
-        return out
-
-    if not missing():
-        return
-    try:
-        here = os.path.dirname(os.path.abspath(__file__))
-        with open(os.path.join(here, {ENV_RESOURCE!r}), encoding="utf-8") as f:
-            env = json.load(f)
-    except (OSError, ValueError, NameError):
-        env = {{}}
-    built = "%s (Python %s, site-packages %s)" % (
-        env.get("prefix", "?"), env.get("version", "?"), os.pathsep.join(env.get("site_packages", [])) or "?")
-    note = ""
-    if list(env.get("version_info", [])) == list(sys.version_info[:2]):
-        for path in env.get("site_packages", []):
-            if os.path.isdir(path) and path not in sys.path:
-                sys.path.append(path)
-        importlib.invalidate_caches()
-    elif env:
-        note = "; its packages were not used because this interpreter is Python %d.%d" % sys.version_info[:2]
-    still = missing()
-    if still:
-        names = ", ".join(name for name, _ in still)
-        raise ImportError(
-            "{model} FMU: Python module(s) %s not importable (%s) in the interpreter running the FMU "
-            "(Python %s, prefix %s). The FMU was built from the environment %s%s. Install the packages of "
-            "resources/requirements.txt into this interpreter, or recreate that environment."
-            % (names, still[0][1], sys.version.split()[0], sys.prefix, built, note))
-
-
-_railcart_prepare()
-del _railcart_prepare
-'''
-
-
-def config_header(model: str, guid: str, inner: str, rows: list[Row], *, libpython_path: str,
-                  soname: str, build_python: str, python_home: str = "") -> str:
-    """The generated C header the wrapper is compiled with."""
+def config_header(model: str, guid: str, inner: str, rows: list[Row], *, soname: str,
+                  plan_vr: int, entry_module: str, entry_script: bytes) -> str:
+    """The generated C header the wrapper is compiled with (no path of the build machine)."""
     nvr = max(r.vr for r in rows) + 1
     by_vr = {r.vr: r for r in rows}
-    types, sets, names, kinds = [], [], [], []
+    types, sets, names, kinds, lo, hi = [], [], [], [], [], []
     for vr in range(nvr):
         r = by_vr.get(vr)
         if r is None:
             types.append("0"), sets.append("0"), names.append('""'), kinds.append('""')
+            lo.append("-INFINITY"), hi.append("INFINITY")
             continue
         types.append(f"'{_TYPE_CODE[r.type]}'")
         sets.append(str(r.settable))
         names.append(c_string(r.name))
         kind = f"{r.causality}, {r.variability}" + (f", initial={r.initial}" if r.initial else "")
         kinds.append(c_string(kind))
+        lo.append(_c_double(r.min))
+        hi.append(_c_double(r.max))
     lines = [
         "/* generated by railcart.fmi.shim: do not edit */",
         f"#define RC_MODEL_IDENTIFIER {c_string(model)}",
         f"#define RC_GUID {c_string(guid)}",
         f"#define RC_INNER_LIBRARY {c_string(inner)}",
-        f"#define RC_LIBPYTHON_PATH {c_string(libpython_path)}",
         f"#define RC_LIBPYTHON_SONAME {c_string(soname)}",
-        f"#define RC_PYTHON_HOME {c_string(python_home)}",
         f"#define RC_PYTHON_VERSION {c_string(sysconfig.get_python_version())}",
-        f"#define RC_BUILD_PYTHON {c_string(build_python)}",
+        f"#define RC_BUILD_PYTHON {c_string('CPython ' + platform.python_version())}",
         f"#define RC_NVR {nvr}u",
+        f"#define RC_PLAN_VR {plan_vr}u",
+        f"#define RC_ENTRY_MODULE {c_string(entry_module)}",
+        f"#define RC_ENTRY_HASH {fnv1a64(entry_script):#x}ull",
         "static const unsigned char rc_var_type[RC_NVR] = {" + ", ".join(types) + "};",
         "static const unsigned char rc_var_set[RC_NVR] = {" + ", ".join(sets) + "};",
         "static const char *const rc_var_name[RC_NVR] = {" + ", ".join(names) + "};",
         "static const char *const rc_var_kind[RC_NVR] = {" + ", ".join(kinds) + "};",
+        "static const double rc_var_min[RC_NVR] = {" + ", ".join(lo) + "};",
+        "static const double rc_var_max[RC_NVR] = {" + ", ".join(hi) + "};",
         "",
     ]
     return "\n".join(lines)
@@ -267,51 +179,52 @@ def fmi_headers() -> Path:
 
 
 def compile_wrapper(header: str, out: Path, workdir: Path, cc: str = "gcc") -> Path:
-    """Compile wrapper.c with the given configuration header into the shared library out."""
+    """Compile wrapper.c with the given configuration header into the shared library out.
+
+    Compiled in workdir from copies, with relative names: no path of this machine ends up
+    in the library (not even the source file's name in its symbol table).
+    """
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    cfg = workdir / "railcart_wrapper_config.h"
-    cfg.write_text(header)
+    (workdir / "railcart_wrapper_config.h").write_text(header)
+    shutil.copyfile(WRAPPER_SOURCE, workdir / "wrapper.c")
+    shutil.copyfile(PLAN_HEADER, workdir / "plan.h")
+    for name in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
+        shutil.copyfile(fmi_headers() / name, workdir / name)
     cmd = [cc, "-O2", "-shared", "-fPIC", "-Wall", "-Wextra", "-fvisibility=hidden", "-Wl,-Bsymbolic",
-           "-Wl,-z,nodelete",
-           f"-I{fmi_headers()}", f'-DRC_CONFIG_HEADER="{cfg}"', "-o", str(out), str(WRAPPER_SOURCE),
-           "-ldl", "-lpthread", "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True)
+           "-Wl,-z,nodelete", "-I.", '-DRC_CONFIG_HEADER="railcart_wrapper_config.h"',
+           "-o", str(Path(out).resolve()), "wrapper.c", "-ldl", "-lpthread", "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=workdir)
     if res.returncode != 0:
         raise RuntimeError(f"compiling the native wrapper failed:\n{' '.join(cmd)}\n{res.stderr}")
     return Path(out)
 
 
 def install(entries: dict, model: str, cls, tmp, log=print, *, cc: str = "gcc",
-            libpython_path: str | None = None, soname: str | None = None) -> None:
+            soname: str | None = None) -> None:
     """Replace binaries/linux64/<model>.so by the wrapper; keep pythonfmu's inside.
 
-    libpython_path/soname override what is recorded (tests); cc is the C compiler.
+    soname overrides the libpython looked up in native hosts (tests); cc is the C compiler.
     """
-    env = build_env()
-    entries[f"resources/{ENV_RESOURCE}"] = (json.dumps(env, indent=2) + "\n").encode()
     so = f"binaries/linux64/{model}.so"
     if so not in entries:
         raise FileNotFoundError(f"{so} not in the FMU built by pythonfmu")
     if shutil.which(cc) is None:
         log(f"WARNING: {cc} not found: {model}.fmu keeps pythonfmu's plain binary. Lost: fmi2Error "
             "statuses (errors come back as fmi2Discard or fmi2Fatal), error messages when logging is off, "
-            "the FMI state machine and fmi2Set* checks, and running in native hosts (e.g. ecos segfaults). "
-            "Install gcc (apt-get install gcc) and rebuild.")
+            "the FMI state machine and fmi2Set* checks, the native hot path, checks of the resource "
+            "location (pythonfmu crashes the host on an unusual one) and running in native hosts (e.g. "
+            "ecos segfaults). Install gcc (apt-get install gcc) and rebuild.")
         return
-    default_path, default_soname = libpython()
-    libpython_path = libpython_path or default_path
-    soname = soname or default_soname
-    if not Path(libpython_path).exists():
-        log(f"WARNING: {libpython_path} (libpython of {sys.executable}) does not exist: {model}.fmu will run "
-            f"in Python processes, in native hosts only if {soname} is on the library search path")
+    from ..runtime.register_python import libpython
+
+    soname = soname or libpython()[1]
     guid = ET.fromstring(entries["modelDescription.xml"]).get("guid")
     inner = f"{model}_pythonfmu.so"
     rows = variable_table(cls, entries["modelDescription.xml"])
-    header = config_header(model, guid, inner, rows, libpython_path=libpython_path, soname=soname,
-                           python_home=python_home(),
-                           build_python=f"{sys.executable} (Python {platform.python_version()}, "
-                                        f"prefix {sys.prefix})")
+    entry = entries["resources/slavemodule.txt"].decode().strip()
+    header = config_header(model, guid, inner, rows, soname=soname, plan_vr=len(cls.VARIABLES) + 1,
+                           entry_module=entry, entry_script=entries[f"resources/{entry}.py"])
     work = Path(tmp) / "wrapper"
     out = compile_wrapper(header, work / f"{model}.so", work, cc)
     entries[f"binaries/linux64/{inner}"] = entries[so]
