@@ -4,13 +4,14 @@ The C sources are in ``cart_c/``: ``generated.c`` (printed from the sympy
 derivation by ``python -m railcart.physics.derivation``) and ``stepper.c``
 (friction modes, events and the RODAS4 integrator; see its header comment).
 The library ``railcart_cart_<hash>.so`` (hash of the sources and flags) is
-looked up, in this order:
-
-1. beside the sources, in ``cart_c/`` (``railcart build`` puts one there, in
-   the FMU's ``resources/railcart_<tag>/physics/cart_c/``);
-2. in the cache folder: ``$RAILCART_CACHE_DIR``, else
-   ``$XDG_CACHE_HOME/railcart``, else ``~/.cache/railcart``; it is compiled
-   there with ``$CC`` (default gcc) on first use.
+compiled and loaded by ``railcart.physics.native``: beside the sources, in
+``cart_c/`` (``railcart build`` puts one there, in the FMU's
+``resources/railcart_<tag>/physics/cart_c/``), else from or into a cache folder
+owned by the current user that group and others cannot write
+(``$RAILCART_CACHE_DIR``, else ``$XDG_CACHE_HOME/railcart``, else
+``~/.cache/railcart``, else ``<tempdir>/railcart-<uid>``), compiled there with
+``$CC`` (default gcc) on first use. A folder or file the trust rule refuses is
+named in a warning.
 
 Without a compiler the stepper is unavailable: ``load()`` returns None, logs
 a warning once, and callers fall back to the scipy reference (Radau).
@@ -19,16 +20,12 @@ a warning once, and callers fall back to the scipy reference (Radau).
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import logging
-import os
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from . import native
 from .cart import I_V, N_STATE, STUCK, Cart, Inputs
 from .integrate import CartState, StepResult, nominal_scales
 
@@ -36,7 +33,7 @@ log = logging.getLogger("railcart")
 
 SOURCE_DIR = Path(__file__).with_name("cart_c")
 SOURCES = ("stepper.c", "generated.c")
-CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-math-errno")
+CFLAGS = native.CFLAGS
 
 # array layouts, as in stepper.c (checked against rc_layout at load)
 C_LEN, S_LEN, U_LEN, N_OUT = 39, 21, 4, 36
@@ -49,52 +46,31 @@ _lib = None
 _reason: str | None = None
 
 
+def library() -> native.Library:
+    """The stepper's native library (stepper.c includes generated.c)."""
+    return native.Library("railcart_cart", SOURCE_DIR, SOURCES, compile=("stepper.c",), cflags=CFLAGS)
+
+
 def source_hash() -> str:
     """Hash of the C sources and compiler flags (names the library)."""
-    h = hashlib.sha1()
-    for name in SOURCES:
-        h.update(name.encode())
-        h.update((SOURCE_DIR / name).read_bytes())
-    h.update(" ".join(CFLAGS).encode())
-    return h.hexdigest()[:12]
+    return library().source_hash()
 
 
 def library_name() -> str:
-    return f"railcart_cart_{source_hash()}.so"
+    return library().name()
 
 
 def cache_dir() -> Path:
-    """Folder where the library is compiled on first use."""
-    if os.environ.get("RAILCART_CACHE_DIR"):
-        return Path(os.environ["RAILCART_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "railcart"
+    """Folder where the library is compiled on first use (native.cache_dir)."""
+    return native.cache_dir()
 
 
 def compile_library(dest: Path, cc: str | None = None) -> Path:
-    """Compile the C sources into dest/railcart_cart_<hash>.so; returns its path.
+    """Compile the C sources into dest/railcart_cart_<hash>.so (atomically); returns its path.
 
     Raises RuntimeError with the compiler's message when that fails.
     """
-    cc = cc or os.environ.get("CC") or "gcc"
-    if shutil.which(cc) is None:
-        raise RuntimeError(f"no C compiler {cc!r} on PATH")
-    dest = Path(dest)
-    dest.mkdir(parents=True, exist_ok=True)
-    target = dest / library_name()
-    fd, tmp = tempfile.mkstemp(prefix=".railcart_cart_", suffix=".so", dir=dest)
-    os.close(fd)
-    try:
-        cmd = [cc, *CFLAGS, "-o", tmp, str(SOURCE_DIR / "stepper.c"), "-lm"]
-        res = subprocess.run(cmd, capture_output=True, text=True)
-        if res.returncode != 0:
-            raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr.strip()}")
-        os.chmod(tmp, 0o755)
-        os.replace(tmp, target)  # atomic: concurrent builders never see half a file
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return target
+    return library().compile_into(Path(dest), cc)
 
 
 def build_into(folder: Path, log=print) -> Path | None:
@@ -161,24 +137,11 @@ def load(quiet: bool = False) -> ctypes.CDLL | None:
     global _lib, _reason
     if _lib is not None or _reason is not None:
         return _lib
-    name = library_name()
-    errors = []
-    for folder in (SOURCE_DIR, cache_dir()):
-        path = folder / name
-        if path.is_file():
-            try:
-                _lib = _configure(ctypes.CDLL(str(path)))
-                return _lib
-            except (OSError, RuntimeError, AttributeError) as exc:
-                errors.append(f"{path}: {exc}")
-    for folder in (cache_dir(), Path(tempfile.gettempdir()) / f"railcart-{os.getuid()}"):
-        try:
-            path = compile_library(folder)
-            _lib = _configure(ctypes.CDLL(str(path)))
-            return _lib
-        except (OSError, RuntimeError, AttributeError) as exc:
-            errors.append(str(exc))
-    _reason = "compiled stepper unavailable: " + "; ".join(errors)
+    lib, why = library().load(_configure)
+    if lib is not None:
+        _lib = lib
+        return _lib
+    _reason = "compiled stepper unavailable: " + why
     if not quiet:
         log.warning("%s; falling back to the scipy reference stepper", _reason)
     return None
