@@ -224,12 +224,15 @@ def test_library_beside_the_sources_is_used_first(env, caplog):
     assert lib is not None and lib.railcart_path == str(so)
 
 
-def test_group_writable_library_beside_the_sources_is_refused(env, planted_so, caplog):
-    so = _plant(planted_so, env.source, 0o775)
+def test_group_writable_library_beside_the_sources_is_used(env, caplog):
+    """Beside its sources is the FMU's own folder, where the host unzipped it: a umask of 002 leaves
+    the file group-writable, and that is the host's choice, not a foreign plant."""
+    so = compiled.compile_library(env.source, cc="gcc")
+    os.chmod(so, 0o775)
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        assert compiled.load(quiet=True) is None
-    assert not env.marker.exists(), "the planted library was loaded"
-    _refused(caplog, so, "writable by its group")
+        lib = compiled.load(quiet=True)
+    assert lib is not None and lib.railcart_path == str(so)
+    assert "refused" not in caplog.text
 
 
 def test_refused_library_falls_back_to_the_scipy_reference_with_a_warning(env, planted_so, caplog):

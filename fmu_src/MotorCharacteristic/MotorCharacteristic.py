@@ -8,7 +8,8 @@ Equations: readme.md beside this file; physics in ``railcart.physics.motor``.
 
 import math
 
-from railcart.physics import motor
+from railcart.physics import motor, motor_native
+from railcart.runtime.plan import Native, function_address
 from railcart.runtime.slave import ERROR, OK, WARNING, Slave, Var
 
 
@@ -53,10 +54,13 @@ class MotorCharacteristic(Slave):
     description = "Static torque-speed characteristic of a drive motor, reduced through a gear"
 
     OUTPUTS = ("M", "M_motor", "n_motor", "slip", "P")
+    NATIVE_INPUTS = ("w", "direction")  # the order of motor_native.NativeMotor.inp
+    NATIVE_OUTPUTS = OUTPUTS  # the order of motor_native.NativeMotor.out
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.drive = None
+        self.compiled = None  # motor_native.NativeMotor: the characteristic in C, for the hot path
         self._output_vrs = {self.vr[name] for name in self.OUTPUTS}
         self._out_list = [self.vr[name] for name in self.OUTPUTS]
         self._in_vrs = (self.vr["w"], self.vr["direction"])
@@ -86,8 +90,28 @@ class MotorCharacteristic(Slave):
             return problems
         self.drive = motor.drive(values)
         self._evaluated = None
+        self._drop_native()
+        self.compiled = None
+        if motor_native.available():
+            self.compiled = motor_native.NativeMotor(self.drive)
+        else:
+            self._log(OK, f"characteristic evaluated in Python: {motor_native.unavailable_reason()}")
         self._log(OK, f"{motor.CHARACTERISTICS[values['characteristic']]}: {motor.summary(self.drive)}")
         return []
+
+    def native(self):
+        m = self.compiled
+        if m is None:
+            return None
+        if self._attached is not None and self._attached.ctx == m.handle:
+            return self._attached
+        lib = m.lib
+        return Native(ctx=m.handle, step=function_address(lib.rc_motor_step),
+                      update=function_address(lib.rc_motor_update),
+                      message=function_address(lib.rc_motor_message), inp=m.inp, out=m.out)
+
+    def pulled(self):
+        self._evaluated = None  # the outputs came from the C code
 
     def step(self, t, h):
         problem = self.input_problem()

@@ -138,20 +138,23 @@ def ensure_cache_folder(folder: Path) -> Path:
     return folder
 
 
-def open_library(path: Path, configure: Callable[[ctypes.CDLL], ctypes.CDLL] | None = None
-                 ) -> ctypes.CDLL:
+def open_library(path: Path, configure: Callable[[ctypes.CDLL], ctypes.CDLL] | None = None,
+                 own_folder: bool = False) -> ctypes.CDLL:
     """Check the file and load it through the descriptor that was checked.
 
     Untrusted if the trust rule refuses the file; OSError if it does not load; whatever
     configure raises (it sets the argument types and checks the layouts). The CDLL gets
-    the attribute ``railcart_path`` (the file's path).
+    the attribute ``railcart_path`` (the file's path). own_folder: the file lies beside its
+    sources (inside an FMU: the folder the host extracted it to), so only its type is checked
+    (a host's unzip under umask 002 leaves it group-writable).
     """
     path = Path(path)
     fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC | os.O_NONBLOCK)  # a planted FIFO never blocks
     keep = False
     try:
         st = os.fstat(fd)
-        problem = "is not a regular file" if not stat.S_ISREG(st.st_mode) else stat_problem(st)
+        problem = ("is not a regular file" if not stat.S_ISREG(st.st_mode)
+                   else None if own_folder else stat_problem(st))
         if problem:
             raise Untrusted(refusal("native library", path, problem))
         if not _PROC_FD.is_dir():  # no /proc: load by path (the folder was checked)
@@ -220,9 +223,10 @@ class Library:
         fd, tmp = tempfile.mkstemp(prefix=f".{self.stem}_", suffix=".so", dir=dest)
         os.close(fd)
         try:
-            files = [str(Path(self.source_dir) / s) for s in (self.compile or self.sources)]
-            cmd = [cc, *self.cflags, "-o", tmp, *files, *self.ldlibs]
-            res = subprocess.run(cmd, capture_output=True, text=True)
+            # relative names, run in the source folder: no path of this machine in the library
+            files = list(self.compile or self.sources)
+            cmd = [cc, *self.cflags, "-o", str(Path(tmp).resolve()), *files, *self.ldlibs]
+            res = subprocess.run(cmd, capture_output=True, text=True, cwd=self.source_dir)
             if res.returncode != 0:
                 raise RuntimeError(f"{' '.join(cmd)} failed:\n{res.stderr.strip()}")
             os.chmod(tmp, 0o755)  # not group/other-writable, whatever the umask
@@ -270,7 +274,7 @@ class Library:
             if not path.is_file():
                 continue
             try:
-                return open_library(path, configure), None
+                return open_library(path, configure, own_folder=folder == Path(self.source_dir)), None
             except Untrusted as exc:
                 refused(str(exc))
             except (OSError, RuntimeError, AttributeError) as exc:

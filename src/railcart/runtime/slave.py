@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import traceback
 from ctypes import addressof
@@ -59,6 +60,8 @@ _STATUS = {OK: Fmi2Status.ok, WARNING: Fmi2Status.warning, DISCARD: Fmi2Status.d
 _CATEGORY = {OK: "logAll", WARNING: "logStatusWarning", DISCARD: "logStatusDiscard",
              ERROR: "logStatusError"}
 STATE_FORMAT = "railcart-state-1"
+#: RAILCART_HOT_PATH=0 in the environment keeps every call in Python (to compare the two paths)
+HOT_PATH = os.environ.get("RAILCART_HOT_PATH", "1") != "0"
 
 
 @dataclass(frozen=True)
@@ -302,7 +305,7 @@ class Slave(Fmi2Slave):
     def _publish(self) -> None:
         """Hand the current values to the native plan; activate it if the hot path may run."""
         p = self.plan
-        native = self.native() if self.initialized and self.status <= WARNING else None
+        native = self.native() if HOT_PATH and self.initialized and self.status <= WARNING else None
         if native is None:
             p.active = 0
             return
