@@ -54,8 +54,8 @@ def main() -> None:
     s = FMU2Slave(guid=md.guid, unzipDirectory=str(where), modelIdentifier=md.coSimulation.modelIdentifier,
                   instanceName="probe")
     s.callbacks = log.callbacks
-    c = s.fmi2Instantiate(b"probe", fmi2CoSimulation, md.guid.encode(), loc.encode("utf-8", "surrogateescape"),
-                          log.callbacks, 0, 0)
+    location = loc.encode("utf-8", "surrogateescape")
+    c = s.fmi2Instantiate(b"probe", fmi2CoSimulation, md.guid.encode(), location, log.callbacks, 0, 0)
     print("INSTANTIATED" if c else "NULL")
     for status, _, message in log.records:
         print("LOG", status, message.replace("\n", " | "))
