@@ -10,12 +10,26 @@ import itertools
 import re
 import shutil
 import sys
-from ctypes import byref
+from ctypes import CFUNCTYPE, POINTER, byref, c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import dataclass
 from pathlib import Path
 
 MODELS = ("RailCart", "MotorCharacteristic")
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+WARNING = 1  # fmi2Warning: a status above it is a failed call
+
+# raw FMI 2.0 function types (fmi2Boolean is an int); the pointers come from fmpy's loaded library
+_REAL_IO = CFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double))
+_INT_IO = CFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_int))
+_DO_STEP = CFUNCTYPE(c_int, c_void_p, c_double, c_double, c_int)
+_RAW = {"fmi2GetReal": _REAL_IO, "fmi2SetReal": _REAL_IO, "fmi2GetInteger": _INT_IO,
+        "fmi2SetInteger": _INT_IO, "fmi2GetBoolean": _INT_IO, "fmi2SetBoolean": _INT_IO,
+        "fmi2DoStep": _DO_STEP}
+_GETTER = {"Real": ("fmi2GetReal", c_double), "Integer": ("fmi2GetInteger", c_int),
+           "Enumeration": ("fmi2GetInteger", c_int), "Boolean": ("fmi2GetBoolean", c_int)}
+_SETTER = {"Real": ("fmi2SetReal", c_double), "Integer": ("fmi2SetInteger", c_int),
+           "Enumeration": ("fmi2SetInteger", c_int), "Boolean": ("fmi2SetBoolean", c_int)}
+_CAST = {"Real": float, "Integer": int, "Enumeration": int, "Boolean": bool}
 
 
 @dataclass(frozen=True)
@@ -145,6 +159,8 @@ class Instance:
         self._live = False
         self.call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True))
         self._live = True
+        self.component = self.fmu.component  # the fmi2Component (an address)
+        self._fn = {name: proto((name, self.fmu.dll)) for name, proto in _RAW.items()}
 
     def names(self, causality: str) -> list[str]:
         return [v.name for v in self.md.modelVariables if v.causality == causality]
@@ -163,78 +179,118 @@ class Instance:
                                [LogRecord(self.name, 4, "", str(exc))], time) from None
 
     def set(self, values: dict[str, float | int | bool | str]) -> None:
-        """Set variables by name, each with the setter of its type."""
+        """Set variables by name, each with the setter of its type (one call per type, in the order
+        the types first appear)."""
         by_type: dict[str, tuple[list, list]] = {}
         for name, value in values.items():
             vrs, vals = by_type.setdefault(self.types[name], ([], []))
             vrs.append(self.vr[name])
             vals.append(value)
         for typ, (vrs, vals) in by_type.items():
-            if typ == "Real":
-                self.call("fmi2SetReal", lambda v=vrs, x=vals: self.fmu.setReal(v, [float(a) for a in x]))
-            elif typ in ("Integer", "Enumeration"):
-                self.call("fmi2SetInteger", lambda v=vrs, x=vals: self.fmu.setInteger(v, [int(a) for a in x]))
-            elif typ == "Boolean":
-                self.call("fmi2SetBoolean",
-                          lambda v=vrs, x=vals: self.fmu.setBoolean(v, [bool(a) for a in x]))
-            else:
+            if typ == "String":
                 self.call("fmi2SetString", lambda v=vrs, x=vals: self.fmu.setString(v, [str(a) for a in x]))
-
-    def real_setter(self, names: list[str]):
-        """A function setting the Real variables names (in that order) with one fmi2SetReal."""
-        from fmpy.fmi1 import FMICallException
-
-        if any(self.types[n] != "Real" for n in names):
-            raise ValueError(f"{self.name}: real_setter takes Real variables only: {names}")
-        vrs = [self.vr[n] for n in names]
-        set_real = self.fmu.setReal
-
-        def put(values) -> None:
+                continue
+            function, ctype = _SETTER[typ]
+            cast = _CAST[typ]
+            n = len(vrs)
             mark = len(self.log)
             try:
-                set_real(vrs, values)
-            except FMICallException as exc:
-                raise FMUCallError(self.name, exc.function, exc.status, self.log[mark:]) from None
+                arrays = (c_uint * n)(*vrs), (ctype * n)(*[cast(a) for a in vals])
+            except Exception as exc:  # a value of the wrong kind: reported like a failed call
+                raise FMUCallError(self.name, function, 4, [LogRecord(self.name, 4, "", str(exc))]) from None
+            status = self._fn[function](self.component, arrays[0], n, arrays[1])
+            if status > WARNING:
+                self._fail(function, status, None, mark)
+
+    # -- the hot path: prebuilt ctypes arrays, raw FMI functions ---------------------------
+    # Each accessor below is built once; a call fills its prebuilt arrays and calls the FMU's
+    # function pointer directly (no per-call wrapper, no array built per call). A status worse
+    # than fmi2Warning raises FMUCallError with the messages the FMU logged during the call.
+
+    def _fail(self, function: str, status: int, time, mark: int):
+        raise FMUCallError(self.name, function, status, self.log[mark:], time)
+
+    def real_setter(self, names: list[str]):
+        """A function setting the Real variables names (values in that order) with one fmi2SetReal."""
+        if any(self.types[n] != "Real" for n in names):
+            raise ValueError(f"{self.name}: real_setter takes Real variables only: {names}")
+        n = len(names)
+        vrs, vals = (c_uint * n)(*[self.vr[k] for k in names]), (c_double * n)()
+        fn, comp, log = self._fn["fmi2SetReal"], self.component, self.log
+
+        def put(values) -> None:
+            vals[:] = values
+            mark = len(log)
+            status = fn(comp, vrs, n, vals)
+            if status > WARNING:
+                self._fail("fmi2SetReal", status, None, mark)
+        return put
+
+    def scalar_setter(self, name: str):
+        """A function setting one variable (Real, Integer or Boolean) with one call."""
+        typ = self.types[name]
+        function, ctype = _SETTER[typ]
+        vrs, vals = (c_uint * 1)(self.vr[name]), (ctype * 1)()
+        fn, comp, log = self._fn[function], self.component, self.log
+
+        def put(value) -> None:
+            vals[0] = value
+            mark = len(log)
+            status = fn(comp, vrs, 1, vals)
+            if status > WARNING:
+                self._fail(function, status, None, mark)
         return put
 
     def getter(self, names: list[str]):
-        """A function returning the values of names (floats; Booleans as 0/1) in that order."""
-        groups = {}
-        for k, n in enumerate(names):
-            groups.setdefault(self.types[n], ([], []))
-            groups[self.types[n]][0].append(k)
-            groups[self.types[n]][1].append(self.vr[n])
-        funcs = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger,
-                 "Enumeration": self.fmu.getInteger, "Boolean": self.fmu.getBoolean}
-        plan = [(idx, vrs, funcs[typ]) for typ, (idx, vrs) in groups.items()]
-        out = [0.0] * len(names)
+        """A function returning the values of names (floats; Booleans as 0/1) as a new list in
+        that order: one call per variable type."""
+        groups: dict[str, tuple[list, list]] = {}
+        for k, name in enumerate(names):
+            idx, vrs = groups.setdefault(self.types[name], ([], []))
+            idx.append(k)
+            vrs.append(self.vr[name])
+        comp, log = self.component, self.log
+        plan, order = [], []
+        for typ, (idx, vrs) in groups.items():
+            function, ctype = _GETTER[typ]
+            n = len(vrs)
+            plan.append((self._fn[function], function, (c_uint * n)(*vrs), n, (ctype * n)(), typ != "Real"))
+            order += idx
+        if len(plan) == 1 and not plan[0][5] and order == list(range(len(names))):
+            fn, function, vr_arr, n, vals, _ = plan[0]
 
-        from fmpy.fmi1 import FMICallException
+            def get_reals() -> list[float]:  # the common case: Reals only, in order
+                mark = len(log)
+                status = fn(comp, vr_arr, n, vals)
+                if status > WARNING:
+                    self._fail(function, status, None, mark)
+                return vals[:]  # (a slice: iterating a ctypes array costs ~0.5 us per value)
+            return get_reals
+        # position of each name's value in the concatenation of the groups' values
+        where = [0] * len(names)
+        for pos, k in enumerate(order):
+            where[k] = pos
 
-        def get():
-            for idx, vrs, fn in plan:
-                mark = len(self.log)
-                try:
-                    vals = fn(vrs)
-                except FMICallException as exc:
-                    raise FMUCallError(self.name, exc.function, exc.status, self.log[mark:]) from None
-                for k, x in zip(idx, vals):
-                    out[k] = float(x)
-            return list(out)
+        def get() -> list[float]:
+            got: list[float] = []
+            for fn, function, vr_arr, n, vals, to_float in plan:
+                mark = len(log)
+                status = fn(comp, vr_arr, n, vals)
+                if status > WARNING:
+                    self._fail(function, status, None, mark)
+                got += map(float, vals[:]) if to_float else vals[:]
+            return [got[p] for p in where]
         return get
 
     def stepper(self):
-        """A function (t, h) doing fmi2DoStep; a failure raises FMUCallError as call() does."""
-        from fmpy.fmi1 import FMICallException
-
-        do_step = self.fmu.doStep
+        """A function (t, h) doing fmi2DoStep; a failure raises FMUCallError naming t."""
+        fn, comp, log = self._fn["fmi2DoStep"], self.component, self.log
 
         def step(t: float, h: float) -> None:
-            mark = len(self.log)
-            try:
-                do_step(t, h)
-            except FMICallException as exc:
-                raise FMUCallError(self.name, exc.function, exc.status, self.log[mark:], t) from None
+            mark = len(log)
+            status = fn(comp, t, h, 1)  # noSetFMUStatePriorToCurrentPoint = fmi2True, as fmpy
+            if status > WARNING:
+                self._fail("fmi2DoStep", status, t, mark)
         return step
 
     def close(self) -> None:

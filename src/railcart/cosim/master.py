@@ -36,7 +36,7 @@ import numpy as np
 from . import stability
 from .fmus import FMUCallError, Instance, LogRecord, ensure
 from .result import Result, table_from_columns
-from .scenario import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, Scenario, normalize_algorithm
+from .scenario import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SIGNALS, Scenario, normalize_algorithm
 from .schedule import TIME_EPS, Schedule
 
 DEFAULT_STEP = 1e-3  # s, see the module docstring
@@ -44,12 +44,20 @@ PROGRESS_STEPS = 2000  # show a progress bar from this many communication steps 
 SHAFT = {"travel": ("dq[1]", "M1"), "hoist": ("dq[5]", "M2")}
 
 #: called at every communication point with (t, signals); may return input values to override,
-#: e.g. {"M1": nan} or {"travel.w": 0.0}, set after the master's own (for tests and disturbances)
+#: e.g. {"M1": nan} or {"travel.w": 0.0}, set after the master's own (for tests and disturbances).
+#: signals: "time", the cart outputs at t, the inputs set and the motor outputs of the previous
+#: exchange, by column name. All of them are read at every exchange unless the override has an
+#: attribute ``signals``, the names it uses (may be empty): then only those (and "time") are read
+#: and passed (with the signals of the schedule's waiting conditions).
 Override = Callable[[float, dict], "dict | None"]
 
-
 class Master:
-    """One run of a scenario; use ``run()`` unless you need the steps yourself."""
+    """One run of a scenario; use ``run()`` unless you need the steps yourself.
+
+    Per exchange the master reads the cart's dq[1], dq[5] and each motor's M, plus what a waiting
+    condition of the schedule or the override needs; everything (``row``) only when asked to
+    record. The FMI calls go through prebuilt ctypes arrays (``fmus.Instance``).
+    """
 
     def __init__(self, scenario: Scenario, fmus: dict[str, Path], step: float, algorithm: str,
                  override: Override | None = None):
@@ -57,30 +65,58 @@ class Master:
         self.h = float(step)
         self.algorithm = algorithm
         self.override = override
+        drives = scenario.drives()
+        self._drives = drives
+        wanted = getattr(override, "signals", None) if override is not None else None
+        unknown = [n for n in wanted or () if n not in SIGNALS
+                   or (n.split(".")[0] in DRIVES and n.split(".")[0] not in drives)]
+        if unknown:
+            raise ValueError(f"override.signals: no signal {', '.join(map(repr, unknown))} in this scenario")
         self.log: list[LogRecord] = []
         self.instances: list[Instance] = []
         self.schedule = Schedule(scenario.schedule)
-        self.cart = self._open(fmus["RailCart"], "cart")
-        self.motors = {role: self._open(fmus["MotorCharacteristic"], role)
-                       for role, d in scenario.drives().items() if d.is_motor}
+        try:
+            self.cart = self._open(fmus["RailCart"], "cart")
+            self.motors = {role: self._open(fmus["MotorCharacteristic"], role)
+                           for role, d in drives.items() if d.is_motor}
+        except BaseException:
+            self.close()  # the instances opened before the one that failed
+            raise
         self.cart_outputs = self.cart.names("output")
-        self._get_cart = self.cart.getter(self.cart_outputs)
-        self._get_motor = {role: m.getter(list(MOTOR_OUTPUTS)) for role, m in self.motors.items()}
         self.t = 0.0
-        #: the values of columns() at the last exchange (what run() records)
+        #: the values of columns() at the last exchange that recorded (what run() records)
         self.row: list[float] = []
-        self.motor_out = {role: dict.fromkeys(MOTOR_OUTPUTS, 0.0) for role in self.motors}
-        self.motor_in: dict[str, dict] = {}
-        self.inputs: dict[str, float] = {}
-        self._override: dict[str, dict] = {}  # by instance: name -> value, for this exchange
-        # hot path: one fmi2SetReal per instance and exchange; direction set only when it changes
-        self._set_cart = self.cart.real_setter(list(CART_INPUTS))
-        self._set_w = {role: m.real_setter(["w"]) for role, m in self.motors.items()}
-        self._direction_set: dict[str, int] = {}
-        self._steppers = [inst.stepper() for inst in (*self.motors.values(), self.cart)]
-        drives = scenario.drives()
+        self._gs = algorithm == "gauss-seidel"
         self._roles = [role for role in DRIVES if role in drives]  # in the order of columns()
         self._out_names = {role: MOTOR_OUTPUTS if drives[role].is_motor else ("M",) for role in self._roles}
+        # what the last exchange set and read (the signals of the next one)
+        self._inputs = [0.0] * len(CART_INPUTS)  # the cart inputs, in the order of CART_INPUTS
+        self._cart_extra: dict = {}  # override values set on the cart beside them
+        self._w = dict.fromkeys(self._roles, 0.0)
+        self._direction = dict.fromkeys(self._roles, 0)
+        self._in_extra: dict[str, dict] = {}  # override values set on a motor
+        #: motor outputs as last read: M at every exchange, the others when recorded or needed
+        self._out = {role: [0.0] * len(self._out_names[role]) for role in self._roles}
+        # the order of today's signals: motors first (in the order of drives()), torque sources after
+        self._out_order = [*self.motors, *[r for r in self._roles if r not in self.motors]]
+        self._override: dict[str, dict] = {}  # by instance: name -> value, for this exchange
+        self._recorded = False  # whether self.row is the last exchange's
+        # prebuilt FMI calls: one per instance and exchange; a direction only when it changes
+        self._get_cart = self.cart.getter(self.cart_outputs)
+        self._w_full = [self.cart_outputs.index(SHAFT[role][0]) for role in self._roles]
+        self._set_cart = self.cart.real_setter(list(CART_INPUTS))
+        self._get_motor = {role: m.getter(list(MOTOR_OUTPUTS)) for role, m in self.motors.items()}
+        #: per drive: role, index of its torque in CART_INPUTS, motor instance (None: a torque
+        #: source) and its calls (set w, set direction, get M, get all outputs), the Drive
+        self._links = []
+        for role in self._roles:
+            m = self.motors.get(role)
+            calls = (m.scalar_setter("w"), m.scalar_setter("direction"), m.getter(["M"]),
+                     self._get_motor[role]) if m is not None else (None,) * 4
+            self._links.append((role, CART_INPUTS.index(SHAFT[role][1]), m, *calls, drives[role]))
+        self._direction_set: dict[str, int] = {}
+        self._steppers = [inst.stepper() for inst in (*self.motors.values(), self.cart)]
+        self._plan()
 
     def _open(self, path: Path, name: str) -> Instance:
         inst = Instance(path, name, self.log)
@@ -92,97 +128,212 @@ class Master:
             inst.close()
         self.instances = []
 
+    def _plan(self) -> None:
+        """What an exchange reads besides the connections: the signals of the schedule's waiting
+        conditions and of the override (all of them unless it names its ``signals``)."""
+        sched = self.schedule
+        pending = [e.when.signal for e in sched.entries if e.when is not None and e.name not in sched.fired]
+        self._waits = bool(pending)
+        wanted = getattr(self.override, "signals", None) if self.override is not None else None
+        self._all_signals = self.override is not None and wanted is None
+        self._needs_signals = self.override is not None or self._waits
+        needs = {*pending, *(wanted or ())}
+        if self.override is not None:
+            needs.add("time")
+        self._needs = needs
+        shafts = [w for w, _ in SHAFT.values()]
+        lean = shafts + [n for n in self.cart_outputs if n in needs and n not in shafts]
+        self._get_cart_lean = self.cart.getter(lean)
+        self._w_lean = [lean.index(SHAFT[role][0]) for role in self._roles]
+        # where each needed signal comes from, in the order of the full signals
+        self._sig_cart = [(n, self.cart_outputs.index(n), lean.index(n))
+                          for n in self.cart_outputs if n in needs]
+        self._sig_out = [(f"{r}.{k}", r, j) for r in self._out_order for j, k in enumerate(self._out_names[r])
+                         if f"{r}.{k}" in needs]
+        self._sig_in = [(f"{r}.{k}", r, k) for r in self._roles for k in MOTOR_INPUTS if f"{r}.{k}" in needs]
+        self._sig_inputs = [(n, j) for j, n in enumerate(CART_INPUTS) if n in needs]
+        #: motors whose other outputs a signal needs: read all five (one call either way)
+        self._motor_all = {role for role in self.motors
+                           if self._all_signals or any(f"{role}.{n}" in needs for n in MOTOR_OUTPUTS[1:])}
+        self._due = sched.next_due()
+
     # -- initialization --------------------------------------------------------------------
     def initialize(self, stop_time: float) -> None:
         sc = self.sc
         self.cart.set({**sc.cart, **sc.initial})
         for role, m in self.motors.items():
-            m.set(dict(sc.drives()[role].values))
+            m.set(dict(self._drives[role].values))
         for inst in self.instances:
             inst.call("fmi2SetupExperiment", lambda i=inst: i.fmu.setupExperiment(
                 tolerance=sc.tolerance, startTime=0.0, stopTime=stop_time), 0.0)
             inst.call("fmi2EnterInitializationMode", inst.fmu.enterInitializationMode, 0.0)
         self.schedule.update(0.0, None)  # time entries at 0 set the initial inputs
-        start = {f"dq[{i}]": sc.initial.get(f"dq[{i}]", 0.0) for i in (1, 5)}
-        self._connect(start, initial=True)
+        self._plan()
+        w = [float(sc.initial.get(SHAFT[role][0], 0.0)) for role in self._roles]
+        self._connect(w, full=True, initial=True)
         for inst in self.instances:
             inst.call("fmi2ExitInitializationMode", inst.fmu.exitInitializationMode, 0.0)
 
     # -- one communication point -----------------------------------------------------------
-    def _connect(self, cart_out: dict, initial: bool = False) -> dict[str, float]:
-        """Set motor and cart inputs from the cart outputs and the schedule; returns the inputs set."""
+    def _connect(self, w: list[float], full: bool, initial: bool = False) -> None:
+        """Set motor and cart inputs from the shaft speeds w (in the order of the drives) and the
+        schedule; full: read every motor output (else M, and what a signal needs)."""
         s = self.schedule.settings
-        gs = self.algorithm == "gauss-seidel" or initial
-        inputs = {"M1": 0.0, "M2": 0.0, "M1st": float(s.travel_brake), "M2st": float(s.hoist_brake)}
-        motor_in = {}
-        for role in DRIVES:
-            d = self.sc.drives().get(role)
-            if d is None:
-                continue
-            w_name, M_name = SHAFT[role]
+        gs = self._gs or initial
+        inputs = [0.0, 0.0, float(s.travel_brake), float(s.hoist_brake)]
+        for (role, k_M, m, set_w, set_direction, get_M, get_all, drive), wr in zip(self._links, w):
             direction = int(getattr(s, role))
-            motor_in[role] = {"w": float(cart_out[w_name]), "direction": direction}
-            if d.is_motor:
-                m = self.motors[role]
-                if not gs:  # Jacobi: the torque the motor computed from the previous exchange
-                    self.motor_out[role] = dict(zip(MOTOR_OUTPUTS, self._get_motor[role]()))
+            self._w[role], self._direction[role] = wr, direction
+            if m is None:  # a constant torque source
+                M = drive.torque_at(wr, direction)
+                self._out[role] = [M]
+            else:
+                out = self._out[role]
+                if not gs:  # Jacobi: the torque the motor computed from the previous exchange; all
+                    out[:] = get_all()  # five, as the row holds them (one call either way)
                 extra = self._override.get(role)
                 if extra:
-                    m.set({**motor_in[role], **extra})
-                    motor_in[role].update(extra)
+                    m.set({"w": wr, "direction": direction, **extra})
                     self._direction_set.pop(role, None)  # set again at the next exchange
+                    self._in_extra[role] = extra
                 else:
+                    if self._in_extra:
+                        self._in_extra.pop(role, None)
                     if self._direction_set.get(role) != direction:
-                        m.set({"direction": direction})
+                        set_direction(direction)
                         self._direction_set[role] = direction
-                    self._set_w[role]([motor_in[role]["w"]])
+                    set_w(wr)
                 if gs:
-                    self.motor_out[role] = dict(zip(MOTOR_OUTPUTS, self._get_motor[role]()))
-                inputs[M_name] = self.motor_out[role]["M"]
-            else:
-                inputs[M_name] = d.torque_at(motor_in[role]["w"], direction)
-                self.motor_out[role] = {"M": inputs[M_name]}
+                    if full or role in self._motor_all:
+                        out[:] = get_all()
+                    else:
+                        out[0] = get_M()[0]
+                M = out[0]
+            inputs[k_M] = M
+        self._inputs = inputs
         extra = self._override.get("cart")
         if extra:
-            inputs.update(extra)
-            self.cart.set(inputs)
+            values = {**dict(zip(CART_INPUTS, inputs)), **extra}
+            self.cart.set(values)
+            self._cart_extra = extra
+            self._inputs = [values[n] for n in CART_INPUTS]
         else:
-            self._set_cart([inputs[n] for n in CART_INPUTS])
-        self.inputs = inputs
-        self.motor_in = motor_in
-        return inputs
+            if self._cart_extra:
+                self._cart_extra = {}
+            self._set_cart(inputs)
 
-    def exchange(self) -> list:
-        """Read the cart at self.t, fire the schedule, connect; returns the events fired."""
-        cart_vals = self._get_cart()
-        cart_out = dict(zip(self.cart_outputs, cart_vals))
-        signals = None
-        if self.override is not None or self.schedule.waits_on_condition():
-            signals = {"time": self.t, **cart_out}
-            for role, out in self.motor_out.items():
-                signals.update({f"{role}.{k}": v for k, v in out.items()})
+    def _signals(self, cart_vals: list[float], full: bool) -> dict:
+        """What the schedule and the override see at self.t: the cart outputs now (cart_vals: all
+        of them if full, else those of the lean read), the inputs set and the motor outputs read
+        at the previous exchange; by column name, in the order of today's signals."""
+        if self._all_signals:
+            out = {"time": self.t}
+            out.update(zip(self.cart_outputs, cart_vals))
+            for role, values in self.motor_out.items():
+                out.update({f"{role}.{k}": v for k, v in values.items()})
             for role, ins in self.motor_in.items():
-                signals.update({f"{role}.{k}": v for k, v in ins.items()})
-            signals.update(self.inputs)
-        events = self.schedule.update(self.t, signals)
+                out.update({f"{role}.{k}": v for k, v in ins.items()})
+            out.update(self.inputs)
+            return out
+        out = {"time": self.t} if "time" in self._needs else {}
+        for name, k_full, k_lean in self._sig_cart:
+            out[name] = cart_vals[k_full if full else k_lean]
+        for name, role, j in self._sig_out:
+            out[name] = self._out[role][j]
+        for name, role, key in self._sig_in:
+            extra = self._in_extra.get(role)
+            if extra and key in extra:
+                out[name] = extra[key]
+            else:
+                out[name] = (self._w if key == "w" else self._direction)[role]
+        for name, j in self._sig_inputs:
+            out[name] = self._inputs[j]
+        return out
+
+    def exchange(self, record: bool = True) -> list:
+        """Read the cart at self.t, fire the schedule, connect; returns the events fired.
+
+        record: read every output and keep the values of columns() in ``row`` (also done when an
+        entry of the schedule fires); otherwise only what the connections and signals need.
+        """
+        t = self.t
+        cart_vals = lean = None
+        if record or self._all_signals:
+            cart_vals = self._get_cart()
+        else:
+            lean = self._get_cart_lean()
+        signals = None
+        if self._needs_signals:
+            signals = self._signals(lean if cart_vals is None else cart_vals, cart_vals is not None)
+        events = self.schedule.update(t, signals) if signals is not None or t >= self._due - TIME_EPS else []
         self._override = {}
         if self.override is not None:
-            for key, value in (self.override(self.t, signals) or {}).items():
+            for key, value in (self.override(t, signals) or {}).items():
                 role, _, name = key.rpartition(".")
                 self._override.setdefault(role or "cart", {})[name] = value
-        self._connect(cart_out)
-        row = [self.t, *cart_vals, *[self.inputs[n] for n in CART_INPUTS]]
-        for role in self._roles:
-            ins, out = self.motor_in[role], self.motor_out[role]
-            row += [ins[n] for n in MOTOR_INPUTS]
-            row += [out[n] for n in self._out_names[role]]
-        self.row = row
+        if events:
+            self._plan()
+            if cart_vals is None:
+                cart_vals = self._get_cart()
+        if cart_vals is not None:
+            self._connect([cart_vals[k] for k in self._w_full], full=True)
+        else:
+            self._connect([lean[k] for k in self._w_lean], full=False)
+        self._recorded = record or bool(events)
+        if self._recorded:
+            self.row = self._row(cart_vals)
         return events
+
+    def _row(self, cart_vals: list[float]) -> list[float]:
+        row = [self.t, *cart_vals, *self._inputs]
+        for role in self._roles:
+            extra = self._in_extra.get(role)
+            if extra:
+                ins = {"w": self._w[role], "direction": self._direction[role], **extra}
+                row += [ins[n] for n in MOTOR_INPUTS]
+            else:
+                row += [self._w[role], self._direction[role]]
+            row += self._out[role]
+        return row
+
+    def last_row(self) -> list[float]:
+        """The values of columns() at the last exchange, also when it did not record: then read
+        now, after a failed step (the FMUs keep their outputs when a step fails; a value that
+        cannot be read is NaN, and the messages of such reads are not kept)."""
+        if self._recorded:
+            return self.row
+        mark = len(self.log)
+        try:
+            cart_vals = self._get_cart()
+            for role in self.motors:
+                if self._gs:  # (Jacobi read all five at the exchange, before the new input)
+                    self._out[role][:] = self._get_motor[role]()
+            row = self._row(cart_vals)
+        except FMUCallError:
+            row = [math.nan] * len(self.columns())
+        del self.log[mark:]
+        return row
 
     @property
     def signals(self) -> dict[str, float]:
-        """The last exchange's values by column name."""
+        """The last recorded exchange's values by column name."""
         return dict(zip(self.columns(), self.row))
+
+    @property
+    def inputs(self) -> dict[str, float]:
+        """The cart inputs set at the last exchange (with the override's values set beside them)."""
+        return {**dict(zip(CART_INPUTS, self._inputs)), **self._cart_extra}
+
+    @property
+    def motor_in(self) -> dict[str, dict]:
+        """The inputs the drives got at the last exchange, by role."""
+        return {role: {"w": self._w[role], "direction": self._direction[role], **self._in_extra.get(role, {})}
+                for role in self._roles}
+
+    @property
+    def motor_out(self) -> dict[str, dict]:
+        """The motor outputs as last read (M at every exchange, the others when recorded or needed)."""
+        return {role: dict(zip(self._out_names[role], self._out[role])) for role in self._out_order}
 
     def do_step(self, h: float) -> None:
         t = self.t
@@ -252,10 +403,11 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
         k = 0  # index of the last grid point passed
         last_recorded = -1.0
         while True:
-            events = master.exchange()
             on_grid = abs(master.t - k * h) <= TIME_EPS
             done = master.t >= t_end - TIME_EPS
-            if (on_grid and k % every == 0) or events or done:
+            wanted = (on_grid and k % every == 0) or done
+            events = master.exchange(record=wanted)  # records at events too
+            if wanted or events:
                 record(master.row)
                 last_recorded = master.t
             if done:
@@ -268,7 +420,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
                 master.do_step(t_next - master.t)
             except FMUCallError:
                 if last_recorded != master.t:
-                    record(master.row)
+                    record(master.last_row())
                 raise
             n_steps += 1
             if abs(t_next - (k + 1) * h) <= TIME_EPS:

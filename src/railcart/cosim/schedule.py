@@ -9,6 +9,8 @@ brakes released.
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass
 
 from .scenario import Entry
@@ -53,6 +55,7 @@ class Schedule:
         self.fired: dict[str, float] = {}
         self.settings = Settings()
         self.events: list[Event] = []
+        self._cache_key, self._cache = -1, []
 
     def _armed(self, e: Entry) -> bool:
         return e.name not in self.fired and (e.after is None or e.after in self.fired)
@@ -83,11 +86,24 @@ class Schedule:
         """True while an entry that fires on a condition has not fired (it needs the outputs)."""
         return any(e.when is not None and e.name not in self.fired for e in self.entries)
 
+    def _times(self) -> list[float]:
+        """The times of the time entries not fired yet, sorted (kept until an entry fires)."""
+        if self._cache_key != len(self.fired):
+            self._cache = sorted(e.at for e in self.entries if e.name not in self.fired and e.at is not None)
+            self._cache_key = len(self.fired)
+        return self._cache
+
+    def next_due(self) -> float:
+        """The earliest time of a time entry not fired yet (inf if none): ``update(t, None)`` can
+        fire nothing while t < next_due() - TIME_EPS."""
+        times = self._times()
+        return times[0] if times else math.inf
+
     def next_time(self, t: float) -> float | None:
         """The earliest time entry after t that is (or may become) due; None if there is none."""
-        times = [e.at for e in self.entries if e.name not in self.fired and e.at is not None
-                 and e.at > t + TIME_EPS]
-        return min(times) if times else None
+        times = self._times()
+        k = bisect.bisect_right(times, t + TIME_EPS)
+        return times[k] if k < len(times) else None
 
 
 def settings_at(entries: tuple[Entry, ...], times: dict[str, float], t: float,

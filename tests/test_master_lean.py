@@ -1,0 +1,623 @@
+"""The lean master computes what the master before it computed: same rows, bit for bit.
+
+``OldMaster``/``old_run`` below are the master as it was before the lean one (commit 9659a20:
+every output read at every exchange through fmpy's per-call wrappers, every exchange made into a
+row); each case runs both on the same FMUs and compares the tables exactly (NaN equal to NaN),
+the events, status, message, step count and the FMU log.
+
+Also a side-by-side timing of both (not a test):
+    python tests/test_master_lean.py [--fmu-dir DIR] [--stop-time 5] [--profile]
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+from railcart.cosim import fmus as fmus_module
+from railcart.cosim import load, run
+from railcart.cosim.fmus import FMUCallError, Instance, LogRecord
+from railcart.cosim.master import SHAFT, fmu_paths
+from railcart.cosim.scenario import (
+    CART_INPUTS,
+    DRIVES,
+    MOTOR_INPUTS,
+    MOTOR_OUTPUTS,
+    Action,
+    Condition,
+    Entry,
+    normalize_algorithm,
+)
+from railcart.cosim.schedule import TIME_EPS, Schedule
+
+
+# ---- the old master, kept as it was (FMI calls through fmpy's FMU2Slave methods) -------------------
+def _old_call(inst: Instance, function: str, fn, time=None):
+    from fmpy.fmi1 import FMICallException
+
+    mark = len(inst.log)
+    try:
+        return fn()
+    except FMICallException as exc:
+        raise FMUCallError(inst.name, exc.function, exc.status, inst.log[mark:], time) from None
+    except Exception as exc:
+        raise FMUCallError(inst.name, function, 4, inst.log[mark:] or
+                           [LogRecord(inst.name, 4, "", str(exc))], time) from None
+
+
+def _old_set(inst: Instance, values: dict) -> None:
+    by_type: dict[str, tuple[list, list]] = {}
+    for name, value in values.items():
+        vrs, vals = by_type.setdefault(inst.types[name], ([], []))
+        vrs.append(inst.vr[name])
+        vals.append(value)
+    f = inst.fmu
+    for typ, (vrs, vals) in by_type.items():
+        if typ == "Real":
+            _old_call(inst, "fmi2SetReal", lambda v=vrs, x=vals: f.setReal(v, [float(a) for a in x]))
+        elif typ in ("Integer", "Enumeration"):
+            _old_call(inst, "fmi2SetInteger", lambda v=vrs, x=vals: f.setInteger(v, [int(a) for a in x]))
+        elif typ == "Boolean":
+            _old_call(inst, "fmi2SetBoolean", lambda v=vrs, x=vals: f.setBoolean(v, [bool(a) for a in x]))
+        else:
+            _old_call(inst, "fmi2SetString", lambda v=vrs, x=vals: f.setString(v, [str(a) for a in x]))
+
+
+def _old_real_setter(inst: Instance, names):
+    from fmpy.fmi1 import FMICallException
+
+    vrs = [inst.vr[n] for n in names]
+    set_real = inst.fmu.setReal
+
+    def put(values) -> None:
+        mark = len(inst.log)
+        try:
+            set_real(vrs, values)
+        except FMICallException as exc:
+            raise FMUCallError(inst.name, exc.function, exc.status, inst.log[mark:]) from None
+    return put
+
+
+def _old_getter(inst: Instance, names):
+    from fmpy.fmi1 import FMICallException
+
+    groups = {}
+    for k, n in enumerate(names):
+        groups.setdefault(inst.types[n], ([], []))
+        groups[inst.types[n]][0].append(k)
+        groups[inst.types[n]][1].append(inst.vr[n])
+    funcs = {"Real": inst.fmu.getReal, "Integer": inst.fmu.getInteger,
+             "Enumeration": inst.fmu.getInteger, "Boolean": inst.fmu.getBoolean}
+    plan = [(idx, vrs, funcs[typ]) for typ, (idx, vrs) in groups.items()]
+    out = [0.0] * len(names)
+
+    def get():
+        for idx, vrs, fn in plan:
+            mark = len(inst.log)
+            try:
+                vals = fn(vrs)
+            except FMICallException as exc:
+                raise FMUCallError(inst.name, exc.function, exc.status, inst.log[mark:]) from None
+            for k, x in zip(idx, vals):
+                out[k] = float(x)
+        return list(out)
+    return get
+
+
+def _old_stepper(inst: Instance):
+    from fmpy.fmi1 import FMICallException
+
+    do_step = inst.fmu.doStep
+
+    def step(t: float, h: float) -> None:
+        mark = len(inst.log)
+        try:
+            do_step(t, h)
+        except FMICallException as exc:
+            raise FMUCallError(inst.name, exc.function, exc.status, inst.log[mark:], t) from None
+    return step
+
+
+class OldMaster:
+    """The master before the lean one (logic unchanged; helpers above instead of Instance methods)."""
+
+    def __init__(self, scenario, fmus, step, algorithm, override=None):
+        self.sc = scenario
+        self.h = float(step)
+        self.algorithm = algorithm
+        self.override = override
+        self.log: list[LogRecord] = []
+        self.instances: list[Instance] = []
+        self.schedule = Schedule(scenario.schedule)
+        self.cart = self._open(fmus["RailCart"], "cart")
+        self.motors = {role: self._open(fmus["MotorCharacteristic"], role)
+                       for role, d in scenario.drives().items() if d.is_motor}
+        self.cart_outputs = self.cart.names("output")
+        self._get_cart = _old_getter(self.cart, self.cart_outputs)
+        self._get_motor = {role: _old_getter(m, list(MOTOR_OUTPUTS)) for role, m in self.motors.items()}
+        self.t = 0.0
+        self.row: list[float] = []
+        self.motor_out = {role: dict.fromkeys(MOTOR_OUTPUTS, 0.0) for role in self.motors}
+        self.motor_in: dict[str, dict] = {}
+        self.inputs: dict[str, float] = {}
+        self._override: dict[str, dict] = {}
+        self._set_cart = _old_real_setter(self.cart, list(CART_INPUTS))
+        self._set_w = {role: _old_real_setter(m, ["w"]) for role, m in self.motors.items()}
+        self._direction_set: dict[str, int] = {}
+        self._steppers = [_old_stepper(inst) for inst in (*self.motors.values(), self.cart)]
+        drives = scenario.drives()
+        self._roles = [role for role in DRIVES if role in drives]
+        self._out_names = {role: MOTOR_OUTPUTS if drives[role].is_motor else ("M",) for role in self._roles}
+
+    def _open(self, path, name):
+        inst = Instance(path, name, self.log)
+        self.instances.append(inst)
+        return inst
+
+    def close(self):
+        for inst in self.instances:
+            inst.close()
+        self.instances = []
+
+    def initialize(self, stop_time):
+        sc = self.sc
+        _old_set(self.cart, {**sc.cart, **sc.initial})
+        for role, m in self.motors.items():
+            _old_set(m, dict(sc.drives()[role].values))
+        for inst in self.instances:
+            _old_call(inst, "fmi2SetupExperiment", lambda i=inst: i.fmu.setupExperiment(
+                tolerance=sc.tolerance, startTime=0.0, stopTime=stop_time), 0.0)
+            _old_call(inst, "fmi2EnterInitializationMode", inst.fmu.enterInitializationMode, 0.0)
+        self.schedule.update(0.0, None)
+        start = {f"dq[{i}]": sc.initial.get(f"dq[{i}]", 0.0) for i in (1, 5)}
+        self._connect(start, initial=True)
+        for inst in self.instances:
+            _old_call(inst, "fmi2ExitInitializationMode", inst.fmu.exitInitializationMode, 0.0)
+
+    def _connect(self, cart_out, initial=False):
+        s = self.schedule.settings
+        gs = self.algorithm == "gauss-seidel" or initial
+        inputs = {"M1": 0.0, "M2": 0.0, "M1st": float(s.travel_brake), "M2st": float(s.hoist_brake)}
+        motor_in = {}
+        for role in DRIVES:
+            d = self.sc.drives().get(role)
+            if d is None:
+                continue
+            w_name, M_name = SHAFT[role]
+            direction = int(getattr(s, role))
+            motor_in[role] = {"w": float(cart_out[w_name]), "direction": direction}
+            if d.is_motor:
+                m = self.motors[role]
+                if not gs:
+                    self.motor_out[role] = dict(zip(MOTOR_OUTPUTS, self._get_motor[role]()))
+                extra = self._override.get(role)
+                if extra:
+                    _old_set(m, {**motor_in[role], **extra})
+                    motor_in[role].update(extra)
+                    self._direction_set.pop(role, None)
+                else:
+                    if self._direction_set.get(role) != direction:
+                        _old_set(m, {"direction": direction})
+                        self._direction_set[role] = direction
+                    self._set_w[role]([motor_in[role]["w"]])
+                if gs:
+                    self.motor_out[role] = dict(zip(MOTOR_OUTPUTS, self._get_motor[role]()))
+                inputs[M_name] = self.motor_out[role]["M"]
+            else:
+                inputs[M_name] = d.torque_at(motor_in[role]["w"], direction)
+                self.motor_out[role] = {"M": inputs[M_name]}
+        extra = self._override.get("cart")
+        if extra:
+            inputs.update(extra)
+            _old_set(self.cart, inputs)
+        else:
+            self._set_cart([inputs[n] for n in CART_INPUTS])
+        self.inputs = inputs
+        self.motor_in = motor_in
+        return inputs
+
+    def exchange(self):
+        cart_vals = self._get_cart()
+        cart_out = dict(zip(self.cart_outputs, cart_vals))
+        signals = None
+        if self.override is not None or self.schedule.waits_on_condition():
+            signals = {"time": self.t, **cart_out}
+            for role, out in self.motor_out.items():
+                signals.update({f"{role}.{k}": v for k, v in out.items()})
+            for role, ins in self.motor_in.items():
+                signals.update({f"{role}.{k}": v for k, v in ins.items()})
+            signals.update(self.inputs)
+        events = self.schedule.update(self.t, signals)
+        self._override = {}
+        if self.override is not None:
+            for key, value in (self.override(self.t, signals) or {}).items():
+                role, _, name = key.rpartition(".")
+                self._override.setdefault(role or "cart", {})[name] = value
+        self._connect(cart_out)
+        row = [self.t, *cart_vals, *[self.inputs[n] for n in CART_INPUTS]]
+        for role in self._roles:
+            ins, out = self.motor_in[role], self.motor_out[role]
+            row += [ins[n] for n in MOTOR_INPUTS]
+            row += [out[n] for n in self._out_names[role]]
+        self.row = row
+        return events
+
+    def do_step(self, h):
+        t = self.t
+        for step in self._steppers:
+            step(t, h)
+        self.t = t + h
+
+    def columns(self):
+        cols = ["time", *self.cart_outputs, *CART_INPUTS]
+        for role in DRIVES:
+            d = self.sc.drives().get(role)
+            if d is None:
+                continue
+            cols += [f"{role}.{n}" for n in MOTOR_INPUTS]
+            cols += [f"{role}.{n}" for n in (MOTOR_OUTPUTS if d.is_motor else ("M",))]
+        return cols
+
+
+def old_run(scenario, step=None, algorithm=None, stop_time=None, fmu_dir=None, override=None) -> dict:
+    """The old run()'s loop (no check_step, no progress bar, no CSV): what it records."""
+    h = float(step if step is not None else scenario.step or 1e-3)
+    alg = normalize_algorithm(algorithm or scenario.algorithm)
+    t_end = float(stop_time if stop_time is not None else scenario.stop_time)
+    fmus = fmu_paths(fmu_dir, build=False)
+    interval = scenario.output_interval
+    every = max(1, int(round(interval / h))) if interval else 1
+    rows, cols = [], ["time"]
+    status, message, n_steps = "ok", "", 0
+    master = None
+    started = _time.perf_counter()
+    try:
+        master = OldMaster(scenario, fmus, h, alg, override)
+        cols = master.columns()
+
+        def record(row):
+            rows.append(np.array(row, float) if len(row) == len(cols) else np.full(len(cols), np.nan))
+
+        master.initialize(t_end)
+        k = 0
+        last_recorded = -1.0
+        while True:
+            events = master.exchange()
+            on_grid = abs(master.t - k * h) <= TIME_EPS
+            done = master.t >= t_end - TIME_EPS
+            if (on_grid and k % every == 0) or events or done:
+                record(master.row)
+                last_recorded = master.t
+            if done:
+                break
+            t_next = min((k + 1) * h, t_end)
+            nt = master.schedule.next_time(master.t)
+            if nt is not None and nt < t_next - TIME_EPS:
+                t_next = nt
+            try:
+                master.do_step(t_next - master.t)
+            except FMUCallError:
+                if last_recorded != master.t:
+                    record(master.row)
+                raise
+            n_steps += 1
+            if abs(t_next - (k + 1) * h) <= TIME_EPS:
+                k += 1
+                master.t = k * h
+    except FMUCallError as exc:
+        status, message = "failed", str(exc)
+    finally:
+        log = list(master.log) if master else []
+        events = list(master.schedule.events) if master else []
+        if master is not None:
+            master.close()
+    wanted = ["time", *scenario.outputs] if scenario.outputs else cols
+    data = np.vstack(rows) if rows else np.empty((0, len(cols)))
+    return {"names": tuple(c for c in wanted if c in cols),
+            "data": {c: data[:, cols.index(c)] for c in wanted if c in cols},
+            "events": events, "status": status, "message": message, "steps": n_steps, "log": log,
+            "elapsed": _time.perf_counter() - started}
+
+
+# ---- the comparison ------------------------------------------------------------------------------
+def assert_same(res, old: dict) -> None:
+    """run()'s Result against old_run()'s record: bit-identical."""
+    assert res.names == old["names"]
+    assert len(res) == len(old["data"]["time"])
+    for name in res.names:
+        a, b = res[name], old["data"][name]
+        same = np.array_equal(a.view(np.int64), b.view(np.int64))  # the bits (NaN payloads too)
+        assert same, (name, np.flatnonzero(a != b)[:5], a[a != b][:3], b[a != b][:3])
+    assert res.events == old["events"]
+    assert (res.status, res.message, res.steps) == (old["status"], old["message"], old["steps"])
+    assert res.log == old["log"]
+
+
+def early_events(sc):
+    """full_cycle with conditions that fire within 2 s (on cart outputs and on motor outputs, one
+    armed by another) and a time entry off the step grid."""
+    return sc.replace(schedule=(
+        sc.schedule[0],
+        Entry("hoist stop", Action(hoist=0, hoist_brake=20000.0), when=Condition("rope_length", "<=", 5.98)),
+        Entry("travel stop", Action(travel=0, travel_brake=3000.0), when=Condition("q[4]", ">=", 0.3)),
+        Entry("restart", Action(travel=1, travel_brake=0.0), when=Condition("travel.slip", "<", 0.5),
+              after="travel stop"),
+        Entry("drag", Action(travel_brake=100.0), when=Condition("travel.n_motor", ">=", 1000.0)),
+        Entry("lift again", Action(hoist=1, hoist_brake=0.0), at=1.2345)))
+
+
+INTERVALS = {"every step": None, "1 ms": 1e-3, "10 ms": 1e-2}
+
+
+@pytest.mark.parametrize("interval", list(INTERVALS))
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("name", ["paper_start_lifting", "full_cycle", "full_cycle, early events"])
+def test_same_rows_as_the_old_master(fmu_dir, name, algorithm, interval):
+    sc = load(name.split(",")[0])
+    if "events" in name:
+        sc = early_events(sc)
+    sc = sc.replace(output_interval=INTERVALS[interval])
+    kw = dict(algorithm=algorithm, stop_time=2.0, fmu_dir=fmu_dir)
+    res = run(sc, progress=False, build=False, **kw)
+    old = old_run(sc, **kw)
+    assert res.ok, res.message
+    assert_same(res, old)
+    n_grid = 2000 // (10 if interval == "10 ms" else 1) + 1
+    if "events" in name:
+        assert [e.name for e in res.events] == ["start", "hoist stop", "drag", "travel stop", "restart",
+                                                "lift again"], res.events
+        assert len(res) > n_grid  # the events off the recording grid are rows too
+    else:
+        assert len(res) == n_grid
+
+
+def _poison_cart(t, s):
+    return {"M1": math.nan} if t >= 0.1045 else None
+
+
+def _poison_hoist(t, s):
+    return {"hoist.w": math.nan} if t >= 0.1045 else None
+
+
+def _disturb(t, s):
+    """Reads signals of the previous exchange (a motor output, an input) and overrides a motor
+    input and a cart input."""
+    if t <= 0.2:
+        return None
+    return {"travel.w": s["dq[1]"] * 0.5, "M2st": 100.0 if s["hoist.slip"] > 0 else 0.0,
+            "M1": s["M1"] * 0.9 + s["travel.M"] * 0.1}
+
+
+@pytest.mark.parametrize("interval", ["every step", "10 ms"])
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("override", [_poison_cart, _poison_hoist, _disturb],
+                         ids=["cart fails", "motor fails", "disturbance"])
+def test_same_rows_with_overrides_and_failures(fmu_dir, override, algorithm, interval):
+    """A failure between recording points (t = 0.105 s) still ends the table with the row of the
+    failing step's start, equal to the old one."""
+    sc = load("paper_start_lifting").replace(output_interval=INTERVALS[interval])
+    kw = dict(algorithm=algorithm, stop_time=0.3, fmu_dir=fmu_dir, override=override)
+    res = run(sc, progress=False, build=False, **kw)
+    old = old_run(sc, **kw)
+    assert_same(res, old)
+    if override is _disturb:
+        assert res.ok
+        assert np.any(res["travel.w"] != res["dq[1]"])  # the override did act
+    else:
+        assert res.status == "failed" and res.t_end == pytest.approx(0.105)
+        assert np.all(np.isfinite(res["q[4]"])) and len(res) == (106 if interval == "every step" else 12)
+
+
+# ---- reading only what is needed -------------------------------------------------------------------
+@pytest.fixture
+def counted_reads(monkeypatch):
+    """Every fmi2Get* call from here on, as (instance address, function, number of values)."""
+    calls = []
+    raw = dict(fmus_module._RAW)
+
+    def counting(name, proto):
+        def make(spec):
+            fn = proto(spec)
+            if not name.startswith("fmi2Get"):
+                return fn
+
+            def call(comp, vrs, n, vals):
+                calls.append((comp, name, n))
+                return fn(comp, vrs, n, vals)
+            return call
+        return make
+    monkeypatch.setattr(fmus_module, "_RAW", {name: counting(name, proto) for name, proto in raw.items()})
+    return calls
+
+
+def test_reads_per_step_only_what_the_connections_need(fmu_dir, counted_reads):
+    """10 ms output interval, 1 ms step, no condition waiting after the start (paper case with the
+    hoist stop fired early): between recording points the cart gives 2 values (dq[1], dq[5]) and
+    each motor 1 (M) per step; all outputs are read at the recording points only."""
+    sc = load("paper_start_lifting")
+    sc = sc.replace(output_interval=0.01, schedule=(
+        sc.schedule[0], Entry("hoist stop", Action(hoist=0, hoist_brake=20000.0),
+                              when=Condition("time", ">=", 0.0555))))
+    from railcart.cosim.master import Master
+
+    seen = {}
+    real_init = Master.__init__
+
+    def spy_init(self, *a, **k):
+        real_init(self, *a, **k)
+        seen["cart"] = self.cart.component
+        seen.update({role: m.component for role, m in self.motors.items()})
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Master, "__init__", spy_init)
+        res = run(sc, stop_time=0.1, fmu_dir=fmu_dir, progress=False, build=False)
+    assert res.ok and [e.name for e in res.events] == ["start", "hoist stop"]
+    assert res.steps == 100 and len(res) == 12  # 0, 0.01, ..., 0.1 and the event at 0.056
+    md = read_model_description(str(fmu_dir / "RailCart.fmu"))
+    types = [v.type for v in md.modelVariables if v.causality == "output"]
+    n_real, n_bool = types.count("Real"), types.count("Boolean")
+    assert (n_real, n_bool) == (33, 3)
+    cart = [(f, n) for c, f, n in counted_reads if c == seen["cart"]]
+    travel = [(f, n) for c, f, n in counted_reads if c == seen["travel"]]
+    # all outputs at the 11 recording points and at the event (read again once it fired) only
+    assert cart.count(("fmi2GetReal", n_real)) == cart.count(("fmi2GetBoolean", n_bool)) == 12
+    # at the other 90 exchanges dq[1], dq[5] ("time" of the waiting condition needs no read)
+    assert cart.count(("fmi2GetReal", 2)) == 90 and len(cart) == 2 * 12 + 90
+    # motors: M alone per exchange, all five at initialization and at the 12 recorded points
+    assert travel.count(("fmi2GetReal", 5)) == 1 + 12
+    assert travel.count(("fmi2GetReal", 1)) == 101 - 12 and len(travel) == 102
+
+
+def test_condition_and_declared_override_signals_are_read(fmu_dir, counted_reads):
+    """A waiting condition on a cart output adds it to the per-step read; an override naming its
+    signals sees those (equal to what the old master passed) and no others."""
+    sc = load("paper_start_lifting").replace(output_interval=0.05)
+    seen_new, seen_old = [], []
+
+    def watch(t, signals):
+        seen_new.append(dict(signals))
+    watch.signals = ("v_cart", "hoist.slip", "M2", "travel.direction")
+    res = run(sc, stop_time=0.1, fmu_dir=fmu_dir, progress=False, build=False, override=watch)
+    old_run(sc, stop_time=0.1, fmu_dir=fmu_dir, override=lambda t, s: seen_old.append(dict(s)))
+    assert res.ok and len(seen_new) == len(seen_old) == 101
+    for new, old in zip(seen_new, seen_old):
+        assert set(new) == {"time", "rope_length", *watch.signals}  # rope_length: the hoist stop waits
+        assert new == {k: old[k] for k in new}
+    # per exchange the cart gave dq[1], dq[5], v_cart, rope_length (4 values) between recordings
+    assert len(res) == 3  # 0, 0.05, 0.1
+    assert sum(1 for c, f, n in counted_reads if f == "fmi2GetReal" and n == 4) == 101 - 3
+    bad = lambda t, s: None  # noqa: E731
+    bad.signals = ("v_kart",)
+    with pytest.raises(ValueError, match="no signal .v_kart."):
+        run(sc, stop_time=0.01, fmu_dir=fmu_dir, progress=False, build=False, override=bad)
+
+
+# ---- side-by-side timing (python tests/test_master_lean.py) ------------------------------------------
+def _timed(fn) -> tuple[float, float]:
+    w, c = _time.perf_counter(), _time.process_time()
+    fn()
+    return _time.perf_counter() - w, _time.process_time() - c
+
+
+def _per_step(t: tuple[float, float], steps: int) -> str:
+    return f"{t[0] / steps * 1e6:6.1f} ({t[1] / steps * 1e6:6.1f})"
+
+
+#: where a function's own time goes (by its file), for the profile split
+CATEGORIES = (("FMU side, Python (the slaves inside the FMUs)", "/resources/"),
+              ("FMI calls in C (pythonfmu, wrapper, C stepper; own time of the accessors)", "cosim/fmus.py"),
+              ("master bookkeeping (master.py, schedule.py, result.py)", "cosim/"),
+              ("built-ins, numpy, other", ""))
+
+
+def _profile_split(stats) -> list[tuple[str, float]]:
+    total = {name: 0.0 for name, _ in CATEGORIES}
+    accessor = ("get", "get_reals", "put", "step")
+    for (filename, _, func), (_, _, tt, _, _) in stats.stats.items():
+        for name, pattern in CATEGORIES:
+            if pattern == "cosim/fmus.py" and not (pattern in filename and func in accessor):
+                continue
+            if pattern in filename:
+                total[name] += tt
+                break
+    return list(total.items())
+
+
+def _bench(fmu_dir, stop_time: float, repeats: int, profile: bool) -> None:
+    """old_run() and run() of paper_start_lifting, alternating, best of repeats; run() without
+    check_step (the stability check, the same in both, and left out of old_run)."""
+    from railcart.cosim import master as master_module
+
+    master_module.check_step = lambda *a: []
+    sc = load("paper_start_lifting")
+    run(sc, stop_time=0.02, fmu_dir=fmu_dir, progress=False, build=False)  # warm up (extraction, imports)
+
+    def old(s, h, t):
+        return _timed(lambda: old_run(s, step=h, stop_time=t, fmu_dir=fmu_dir))
+
+    def new(s, h, t):
+        return _timed(lambda: run(s, step=h, stop_time=t, fmu_dir=fmu_dir, progress=False, build=False))
+
+    setup = [min(f(sc, 1e-3, 1e-3) for _ in range(repeats)) for f in (old, new)]
+    print(f"paper_start_lifting to {stop_time:g} s, Gauss-Seidel; old_run() and run() alternating, best of "
+          f"{repeats}; us per step, wall (CPU), setup included (a 1-step run: old {setup[0][0]:.3f} s, "
+          f"new {setup[1][0]:.3f} s wall)")
+    for h in (1e-3, 1e-2):
+        steps = round(stop_time / h)
+        for interval in (None, 1e-2):
+            s = sc.replace(output_interval=interval)
+            t_old, t_new = [], []
+            for _ in range(repeats):
+                t_old.append(old(s, h, stop_time))
+                t_new.append(new(s, h, stop_time))
+            o, n = min(t_old), min(t_new)
+            rec = "every step" if interval is None else f"every {interval * 1e3:g} ms"
+            print(f"  h = {h * 1e3:2g} ms, recorded {rec:>11}: "
+                  f"old {_per_step(o, steps)}, {stop_time / o[0]:5.1f} x real time;  "
+                  f"new {_per_step(n, steps)}, {stop_time / n[0]:5.1f} x;  "
+                  f"speed-up {o[0] / n[0]:4.2f} ({o[1] / n[1]:4.2f})")
+        f = min(_floor(fmu_dir, h, stop_time) for _ in range(repeats))
+        print(f"  h = {h * 1e3:2g} ms, floor (the 8 FMI calls of a step through the same accessors in a bare "
+              f"loop, no setup): {_per_step(f, steps)}")
+    if profile:
+        import cProfile
+        import pstats
+
+        for interval in (None, 1e-2):
+            s = sc.replace(output_interval=interval)
+            pr = cProfile.Profile()
+            pr.enable()
+            run(s, step=1e-3, stop_time=stop_time, fmu_dir=fmu_dir, progress=False, build=False)
+            pr.disable()
+            stats = pstats.Stats(pr)
+            steps = round(stop_time / 1e-3)
+            print(f"\ncProfile of run(), h = 1 ms, output_interval = {interval} (us per step, own time; "
+                  "the profiler inflates Python calls):")
+            for name, tt in _profile_split(stats):
+                print(f"  {tt / steps * 1e6:7.1f}  {name}")
+            stats.sort_stats("tottime").print_stats(16)
+
+
+def _floor(fmu_dir, h: float, stop_time: float) -> tuple[float, float]:
+    """Wall and CPU time of the loop alone: cart get dq[1], dq[5]; per motor set w, get M; cart set
+    M1, M2, M1st, M2st; 3 doSteps (the directions and brakes of the paper's start, fixed)."""
+    from railcart.cosim.master import Master
+
+    m = Master(load("paper_start_lifting"), fmu_paths(fmu_dir, build=False), h, "gauss-seidel")
+    try:
+        m.initialize(stop_time)
+        get = m.cart.getter(["dq[1]", "dq[5]"])
+        set_cart = m.cart.real_setter(list(CART_INPUTS))
+        set_w = [m.motors[r].scalar_setter("w") for r in ("travel", "hoist")]
+        get_M = [m.motors[r].getter(["M"]) for r in ("travel", "hoist")]
+        steps = [inst.stepper() for inst in (*m.motors.values(), m.cart)]
+        n = round(stop_time / h)
+
+        def loop():
+            for k in range(n):
+                t = k * h
+                w1, w5 = get()
+                set_w[0](w1)
+                set_w[1](w5)
+                set_cart([get_M[0]()[0], get_M[1]()[0], 0.0, 0.0])
+                for step in steps:
+                    step(t, h)
+        return _timed(loop)
+    finally:
+        m.close()
+
+
+if __name__ == "__main__":
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fmu-dir", type=Path, default=None, help="folder with the FMUs (default: build/)")
+    ap.add_argument("--stop-time", type=float, default=5.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--profile", action="store_true")
+    a = ap.parse_args()
+    _bench(a.fmu_dir, a.stop_time, a.repeats, a.profile)
