@@ -7,9 +7,7 @@ from __future__ import annotations
 
 import atexit
 import itertools
-import re
 import shutil
-import sys
 from ctypes import CFUNCTYPE, POINTER, byref, c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import dataclass
 from pathlib import Path
@@ -82,24 +80,6 @@ def extract(path: Path) -> str:
     return _extracted[key]
 
 
-def drop_stale_modules() -> None:
-    """Forget modules of FMU builds whose files are gone (builds and deleted extractions in this
-    process); the FMUs' model scripts would otherwise import half of them from a deleted folder."""
-    pattern = re.compile(r"^(railcart_[0-9a-f]+|[A-Za-z]\w*_[0-9a-f]{10})(\.|$)")
-    stale_roots = set()
-    for name, mod in list(sys.modules.items()):
-        m = pattern.match(name)
-        if not m:
-            continue
-        files = [getattr(mod, "__file__", None), *list(getattr(mod, "__path__", []) or [])]
-        if any(f and not Path(f).exists() for f in files):
-            stale_roots.add(m.group(1))
-    for name in list(sys.modules):
-        m = pattern.match(name)
-        if m and m.group(1) in stale_roots:
-            del sys.modules[name]
-
-
 # ---- the logger ------------------------------------------------------------------------
 # fmpy's native logger proxy (which formats the variadic message) keeps one Python callback
 # for the whole process, the one registered last; so every instance uses this one dispatcher,
@@ -153,7 +133,6 @@ class Instance:
         self._key = f"{name}-{next(_counter)}"  # unique in the process, for the log routing
         _routes[self._key] = (name, log)
         self._callbacks = _callbacks()  # kept alive with the instance
-        drop_stale_modules()
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(self.path),
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self._key)
         self._live = False
@@ -323,8 +302,9 @@ def _sources(model: str) -> list[Path]:
     from railcart.fmi import builder
 
     root = builder.repo_root()
-    files = list((root / "fmu_src" / model).glob("*"))
-    files += [builder.PACKAGE_DIR / rel for rel in builder.RUNTIME_FILES]
+    spec = builder.ModelSpec(model, root / "fmu_src" / model, {})
+    files = list(spec.folder.glob("*"))
+    files += [builder.PACKAGE_DIR / rel for rel in builder.runtime_files(spec)]
     fmi = builder.PACKAGE_DIR / "fmi"
     files += list(fmi.glob("*.py")) + list(fmi.glob("*.c"))
     return [f for f in files if f.is_file()]
@@ -358,5 +338,4 @@ def ensure(dest: Path | None = None, log=print, stale_ok: bool = False,
     if rebuild or reasons:
         log(f"building the FMUs into {dest} ({reasons[0] if reasons else 'rebuild requested'})")
         builder.build_all(dest, log=log)
-        drop_stale_modules()
     return paths
