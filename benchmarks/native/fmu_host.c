@@ -1,0 +1,71 @@
+/* A C host stepping RailCart.fmu as a C++ simulator would: per step set M1, M2, M1st, M2st,
+ * fmi2DoStep, get dq[1] and v_cart. M1 follows a linear motor characteristic of dq[1]
+ * (M1 = Ms (1 - dq1 / w0)), M2 lifts with 1.02 times the holding torque: the same inputs as
+ * stepper_host.c, so both do the same work.
+ *
+ * usage: fmu_host <unzipped FMU> <guid> <vr M1> <vr M2> <vr M1st> <vr M2st> <vr dq1> <vr v_cart>
+ *                 <steps> <h> <Ms> <w0> <M2>
+ * prints: "US_PER_STEP <x>" and "FINAL <dq1> <v_cart>"
+ */
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...)
+{
+    (void)env, (void)name, (void)category;
+    printf("LOG %d %s\n", (int)status, message);
+}
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 14) return 64;
+    char lib[4096], uri[4200];
+    snprintf(lib, sizeof lib, "%s/binaries/linux64/RailCart.so", argv[1]);
+    snprintf(uri, sizeof uri, "file://%s/resources", argv[1]);
+    void *h = dlopen(lib, RTLD_NOW | RTLD_LOCAL);
+    if (h == NULL) {
+        printf("DLOPEN_FAILED %s\n", dlerror());
+        return 3;
+    }
+#define G(n) n##TYPE *n = (n##TYPE *)dlsym(h, #n)
+    G(fmi2Instantiate); G(fmi2SetupExperiment); G(fmi2EnterInitializationMode);
+    G(fmi2ExitInitializationMode); G(fmi2DoStep); G(fmi2GetReal); G(fmi2SetReal); G(fmi2Terminate);
+    G(fmi2FreeInstance);
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = fmi2Instantiate("bench", fmi2CoSimulation, argv[2], uri, &cb, fmi2False, fmi2False);
+    if (c == NULL) return 4;
+    const fmi2ValueReference in[4] = {atoi(argv[3]), atoi(argv[4]), atoi(argv[5]), atoi(argv[6])};
+    const fmi2ValueReference out[2] = {atoi(argv[7]), atoi(argv[8])};
+    const long n = atol(argv[9]);
+    const double dt = atof(argv[10]), Ms = atof(argv[11]), w0 = atof(argv[12]), M2 = atof(argv[13]);
+    if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK) return 5;
+    double u[4] = {Ms, M2, 0.0, 0.0}, y[2] = {0.0, 0.0};
+    if (fmi2SetReal(c, in, 4, u) != fmi2OK) return 5;  /* the inputs of the start state */
+    if (fmi2EnterInitializationMode(c) != fmi2OK || fmi2ExitInitializationMode(c) != fmi2OK) return 5;
+    const double t0 = now();
+    for (long k = 0; k < n; k++) {
+        u[0] = Ms * (1.0 - y[0] / w0);
+        if (fmi2SetReal(c, in, 4, u) != fmi2OK || fmi2DoStep(c, k * dt, dt, fmi2True) != fmi2OK
+            || fmi2GetReal(c, out, 2, y) != fmi2OK) {
+            printf("FAILED at step %ld\n", k);
+            return 6;
+        }
+    }
+    const double t1 = now();
+    printf("US_PER_STEP %.4f\nFINAL %.17g %.17g\n", (t1 - t0) / n * 1e6, y[0], y[1]);
+    fmi2Terminate(c);
+    fmi2FreeInstance(c);
+    return 0;
+}
