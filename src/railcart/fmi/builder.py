@@ -265,10 +265,17 @@ def complete_model_description(xml: bytes, cls, default_experiment: dict) -> byt
     ms = ET.SubElement(root, "ModelStructure")
     outputs = ET.SubElement(ms, "Outputs")
     initial = []
+    index = {sv.get("name"): i for i, sv in enumerate(mv, start=1)}
     for i, sv in enumerate(mv, start=1):
         var = spec[sv.get("name")]
         if var.causality == "output":
-            ET.SubElement(outputs, "Unknown", index=str(i))
+            # the inputs whose value at the same communication point the output depends on
+            # (direct feedthrough); "" says: none, it follows from the state alone
+            for name in var.depends:
+                if spec[name].causality != "input":
+                    raise ValueError(f"{cls.__name__}.{var.name} depends on {name}, not an input")
+            deps = " ".join(str(index[n]) for n in sorted(var.depends, key=index.get))
+            ET.SubElement(outputs, "Unknown", index=str(i), dependencies=deps)
             if var.initial in ("calculated", "approx"):
                 initial.append(i)
     if initial:

@@ -78,6 +78,8 @@ class Var:
     description: str = ""
     min: float | None = None
     max: float | None = None
+    #: outputs: the inputs it depends on at the same communication point (ModelStructure)
+    depends: tuple[str, ...] = ()
 
     def range_problem(self, value: float, what: str) -> str | None:
         """A message naming the variable, the value and its declared range, or None."""
