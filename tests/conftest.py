@@ -23,9 +23,9 @@ from fmpy.fmi2 import (
 from fmpy.logging import addLoggerProxy
 
 from railcart.fmi import builder
+from railcart.runtime.status import DISCARD, ERROR, FATAL, OK, WARNING  # noqa: F401 (for the tests)
 
 HERE = Path(__file__).resolve().parent
-OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"}  # what a native host may see: nothing of ours
 
 

@@ -25,6 +25,7 @@ from conftest import ERROR, HERE, Fmu, Log, status_of
 
 from railcart.fmi import shim
 from railcart.runtime import plan
+from railcart.runtime.status import Status
 
 NATIVE = HERE / "native"
 H = 0.001
@@ -375,3 +376,16 @@ def test_fmpy_extracts_a_fresh_copy_each_time_without_a_compiler_on_path(fmu_dir
                          text=True, env=env, timeout=300)
     assert res.returncode == 0 and "OK" in res.stdout, res.stdout + res.stderr
     assert "using solver = 1" not in res.stdout + res.stderr  # the compiled stepper ran
+
+
+def test_status_values_are_fmi2s(tmp_path):
+    """railcart.runtime.status.Status is fmi2Status: the wrapper takes the slave's _status as is."""
+    src = tmp_path / "status.c"
+    names = {"OK": "fmi2OK", "WARNING": "fmi2Warning", "DISCARD": "fmi2Discard", "ERROR": "fmi2Error",
+             "FATAL": "fmi2Fatal", "PENDING": "fmi2Pending"}
+    body = "".join(f'    printf("%d\\n", (int){c});\n' for c in names.values())
+    src.write_text(f'#include <stdio.h>\n#include "fmi2Functions.h"\nint main(void) {{\n{body}    return 0;\n}}\n')
+    exe = tmp_path / "status"
+    subprocess.run(["gcc", "-o", str(exe), str(src), f"-I{shim.fmi_headers()}"], check=True)
+    got = [int(x) for x in subprocess.run([str(exe)], capture_output=True, text=True).stdout.split()]
+    assert got == [int(Status[n]) for n in names]

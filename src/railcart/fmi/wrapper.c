@@ -126,10 +126,13 @@ static char rc_load_note[2048];  /* a warning to pass on to each instance */
 static void rc_anchor(void) {} /* hidden: dladdr of it gives this library's path */
 static void (*rc_inner_finalize)(void);
 
+static volatile int rc_exiting; /* set once the interpreter is finalized at exit */
+
 static void rc_at_exit(void)
 {
     static int done;
     if (done++) return;
+    rc_exiting = 1;
     if (rc_inner_finalize != NULL) rc_inner_finalize();
 }
 
@@ -443,15 +446,10 @@ static fmi2Status rc_python_status(rc_inst *I, const char *fn)
     fmi2Integer v = 0;
     fmi2Status s = F.GetInteger(I->in->c, &vr, 1, &v);
     if (s > fmi2Warning) return rc_done(I, fn, s);
-    switch (v) {
-    case 0: return fmi2OK;
-    case 1: return fmi2Warning;
-    case 2: return fmi2Discard;
-    case 3: return fmi2Error;
-    default:
-        rc_log(I, fmi2Error, "%s: the model reported the unknown status %d", fn, (int)v);
-        return fmi2Error;
-    }
+    /* the slave reports fmi2Status values (railcart.runtime.status.Status) */
+    if (v >= fmi2OK && v <= fmi2Error) return (fmi2Status)v;
+    rc_log(I, fmi2Error, "%s: the model reported the unknown status %d", fn, (int)v);
+    return fmi2Error;
 }
 
 static int rc_check(rc_inst *I, const char *fn, int which)
@@ -1049,9 +1047,10 @@ void fmi2FreeInstance(fmi2Component c)
 {
     rc_inst *I = (rc_inst *)c;
     if (I == NULL) return;
-    /* after a fatal error pythonfmu's component holds dangling Python pointers:
-       leak it rather than let its destructor release them a second time */
-    if (I->phase != PH_DEAD) rc_pool_give(I->in);
+    /* after a fatal error pythonfmu's component holds dangling Python pointers: leak it rather
+       than let its destructor release them a second time; after the interpreter was finalized at
+       exit (a host freeing instances from its own exit handlers) nothing may call Python */
+    if (I->phase != PH_DEAD && !rc_exiting) rc_pool_give(I->in);
     rc_free_inst(I);
     rc_register_at_exit();
 }

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import plan as _plan
+from .status import DISCARD, ERROR, OK, WARNING
 
 
 def _pythonfmu():
@@ -53,7 +54,6 @@ Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability = (
     _enums.Fmi2Causality, _enums.Fmi2Initial, _enums.Fmi2Status, _enums.Fmi2Variability)
 Boolean, Integer, Real, String = _variables.Boolean, _variables.Integer, _variables.Real, _variables.String
 
-OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 STATUS_VR = 0
 _STATUS = {OK: Fmi2Status.ok, WARNING: Fmi2Status.warning, DISCARD: Fmi2Status.discard,
            ERROR: Fmi2Status.error}
