@@ -384,7 +384,8 @@ def test_status_values_are_fmi2s(tmp_path):
     names = {"OK": "fmi2OK", "WARNING": "fmi2Warning", "DISCARD": "fmi2Discard", "ERROR": "fmi2Error",
              "FATAL": "fmi2Fatal", "PENDING": "fmi2Pending"}
     body = "".join(f'    printf("%d\\n", (int){c});\n' for c in names.values())
-    src.write_text(f'#include <stdio.h>\n#include "fmi2Functions.h"\nint main(void) {{\n{body}    return 0;\n}}\n')
+    head = '#include <stdio.h>\n#include "fmi2Functions.h"\n'
+    src.write_text(f"{head}int main(void) {{\n{body}    return 0;\n}}\n")
     exe = tmp_path / "status"
     subprocess.run(["gcc", "-o", str(exe), str(src), f"-I{shim.fmi_headers()}"], check=True)
     got = [int(x) for x in subprocess.run([str(exe)], capture_output=True, text=True).stdout.split()]
