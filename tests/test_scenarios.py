@@ -106,7 +106,7 @@ BAD = [
      ["motors.travel.table = '0:10, 0:5'", "increase"]),
     (lambda s: s.replace('preset = "travel_kloss"', 'preset = "travel_kloss"\nspeed = 3'),
      ["motors.travel.speed = 3", "unknown key"]),
-    (lambda s: s + "[cart]\nm1 = -5\n", ["cart.m1 = -5", "> 0"]),
+    (lambda s: s + "[cart]\nm1 = -5\n", ["cart.m1 = -5", "parameter m1 = -5"]),
     (lambda s: s + "[cart]\nmass = 5\n", ["cart.mass = 5", "unknown key"]),
     (lambda s: s + "[cart]\nL = 20.0\n", ["cart.L = 20.0", "l_max"]),
     (lambda s: s + '[initial]\n"q[7]" = 1.0\n', ["initial.q[7] = 1.0", "unknown start value"]),
@@ -130,6 +130,21 @@ BAD = [
      ["travel_brake = -5", ">= 0"]),
     (lambda s: s.split("[[schedule]]")[0], ["schedule = []", "[[schedule]]"]),
     (lambda s: s + "this is = not toml [", ["not valid TOML", "line"]),
+    # the name names the output files; the grid is bounded (scenario.MIN_STEP, MAX_ROWS)
+    (lambda s: 'name = "../../x"\n' + s, ["name = '../../x'", "path separator '/'"]),
+    (lambda s: 'name = "/tmp/x"\n' + s, ["name = '/tmp/x'", "path separator '/'"]),
+    (lambda s: 'name = "a\\u0000b"\n' + s, ["name = 'a\\x00b'", "control character U+0000"]),
+    (lambda s: s.replace("stop_time = 1.0", "stop_time = 1.0\nstep = 1e-300"),
+     ["simulation.step = 1e-300", "MIN_STEP = 1e-06 s"]),
+    (lambda s: s.replace("stop_time = 1.0", "stop_time = 1e6\nstep = 1e-3"),
+     ["simulation.step = 0.001", "1e+09 rows", "MAX_ROWS = 1,000,000"]),
+    # values the FMU refuses (ranges of railcart.physics.parameters / motor: helper h2)
+    (lambda s: s + "[cart]\nsolver = 9\n", ["cart.solver = 9", "solver"]),
+    (lambda s: s + "[cart]\ndefault_tolerance = 1e300\n", ["cart.default_tolerance = 1e+300"]),
+    (lambda s: s + "[cart]\nR = 1e300\n", ["cart.R = 1e+300"]),
+    (lambda s: s + '[initial]\n"q[6]" = 2\n', ['initial."q[6]" = 2.0', "q[6]"]),
+    (lambda s: s.replace('preset = "travel_kloss"', 'preset = "travel_kloss"\nlambda_k = 1e300'),
+     ["motors.travel.lambda_k = 1e+300", "lambda_k"]),
 ]
 
 

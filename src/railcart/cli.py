@@ -1,9 +1,13 @@
 """railcart command line: demo, verify, simulate, build, error, bench (a thin layer over
-railcart.cosim.jobs and railcart.bench)."""
+railcart.cosim.jobs and railcart.bench).
+
+Importing this module loads no numpy, fmpy, scipy or matplotlib: each command imports
+what it uses (``railcart --help`` stays fast)."""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -13,22 +17,38 @@ def _positive(text: str) -> float:
         x = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not x > 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
     return x
 
 
 def _ms_list(text: str) -> tuple[float, ...]:
     try:
-        return tuple(float(x) * 1e-3 for x in text.split(","))
+        steps = tuple(float(x) * 1e-3 for x in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"{text!r}: give steps in ms separated by commas, e.g. 1,2,5") from None
+    if not all(math.isfinite(h) and h > 0 for h in steps):
+        raise argparse.ArgumentTypeError(f"{text!r}: every step must be a finite number of ms > 0")
+    return steps
+
+
+class _DefaultStep:
+    """master.DEFAULT_STEP (s) as help text shows it, imported only then (the master loads numpy)."""
+
+    def __str__(self) -> str:
+        from railcart.cosim.master import DEFAULT_STEP
+
+        return f"{DEFAULT_STEP:g}"
+
+
+def _step_option(p: argparse.ArgumentParser, help: str) -> None:
+    """--step; ``%(default_step)s`` in help is the master's default communication step."""
+    action = p.add_argument("--step", type=_positive, help=help)
+    action.default_step = _DefaultStep()
 
 
 def parser() -> argparse.ArgumentParser:
-    from railcart.cosim.master import DEFAULT_STEP
-
     p = argparse.ArgumentParser(prog="railcart", description="Rail-guided cart with rope-suspended payload: "
                                 "6-DOF model as FMI 2.0 co-simulation FMUs and their master.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
@@ -36,7 +56,7 @@ def parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="build the FMUs if needed, run the paper's case and a full cycle, "
                                     "write CSV and Figs. 4-6 into out/")
     d.add_argument("--output", "-o", default="out", help="output folder (default: out)")
-    d.add_argument("--step", type=_positive, help=f"communication step in s (default {DEFAULT_STEP:g})")
+    _step_option(d, "communication step in s (default %(default_step)s)")
     d.add_argument("--stop-time", type=_positive,
                    help="end time in s for both runs (default: the scenarios')")
     d.add_argument("--fmu-dir", help="where the FMUs are (and are built): default build/ of the checkout")
@@ -52,8 +72,7 @@ def parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="run a scenario file through the co-simulation master")
     s.add_argument("scenario", help="scenario file, or the name of one in examples/scenarios/")
-    s.add_argument("--step", type=_positive, help=f"communication step in s (default: the scenario's, "
-                                                  f"else {DEFAULT_STEP:g})")
+    _step_option(s, "communication step in s (default: the scenario's, else %(default_step)s)")
     s.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), help="coupling order (default: the "
                                                                            "scenario's, else gauss-seidel)")
     s.add_argument("--stop-time", type=_positive, help="end time in s (default: the scenario's)")

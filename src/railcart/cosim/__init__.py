@@ -13,10 +13,26 @@ Modules, each importing only those above it:
   report     summary figures of a run (peak coupling torque, swing, speeds)
   plots      the figures (matplotlib)
   jobs       demo, verify and error sweep as the CLI runs them
+
+The names below are imported on first use (``import railcart.cosim.scenario`` does not
+load the master, fmpy or numpy's users).
 """
 
-from .master import DEFAULT_STEP, run
-from .result import Result, RunError
-from .scenario import Scenario, ScenarioError, load, loads
+import importlib
 
-__all__ = ["DEFAULT_STEP", "Result", "RunError", "Scenario", "ScenarioError", "load", "loads", "run"]
+_EXPORTS = {"DEFAULT_STEP": "master", "run": "master", "Result": "result", "RunError": "result",
+            "Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario", "loads": "scenario"}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted({*globals(), *_EXPORTS})

@@ -1,22 +1,25 @@
 """The jobs the CLI runs, as functions: demo, verify, simulate, error sweep.
 
 Each writes its CSV and PNG files into an output folder, returns what it
-computed and reports through ``log`` (print by default).
+computed and reports through ``log`` (print by default). The figures (matplotlib),
+the error sweep and the verification are imported when a job needs them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from . import plots
-from .error import DEFAULT_STEPS, Sweep, sweep
 from .fmus import ensure
 from .master import DEFAULT_STEP, run
 from .report import Summary, summarize
 from .result import Result
-from .scenario import Scenario, load
-from .verify import F_DEFAULT, Verification, verify
+from .scenario import Scenario, check_grid, load, output_file
+
+if TYPE_CHECKING:
+    from .error import Sweep
+    from .verify import Verification
 
 DEMO_SCENARIOS = ("paper_start_lifting", "full_cycle")
 
@@ -56,7 +59,8 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
              fmu_dir=None, progress=None, log=print) -> Job:
     """One scenario: CSV (default out/<name>.csv), optional overview PNG, summary printed."""
     sc = scenario if isinstance(scenario, Scenario) else load(scenario)
-    csv = Path(output) if output else Path("out") / f"{sc.name}.csv"
+    _check_run(sc, step, stop_time)
+    csv = Path(output) if output else output_file("out", sc.name, ".csv")
     job = Job(csv.parent)
     ensure(fmu_dir, log=log, stale_ok=True)
     log(f"{sc.name}: {_headline(sc)}")
@@ -68,9 +72,18 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
         for line in s.lines():
             log(f"  {line}")
     if plot:
+        from . import plots
+
         job.files.append(plots.overview(res, Path(plot)))
         log(f"  wrote {plot}")
     return job
+
+
+def _check_run(sc: Scenario, step: float | None, stop_time: float | None) -> None:
+    """The run's time grid (arguments over the scenario's, else the master's default step)
+    within scenario.MIN_STEP, MAX_STEPS and MAX_ROWS; ScenarioError naming the limit."""
+    check_grid(step if step is not None else sc.step or DEFAULT_STEP,
+               stop_time if stop_time is not None else sc.stop_time, sc.output_interval)
 
 
 def demo(output: str | Path = "out", fmu_dir=None, step: float | None = None, stop_time: float | None = None,
@@ -78,20 +91,24 @@ def demo(output: str | Path = "out", fmu_dir=None, step: float | None = None, st
     """The paper's start with lifting and a full cycle: CSV, Figs. 4-6, the cycle plot, a summary."""
     out = Path(output)
     job = Job(out)
+    scs = [load(name) for name in scenarios]
+    for sc in scs:
+        _check_run(sc, step, stop_time)
     ensure(fmu_dir, log=log)
     log(f"railcart demo: writing into {out.resolve()}")
     runs = {}
-    for name in scenarios:
-        sc = load(name)
+    for sc in scs:
         h = step or sc.step or DEFAULT_STEP
         log(f"\n{sc.name} ({sc.stop_time if stop_time is None else stop_time:g} s, step {h * 1e3:g} ms, "
             f"{sc.algorithm}): {_headline(sc)}")
         res = run(sc, step=step, stop_time=stop_time, fmu_dir=fmu_dir, progress=progress)
-        _finish(res, job, out / f"{sc.name}.csv", log)
+        _finish(res, job, output_file(out, sc.name, ".csv"), log)
         s = summarize(res, sc.cart_values()) if len(res) > 1 else None
         if s is not None:
             job.summaries[sc.name] = s
         runs[sc.name] = (sc, res, s)
+    from . import plots
+
     if "paper_start_lifting" in runs and runs["paper_start_lifting"][2] is not None:
         _, res, s = runs["paper_start_lifting"]
         job.files += [plots.fig4_coupling_torque(res, s, out / "fig4_coupling_torque.png"),
@@ -112,9 +129,15 @@ def demo(output: str | Path = "out", fmu_dir=None, step: float | None = None, st
     return job
 
 
-def verification(output: str | Path = "out", F: float = F_DEFAULT, stop_time: float = 20.0,
+def verification(output: str | Path = "out", F: float | None = None, stop_time: float = 20.0,
                  step: float = 0.01, fmu_dir=None, progress=None, log=print) -> tuple[Job, Verification]:
-    """The paper's verification (Figs. 8 and 9) with the agreement printed."""
+    """The paper's verification (Figs. 8 and 9) with the agreement printed; F in N (default
+    verify.F_DEFAULT)."""
+    from . import plots
+    from .verify import F_DEFAULT, verify
+
+    F = F_DEFAULT if F is None else F
+    check_grid(step, stop_time)
     out = Path(output)
     job = Job(out)
     ensure(fmu_dir, log=log)
@@ -122,7 +145,7 @@ def verification(output: str | Path = "out", F: float = F_DEFAULT, stop_time: fl
         f"{stop_time:g} s; writing into {out.resolve()}")
     ver = verify(F, stop_time, step, fmu_dir=fmu_dir, progress=progress)
     for key, res in ver.runs.items():
-        _finish(res, job, out / f"{res.scenario_name}.csv", lambda *a: None)
+        _finish(res, job, output_file(out, res.scenario_name, ".csv"), lambda *a: None)
         job.results[key] = res
     job.files += [plots.fig8_verification_velocity(ver, out / "fig8_verification_velocity.png"),
                   plots.fig9_verification_swing(ver, out / "fig9_verification_swing.png")]
@@ -135,11 +158,19 @@ def verification(output: str | Path = "out", F: float = F_DEFAULT, stop_time: fl
     return job, ver
 
 
-def error_sweep(scenario: str | Path | Scenario = "paper_start_lifting", steps=DEFAULT_STEPS,
+def error_sweep(scenario: str | Path | Scenario = "paper_start_lifting", steps=None,
                 stop_time: float | None = 5.0, output: str | Path = "out", fmu_dir=None, progress=False,
                 log=print) -> tuple[Job, Sweep]:
-    """Co-simulation error against the step for both orders; table printed, plot written."""
+    """Co-simulation error against the step for both orders (steps in s, default
+    error.DEFAULT_STEPS); table printed, plot written."""
+    from . import plots
+    from .error import DEFAULT_STEPS, sweep
+
+    steps = DEFAULT_STEPS if steps is None else steps
     sc = scenario if isinstance(scenario, Scenario) else load(scenario)
+    for h in steps:
+        _check_run(sc, h, stop_time)
+    path = output_file(output, sc.name, ".png", prefix="cosim_error_")
     out = Path(output)
     job = Job(out)
     ensure(fmu_dir, log=log, stale_ok=True)
@@ -149,7 +180,6 @@ def error_sweep(scenario: str | Path | Scenario = "paper_start_lifting", steps=D
                log=lambda m: log("  " + m))
     log(sw.table())
     log("stability limits: " + ", ".join(f"{k} {v * 1e3:.3g} ms" for k, v in sw.limits.items()))
-    path = out / f"cosim_error_{sc.name}.png"
     job.files.append(plots.error_vs_step(sw, path, DEFAULT_STEP))
     log(f"wrote {path}")
     return job, sw

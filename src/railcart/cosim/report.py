@@ -6,7 +6,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import find_peaks
 
 from .result import Result
 
@@ -68,13 +67,55 @@ class Summary:
         return out
 
 
+def find_peaks(x: np.ndarray, prominence: float) -> np.ndarray:
+    """Indices of the local maxima of x with a prominence >= ``prominence``.
+
+    The same peaks as ``scipy.signal.find_peaks(x, prominence=prominence)[0]`` (a flat peak
+    counts once, at its middle sample; none at the ends), in numpy: importing scipy.signal
+    costs about 1 s, more than the rest of a short ``railcart simulate``.
+    """
+    x = np.asarray(x, float)
+    if x.size < 3:
+        return np.zeros(0, int)
+    # runs of equal samples: a peak is a run higher than both neighbouring runs
+    start = np.flatnonzero(np.r_[True, x[1:] != x[:-1]])
+    end = np.r_[start[1:], x.size] - 1
+    v = x[start]
+    inner = np.flatnonzero((v[1:-1] > v[:-2]) & (v[1:-1] > v[2:])) + 1
+    peaks = (start[inner] + end[inner]) // 2
+    if peaks.size == 0:
+        return peaks
+    h = x[peaks]
+    # prominence: height above the higher of the lowest points on either side, up to the
+    # nearest strictly higher peak (or the end); the lowest point between neighbouring peaks
+    # and a stack of peaks of falling height give both sides in one pass each
+    between = np.minimum.reduceat(x, np.r_[0, peaks])  # [0..p0), [p0..p1), ..., [p_last..end]
+    left = _side_minima(h, np.minimum(between[:-1], h))
+    right = _side_minima(h[::-1], np.minimum(between[1:], h)[::-1])[::-1]
+    return peaks[h - np.maximum(left, right) >= prominence]
+
+
+def _side_minima(h: np.ndarray, gap: np.ndarray) -> np.ndarray:
+    """For each peak k (heights h, in search order): the minimum of x from it back to the nearest
+    strictly higher peak; gap[k] is the minimum between peak k-1 (or the end) and peak k."""
+    out = np.empty(h.size)
+    stack: list[tuple[float, float]] = []  # (height, minimum back to the next higher peak)
+    for k in range(h.size):
+        low = gap[k]
+        while stack and stack[-1][0] <= h[k]:
+            low = min(low, stack.pop()[1])
+        out[k] = low
+        stack.append((h[k], low))
+    return out
+
+
 def swing_period(t: np.ndarray, swing: np.ndarray) -> float:
     """Period (s) from successive maxima and minima of the swing angle (nan if < 3 extrema)."""
     span = float(np.ptp(swing)) if len(swing) else 0.0
     if span <= 0:
         return math.nan
-    hi, _ = find_peaks(swing, prominence=0.05 * span)
-    lo, _ = find_peaks(-swing, prominence=0.05 * span)
+    hi = find_peaks(swing, prominence=0.05 * span)
+    lo = find_peaks(-swing, prominence=0.05 * span)
     ext = np.sort(np.concatenate([hi, lo]))
     if len(ext) < 3:
         return math.nan

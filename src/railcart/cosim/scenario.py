@@ -1,6 +1,9 @@
 """Scenarios as data: a TOML file read into a ``Scenario`` (format: examples/scenarios/README.md).
 
-Every problem raises ``ScenarioError`` naming the file, the key and the value.
+Every problem raises ``ScenarioError`` naming the file, the key and the value; a value the
+FMUs would refuse is refused here, before any FMU is loaded (the ranges are those of
+``railcart.physics.parameters`` and ``railcart.physics.motor``). The name of a scenario
+names its output files, so it must be a plain file name (``name_problem``).
 Times in s, torques in N·m reduced to the driven shaft, as in the FMUs.
 """
 
@@ -10,6 +13,7 @@ import dataclasses
 import difflib
 import math
 import re
+import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,6 +60,89 @@ _CONDITION = re.compile(r"^\s*([A-Za-z_][\w.\[\]]*)\s*(<=|>=|<|>)\s*(\S+)\s*$")
 
 class ScenarioError(ValueError):
     """A scenario file or value that cannot be used; the message names file, key and value."""
+
+
+# ---- limits of a run --------------------------------------------------------------------
+MIN_STEP = 1e-6  # s: smallest communication step (1000 x the master's time tolerance TIME_EPS)
+MAX_ROWS = 1_000_000  # recorded rows of one run (about 1 GB in memory at the end of a run, as much CSV)
+MAX_STEPS = 1_000_000_000  # communication steps of one run (hours to days of computing)
+MAX_NAME = 100  # characters of a scenario name (it names files: cosim_error_<name>.png)
+
+
+def grid_problem(step: float, stop_time: float, output_interval: float | None = None) -> str | None:
+    """What makes the time grid unusable (step below MIN_STEP, more than MAX_STEPS steps or
+    MAX_ROWS recorded rows), None if it is fine. Times in s; output_interval None: every step."""
+    for what, x in (("communication step", step), ("stop_time", stop_time)):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
+            return f"{what} {x!r} s must be a positive number"
+    if step < MIN_STEP:
+        return f"communication step {step!r} s is below the smallest, MIN_STEP = {MIN_STEP:g} s"
+    steps = stop_time / step
+    if steps > MAX_STEPS:
+        return (f"stop_time {stop_time:g} s with the step {step:g} s is {steps:.3g} communication steps, "
+                f"more than MAX_STEPS = {MAX_STEPS:.0e}")
+    if output_interval is not None and output_interval >= step:
+        return _rows_problem(stop_time, output_interval, "output interval")
+    return _rows_problem(stop_time, step, "step (a row at every step)")
+
+
+def _rows_problem(stop_time: float, every: float, what: str) -> str | None:
+    if not (math.isfinite(every) and every > 0):
+        return f"{what} {every!r} s must be a positive number"
+    rows = stop_time / every + 1
+    if rows > MAX_ROWS:
+        return (f"stop_time {stop_time:g} s with the {what} {every:g} s gives {rows:.3g} rows, more than "
+                f"MAX_ROWS = {MAX_ROWS:,}; record less often (simulation.output_interval) or stop earlier")
+    return None
+
+
+def check_grid(step: float, stop_time: float, output_interval: float | None = None) -> None:
+    """Raise ScenarioError naming the limit when ``grid_problem`` finds one (times in s)."""
+    problem = grid_problem(step, stop_time, output_interval)
+    if problem:
+        raise ScenarioError(problem)
+
+
+def name_problem(name: Any) -> str | None:
+    """Why ``name`` cannot name a scenario's output files (None if it can).
+
+    Refused, not changed: path separators (/ \\ :), a leading '.' (also '.' and '..'),
+    control and format characters, more than MAX_NAME characters, an empty name.
+    """
+    if not isinstance(name, str) or not name.strip():
+        return "must be a non-empty string"
+    for sep in ("/", "\\", ":"):
+        if sep in name:
+            return (f"contains the path separator {sep!r}; the name names the output files "
+                    "(out/<name>.csv), so it must be a plain file name")
+    if name.startswith("."):
+        return "starts with '.'; the name names the output files (out/<name>.csv)"
+    bad = _control(name)
+    if bad:
+        return f"contains the control character {bad}"
+    if len(name) > MAX_NAME:
+        return f"is {len(name)} characters long, more than MAX_NAME = {MAX_NAME}"
+    return None
+
+
+def _control(text: str, allowed: str = "") -> str | None:
+    """The first control or format character of text (as U+XXXX) not in allowed, else None."""
+    for ch in text:
+        if ch not in allowed and unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Zl", "Zp"):
+            return f"U+{ord(ch):04X}"
+    return None
+
+
+def output_file(folder: str | Path, name: str, suffix: str, prefix: str = "") -> Path:
+    """folder / (prefix + name + suffix): a file directly inside folder, else ScenarioError."""
+    problem = name_problem(name)
+    if problem:
+        raise ScenarioError(f"scenario name {_show(name)} {problem}")
+    folder = Path(folder)
+    path = folder / f"{prefix}{name}{suffix}"
+    if path.parent != folder or path.name in (".", ".."):  # cannot happen after name_problem
+        raise ScenarioError(f"scenario name {_show(name)}: {path} is not inside {folder}")
+    return path
 
 
 # ---- the data -------------------------------------------------------------------------
@@ -175,7 +262,7 @@ class Scenario:
 
     def cart_values(self) -> dict[str, float]:
         """Physics parameters of the cart: defaults with the scenario's overrides."""
-        return {**par.DEFAULTS, **{k: float(v) for k, v in self.cart.items() if k in par.BY_NAME}}
+        return {**par.DEFAULTS, **{k: float(v) for k, v in self.cart.items() if k in par.DEFAULTS}}
 
 
 # ---- reading ----------------------------------------------------------------------------
@@ -205,7 +292,17 @@ def load(path: str | Path) -> Scenario:
     """Read and check a scenario file (a path or a shipped scenario's name)."""
     path = find(path)
     try:
-        data = tomllib.loads(path.read_text())
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot be read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise ScenarioError(f"{path}: not UTF-8 text (TOML files are UTF-8): byte {exc.start} "
+                            f"(line {line}) is {raw[exc.start:exc.start + 1]!r}") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
     return parse(data, path)
@@ -269,11 +366,16 @@ def parse(data: dict, path: Path) -> Scenario:
     rd = _Reader(path)
     rd.unknown(data, TOP_KEYS, "")
     name = data.get("name", path.stem)
-    if not isinstance(name, str) or not name.strip():
-        raise rd.fail("name", name, "must be a non-empty string")
+    problem = name_problem(name)
+    if problem:
+        key = "name" if "name" in data else "name (the file name, as the file gives none)"
+        raise rd.fail(key, name, problem)
     description = data.get("description", "")
     if not isinstance(description, str):
         raise rd.fail("description", description, "must be a string")
+    bad = _control(description, "\t\n\r")
+    if bad:
+        raise rd.fail("description", description, f"contains the control character {bad}")
 
     sim = rd.table(data, "simulation")
     rd.unknown(sim, SIMULATION_KEYS, "simulation.")
@@ -308,6 +410,7 @@ def parse(data: dict, path: Path) -> Scenario:
             raise rd.fail(f"initial.{key}", value, "unknown start value; known: q[1]..q[6], dq[1]..dq[6] "
                                                    "(quote them in TOML: \"q[6]\" = 0.05)")
         initial[key] = rd.number(f'initial."{key}"', value)
+    _check_start(rd, cart, initial)
 
     motors = rd.table(data, "motors")
     rd.unknown(motors, DRIVES, "motors.")
@@ -357,6 +460,9 @@ def _cart(rd: _Reader, table: dict) -> dict:
             elif typ is int:
                 if isinstance(value, bool) or not isinstance(value, int):
                     raise rd.fail(f"cart.{key}", value, "must be an integer")
+                problem = par.solver_problem(value)
+                if problem:
+                    raise rd.fail(f"cart.{key}", value, problem)
             else:
                 value = rd.number(f"cart.{key}", value, positive=True)
             out[key] = value
@@ -369,6 +475,19 @@ def _cart(rd: _Reader, table: dict) -> dict:
         raise ScenarioError(f"{rd.file}: {key} = {_show(out.get(culprit, vals))}: {msg}"
                             if culprit else f"{rd.file}: [cart]: {msg}")
     return out
+
+
+def _check_start(rd: _Reader, cart: dict, initial: dict) -> None:
+    """The start values as the cart FMU checks them (finite, within their bounds, rope length
+    inside (l_min, l_max), |q[6]| < 90 deg, finite energies): railcart.physics.parameters."""
+    vals = {**par.DEFAULTS, **{k: float(v) for k, v in cart.items() if k in par.DEFAULTS}}
+    q0 = [initial.get(f"q[{i}]", 0.0) for i in range(1, 7)]
+    dq0 = [initial.get(f"dq[{i}]", 0.0) for i in range(1, 7)]
+    for msg in par.start_problems(vals, q0, dq0):
+        culprit = next((k for k in initial if re.search(rf"(?<![\w\[]){re.escape(k)}", msg)), None)
+        if culprit:
+            raise rd.fail(f'initial."{culprit}"', initial[culprit], msg)
+        raise ScenarioError(f"{rd.file}: [initial] with [cart]: {msg}")
 
 
 DRIVE_KEYS = ("preset", "torque", *motor.PARAMETER_NAMES)
@@ -419,6 +538,12 @@ def _drive(rd: _Reader, role: str, table: Any) -> Drive:
         if culprit:
             raise rd.fail(f"{where}.{culprit}", table[culprit], msg)
         raise ScenarioError(f"{rd.file}: {where} (preset {preset!r}): {msg}")
+    try:  # the characteristic as the FMU builds it (a range the checks above missed)
+        motor.drive(values)
+    except (ValueError, ArithmeticError) as exc:
+        given = ", ".join(f"{k} = {_show(table[k])}" for k in overrides) or "no overrides"
+        raise ScenarioError(f"{rd.file}: {where} (preset {preset!r}, {given}): the characteristic "
+                            f"cannot be built: {type(exc).__name__}: {exc}") from None
     return Drive(role, preset=preset, values=values)
 
 
@@ -431,6 +556,9 @@ def _entry(rd: _Reader, k: int, e: dict) -> Entry:
     name = e.get("name", f"entry {k}")
     if not isinstance(name, str) or not name.strip():
         raise rd.fail(f"{where}.name", name, "must be a non-empty string")
+    bad = _control(name)
+    if bad:
+        raise rd.fail(f"{where}.name", name, f"contains the control character {bad}")
     where = f"schedule[{k}] ('{name}')"
     if ("at" in e) == ("when" in e):
         raise ScenarioError(f"{rd.file}: {where}: give exactly one trigger, at = <time s> or "
@@ -485,6 +613,9 @@ def parse_condition(text: Any, fail=None) -> Condition:
 
 def _check_scenario(sc: Scenario, file: str) -> None:
     """Consistency across tables (after each table was checked on its own)."""
+    problem = name_problem(sc.name)
+    if problem:
+        raise ScenarioError(f"{file}: name = {_show(sc.name)}: {problem}")
     if sc.algorithm not in ALGORITHMS:
         raise ScenarioError(f"{file}: simulation.algorithm = {sc.algorithm!r}: must be one of "
                             f"{', '.join(ALGORITHMS)}")
@@ -499,6 +630,17 @@ def _check_scenario(sc: Scenario, file: str) -> None:
         if n < 1 - 1e-9 or abs(n - round(n)) > 1e-6:
             raise ScenarioError(f"{file}: simulation.output_interval = {sc.output_interval!r}: must be a "
                                 f"multiple of the step {sc.step:g} s")
+    # the grid as far as the file gives it (the master's default step: check_grid at the run)
+    if sc.step is not None:
+        problem = grid_problem(sc.step, sc.stop_time, sc.output_interval)
+        key = "simulation.output_interval" if problem and "output interval" in problem else "simulation.step"
+    elif sc.output_interval is not None:
+        problem = _rows_problem(sc.stop_time, sc.output_interval, "output interval")
+        key = "simulation.output_interval"
+    else:
+        problem = None
+    if problem:
+        raise ScenarioError(f"{file}: {key} = {getattr(sc, key.split('.')[1])!r}: {problem}")
     names = [e.name for e in sc.schedule]
     for k, e in enumerate(sc.schedule):
         if names.count(e.name) > 1:

@@ -15,16 +15,28 @@ linearized 6-DOF cart with the zero-order hold (spectral radius of the sampled
 system equal to 1): the coupling spring c1 lets part of the torque step reach J2,
 J3 and the cart within the step, so the true limit lies somewhat above the
 rigid-rotor estimate.
+
+``limit`` is computed once per parameter set: the result is kept in memory and in
+a small file cache (``<cache>/stability/<sha256>.json``, ``<cache>`` =
+``$RAILCART_CACHE_DIR``, else ``$XDG_CACHE_HOME/railcart``, else
+``~/.cache/railcart``, created 0o700). The key hashes the cart values, the drives,
+the direction, ``h_max`` and the source of this module and the physics it uses, so
+a code change starts afresh. A cache folder not owned by the user, or writable by
+group or others, is not used. scipy is imported only to compute a missing entry.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
-from dataclasses import dataclass
+import os
+import stat
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
-from scipy.linalg import expm
-from scipy.optimize import brentq
 
 from railcart.physics import motor
 from railcart.physics.cart import I_V, Cart, Inputs
@@ -77,6 +89,8 @@ def operating_point(role: str, d: motor.Drive, values: dict, direction: int = 1)
     w_ref = d.characteristic.n_ref * motor.RPM / d.i  # shaft speed at n_ref (rad/s)
     f = lambda w: d.evaluate(w, direction).M - (load if role == "hoist" or direction > 0 else -load)  # noqa: E731
     lo, hi = (0.0, 3.0 * w_ref) if direction > 0 else (-3.0 * w_ref, 0.0)
+    from scipy.optimize import brentq
+
     grid = np.linspace(lo, hi, 601)
     vals = [f(w) for w in grid]
     roots = [brentq(f, a, b) for a, b, fa, fb in zip(grid[:-1], grid[1:], vals[:-1], vals[1:]) if fa * fb < 0]
@@ -119,6 +133,8 @@ def _linearize(cart: Cart, y0: np.ndarray, u0: Inputs):
 
 def spectral_radius(A, B, K, h: float, algorithm: str) -> float:
     """Of the sampled loop x' = A x + B u, u = K x held over h (Jacobi: from one step earlier)."""
+    from scipy.linalg import expm
+
     n = A.shape[0]
     M = np.zeros((n + 2, n + 2))
     M[:n, :n], M[:n, n:] = A, B
@@ -133,11 +149,30 @@ def spectral_radius(A, B, K, h: float, algorithm: str) -> float:
 
 
 def limit(values: dict, travel: motor.Drive | None, hoist: motor.Drive | None,
-          hoist_direction: int = 1, h_max: float = 1.0) -> Limit:
+          hoist_direction: int = 1, h_max: float = 1.0, cache: bool = True) -> Limit:
     """Stability limits (s) of the explicit coupling for these drives at their operating points.
 
     math.inf when no drive has a falling characteristic there (nothing to destabilize).
+    cache: look the result up (and store it) in memory and in the file cache (module docstring).
     """
+    if not cache:
+        return compute_limit(values, travel, hoist, hoist_direction, h_max)
+    key = cache_key(values, travel, hoist, hoist_direction, h_max)
+    if key in _memory:
+        return _memory[key]
+    lim = _read(key)
+    if lim is None:
+        lim = compute_limit(values, travel, hoist, hoist_direction, h_max)
+        _write(key, lim)
+    _memory[key] = lim
+    return lim
+
+
+def compute_limit(values: dict, travel: motor.Drive | None, hoist: motor.Drive | None,
+                  hoist_direction: int = 1, h_max: float = 1.0) -> Limit:
+    """``limit`` without the cache."""
+    from scipy.optimize import brentq
+
     cart = Cart(values)
     slopes = []
     y0 = np.zeros(15)
@@ -170,3 +205,100 @@ def limit(values: dict, travel: motor.Drive | None, hoist: motor.Drive | None,
             prev = h
         out[alg] = found
     return Limit(out["gauss-seidel"], out["jacobi"], tuple(slopes))
+
+
+# ---- the cache ------------------------------------------------------------------------------
+CACHE_VERSION = 1
+MAX_ENTRIES = 512  # files in the cache folder; the oldest half is removed beyond that
+#: the sources whose change may change a limit (this module, the cart's equations, the motor)
+_SOURCES = (Path(__file__), Path(motor.__file__).with_name("cart.py"),
+            Path(motor.__file__).with_name("generated.py"), Path(motor.__file__))
+_memory: dict[str, Limit] = {}
+_code_hash: str | None = None
+
+
+def cache_folder() -> Path:
+    """Where the limits are kept: <cache>/stability (see the module docstring)."""
+    if os.environ.get("RAILCART_CACHE_DIR"):
+        base = Path(os.environ["RAILCART_CACHE_DIR"])
+    else:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "railcart"
+    return base / "stability"
+
+
+def _code() -> str:
+    global _code_hash
+    if _code_hash is None:
+        h = hashlib.sha256()
+        for path in _SOURCES:
+            h.update(path.read_bytes())
+        _code_hash = h.hexdigest()
+    return _code_hash
+
+
+def cache_key(values: dict, travel: motor.Drive | None, hoist: motor.Drive | None,
+              hoist_direction: int = 1, h_max: float = 1.0) -> str:
+    """sha256 of everything ``limit`` depends on (floats by repr, i.e. exactly)."""
+    data = {"version": CACHE_VERSION, "code": _code(),
+            "values": sorted((str(k), repr(float(v))) for k, v in values.items()),
+            "travel": repr(travel), "hoist": repr(hoist),
+            "direction": int(hoist_direction), "h_max": repr(float(h_max))}
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def _trusted(folder: Path) -> bool:
+    """folder is ours, a real folder and not writable by group or others."""
+    try:
+        st = folder.lstat()
+    except OSError:
+        return False
+    return stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() and not st.st_mode & 0o022
+
+
+def _folder(create: bool) -> Path | None:
+    folder = cache_folder()
+    if create and not folder.exists():
+        try:
+            folder.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+            folder.mkdir(mode=0o700, exist_ok=True)
+        except OSError:
+            return None
+    return folder if _trusted(folder.parent) and _trusted(folder) else None
+
+
+def _read(key: str) -> Limit | None:
+    folder = _folder(create=False)
+    if folder is None:
+        return None
+    try:
+        data = json.loads((folder / f"{key}.json").read_text())
+        drives = tuple(DriveSlope(str(d["role"]), float(d["w"]), float(d["M"]), float(d["k"]),
+                                  float(d["inertia"])) for d in data["drives"])
+        lim = Limit(float(data["gauss_seidel"]), float(data["jacobi"]), drives)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None  # missing or unreadable: computed again
+    if math.isnan(lim.gauss_seidel) or math.isnan(lim.jacobi) or lim.gauss_seidel <= 0 or lim.jacobi <= 0:
+        return None
+    return lim
+
+
+def _write(key: str, lim: Limit) -> None:
+    folder = _folder(create=True)
+    if folder is None:
+        return
+    data = {"gauss_seidel": lim.gauss_seidel, "jacobi": lim.jacobi, "drives": [asdict(d) for d in lim.drives]}
+    try:
+        entries = list(folder.glob("*.json"))
+        if len(entries) >= MAX_ENTRIES:
+            entries.sort(key=lambda p: p.stat().st_mtime)
+            for old in entries[:len(entries) // 2]:
+                old.unlink(missing_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+    except OSError:
+        return  # a cache that cannot be written only costs time
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f)
+        os.replace(tmp, folder / f"{key}.json")
+    except OSError:
+        Path(tmp).unlink(missing_ok=True)
