@@ -1,0 +1,45 @@
+"""railcart command line: a thin layer over the Python API, one module per command.
+
+Each command module has ``NAME``, ``add(subparsers)`` (its options) and ``run(args) -> int``;
+``COMMANDS`` lists them in the order of ``railcart --help``. Importing this package loads no
+numpy, fmpy, scipy or matplotlib: a command imports what it uses when it runs (``railcart
+--help`` stays fast).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+#: command modules of this package, in the order of the help text
+COMMANDS = ("demo", "simulate", "verify", "error", "build", "bench")
+
+
+def _modules():
+    return [importlib.import_module(f"{__name__}.{name}") for name in COMMANDS]
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="railcart", description="Rail-guided cart with rope-suspended payload: "
+                                "6-DOF model as FMI 2.0 co-simulation FMUs and their master.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for module in _modules():
+        module.add(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .common import run_command
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    modules = {m.NAME: m for m in _modules()}
+    own = [m for m in modules.values() if getattr(m, "OWN_ARGUMENTS", False)]
+    for module in own:  # commands that parse their own options (railcart bench --help)
+        if argv[:1] == [module.NAME]:
+            return module.run_argv(argv[1:])
+    args = parser().parse_args(argv)
+    if args.command is None:
+        parser().print_help()
+        return 2
+    return run_command(args.command, modules[args.command].run, args)

@@ -1,0 +1,24 @@
+"""railcart error: the co-simulation error against the monolithic reference over step sizes."""
+
+from .common import fmu_dir_option, ms_list, positive
+
+NAME = "error"
+
+
+def add(sub) -> None:
+    e = sub.add_parser(NAME, help="co-simulation error against the monolithic reference over step sizes")
+    e.add_argument("scenario", nargs="?", default="paper_start_lifting",
+                   help="scenario file or name (default: paper_start_lifting)")
+    e.add_argument("--steps", type=ms_list, default=None, help="steps in ms, e.g. 0.5,1,2,5,10,20 (default)")
+    e.add_argument("--stop-time", type=positive, default=5.0, help="end time in s (default 5)")
+    e.add_argument("--output", "-o", default="out", help="output folder (default: out)")
+    fmu_dir_option(e, built=False)
+
+
+def run(args) -> int:
+    from railcart.cosim import jobs
+    from railcart.cosim.error import DEFAULT_STEPS
+
+    job, _ = jobs.error_sweep(args.scenario, args.steps or DEFAULT_STEPS, args.stop_time, args.output,
+                              fmu_dir=args.fmu_dir)
+    return 0 if job.ok else 1
