@@ -16,6 +16,16 @@ Mode per element: +1 / -1 sliding in that direction (force -limit * mode),
 0 stuck (velocity held at 0, force is the constraint force, |force| <= limit).
 A stuck element never moves and a sliding one only opposes motion, so
 friction never creates energy and never drives the cart backwards.
+
+A sliding element whose limit is IMPULSE_RATIO (1e6) times the forces on its
+coordinate (a brake of about 1e10 N.m and more with the default parameters), or
+that would stop within the time resolution of the steppers
+(``time_resolution``: 1e-14 max(1, |t|) s, their minimum step and event
+tolerance), is stopped at once by a plastic impulse on its coordinate
+(``impulse_stop``): the velocities follow from the mass matrix, the kinetic
+energy lost goes to E_diss. The same impulse removes the velocity an element
+has left at its located velocity-zero event when its deceleration is so
+large that the event time's tolerance leaves more than V_REST.
 """
 
 from __future__ import annotations
@@ -36,6 +46,13 @@ FRICTION_COORDS = (0, 3, 4)
 FRICTION_NAMES = ("brake M1st on q1", "travel resistance W on q4", "hoist brake M2st on q5")
 STUCK = 0
 V_REST = 1e-9  # |velocity| below which an element counts as at rest (rad/s, m/s)
+T_RESOLUTION = 1e-14  # time resolution of the steppers, relative to max(1, |t|) (1)
+IMPULSE_RATIO = 1e6  # a limit this many times the other forces stops its element at once (1)
+
+
+def time_resolution(t: float) -> float:
+    """Shortest time the steppers resolve at time t (s): their minimum step, the event tolerance."""
+    return T_RESOLUTION * max(1.0, abs(t))
 
 
 class Inputs(NamedTuple):
@@ -241,6 +258,74 @@ class Cart:
         """Direction element k moves in when its stuck force exceeds the limit."""
         a, F = self.dynamics(y, u, modes)
         return -1 if F[k] > 0 else 1
+
+    # ---- stops at once -------------------------------------------------------
+    def fast_stop_element(self, y, u: Inputs, modes, t: float) -> int | None:
+        """The first sliding friction element (order 0, 1, 2) to stop at once, or None.
+
+        An element stops at once (``impulse_stop``) when its limit is at least
+        IMPULSE_RATIO times the other generalized forces on its coordinate and the
+        model's torque scale max(W r, m2 g R, 1 N.m) (per r for the cart): it stops
+        within (kinetic energy) / limit, and the impulse is exact to 1 / IMPULSE_RATIO
+        of that energy; or when its deceleration D = -sign(v) a would stop it within
+        time_resolution(t), which no stepper resolves.
+        """
+        lim = self.limits(u)
+        v = y[I_V:I_V + 6]
+        sliding = [k for k in range(3) if modes[k] != STUCK and lim[k] > 0.0
+                   and abs(v[FRICTION_COORDS[k]]) > V_REST]
+        if not sliding:
+            return None
+        a, F = self.dynamics(y, u, modes)
+        f = self._f
+        torque = max(self.W * self.r, self.values["m2"] * self.values["g"] * self.R, 1.0)
+        for k in sliding:
+            c = FRICTION_COORDS[k]
+            scale = torque / self.r if k == 1 else torque
+            if lim[k] / IMPULSE_RATIO >= max(scale, abs(f[c] - F[k])):
+                return k
+        tau = time_resolution(t)
+        for k in sliding:
+            c = FRICTION_COORDS[k]
+            D = -a[c] if v[c] > 0 else a[c]
+            if D > 0.0 and abs(v[c]) <= tau * D:
+                return k
+        return None
+
+    def _unit_response(self, y, modes, k) -> tuple[np.ndarray, float]:
+        """x = A_ff^-1 e_c (0 on the coordinates of stuck elements other than k), w = x_c."""
+        A = np.zeros((6, 6))
+        self._mass(self.q_of(y), self.p, A)
+        c = FRICTION_COORDS[k]
+        free = [i for i in range(6)
+                if not any(modes[j] == STUCK and FRICTION_COORDS[j] == i for j in range(3) if j != k)]
+        e = np.zeros(len(free))
+        e[free.index(c)] = 1.0
+        x = np.zeros(6)
+        x[free] = np.linalg.solve(A[np.ix_(free, free)], e)
+        return x, float(x[c])
+
+    def impulse_stop(self, y, u: Inputs, modes, k: int) -> tuple[np.ndarray, float]:
+        """y after a plastic impulse on element k's coordinate c that brings its velocity to 0.
+
+        Elements held through the impulse: those stuck with a limit at least element k's
+        (a smaller, finite friction force passes no impulse in no time). The free
+        velocities change by -v_c A_ff^-1 e_c / w, w = (A_ff^-1)_cc; the kinetic energy
+        lost, v_c^2 / (2 w), is added to E_diss and returned (J).
+        """
+        lim = self.limits(u)
+        held = [STUCK if (j != k and modes[j] == STUCK and lim[j] >= lim[k]) else 1 for j in range(3)]
+        x, w = self._unit_response(y, held, k)
+        if not (w > 0.0 and math.isfinite(w)):
+            raise ModelError(f"mass matrix not positive definite for the stop of {FRICTION_NAMES[k]}")
+        y = y.copy()
+        c = FRICTION_COORDS[k]
+        vc = float(y[I_V + c])
+        y[I_V:I_V + 6] -= vc / w * x
+        y[I_V + c] = 0.0
+        dE = 0.5 * vc * vc / w
+        y[I_EDISS] += dE
+        return y, dE
 
     # ---- outputs ------------------------------------------------------------
     def energy(self, y) -> tuple[float, float, float]:

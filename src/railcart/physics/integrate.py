@@ -4,6 +4,14 @@ Between events the friction modes are fixed and the state is smooth; a
 segment runs with a scipy ``OdeSolver`` (Radau by default: implicit, L-stable,
 error-controlled) or with the paper's fixed-step RK4. Sign changes of the
 event functions are located with ``brentq`` on the solver's dense output.
+scipy is imported when a Stepper is made, not with this module (the compiled
+stepper needs only CartState, StepResult and nominal_scales from here).
+
+The work of one communication step is bounded: at most MAX_EVALUATIONS
+evaluations of the model (right-hand side or event functions) and
+MAX_TRANSITIONS friction events; RK4 refuses at once a step that needs more
+than MAX_EVALUATIONS / 5 internal steps. A step over budget fails with a
+message and leaves the state unchanged.
 """
 
 from __future__ import annotations
@@ -12,13 +20,44 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import BDF, LSODA, Radau
-from scipy.optimize import brentq
 
-from .cart import FRICTION_COORDS, FRICTION_NAMES, I_V, N_STATE, STUCK, Cart, ModelError
+from .cart import (
+    FRICTION_COORDS,
+    FRICTION_NAMES,
+    I_V,
+    N_STATE,
+    STUCK,
+    V_REST,
+    Cart,
+    ModelError,
+    time_resolution,
+)
 
-SOLVERS = {"radau": Radau, "bdf": BDF, "lsoda": LSODA}
+#: integrators of the reference stepper (names of scipy.integrate OdeSolver classes), and "rk4"
+SOLVER_NAMES = ("radau", "bdf", "lsoda", "rk4")
 MAX_TRANSITIONS = 1000  # per communication step
+MAX_EVALUATIONS = 20_000  # model evaluations (rhs or events) per communication step
+RK4_EVALUATIONS = 5  # model evaluations per internal RK4 step (4 stages, the events)
+
+
+class BudgetExceeded(ModelError):
+    """One communication step would need more work than the budget allows."""
+
+
+def input_problem(u) -> str | None:
+    """Why the inputs u (cart.Inputs) cannot be held over a step, or None."""
+    for name, value in zip(("M1", "M2", "M1st", "M2st"), u):
+        if not math.isfinite(value):
+            return f"input {name} = {value!r} N.m is not finite"
+        if name in ("M1st", "M2st") and value < 0.0:
+            return f"input {name} = {value!r} N.m must be >= 0 (a brake moment)"
+    return None
+
+
+def _scipy_solver(name: str):
+    from scipy.integrate import BDF, LSODA, Radau
+
+    return {"radau": Radau, "bdf": BDF, "lsoda": LSODA}[name]
 
 
 @dataclass
@@ -54,8 +93,8 @@ def nominal_scales(values: dict[str, float]) -> np.ndarray:
     """Typical magnitude of each state entry, for absolute tolerances."""
     torque = max(values["W"] * values["r"], values["m2"] * values["g"] * values["R"], 1.0)
     s = np.empty(N_STATE)
-    for i, c in enumerate(("c1", "c2", "c3")):
-        s[i] = torque / values[c] if values[c] > 0 else 1.0
+    for i, c in enumerate(("c1", "c2", "c3")):  # twist under that torque, at most 1 rad
+        s[i] = min(torque / values[c], 1.0) if values[c] > 0 else 1.0
     s[3], s[4], s[5] = 1.0, 1.0, 0.01
     s[I_V:I_V + 6] = (1.0, 1.0, 1.0, 0.1, 0.1, 0.01)
     s[12:15] = values["m2"] * values["g"] * values["L"]
@@ -66,15 +105,32 @@ class Stepper:
     """Advances a CartState over a step with inputs held constant."""
 
     def __init__(self, cart: Cart, solver: str = "radau", rtol: float = 1e-6,
-                 rk4_dt: float = 1e-4, max_step: float = math.inf):
-        if solver not in SOLVERS and solver != "rk4":
-            raise ValueError(f"solver = {solver!r}: choose one of {sorted(SOLVERS) + ['rk4']}")
+                 rk4_dt: float = 1e-4, max_step: float = math.inf,
+                 max_evaluations: int = MAX_EVALUATIONS):
+        if solver not in SOLVER_NAMES:
+            raise ValueError(f"solver = {solver!r}: choose one of {list(SOLVER_NAMES)}")
         self.cart = cart
         self.solver = solver
         self.rtol = float(rtol)
         self.atol = self.rtol * nominal_scales(cart.values)
         self.rk4_dt = float(rk4_dt)
         self.max_step = float(max_step)
+        self.max_evaluations = int(max_evaluations)
+        self.evaluations = 0  # model evaluations in the current communication step
+        self._solver_class = None if solver == "rk4" else _scipy_solver(solver)
+        from scipy.optimize import brentq
+
+        self._brentq = brentq
+
+    def _count(self, n: int = 1) -> None:
+        """Count n model evaluations against the budget of the step."""
+        self.evaluations += n
+        if self.evaluations > self.max_evaluations:
+            raise BudgetExceeded(
+                f"solver {self.solver} needed more than {self.max_evaluations} model evaluations "
+                f"in this communication step of {self._h:.6g} s (reached t = {self._t_now:.9g} s): "
+                f"use a shorter communication step" + (
+                    " or a larger rk4_dt" if self.solver == "rk4" else ""))
 
     # -- one smooth segment -----------------------------------------------
     def _segment(self, st: CartState, t_end: float, u):
@@ -83,21 +139,27 @@ class Stepper:
         u is an Inputs, or a function (t, y) -> Inputs for inputs that depend on
         the state inside the integration (the monolithic reference).
         """
-        cart, modes = self.cart, st.modes
-        if callable(u):
-            fun = lambda t, y: cart.rhs(y, u(t, y), modes)  # noqa: E731
-            gfun = lambda t, y: cart.events(y, u(t, y), modes)  # noqa: E731
-        else:
-            fun = lambda t, y: cart.rhs(y, u, modes)  # noqa: E731
-            gfun = lambda t, y: cart.events(y, u, modes)  # noqa: E731
+        cart, modes, count = self.cart, st.modes, self._count
+        brentq = self._brentq
+        u_at = u if callable(u) else (lambda t, y: u)  # noqa: E731
+
+        def fun(t, y):
+            count()
+            return cart.rhs(y, u_at(t, y), modes)
+
+        def gfun(t, y):
+            count()
+            return cart.events(y, u_at(t, y), modes)
+
         g_old = gfun(st.t, st.y)
         if self.solver == "rk4":
             return self._segment_rk4(st, t_end, fun, gfun, g_old)
         h0 = min(st.h_next, t_end - st.t)
-        solver = SOLVERS[self.solver](fun, st.t, st.y, t_end, rtol=self.rtol, atol=self.atol,
-                                      first_step=h0, max_step=self.max_step)
+        solver = self._solver_class(fun, st.t, st.y, t_end, rtol=self.rtol, atol=self.atol,
+                                    first_step=h0, max_step=self.max_step)
         while True:
             t_old = solver.t
+            self._t_now = t_old
             msg = solver.step()
             if solver.status == "failed":
                 raise ModelError(f"integrator {self.solver} failed at t = {solver.t:.9g} s: {msg}")
@@ -131,11 +193,17 @@ class Stepper:
         k4 = fun(t + h, y + h * k3)
         return y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
+    def _rk4_steps(self, span: float) -> int:
+        """Internal RK4 steps over span (s)."""
+        return max(1, math.ceil(span / self.rk4_dt - 1e-9))
+
     def _segment_rk4(self, st, t_end, fun, gfun, g_old):
-        n = max(1, math.ceil((t_end - st.t) / self.rk4_dt - 1e-9))
+        brentq = self._brentq
+        n = self._rk4_steps(t_end - st.t)
         h = (t_end - st.t) / n
         t, y = st.t, st.y
         for i in range(n):
+            self._t_now = t
             t_new = t_end if i == n - 1 else st.t + (i + 1) * h
             y_new = self._rk4(fun, t, y, t_new - t)
             if not np.all(np.isfinite(y_new)):
@@ -166,9 +234,33 @@ class Stepper:
         t_end = st.t + h
         res = StepResult("ok")
         at = (lambda: u(st.t, st.y)) if callable(u) else (lambda: u)  # noqa: E731
+        cart = self.cart
+        self.evaluations, self._h, self._t_now = 0, h, st.t
+        if not (h > 0 and math.isfinite(h)):
+            return StepResult("error", f"communication step size = {h!r} s must be positive")
+        if h < time_resolution(st.t):
+            return StepResult("error", f"communication step size = {h!r} s is below the time "
+                              f"resolution {time_resolution(st.t):.3g} s of the stepper at "
+                              f"t = {st.t!r} s")
+        if not callable(u) and (bad := input_problem(u)):
+            return StepResult("error", bad)
+        if self.solver == "rk4" and (
+                n := self._rk4_steps(h)) * RK4_EVALUATIONS > self.max_evaluations:
+            return StepResult(
+                "error", f"solver rk4 would need {n} internal steps of rk4_dt = {self.rk4_dt:g} s "
+                f"for this communication step of {h:.6g} s, more than the "
+                f"{self.max_evaluations // RK4_EVALUATIONS} allowed: use a shorter communication "
+                "step or a larger rk4_dt")
         try:
-            st.modes, st.y = self.cart.resolve_modes(st.y, at(), st.modes)
+            st.modes, st.y = cart.resolve_modes(st.y, at(), st.modes)
             for _ in range(MAX_TRANSITIONS):
+                k = cart.fast_stop_element(st.y, at(), st.modes, st.t)
+                if k is not None:  # stops at once (cart.fast_stop_element): a plastic impulse
+                    st.y, dE = cart.impulse_stop(st.y, at(), st.modes, k)
+                    st.modes, st.y = cart.resolve_modes(st.y, at(), st.modes)
+                    res.transitions.append(f"t = {st.t:.9g} s: {FRICTION_NAMES[k]} stopped at once "
+                                           f"({dE:.6g} J dissipated) -> mode {st.modes[k]}")
+                    continue
                 k = self._segment(st, t_end, u)
                 for j, c in enumerate(FRICTION_COORDS):  # held exactly, not to rounding
                     if st.modes[j] == STUCK:
@@ -176,13 +268,17 @@ class Stepper:
                 if k is None:
                     return res
                 if k >= 3:
-                    msg = self.cart.event_message(k, st.t, st.y)
+                    msg = cart.event_message(k, st.t, st.y)
                     _restore(st, start)
                     return StepResult("discard", msg, res.transitions)
                 must_slip = {}
                 if st.modes[k] == 0:
-                    must_slip[k] = self.cart.breakaway_direction(st.y, at(), st.modes, k)
-                st.modes, st.y = self.cart.resolve_modes(st.y, at(), st.modes, must_slip)
+                    must_slip[k] = cart.breakaway_direction(st.y, at(), st.modes, k)
+                elif abs(st.y[I_V + FRICTION_COORDS[k]]) > V_REST:
+                    # velocity zero located to the event tolerance, but the deceleration leaves
+                    # more than V_REST there: stop it with the impulse (energy to E_diss)
+                    st.y, _ = cart.impulse_stop(st.y, at(), st.modes, k)
+                st.modes, st.y = cart.resolve_modes(st.y, at(), st.modes, must_slip)
                 res.transitions.append(f"t = {st.t:.9g} s: {FRICTION_NAMES[k]} -> mode {st.modes[k]}")
                 if t_end - st.t <= 1e-15 * max(1.0, abs(t_end)):
                     st.t = t_end

@@ -47,6 +47,8 @@ DIRECTIONS = (-1, 0, 1)
 #: zero speed, and a rotor whose load torque lies inside that jump sticks there in a sliding
 #: mode that a co-simulation can only chatter around and an implicit integrator cannot pass
 N_SMOOTH = 10.0
+#: largest |speed| (rpm) and |torque| (N·m) of a table node (torques stay finite through the gear)
+TABLE_MAX_SPEED, TABLE_MAX_TORQUE = 1e6, 1e9
 
 
 # ---- the characteristics (motor side, forward field) -----------------------------
@@ -202,6 +204,9 @@ def table_problem(n, M) -> str | None:
     for k, (a, b) in enumerate(zip(n, M), start=1):
         if not (math.isfinite(a) and math.isfinite(b)):
             return f"node {k} ({a!r} rpm, {b!r} N.m) is not finite"
+        if not (abs(a) <= TABLE_MAX_SPEED and abs(b) <= TABLE_MAX_TORQUE):
+            return (f"node {k} ({a!r} rpm, {b!r} N.m) is outside |n| <= {TABLE_MAX_SPEED:g} rpm, "
+                    f"|M| <= {TABLE_MAX_TORQUE:g} N.m")
     for k in range(1, len(n)):
         if not n[k] > n[k - 1]:
             return (f"speeds must increase strictly: node {k + 1} ({n[k]!r} rpm) "
@@ -296,31 +301,34 @@ _HOIST = nameplate(15000.0, 1420.0, 1500.0, 2.8)  # M_n 100.9, s_n 0.0533, M_k 2
 REAL_PARAMETERS = (
     Parameter("P_n", 3000.0, "W", "rated (shaft) power of the motor (nameplate)",
               "travel: W v/eta = 3100 N x 0.5 m/s / 0.94 = 1.65 kW steady; 3 kW is the next IEC size "
-              "with reserve for accelerating 16 t (about 0.15 m/s2 at rated torque)", min=0.0),
+              "with reserve for accelerating 16 t (about 0.15 m/s2 at rated torque)",
+              min=0.0, min_inclusive=False, max=1e8),
     Parameter("n_n", 1430.0, "rpm", "rated speed of the motor (nameplate), below n_s",
               "catalogue value of 4-pole 3 kW cage motors (1420-1440 rpm); with i = 75 and r = 0.25 m "
-              "it gives the cart's 0.5 m/s", min=0.0),
+              "it gives the cart's 0.5 m/s", min=1.0, max=1e5),
     Parameter("n_s", 1500.0, "rpm",
               "synchronous speed 60 f/p (Kloss); speed the slip output of a table refers to",
-              "4 poles (p = 2) at 50 Hz", min=0.0),
+              "4 poles (p = 2) at 50 Hz", min=1.0, max=1e5),
     Parameter("lambda_k", 2.5, "1", "breakdown-torque ratio M_k/M_n (nameplate), > 1",
-              "catalogue range of 3 kW 4-pole cage motors 2.3-3.0", min=1.0),
+              "catalogue range of 3 kW 4-pole cage motors 2.3-3.0",
+              min=1.0, min_inclusive=False, max=100.0),
     Parameter("M_k", round(_TRAVEL.M_k, 2), "N.m", "breakdown torque (Kloss, characteristic 2)",
-              "lambda_k M_n of the travel nameplate: 2.5 x 20.03 N.m", min=0.0),
+              "lambda_k M_n of the travel nameplate: 2.5 x 20.03 N.m",
+              min=0.0, min_inclusive=False, max=1e9),
     Parameter("s_k", round(_TRAVEL.s_k, 4), "1", "breakdown slip (Kloss, characteristic 2)",
               "s_n (lambda_k + sqrt(lambda_k^2 - 1)) of the travel nameplate: 0.0467 x 4.79; "
-              "breakdown at 1165 rpm", min=0.0),
+              "breakdown at 1165 rpm", min=1e-6, max=10.0),
     Parameter("M_start", round(_TRAVEL.M_n / _TRAVEL.s_n, 1), "N.m",
               "torque at standstill of the linear characteristic (characteristic 1)",
               "line through the synchronous point and the rated point (working section of the "
               "cage motor): M_n n_s/(n_s - n_n) = 429 N.m; an extrapolation (21 M_n), not the real "
-              "starting torque", min=0.0),
+              "starting torque", min=0.0, min_inclusive=False, max=1e9),
     Parameter("n_0", 1500.0, "rpm", "no-load speed of the linear characteristic (characteristic 1)",
-              "synchronous speed of the 4-pole motor", min=0.0),
+              "synchronous speed of the 4-pole motor", min=1.0, max=1e5),
     Parameter("i", 75.0, "1", "gear ratio: motor speed / driven-shaft speed",
-              "travel gearbox i1 i2 = 7.5 x 10 of the cart parameters", min=0.0),
+              "travel gearbox i1 i2 = 7.5 x 10 of the cart parameters", min=0.01, max=1e4),
     Parameter("eta", 0.94, "1", "gear efficiency, in (0, 1]",
-              "two-stage helical gearbox, 0.97 per stage", min=0.0, max=1.0),
+              "two-stage helical gearbox, 0.97 per stage", min=0.01, max=1.0),
 )
 REAL_BY_NAME = {p.name: p for p in REAL_PARAMETERS}
 

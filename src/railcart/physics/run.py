@@ -9,7 +9,7 @@ import numpy as np
 
 from .cart import Cart, Inputs, ModelError
 from .integrate import CartState, Stepper
-from .parameters import DEFAULTS, problems
+from .parameters import DEFAULTS, problems, start_problems
 
 log = logging.getLogger("railcart")
 
@@ -35,11 +35,14 @@ def simulate(
     logged warning when it cannot be built). The compiled stepper holds the
     inputs over each step h: a function is sampled at the start of the step,
     as a co-simulation master would.
-    Raises ModelError if a step fails.
+    Raises ValueError naming parameter or start value if one is out of range (rtol is
+    checked as default_tolerance), ModelError if a step fails.
     """
     vals = dict(DEFAULTS)
     vals.update(values or {})
-    bad = problems(vals)
+    q0 = np.zeros(6) if q0 is None else q0
+    dq0 = np.zeros(6) if dq0 is None else dq0
+    bad = problems({**vals, "rk4_dt": rk4_dt, "default_tolerance": rtol}) or start_problems(vals, q0, dq0)
     if bad:
         raise ValueError("; ".join(bad))
     cart = Cart(vals, small_angle=small_angle)
@@ -52,7 +55,7 @@ def simulate(
         except RuntimeError as exc:
             log.warning("solver 'compiled' unavailable (%s): using 'radau'", exc)
             solver = "radau"
-    y0 = cart.state_of(np.zeros(6) if q0 is None else q0, np.zeros(6) if dq0 is None else dq0)
+    y0 = cart.state_of(q0, dq0)
     u_at = inputs if callable(inputs) else (lambda t, y: inputs)
     st = CartState(0.0, y0, [1, 1, 1], min(h, 1e-3))
     st.modes, st.y = cart.resolve_modes(st.y, u_at(0.0, st.y), st.modes)

@@ -18,6 +18,16 @@
  *     Error control as rodas.f: sk = atol_i + rtol max(|y0_i|, |y1_i|), RMS
  *     norm, h_new = h / max(1/6, min(5, err^(1/4) / 0.9)) (classical
  *     controller); analytic Jacobian from the generated derivatives.
+ *   - stops at once (cart.Cart.fast_stop_element, impulse_stop): a sliding element
+ *     whose limit is IMPULSE_RATIO times the forces on its coordinate (e.g. a brake
+ *     of 1e10 N.m on the moving driveline), or would stop it within
+ *     time_resolution(t) = 1e-14 max(1, |t|) s (the minimum step and the event
+ *     tolerance), is stopped by a plastic impulse on its coordinate, the kinetic
+ *     energy lost going to E_diss; the same impulse takes away the velocity an
+ *     element has left at its located velocity-zero event when its deceleration
+ *     leaves more than V_REST within the event tolerance;
+ *   - bounded work: at most MAX_STEPS internal steps (accepted or rejected) and
+ *     MAX_TRANSITIONS friction events per communication step.
  *
  * State layout (double array shared with Python, S_LEN entries):
  *   t (s), y[15] (cart.py layout), modes[3], h_next (s), E0 (J).
@@ -45,7 +55,9 @@
 #define N_OUT 36
 #define V_REST 1e-9       /* |velocity| below which an element counts as at rest */
 #define MAX_TRANSITIONS 1000
-#define MAX_STEPS 200000  /* internal steps per segment */
+#define MAX_STEPS 200000  /* internal steps per communication step */
+#define T_RESOLUTION 1e-14  /* time resolution relative to max(1, |t|) */
+#define IMPULSE_RATIO 1e6  /* a limit this many times the other forces stops its element at once */
 #define MSG_LEN 4096
 #define UROUND 2.220446049250313e-16
 #define RC_PI 3.141592653589793  /* math.pi */
@@ -92,6 +104,8 @@ typedef struct {
     size_t msg_used;
     long n_steps, n_rejected, n_jac;  /* statistics since rc_new */
     double ev_t, ev_k, ev_g;          /* last located event: time, index, g there */
+    long step_budget;                 /* internal steps left in this communication step */
+    int fast_k;                       /* element segment() found to stop at once */
 } rc_t;
 
 typedef struct {  /* working copy of the cart state inside a step */
@@ -188,6 +202,8 @@ static void solve_free(const point_t *pt, const double *b, double *x)
     }
     for (int i = 0; i < nb; i++) x[pt->bi[i]] = z[i];
 }
+
+static double time_resolution(double t) { return T_RESOLUTION * fmax(1.0, fabs(t)); }
 
 /* Cart.dynamics: returns 0, or -1 when the (reduced) mass matrix is not positive definite. */
 static int eval_point(const rc_t *m, const double *y, const int *modes, point_t *pt)
@@ -387,6 +403,74 @@ static void hold_stuck(const int *modes, double *y)
 {
     for (int k = 0; k < 3; k++)
         if (modes[k] == 0) y[I_V + FC[k]] = 0.0;
+}
+
+/* x = A_ff^-1 e_c (0 on the coordinates of elements stuck in modes, other than k);
+ * *w = x_c (Cart._unit_response). Returns 0, or -1 on a singular mass matrix. */
+static int unit_response(const rc_t *m, const double *y, const int *modes, int k, double *x,
+                         double *w)
+{
+    int md[3];
+    point_t pt;
+    memcpy(md, modes, sizeof md);
+    md[k] = 1;
+    if (eval_point(m, y, md, &pt)) return -1;
+    double e[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    e[FC[k]] = 1.0;
+    solve_free(&pt, e, x);
+    *w = x[FC[k]];
+    return 0;
+}
+
+/* The first sliding element to stop at once, or -1 (Cart.fast_stop_element): its
+ * limit at least IMPULSE_RATIO times the other generalized forces on its coordinate
+ * and the torque scale max(W r, m2 g R, 1) (per r for the cart), or its deceleration
+ * stopping it within time_resolution(t). pt: the evaluated point of cs->y in cs->modes. */
+static int fast_stop_element(const rc_t *m, const cstate *cs, const point_t *pt)
+{
+    double lim[3];
+    int sliding[3], ns = 0;
+    limits(m, lim);
+    const double *v = cs->y + I_V;
+    for (int k = 0; k < 3; k++)
+        if (cs->modes[k] != 0 && lim[k] > 0.0 && fabs(v[FC[k]]) > V_REST) sliding[ns++] = k;
+    if (!ns) return -1;
+    const double r = m->p[8];
+    const double torque = fmax(fmax(m->W * r, m->p[5] * m->p[16] * m->p[7]), 1.0);
+    for (int j = 0; j < ns; j++) {
+        const int k = sliding[j], c = FC[k];
+        const double scale = k == 1 ? torque / r : torque;
+        if (lim[k] / IMPULSE_RATIO >= fmax(scale, fabs(pt->f[c] - pt->F[k]))) return k;
+    }
+    const double tau = time_resolution(cs->t);
+    for (int j = 0; j < ns; j++) {
+        const int k = sliding[j], c = FC[k];
+        const double D = v[c] > 0 ? -pt->a[c] : pt->a[c];
+        if (D > 0.0 && fabs(v[c]) <= tau * D) return k;
+    }
+    return -1;
+}
+
+/* Plastic impulse on element k's coordinate c that brings its velocity to exactly 0
+ * (Cart.impulse_stop): held through it are the elements stuck with a limit at least
+ * element k's; the free velocities change by -v_c A_ff^-1 e_c / w, the kinetic energy
+ * lost, v_c^2 / (2 w), goes to E_diss (and *dE). Returns 0, or -1 on a singular mass matrix. */
+static int impulse_stop(const rc_t *m, cstate *cs, int k, double *dE)
+{
+    double lim[3], x[6], w;
+    int held[3];
+    limits(m, lim);
+    for (int j = 0; j < 3; j++) held[j] = (j != k && cs->modes[j] == 0 && lim[j] >= lim[k]) ? 0 : 1;
+    if (unit_response(m, cs->y, held, k, x, &w)) return -1;
+    if (!(w > 0.0) || !isfinite(w)) return -1;
+    const int c = FC[k];
+    double *v = cs->y + I_V;
+    const double vc = v[c];
+    for (int i = 0; i < 6; i++) v[i] -= vc / w * x[i];
+    v[c] = 0.0;
+    *dE = 0.5 * vc * vc / w;
+    cs->y[I_EDISS] += *dE;
+    return 0;
 }
 
 /* ---- RODAS4 ----------------------------------------------------------- */
@@ -610,7 +694,8 @@ static double brent(const rc_t *m, const dense_t *d, const int *modes, int k,
 }
 
 /* Integrate cs until t_end or the first event (Stepper._segment).
- * Returns the event index, -1 when t_end was reached, -2 on error (message set).
+ * Returns the event index, -1 when t_end was reached, -2 on error (message set),
+ * -3 when element m->fast_k stops at once (nothing integrated).
  * Step size memory: cs->h_next becomes the controller's proposal after the
  * first step of the segment (a communication step starts after an input
  * change, like the previous one did), or the last step size after an event
@@ -627,19 +712,20 @@ static int segment(rc_t *m, cstate *cs, double t_end)
     for (int k = 0; k < 3; k++)
         if (modes[k] == 0) ls.stuck_v[FC[k]] = 1;
     if (eval_point(m, cs->y, modes, &pt0)) goto singular;
+    if ((m->fast_k = fast_stop_element(m, cs, &pt0)) >= 0) return -3;
     deriv_from(m, cs->y, &pt0, f0);
     events_from(m, cs->y, modes, &pt0, g_old);
     double h = fmin(cs->h_next, t_end - cs->t);
     double h_restart = -1.0;
     int reject = 0, have_jac = 0, nsing = 0;
-    for (long n = 0;; n++) {
-        if (n >= MAX_STEPS) {
-            msg_set(m, "integrator RODAS4 failed at t = %.9g s: more than %d steps in one segment",
-                    cs->t, MAX_STEPS);
+    for (;;) {
+        if (--m->step_budget < 0) {
+            msg_set(m, "integrator RODAS4 failed at t = %.9g s: more than %d internal steps in "
+                    "this communication step: use a shorter communication step", cs->t, MAX_STEPS);
             return -2;
         }
         const double t = cs->t;
-        const double hmin = 1e-14 * fmax(1.0, fabs(t));
+        const double hmin = time_resolution(t);
         if (!have_jac) {
             jacobian(m, cs->y, &pt0, &ls);
             have_jac = 1;
@@ -908,11 +994,22 @@ RC_API int rc_step(rc_t *m, double t, double h)
         msg_set(m, "communication step size = %.17g s must be positive", h);
         return RC_ERROR;
     }
-    for (int i = 0; i < U_LEN; i++)
+    if (h < time_resolution(t)) {
+        msg_set(m, "communication step size = %.17g s is below the time resolution %.3g s of the "
+                "stepper at t = %.17g s", h, time_resolution(t), t);
+        return RC_ERROR;
+    }
+    static const char *U_NAMES[U_LEN] = {"M1", "M2", "M1st", "M2st"};
+    for (int i = 0; i < U_LEN; i++) {
         if (!isfinite(m->u[i])) {
-            msg_set(m, "non-finite input %d", i);
+            msg_set(m, "input %s = %g N.m is not finite", U_NAMES[i], m->u[i]);
             return RC_ERROR;
         }
+        if (i >= U_M1ST && m->u[i] < 0.0) {
+            msg_set(m, "input %s = %.17g N.m must be >= 0 (a brake moment)", U_NAMES[i], m->u[i]);
+            return RC_ERROR;
+        }
+    }
     cstate cs;
     cs.t = t;
     memcpy(cs.y, st + S_Y, sizeof cs.y);
@@ -921,6 +1018,7 @@ RC_API int rc_step(rc_t *m, double t, double h)
     st[S_T] = t;
     const double t_end = t + h;
     int n_trans = 0;
+    m->step_budget = MAX_STEPS;
     if (resolve_modes(m, &cs, NULL)) {
         msg_set(m, "mass matrix not positive definite at t = %.9g s", cs.t);
         return RC_ERROR;
@@ -928,6 +1026,18 @@ RC_API int rc_step(rc_t *m, double t, double h)
     for (int it = 0; it < MAX_TRANSITIONS; it++) {
         const int k = segment(m, &cs, t_end);
         if (k == -2) return RC_ERROR;
+        if (k == -3) {  /* stops at once (fast_stop_element): a plastic impulse */
+            const int kf = m->fast_k;
+            double dE;
+            if (impulse_stop(m, &cs, kf, &dE) || resolve_modes(m, &cs, NULL)) {
+                msg_set(m, "mass matrix not positive definite at t = %.9g s", cs.t);
+                return RC_ERROR;
+            }
+            msg_add(m, "%st = %.9g s: %s stopped at once (%.6g J dissipated) -> mode %d",
+                    n_trans ? "; " : "", cs.t, FRICTION_NAMES[kf], dE, cs.modes[kf]);
+            n_trans++;
+            continue;
+        }
         hold_stuck(cs.modes, cs.y);
         int done = k == -1;
         if (!done) {
@@ -945,6 +1055,14 @@ RC_API int rc_step(rc_t *m, double t, double h)
             }
             int must_slip[3] = {0, 0, 0};
             if (cs.modes[k] == 0 && breakaway_direction(m, &cs, k, &must_slip[k])) {
+                msg_set(m, "mass matrix not positive definite at t = %.9g s", cs.t);
+                return RC_ERROR;
+            }
+            double dE;
+            /* velocity zero located to the event tolerance, but the deceleration leaves more
+             * than V_REST there: stop it with the impulse (energy to E_diss) */
+            if (cs.modes[k] != 0 && fabs(cs.y[I_V + FC[k]]) > V_REST
+                && impulse_stop(m, &cs, k, &dE)) {
                 msg_set(m, "mass matrix not positive definite at t = %.9g s", cs.t);
                 return RC_ERROR;
             }
