@@ -235,6 +235,86 @@ def test_a_step_below_the_time_resolution_says_so(cart):
     s.freeInstance()
 
 
+@pytest.mark.parametrize("name, value, words", [
+    ("q[1]", 1e300, "q[1] = 1e+300"), ("dq[1]", 1e300, "dq[1] = 1e+300"), ("q[6]", 2.0, "q[6] = 2.0"),
+    ("default_tolerance", 1e300, "default_tolerance = 1e+300"), ("R", 1e300, "R = 1e+300"),
+    ("rk4_dt", 1e-12, "rk4_dt = 1e-12"), ("m2", -1.0, "m2 = -1.0")])
+def test_values_outside_the_declared_ranges_are_refused_by_name(cart, name, value, words):
+    log = Log()
+    s = cart.slave(log)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([cart.vr[name]], [value])
+    assert status_of(s.exitInitializationMode) == ERROR
+    text = log.text(ERROR)
+    assert words in text and "internal error" not in text, text
+    s.freeInstance()
+
+
+def test_an_unknown_solver_is_refused_by_name(cart):
+    log = Log()
+    s = cart.slave(log)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setInteger([cart.vr["solver"]], [9])
+    assert status_of(s.exitInitializationMode) == ERROR
+    assert "solver = 9" in log.text(ERROR)
+    s.freeInstance()
+
+
+def test_an_overflowing_motor_parameter_is_refused_by_name(motor_fmu, tmp_path):
+    motor = Fmu(motor_fmu, tmp_path / "motor")
+    log = Log()
+    s = motor.slave(log)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([motor.vr["lambda_k"]], [1e300])
+    assert status_of(s.exitInitializationMode) == ERROR
+    assert "lambda_k = 1e+300" in log.text(ERROR) and "OverflowError" not in log.text(ERROR)
+    s.freeInstance()
+
+
+@pytest.mark.parametrize("solver", [0, 1, 2, 3, 4])
+def test_one_doStep_does_bounded_work_and_says_why_it_refuses(cart, solver):
+    """A single 1000 s step (and RK4 with its steps): refused with a reason, the state unchanged."""
+    log = Log()
+    s = cart.slave(log)
+    s.setupExperiment(startTime=0.0)
+    s.setInteger([cart.vr["solver"]], [solver])
+    s.setReal([cart.vr["M1"], cart.vr["M2"]], [1500.0, 9810.0])  # travelling, the payload held
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    before = _outputs(cart, s)
+    assert status_of(s.doStep, 0.0, 1000.0) == ERROR
+    assert "shorten" in log.text(ERROR) or "communication step" in log.text(ERROR), log.text(ERROR)
+    s.freeInstance()
+    assert all(math.isfinite(x) for x in before)
+
+
+@pytest.mark.parametrize("brake", [1e8, 1e12, 1e300])
+@pytest.mark.parametrize("name", ["M1st", "M2st"])
+def test_a_brake_of_any_size_stops_and_holds(cart, brake, name):
+    log = Log()
+    s = cart.slave(log)
+    s.setupExperiment(startTime=0.0)
+    s.setReal([cart.vr["dq[4]"], cart.vr["dq[1]"], cart.vr["dq[2]"], cart.vr["dq[3]"]],
+              [0.5, 2.0, 2.0, 2.0])  # rolling at 0.5 m/s (rotors at the matching speed)
+    s.setReal([cart.vr["dq[5]"]], [1.5])  # the drum turning
+    s.setReal([cart.vr["M2"]], [9810.0])
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    s.setReal([cart.vr[name]], [brake])
+    for k in range(300):
+        s.doStep(k * H, H)
+    coord = "dq[1]" if name == "M1st" else "dq[5]"
+    v, e_diss, e_res = s.getReal([cart.vr[coord], cart.vr["E_diss"], cart.vr["E_residual"]])
+    holding = s.getBoolean([cart.vr["brake_holding" if name == "M1st" else "hoist_brake_holding"]])[0]
+    assert v == 0.0 and holding, (v, log.text())
+    assert e_diss > 0 and abs(e_res) < 1e-2 * e_diss
+    assert log.text(ERROR) == ""
+    s.freeInstance()
+
+
 # -- 5. saved states: checksum, integrity, the instance unchanged -------------------------------------
 
 def _outputs(cart, s):

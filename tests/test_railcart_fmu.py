@@ -99,7 +99,11 @@ def test_model_description_has_units_ranges_and_flags(railcart_fmu):
     assert all(v.unit for v in reals), [v.name for v in reals if not v.unit]
     assert all(v.description for v in md.modelVariables)
     by = {v.name: v for v in md.modelVariables}
-    assert by["m2"].unit == "kg" and float(by["m2"].min) == 0.0
+    from railcart.physics.parameters import BY_NAME
+
+    for name in ("m2", "R", "c3", "rk4_dt", "default_tolerance"):  # ranges as the physics declares them
+        assert float(by[name].min) == BY_NAME[name].min and float(by[name].max) == BY_NAME[name].max, name
+    assert by["m2"].unit == "kg"
     assert by["q[1]"].initial == "exact" and by["q[1]"].causality == "output"
     assert float(md.defaultExperiment.tolerance) == 1e-6
     assert {"M1", "M2", "M1st", "M2st"} <= {v.name for v in md.modelVariables if v.causality == "input"}

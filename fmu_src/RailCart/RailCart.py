@@ -18,7 +18,7 @@ from railcart.runtime.slave import DISCARD, ERROR, OK, WARNING, Slave, SlaveErro
 
 #: 0: the compiled stepper (RODAS4 in C, railcart.physics.compiled), the default;
 #: 1..4: the scipy/Python reference stepper with that integrator
-SOLVER_NAMES = {0: "compiled", 1: "radau", 2: "bdf", 3: "lsoda", 4: "rk4"}
+SOLVER_NAMES = par.SOLVERS
 _FAST_STATUS = {compiled.RC_OK_EVENTS: OK, compiled.RC_DISCARD: DISCARD, compiled.RC_ERROR: ERROR}
 BOOLEAN_OUTPUTS = ("brake_holding", "cart_standstill", "hoist_brake_holding")
 
@@ -30,19 +30,18 @@ _RATE = {"rad": "rad/s", "m": "m/s"}
 
 def _interface():
     out = [Var(p.name, causality="parameter", variability="fixed", initial="exact", start=p.default,
-               unit=p.unit, description=p.description, min=p.min) for p in par.ALL]
+               unit=p.unit, description=p.description, min=p.min, max=p.max) for p in par.ALL]
     out += [
         Var("small_angle", "Boolean", "parameter", "fixed", "exact", False,
             description="true: the paper's small-angle model (sin q6 = q6, cos q6 = 1, N = 0)"),
-        Var("solver", "Integer", "parameter", "fixed", "exact", 0, min=0, max=4,
+        Var("solver", "Integer", "parameter", "fixed", "exact", 0, min=min(par.SOLVERS), max=max(par.SOLVERS),
             description="integrator inside doStep: 0 RODAS4 compiled to C (stiff, error-controlled; "
                         "the default, falls back to 1 without a C compiler), 1 Radau (scipy), "
                         "2 BDF, 3 LSODA, 4 fixed-step RK4 (the paper's method)"),
-        Var("rk4_dt", causality="parameter", variability="fixed", initial="exact", start=1e-4,
-            unit="s", min=0.0, description="internal step of the RK4 solver"),
-        Var("default_tolerance", causality="parameter", variability="fixed", initial="exact",
-            start=1e-6, unit="1", min=0.0, max=1.0,
-            description="relative tolerance when fmi2SetupExperiment defines none"),
+    ]
+    out += [Var(p.name, causality="parameter", variability="fixed", initial="exact", start=p.default,
+                unit=p.unit, description=p.description, min=p.min, max=p.max) for p in par.NUMERICS]
+    out += [
         Var("M1", causality="input", variability="continuous", start=0.0, unit="N.m",
             description="travel motor torque, reduced to the slow-speed shaft"),
         Var("M2", causality="input", variability="continuous", start=0.0, unit="N.m",
@@ -91,26 +90,18 @@ class RailCart(Slave):
 
     def setup(self):
         values = {p.name: float(self[p.name]) for p in par.ALL}
-        problems = par.problems(values)
+        numerics = {p.name: float(self[p.name]) for p in par.NUMERICS}
         solver = int(self["solver"])
-        if solver not in SOLVER_NAMES:
-            problems.append(f"parameter solver = {solver} must be one of {sorted(SOLVER_NAMES)}")
-        for name in ("rk4_dt", "default_tolerance"):
-            if not (math.isfinite(self[name]) and self[name] > 0):
-                problems.append(f"parameter {name} = {self[name]!r} must be positive")
         q0 = [float(self[f"q[{i}]"]) for i in range(1, 7)]
         dq0 = [float(self[f"dq[{i}]"]) for i in range(1, 7)]
-        for name, val in zip([f"q[{i}]" for i in range(1, 7)] + [f"dq[{i}]" for i in range(1, 7)],
-                             q0 + dq0):
-            if not math.isfinite(val):
-                problems.append(f"start value {name} = {val!r} is not finite")
+        problems = par.problems({**values, **numerics})
+        if (msg := par.solver_problem(solver)) is not None:
+            problems.append(msg)
+        tolerance = par.BY_NAME["default_tolerance"]
+        if self.tolerance is not None and (msg := tolerance.problem(self.tolerance)):
+            problems.append(msg.replace("parameter default_tolerance", "fmi2SetupExperiment's tolerance"))
         if not problems:
-            l0 = values["L"] - values["R"] * q0[4]
-            if not values["l_min"] < l0 < values["l_max"]:
-                problems.append(f"start value q[5] = {q0[4]!r} rad gives rope length {l0:g} m "
-                                f"outside (l_min, l_max) = ({values['l_min']:g}, {values['l_max']:g}) m")
-            if abs(q0[5]) >= math.pi / 2:
-                problems.append(f"start value q[6] = {q0[5]!r} rad: swing angle must be below 90 deg")
+            problems = par.start_problems(values, q0, dq0)
         if problems:
             return problems
         tol = self.tolerance if self.tolerance is not None else float(self["default_tolerance"])

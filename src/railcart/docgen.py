@@ -24,14 +24,12 @@ def errata_markdown() -> str:
 
 
 def parameters_markdown() -> str:
-    from .physics.parameters import ALL
+    from .physics.parameters import ALL, NUMERICS
 
     lines = ["| name | default | unit | meaning | why this value | valid |", "|---|---|---|---|---|---|"]
-    for p in ALL:
-        valid = ""
-        if p.min is not None:
-            valid = f"{'>=' if p.min_inclusive else '>'} {p.min:g}"
-        lines.append(f"| `{p.name}` | {p.default:g} | {p.unit} | {p.description} | {p.why} | {valid} |")
+    for p in ALL + NUMERICS:
+        lines.append(f"| `{p.name}` | {p.default:g} | {p.unit} | {p.description} | {p.why} | "
+                     f"{p.range_text()} |")
     return "\n".join(lines)
 
 
