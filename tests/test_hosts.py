@@ -33,6 +33,7 @@ import textwrap
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
@@ -483,11 +484,36 @@ def test_build_writes_the_ssp_archive(fmu_dir):
     for name, value in par.DEFAULTS.items():
         assert float(values["cart"][name]) == value, name
     for role in ("travel", "hoist"):
-        for name, value in motor.PRESETS[f"{role}_kloss"].values.items():
-            assert values[role][name] == (value if isinstance(value, str) else ssp.Value(
-                name, "Integer" if isinstance(value, int) else "Real", value).literal()), (role, name)
+        preset = motor.PRESETS[f"{role}_kloss"].values
+        assert preset["characteristic"] != motor.TABLE and "table" not in values[role], \
+            "a String the characteristic does not use stays out (OMSimulator reads no ssv:String)"
+        for name, value in preset.items():
+            if name != "table":
+                assert values[role][name] == ssp.Value(
+                    name, "Integer" if isinstance(value, int) else "Real", value).literal(), (role, name)
         assert values[role]["direction"] == "1"
     assert values["cart"]["M1st"] == values["cart"]["M2st"] == "0.0"
+    with zipfile.ZipFile(archive) as z:
+        assert not any(b"<ssv:String" in z.read(n) for n in names if n.endswith(".ssv"))
+
+
+def test_ssp_tells_omsimulator_its_system_type(fmu_dir):
+    """OMSimulator takes the system type from the first ssc:Annotation of the System, of type
+    org.openmodelica (without it: "[NewSystem] internal error"); the OSP annotation stays the
+    DefaultExperiment's (ecos, libcosim)."""
+    ns = dict(ssp.NS)
+    root = ET.fromstring(zipfile.ZipFile(fmu_dir / ssp.ARCHIVE).read("SystemStructure.ssd"))
+    system = root.find("ssd:System", ns)
+    first = system.find("ssd:Annotations", ns).find("ssc:Annotation", ns)
+    assert first.get("type") == "org.openmodelica"
+    master = first.find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", ns)
+    assert master.get("description") == "oms-ma"
+    assert float(master.get("stepSize")) == ssp.STEP
+    tol = next(v.start for v in read_model_description(str(fmu_dir / "RailCart.fmu")).modelVariables
+               if v.name == "default_tolerance")
+    assert float(master.get("relativeTolerance")) == float(tol), "the cart's tolerance, as in the other hosts"
+    osp = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation", ns)
+    assert osp.get("type") == "com.opensimulationplatform"
 
 
 def _connections(ssd):

@@ -127,9 +127,6 @@
         <InitialValue variable="eta">
           <Real value="0.94"/>
         </InitialValue>
-        <InitialValue variable="table">
-          <String value="0:44, 400:39, 800:42, 1165:50.1, 1300:44, 1400:27.4, 1430:20, 1500:0"/>
-        </InitialValue>
         <InitialValue variable="direction">
           <Integer value="1"/>
         </InitialValue>
@@ -169,9 +166,6 @@
         </InitialValue>
         <InitialValue variable="eta">
           <Real value="0.92"/>
-        </InitialValue>
-        <InitialValue variable="table">
-          <String value="0:150.6, 300:180.4, 600:220.8, 900:268.1, 1067:282.4, 1200:264.4, 1350:174.6, 1420:100.9, 1500:0.0"/>
         </InitialValue>
         <InitialValue variable="direction">
           <Integer value="1"/>

@@ -27,8 +27,22 @@ runner requires a connection for every input connector; SSP requires connectors
 only for the variables that connections reference, and parameter bindings address
 FMU variables by name.
 
-Prefixes are fixed (ssd:, ssc:, ssv:, osp:): ecos and libcosim match element names
-literally.
+Tool annotations (SSP 1.0 allows them; other tools skip them):
+
+    System/Annotations              org.openmodelica: OMSimulator's system type and master
+                                    (oms:FixedStepMaster "oms-ma", the step, the cart's tolerance);
+                                    without it OMSimulator 2.x finds no system type and fails
+                                    ("[NewSystem] internal error")
+    DefaultExperiment/Annotations   com.opensimulationplatform: the step for ecos and libcosim
+
+String parameters: OMSimulator 2.x reads only Real, Integer and Boolean values from an .ssv
+(an ssv:String gives "Unknown ParameterBinding-type" and the FMU keeps its default). The
+motors' ``table`` (String) is therefore written only for a part whose characteristic uses it
+(``motor.TABLE``); the system's presets are Kloss's, so its parameter sets hold no String and
+every host sets the same values.
+
+Prefixes are fixed (ssd:, ssc:, ssv:, osp:, oms:): ecos, libcosim and OMSimulator (pugixml)
+match element names literally.
 
 ``osp_system_structure`` writes the same system as an ``OspSystemStructure.xml`` for
 libcosim (shipped as crosscheck/RailCartSystem/OspSystemStructure.xml).
@@ -57,7 +71,10 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
+OMS_ANNOTATION = "org.openmodelica"  # the annotation type OMSimulator reads (ssd/Tags.cpp)
+OMS_MASTER = "oms-ma"  # OMSimulator's fixed-step master of a weakly coupled (co-simulation) system
 OSP_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 ECOS_SCENARIO_NS = "http://github.com/Ecos-platform/libecos/resources/schema/ScenarioConfig"
 
@@ -145,6 +162,7 @@ class System:
     step: float = STEP
     parameter_set: str = PARAMETER_SET
     units: dict[str, tuple[dict[str, int], float]] = field(default_factory=dict)
+    tolerance: float | None = None  # relative tolerance OMSimulator passes to fmi2SetupExperiment
 
     def component(self, name: str) -> Component:
         return next(c for c in self.components if c.name == name)
@@ -213,6 +231,7 @@ class System:
             for (se, sc), (ee, ec) in self.connections:
                 ET.SubElement(connections, _q("ssd", "Connection"), {
                     "startElement": se, "startConnector": sc, "endElement": ee, "endConnector": ec})
+        self._oms_annotation(system)
         if used_units:
             self._units(ET.SubElement(root, _q("ssd", "Units")), used_units)
         de = ET.SubElement(root, _q("ssd", "DefaultExperiment"),
@@ -222,6 +241,18 @@ class System:
         alg = ET.SubElement(ann, _q("osp", "Algorithm"))
         ET.SubElement(alg, _q("osp", "FixedStepAlgorithm"), {"baseStepSize": repr(self.step)})
         return _pretty(root)
+
+    def _oms_annotation(self, system: ET.Element) -> None:
+        """OMSimulator's system annotation: a weakly coupled system (FMI co-simulation) with its
+        fixed-step master. OMSimulator takes the system type from nothing else, and reads only the
+        first ssc:Annotation of the System's Annotations (System.cpp, Model::getSystemType)."""
+        ann = ET.SubElement(ET.SubElement(system, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                            {"type": OMS_ANNOTATION})
+        info = ET.SubElement(ET.SubElement(ann, _q("oms", "Annotations")), _q("oms", "SimulationInformation"))
+        master = {"description": OMS_MASTER, "stepSize": repr(self.step)}
+        if self.tolerance is not None:
+            master["relativeTolerance"] = repr(float(self.tolerance))
+        ET.SubElement(info, _q("oms", "FixedStepMaster"), master)
 
     def ssv(self, c: Component) -> bytes:
         _register()
@@ -308,8 +339,22 @@ def parse_value(text: str) -> bool | int | float:
         return float(text)
 
 
+def unused_parameters(part: Part, values: Mapping[str, object]) -> set[str]:
+    """Parameters of a part its model does not read with these values: a motor's ``table``
+    unless its characteristic is ``motor.TABLE`` (the only String parameter of the FMUs)."""
+    from railcart.physics import motor
+
+    if part.model == "MotorCharacteristic" and "table" in values:
+        if int(values.get("characteristic", motor.DEFAULT_CHARACTERISTIC)) != motor.TABLE:
+            return {"table"}
+    return set()
+
+
 def default_values(part: Part, fmu: Path) -> list[Value]:
-    """Parameters (FMU defaults, or the part's motor preset) and the operating state of a part."""
+    """Parameters (FMU defaults, or the part's motor preset) and the operating state of a part.
+
+    Parameters the part does not use (``unused_parameters``) are left out: the FMU keeps its
+    default, and the parameter set holds no String a host cannot read (OMSimulator)."""
     from railcart.physics import motor
 
     _, by_name = _variables(fmu)
@@ -318,12 +363,14 @@ def default_values(part: Part, fmu: Path) -> list[Value]:
     if unknown:
         raise ValueError(f"{part.name}: preset {part.preset!r} sets {sorted(unknown)}, which {fmu.name} "
                          "does not have")
+    chosen = {name: (preset[name] if name in preset else _start(var)) for name, var in by_name.items()
+              if var.causality == "parameter"}
+    skip = unused_parameters(part, chosen)
     out = []
-    for name, var in by_name.items():
-        if var.causality != "parameter":
-            continue
-        value = preset[name] if name in preset else _start(var)
-        out.append(Value(name, var.type, value, var.unit))
+    for name, value in chosen.items():
+        if name not in skip:
+            var = by_name[name]
+            out.append(Value(name, var.type, value, var.unit))
     for name, value in OPERATING_STATE.get(part.name, {}).items():
         var = by_name[name]
         if var.causality != "input":
@@ -370,9 +417,11 @@ def cart_system(fmus: Mapping[str, Path]) -> System:
         fmu = Path(fmus[part.model])
         comps.append(Component(part.name, f"resources/{part.model}.fmu", fmu, connectors(part, fmu),
                                default_values(part, fmu), part.description))
+    cart = next(c for c in comps if c.name == "cart")
+    tolerance = next((float(v.value) for v in cart.values if v.name == "default_tolerance"), None)
     return System(SYSTEM_NAME, comps, list(CONNECTIONS),
                   description="RailCart with its travel and hoist drives (railcart.fmi.ssp)",
-                  units=unit_table(fmus[m] for m in MODELS))
+                  units=unit_table(fmus[m] for m in MODELS), tolerance=tolerance)
 
 
 def single(fmu: str | Path, instance: str, values: Mapping[str, float | int | bool | str]) -> System:
