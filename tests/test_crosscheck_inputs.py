@@ -7,7 +7,7 @@ FMUComplianceChecker, PyFMI and OMSimulator's table the first row, i.e. the valu
 few ulps beside t_k. The shipped files switch by short ramps between communication points
 (crosscheck/regenerate.py: switch_rows), and every reading below must agree at every t_k.
 The readers follow the importers' sources: fmpy 0.3 (fmpy.simulation.Input),
-FMUComplianceChecker 2.0.4 (src/FMI2/fmi2_input_reader.c), OMSimulator 2.1 (ComponentTable.cpp),
+FMUComplianceChecker 2.0.4 (src/FMI2/fmi2_input_reader.c), OMSimulator 3.0 (ComponentTable.cpp),
 PyFMI 2 (TrajectoryLinearInterpolation at numpy.linspace times).
 """
 

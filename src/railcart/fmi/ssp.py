@@ -31,11 +31,11 @@ Tool annotations (SSP 1.0 allows them; other tools skip them):
 
     System/Annotations              org.openmodelica: OMSimulator's system type and master
                                     (oms:FixedStepMaster "oms-ma", the step, the cart's tolerance);
-                                    without it OMSimulator 2.x finds no system type and fails
+                                    without it OMSimulator (3.0) finds no system type and fails
                                     ("[NewSystem] internal error")
     DefaultExperiment/Annotations   com.opensimulationplatform: the step for ecos and libcosim
 
-String parameters: OMSimulator 2.x reads only Real, Integer and Boolean values from an .ssv
+String parameters: OMSimulator (3.0) reads only Real, Integer and Boolean values from an .ssv
 (an ssv:String gives "Unknown ParameterBinding-type" and the FMU keeps its default). The
 motors' ``table`` (String) is therefore written only for a part whose characteristic uses it
 (``motor.TABLE``); the system's presets are Kloss's, so its parameter sets hold no String and
