@@ -468,8 +468,8 @@ def fmpy_parameter_set(ssp: str | Path):
     simulate_ssp does not apply the SSD's own bindings; it applies a parameter set whose
     names are ``<component>.<variable>``. Strings are left out (its set_value raises
     for them) and so are Booleans (it sets every literal, "false" included, as True):
-    those keep the FMU's default. In the cart system these are ``table`` of the motors
-    (unused by the Kloss characteristic) and ``small_angle`` of the cart (default false).
+    those keep the FMU's default. In the cart system that is ``small_angle`` of the cart
+    (default false); its parameter sets hold no String (``unused_parameters``).
     """
     from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
 
