@@ -252,10 +252,11 @@ def test_fmu_ramp_reproduces_formulas_and_reference(motor_fmu):
     from fmpy.util import read_csv
 
     names = ["w", "direction", "M", "M_motor", "n_motor", "slip", "P"]
+    step = 0.0625  # the case's StepSize (MotorCharacteristic_ref.opt; crosscheck/README.md)
     res = fmpy.simulate_fmu(str(motor_fmu), input=read_csv(SRC / "MotorCharacteristic_in.csv"),
-                            output=names)
+                            output_interval=step, output=names)
     assert res["time"][-1] == pytest.approx(17.0)
-    assert res["w"].min() == pytest.approx(-2.37) and res["w"].max() == pytest.approx(2.4)
+    assert res["w"].min() == pytest.approx(-2.4 + 4.8 * step / 8) and res["w"].max() == pytest.approx(2.4)
     assert set(res["direction"]) == {-1, 0, 1}
     exp = expected_travel(res["w"], res["direction"])
     for name, values in exp.items():
