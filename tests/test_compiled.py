@@ -494,3 +494,29 @@ def test_fmu_class_falls_back_with_a_warning_without_the_compiled_stepper(monkey
     assert s.initialized and s.fast is None and s.stepper.solver == "radau"
     assert any("solver = 0" in m and "Radau" in m for m in logged)
     assert s.do_step(0.0, 0.01)
+
+
+def test_layout_header_is_generated_from_railcart_physics_layout():
+    """cart_c/layout.h is what `python -m railcart.physics.layout` writes."""
+    from railcart.physics import layout
+
+    assert layout.HEADER.read_text() == layout.header()
+
+
+def test_a_library_with_another_field_order_is_refused(tmp_path):
+    """Same lengths, two fields swapped: the load refuses it, naming the first difference."""
+    import shutil
+
+    from railcart.physics import layout
+
+    src = tmp_path / "cart_c"
+    shutil.copytree(compiled.SOURCE_DIR, src, ignore=shutil.ignore_patterns("*.so"))
+    text = (src / "layout.h").read_text()
+    swapped = text.replace("W,l_min,", "l_min,W,")
+    assert swapped != text
+    (src / "layout.h").write_text(swapped)
+    lib = compiled.native.Library("railcart_cart", src, compiled.SOURCES, compile=("stepper.c",))
+    so = lib.compile_into(tmp_path / "out")
+    with pytest.raises(RuntimeError, match="layout differs from railcart.physics.layout: .*W,l_min"):
+        compiled._configure(ctypes.CDLL(str(so)))
+    assert layout.CFG.offset("W") == 17  # the Python side is unchanged

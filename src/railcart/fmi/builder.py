@@ -36,7 +36,8 @@ from .units import UNITS
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # src/railcart
 #: files a bundled module needs besides its own source (relative to PACKAGE_DIR)
 DATA_FILES = {
-    "physics/compiled.py": ("physics/cart_c/stepper.c", "physics/cart_c/generated.c"),
+    "physics/compiled.py": ("physics/cart_c/stepper.c", "physics/cart_c/generated.c",
+                            "physics/cart_c/layout.h"),
     "physics/motor_native.py": ("physics/motor_c/motor.c",),
     "runtime/slave.py": ("runtime/plan.h",),
 }

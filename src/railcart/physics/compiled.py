@@ -25,22 +25,23 @@ from pathlib import Path
 
 import numpy as np
 
-from . import native
+from . import layout, native
 from .cart import I_V, N_STATE, STUCK, Cart, Inputs
 from .integrate import CartState, StepResult, nominal_scales
 
 log = logging.getLogger("railcart")
 
 SOURCE_DIR = Path(__file__).with_name("cart_c")
-SOURCES = ("stepper.c", "generated.c")
+SOURCES = ("stepper.c", "generated.c", "layout.h")
 CFLAGS = native.CFLAGS
 
-# array layouts, as in stepper.c (checked against rc_layout at load)
-C_LEN, S_LEN, U_LEN, N_OUT = 39, 21, 4, 36
-S_T, S_Y, S_MODES, S_HNEXT, S_E0 = 0, 1, 16, 19, 20
+# the arrays' layouts (railcart.physics.layout, whose header stepper.c includes; the library's
+# rc_layout_names is compared with layout.signature() at load)
+C_LEN, S_LEN, U_LEN, N_OUT = layout.CFG.length, layout.STATE.length, layout.INPUTS.length, layout.OUT.length
+S_T, S_Y, S_MODES, S_HNEXT, S_E0 = (layout.STATE.offset(n) for n in ("t", "y", "modes", "h_next", "E0"))
 RC_OK, RC_OK_EVENTS, RC_DISCARD, RC_ERROR, RC_TIME_MISMATCH = 0, 1, 2, 3, 4
 #: names of the output array, in order (those of Cart.outputs)
-OUTPUT_NAMES = None  # filled below from cart.OUTPUTS
+OUTPUT_NAMES = layout.OUTPUT_NAMES
 
 _lib = None
 _reason: str | None = None
@@ -125,10 +126,13 @@ def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
     lib.rc_loss_power.restype = ctypes.c_double
     lib.rc_payload.argtypes = [dp, dp, dp, dp, dp]
     lib.rc_payload.restype = None
-    layout = (ctypes.c_int * 8)()
-    lib.rc_layout(layout)
-    if tuple(layout[:4]) != (C_LEN, S_LEN, U_LEN, N_OUT):
-        raise RuntimeError(f"library layout {tuple(layout[:4])} does not match compiled.py")
+    lib.rc_layout_names.argtypes = []
+    lib.rc_layout_names.restype = ctypes.c_char_p
+    names = lib.rc_layout_names().decode()
+    if names != layout.signature():
+        ours = layout.signature().split(";")
+        first = next((f"{a} != {b}" for a, b in zip(names.split(";"), ours) if a != b), names)
+        raise RuntimeError(f"library layout differs from railcart.physics.layout: {first}")
     return lib
 
 
@@ -158,13 +162,13 @@ def unavailable_reason() -> str | None:
 
 def config_array(cart: Cart, rtol: float) -> np.ndarray:
     """The configuration array of rc_new: parameters, tolerances (stepper.c layout)."""
-    v = cart.values
+    v, c = cart.values, layout.CFG
     cfg = np.zeros(C_LEN)
-    cfg[0:17] = cart.p
-    cfg[17:22] = (cart.W, cart.l_min, cart.l_max, v["i1"], v["i2"])
-    cfg[22] = float(cart.small_angle)
-    cfg[23] = rtol
-    cfg[24:24 + N_STATE] = rtol * nominal_scales(v)
+    cfg[c.slice("p")] = cart.p
+    for name, value in (("W", cart.W), ("l_min", cart.l_min), ("l_max", cart.l_max), ("i1", v["i1"]),
+                        ("i2", v["i2"]), ("small_angle", float(cart.small_angle)), ("rtol", rtol)):
+        cfg[c.offset(name)] = value
+    cfg[c.slice("atol")] = rtol * nominal_scales(v)
     return cfg
 
 
@@ -261,14 +265,4 @@ class CompiledStepper:
         return StepResult("error", self.message())
 
 
-def output_names() -> tuple[str, ...]:
-    """Names of the entries of CompiledStepper.out (the keys of Cart.outputs, in order)."""
-    from .cart import OUTPUTS
-
-    return (tuple(f"q[{i}]" for i in range(1, 7)) + tuple(f"dq[{i}]" for i in range(1, 7))
-            + tuple(name for name, _, _ in OUTPUTS))
-
-
-OUTPUT_NAMES = output_names()
-assert len(OUTPUT_NAMES) == N_OUT
-assert I_V == 6 and STUCK == 0
+assert I_V == 6 and STUCK == 0 and layout.STATE.offset("y") + I_V == S_Y + 6

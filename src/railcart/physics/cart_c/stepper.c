@@ -52,7 +52,7 @@
 #define I_EDISS 12
 #define I_WM1 13
 #define I_WM2 14
-#define N_OUT 36
+#define N_OUT O_LEN
 #define V_REST 1e-9       /* |velocity| below which an element counts as at rest */
 #define MAX_TRANSITIONS 1000
 #define MAX_STEPS 200000  /* internal steps per communication step */
@@ -62,13 +62,9 @@
 #define UROUND 2.220446049250313e-16
 #define RC_PI 3.141592653589793  /* math.pi */
 
-/* configuration array (rc_new) */
-enum { C_P = 0, C_W = 17, C_LMIN, C_LMAX, C_I1, C_I2, C_SMALL, C_RTOL, C_ATOL,
-       C_LEN = C_ATOL + N_STATE };
-/* state array */
-enum { S_T = 0, S_Y = 1, S_MODES = 16, S_HNEXT = 19, S_E0 = 20, S_LEN = 21 };
-/* input array */
-enum { U_M1 = 0, U_M2, U_M1ST, U_M2ST, U_LEN };
+/* the arrays shared with Python: named indices generated from railcart.physics.layout */
+#include "layout.h"
+
 /* return codes of rc_step */
 enum { RC_OK = 0, RC_OK_EVENTS = 1, RC_DISCARD = 2, RC_ERROR = 3, RC_TIME_MISMATCH = 4 };
 
@@ -93,7 +89,7 @@ static const char *FRICTION_NAMES[3] = {"brake M1st on q1", "travel resistance W
                                         "hoist brake M2st on q5"};
 
 typedef struct {
-    double p[17];
+    double p[P_LEN];
     double W, l_min, l_max, i1, i2, rtol;
     double atol[N_STATE];
     int small_angle;
@@ -153,7 +149,7 @@ static void msg_set(rc_t *m, const char *fmt, ...)
 
 static void q_of(const rc_t *m, const double *y, double *q)
 {
-    const double q3 = y[2] + y[3] / m->p[8];
+    const double q3 = y[2] + y[3] / m->p[P_r];
     const double q2 = y[1] + q3;
     q[0] = y[0] + q2;
     q[1] = q2;
@@ -165,9 +161,9 @@ static void q_of(const rc_t *m, const double *y, double *q)
 
 static void limits(const rc_t *m, double *lim)
 {
-    lim[0] = m->u[U_M1ST];
+    lim[0] = m->u[U_M1st];
     lim[1] = m->W;
-    lim[2] = m->u[U_M2ST];
+    lim[2] = m->u[U_M2st];
 }
 
 /* The model at one state for fixed modes: mass matrix, forces, the factors
@@ -278,7 +274,7 @@ static void deriv_from(const rc_t *m, const double *y, const point_t *pt, double
     const double *v = y + I_V, *F = pt->F;
     dy[0] = v[0] - v[1];
     dy[1] = v[1] - v[2];
-    dy[2] = v[2] - v[3] / m->p[8];
+    dy[2] = v[2] - v[3] / m->p[P_r];
     dy[3] = v[3];
     dy[4] = v[4];
     dy[5] = v[5];
@@ -310,7 +306,7 @@ static void events_from(const rc_t *m, const double *y, const int *modes, const 
         else if (modes[k] == 0) g[k] = lim[k] - fabs(pt->F[k]);
         else g[k] = modes[k] * v[FC[k]];
     }
-    const double l = m->p[6] - m->p[7] * y[4];
+    const double l = m->p[P_L] - m->p[P_R] * y[4];
     g[3] = l - m->l_min;
     g[4] = m->l_max - l;
     rc_payload(pt->q, v, pt->a, m->p, S);
@@ -435,8 +431,8 @@ static int fast_stop_element(const rc_t *m, const cstate *cs, const point_t *pt)
     for (int k = 0; k < 3; k++)
         if (cs->modes[k] != 0 && lim[k] > 0.0 && fabs(v[FC[k]]) > V_REST) sliding[ns++] = k;
     if (!ns) return -1;
-    const double r = m->p[8];
-    const double torque = fmax(fmax(m->W * r, m->p[5] * m->p[16] * m->p[7]), 1.0);
+    const double r = m->p[P_r];
+    const double torque = fmax(fmax(m->W * r, m->p[P_m2] * m->p[P_g] * m->p[P_R]), 1.0);
     for (int j = 0; j < ns; j++) {
         const int k = sliding[j], c = FC[k];
         const double scale = k == 1 ? torque / r : torque;
@@ -496,7 +492,7 @@ static void jacobian(rc_t *m, const double *y, const point_t *pt, linsys_t *ls)
 {
     double Dq[36], Dv[36], G[6], col[6], x[6];
     const double *v = y + I_V;
-    const double r = m->p[8];
+    const double r = m->p[P_r];
     m->n_jac++;
     if (m->small_angle) rc_jacobian_small_angle(pt->q, v, pt->a, m->p, Dq, Dv);
     else rc_jacobian_nonlinear(pt->q, v, pt->a, m->p, Dq, Dv);
@@ -871,51 +867,51 @@ singular:
 static int outputs(rc_t *m)
 {
     const double *st = m->state;
-    const double *y = st + S_Y;
+    const double *y = st + S_y;
     const double *dq = y + I_V;
     int modes[3];
     double q[6], a[6], F[3], S[3], E[3];
-    for (int k = 0; k < 3; k++) modes[k] = (int)st[S_MODES + k];
+    for (int k = 0; k < 3; k++) modes[k] = (int)st[S_modes + k];
     double *o = m->out;
     if (dynamics(m, y, modes, a, F)) {
         for (int i = 0; i < N_OUT; i++) o[i] = NAN;
         return -1;
     }
     const double *p = m->p;
-    const double r = p[8];
+    const double r = p[P_r];
     q_of(m, y, q);
     rc_payload(q, dq, a, p, S);
     rc_energies(q, dq, p, E);
-    const double M_c = p[9] * y[0] + p[12] * (dq[0] - dq[1]);
-    const double M_s2 = p[10] * y[1] + p[13] * (dq[1] - dq[2]);
-    const double M_s3 = p[11] * y[2] + p[14] * (dq[2] - dq[3] / r);
+    const double M_c = p[P_c1] * y[0] + p[P_b1] * (dq[0] - dq[1]);
+    const double M_s2 = p[P_c2] * y[1] + p[P_b2] * (dq[1] - dq[2]);
+    const double M_s3 = p[P_c3] * y[2] + p[P_b3] * (dq[2] - dq[3] / r);
     const double W_in = y[I_WM1] + y[I_WM2];
-    for (int i = 0; i < 6; i++) o[i] = q[i];
-    for (int i = 0; i < 6; i++) o[6 + i] = dq[i];
-    o[12] = M_c;
-    o[13] = M_s2;
-    o[14] = M_s3;
-    o[15] = M_s3 / r;
-    o[16] = F[0];
-    o[17] = F[1];
-    o[18] = F[2];
-    o[19] = dq[3];
-    o[20] = a[3];
-    o[21] = q[5] * (180.0 / RC_PI);
-    o[22] = p[6] - p[7] * y[4];
-    o[23] = p[7] * dq[4];
-    o[24] = S[1];
-    o[25] = S[2];
-    o[26] = S[0];
-    o[27] = dq[0] * m->i1 * m->i2 * 30.0 / RC_PI;
-    o[28] = E[0];
-    o[29] = E[1] + E[2];
-    o[30] = y[I_EDISS];
-    o[31] = W_in;
-    o[32] = E[0] + E[1] + E[2] + y[I_EDISS] - W_in - st[S_E0];
-    o[33] = (double)(modes[0] == 0 && m->u[U_M1ST] > 0);
-    o[34] = (double)(modes[1] == 0 && m->W > 0);
-    o[35] = (double)(modes[2] == 0 && m->u[U_M2ST] > 0);
+    for (int i = 0; i < 6; i++) o[O_q1 + i] = q[i];
+    for (int i = 0; i < 6; i++) o[O_dq1 + i] = dq[i];
+    o[O_M_coupling] = M_c;
+    o[O_M_shaft2] = M_s2;
+    o[O_M_shaft3] = M_s3;
+    o[O_F_traction] = M_s3 / r;
+    o[O_M_brake] = F[0];
+    o[O_F_resistance] = F[1];
+    o[O_M_hoist_brake] = F[2];
+    o[O_v_cart] = dq[3];
+    o[O_a_cart] = a[3];
+    o[O_swing_deg] = q[5] * (180.0 / RC_PI);
+    o[O_rope_length] = p[P_L] - p[P_R] * y[4];
+    o[O_v_hoist] = p[P_R] * dq[4];
+    o[O_x_payload] = S[1];
+    o[O_y_payload] = S[2];
+    o[O_rope_tension] = S[0];
+    o[O_n_motor] = dq[0] * m->i1 * m->i2 * 30.0 / RC_PI;
+    o[O_E_kin] = E[0];
+    o[O_E_pot] = E[1] + E[2];
+    o[O_E_diss] = y[I_EDISS];
+    o[O_W_in] = W_in;
+    o[O_E_residual] = E[0] + E[1] + E[2] + y[I_EDISS] - W_in - st[S_E0];
+    o[O_brake_holding] = (double)(modes[0] == 0 && m->u[U_M1st] > 0);
+    o[O_cart_standstill] = (double)(modes[1] == 0 && m->W > 0);
+    o[O_hoist_brake_holding] = (double)(modes[2] == 0 && m->u[U_M2st] > 0);
     return 0;
 }
 
@@ -931,19 +927,22 @@ RC_API int rc_layout(int *out)
     return 5;
 }
 
+/* The names of the arrays' fields, in order (railcart.physics.layout.signature()). */
+RC_API const char *rc_layout_names(void) { return RC_LAYOUT_NAMES; }
+
 RC_API rc_t *rc_new(const double *cfg, double *state, const double *u, double *out)
 {
     rc_t *m = calloc(1, sizeof(rc_t));
     if (!m) return NULL;
-    memcpy(m->p, cfg + C_P, sizeof m->p);
+    memcpy(m->p, cfg + C_p, sizeof m->p);
     m->W = cfg[C_W];
-    m->l_min = cfg[C_LMIN];
-    m->l_max = cfg[C_LMAX];
-    m->i1 = cfg[C_I1];
-    m->i2 = cfg[C_I2];
-    m->small_angle = cfg[C_SMALL] != 0.0;
-    m->rtol = cfg[C_RTOL];
-    memcpy(m->atol, cfg + C_ATOL, sizeof m->atol);
+    m->l_min = cfg[C_l_min];
+    m->l_max = cfg[C_l_max];
+    m->i1 = cfg[C_i1];
+    m->i2 = cfg[C_i2];
+    m->small_angle = cfg[C_small_angle] != 0.0;
+    m->rtol = cfg[C_rtol];
+    memcpy(m->atol, cfg + C_atol, sizeof m->atol);
     m->state = state;
     m->u = u;
     m->out = out;
@@ -988,7 +987,7 @@ RC_API void rc_stats(const rc_t *m, long *out)
 RC_API int rc_step(rc_t *m, double t, double h)
 {
     double *st = m->state;
-    if (fabs(t - st[S_T]) > 1e-9 * fmax(1.0, fabs(t))) return RC_TIME_MISMATCH;
+    if (fabs(t - st[S_t]) > 1e-9 * fmax(1.0, fabs(t))) return RC_TIME_MISMATCH;
     msg_clear(m);
     if (!(h > 0) || !isfinite(h)) {
         msg_set(m, "communication step size = %.17g s must be positive", h);
@@ -1005,17 +1004,17 @@ RC_API int rc_step(rc_t *m, double t, double h)
             msg_set(m, "input %s = %g N.m is not finite", U_NAMES[i], m->u[i]);
             return RC_ERROR;
         }
-        if (i >= U_M1ST && m->u[i] < 0.0) {
+        if (i >= U_M1st && m->u[i] < 0.0) {
             msg_set(m, "input %s = %.17g N.m must be >= 0 (a brake moment)", U_NAMES[i], m->u[i]);
             return RC_ERROR;
         }
     }
     cstate cs;
     cs.t = t;
-    memcpy(cs.y, st + S_Y, sizeof cs.y);
-    for (int k = 0; k < 3; k++) cs.modes[k] = (int)st[S_MODES + k];
-    cs.h_next = st[S_HNEXT];
-    st[S_T] = t;
+    memcpy(cs.y, st + S_y, sizeof cs.y);
+    for (int k = 0; k < 3; k++) cs.modes[k] = (int)st[S_modes + k];
+    cs.h_next = st[S_h_next];
+    st[S_t] = t;
     const double t_end = t + h;
     int n_trans = 0;
     m->step_budget = MAX_STEPS;
@@ -1079,10 +1078,10 @@ RC_API int rc_step(rc_t *m, double t, double h)
             }
         }
         if (done) {
-            st[S_T] = cs.t;
-            memcpy(st + S_Y, cs.y, sizeof cs.y);
-            for (int j = 0; j < 3; j++) st[S_MODES + j] = cs.modes[j];
-            st[S_HNEXT] = cs.h_next;
+            st[S_t] = cs.t;
+            memcpy(st + S_y, cs.y, sizeof cs.y);
+            for (int j = 0; j < 3; j++) st[S_modes + j] = cs.modes[j];
+            st[S_h_next] = cs.h_next;
             outputs(m);
             return n_trans ? RC_OK_EVENTS : RC_OK;
         }
@@ -1099,12 +1098,12 @@ RC_API int rc_resolve(rc_t *m)
 {
     double *st = m->state;
     cstate cs;
-    cs.t = st[S_T];
-    memcpy(cs.y, st + S_Y, sizeof cs.y);
-    for (int k = 0; k < 3; k++) cs.modes[k] = (int)st[S_MODES + k];
+    cs.t = st[S_t];
+    memcpy(cs.y, st + S_y, sizeof cs.y);
+    for (int k = 0; k < 3; k++) cs.modes[k] = (int)st[S_modes + k];
     if (resolve_modes(m, &cs, NULL)) return -1;
-    memcpy(st + S_Y, cs.y, sizeof cs.y);
-    for (int k = 0; k < 3; k++) st[S_MODES + k] = cs.modes[k];
+    memcpy(st + S_y, cs.y, sizeof cs.y);
+    for (int k = 0; k < 3; k++) st[S_modes + k] = cs.modes[k];
     return 0;
 }
 
