@@ -20,7 +20,7 @@ import pytest
 from fmpy import read_model_description
 
 from railcart.cosim import fmus as fmus_module
-from railcart.cosim import load, run
+from railcart.cosim import load, loads, run
 from railcart.cosim.fmus import FMUCallError, Instance, LogRecord
 from railcart.cosim.master import SHAFT, fmu_paths
 from railcart.cosim.scenario import (
@@ -494,6 +494,172 @@ def test_condition_and_declared_override_signals_are_read(fmu_dir, counted_reads
     bad.signals = ("v_kart",)
     with pytest.raises(ValueError, match="no signal .v_kart."):
         run(sc, stop_time=0.01, fmu_dir=fmu_dir, progress=False, build=False, override=bad)
+
+
+# ---- the stream (Master.stream): run()'s tight loop between the exchanges that need the general path ----
+@pytest.fixture
+def streamed(monkeypatch):
+    """[communication steps done by Master.stream], summed over the runs of a test."""
+    from railcart.cosim.master import Master
+
+    count = [0]
+    real = Master.stream
+
+    def spy(self, *a, **k):
+        before = self.steps
+        try:
+            return real(self, *a, **k)
+        finally:
+            count[0] += self.steps - before
+    monkeypatch.setattr(Master, "stream", spy)
+    return count
+
+
+def many_sources(sc):
+    """full_cycle with conditions on every kind of signal the stream evaluates itself: a Boolean cart
+    output, a cart input set by the master (M2) and by the schedule (M1st), a motor output other
+    than M, a motor input (direction), the time; entries armed by others; entries never armed whose
+    times still shorten a step (one within TIME_EPS after a grid point, which shortens none); a
+    time entry within TIME_EPS after a grid point."""
+    return sc.replace(schedule=(
+        sc.schedule[0],
+        Entry("moving", Action(travel_brake=1.0), when=Condition("cart_standstill", "<", 0.5)),
+        Entry("M2 high", Action(travel_brake=2.0), when=Condition("M2", ">=", 30000.0)),
+        Entry("lifted", Action(hoist=0, hoist_brake=20000.0), when=Condition("hoist.M_motor", "<=", 72.0)),
+        Entry("hoist off", Action(travel_brake=3.0), when=Condition("hoist.direction", "<", 1),
+              after="lifted"),
+        Entry("braked", Action(travel_brake=0.0), when=Condition("M1st", ">=", 2.5), after="hoist off"),
+        Entry("never", Action(travel=0), when=Condition("q[4]", ">=", 1e6)),
+        Entry("orphan", Action(travel=-1), at=0.5005, after="never"),
+        Entry("orphan at a grid point", Action(travel=-1), at=0.6 + 1e-10, after="never"),
+        Entry("late orphan", Action(travel=-1), at=0.6505, after="never"),
+        Entry("near grid", Action(travel_brake=5.0), at=0.7 + 1e-10),
+        Entry("late", Action(travel_brake=6.0), when=Condition("time", ">=", 1.2345))))
+
+
+TORQUE_HOIST = """
+[simulation]
+stop_time = 1.0
+[motors.travel]
+preset = "travel_kloss"
+[motors.hoist]
+torque = 9900.0
+[[schedule]]
+name = "start"
+at = 0.0
+travel = "forward"
+hoist = "lift"
+[[schedule]]
+name = "stop"
+when = "q[4] >= 0.05"
+travel = "off"
+hoist = "off"
+hoist_brake = 20000.0
+"""
+
+
+def rope_runs_out(sc):
+    """paper_start_lifting lowering from 11.9 m: the cart returns fmi2Discard at l_max = 12 m in the
+    step from 0.836 s (Gauss-Seidel; Jacobi 0.835 s), inside a stretch of the stream (between
+    recording points at 10 ms)."""
+    return sc.replace(cart={**sc.cart, "L": 11.9},
+                      schedule=(Entry("start", Action(travel=1, hoist=-1), at=0.0),))
+
+
+@pytest.mark.parametrize("interval", ["every step", "10 ms"])
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("case", ["many sources", "torque source", "rope runs out"])
+def test_the_stream_gives_the_old_rows(fmu_dir, streamed, case, algorithm, interval):
+    if case == "many sources":
+        sc, stop = many_sources(load("full_cycle")), 2.0
+    elif case == "torque source":
+        sc, stop = loads(TORQUE_HOIST, "torque.toml"), 0.9996  # a last step of 0.6 ms
+    else:
+        sc, stop = rope_runs_out(load("paper_start_lifting")), 2.0
+    sc = sc.replace(output_interval=INTERVALS[interval])
+    kw = dict(algorithm=algorithm, stop_time=stop, fmu_dir=fmu_dir)
+    res = run(sc, progress=False, build=False, **kw)
+    assert_same(res, old_run(sc, **kw))
+    assert streamed[0] > 0.9 * res.steps  # nearly every step went through the stream
+    if case == "many sources":
+        assert res.ok and {e.name for e in res.events} == {
+            "start", "moving", "M2 high", "lifted", "hoist off", "braked", "near grid", "late"}
+        assert res.steps == 2002  # two steps split at the never armed entries' times
+    elif case == "torque source":
+        assert res.ok and [e.name for e in res.events] == ["start", "stop"] and res.steps == 1000
+        assert res.t_end == stop
+        assert np.all(res["hoist.M"][res.time < 0.418 - 1e-9] == 9900.0) and res["hoist.M"][-1] == 0.0
+    else:
+        assert res.status == "failed" and "rope length reached l_max" in res.message
+        t_fail = 0.836 if algorithm == "gauss-seidel" else 0.835
+        assert res.message.startswith(f"cart: fmi2DoStep at t = {t_fail:g} s")
+        assert res.t_end == pytest.approx(t_fail) and np.all(np.isfinite(res["q[4]"]))
+
+
+class Quiet:
+    """An override that changes nothing and reads no signal (a clock, a probe)."""
+
+    signals = ()
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, t, signals):
+        self.calls += 1
+
+
+def _watch(seen):
+    def watch(t, signals):
+        seen.append(dict(signals))
+    watch.signals = ("v_cart", "hoist.slip", "M2", "travel.direction", "cart_standstill", "hoist.M")
+    return watch
+
+
+def _sparse(t, s):
+    """Overrides a motor input and a cart input in two short windows only."""
+    if 0.1 <= t < 0.103 or abs(t - 0.2) < 1e-9:
+        return {"travel.w": s["dq[1]"] * 0.5, "M1": s["M1"] * 0.9 + s["travel.M"] * 0.1}
+    return None
+
+
+_sparse.signals = ("dq[1]", "M1", "travel.M")
+
+
+def _poison_declared(t, s):
+    return {"M1": math.nan} if t >= 0.1045 else {}
+
+
+_poison_declared.signals = ()
+
+
+@pytest.mark.parametrize("interval", ["every step", "10 ms"])
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("kind", ["quiet", "watch", "sparse", "poison"])
+def test_overrides_with_declared_signals_in_the_stream(fmu_dir, streamed, kind, algorithm, interval):
+    """An override naming its signals is called by the stream with those signals (equal to what the
+    old master passed); values it returns are set as exchange() sets them, failures included."""
+    sc = load("paper_start_lifting").replace(output_interval=INTERVALS[interval])
+    seen_new, seen_old = [], []
+    override = {"quiet": Quiet(), "watch": _watch(seen_new), "sparse": _sparse,
+                "poison": _poison_declared}[kind]
+    old_override = (lambda t, s: seen_old.append(dict(s))) if kind == "watch" else \
+        (lambda t, s: None) if kind == "quiet" else override
+    kw = dict(algorithm=algorithm, stop_time=0.3, fmu_dir=fmu_dir)
+    res = run(sc, progress=False, build=False, override=override, **kw)
+    assert_same(res, old_run(sc, override=old_override, **kw))
+    assert streamed[0] > 0.9 * res.steps
+    if kind == "quiet":
+        assert res.ok and override.calls == 301
+    elif kind == "watch":
+        assert len(seen_new) == len(seen_old) == 301
+        for new, old in zip(seen_new, seen_old):
+            assert set(new) == {"time", "rope_length", *_watch(None).signals}
+            assert new == {k: old[k] for k in new}
+            assert [type(new[k]) for k in new] == [type(old[k]) for k in new]
+    elif kind == "sparse":
+        assert res.ok and np.any(res["travel.w"] != res["dq[1]"])
+    else:
+        assert res.status == "failed" and res.t_end == pytest.approx(0.105)
 
 
 # ---- side-by-side timing (python tests/test_master_lean.py) ------------------------------------------

@@ -8,21 +8,22 @@ from __future__ import annotations
 import atexit
 import itertools
 import shutil
-from ctypes import CFUNCTYPE, POINTER, byref, c_double, c_int, c_size_t, c_uint, c_void_p
+from ctypes import CFUNCTYPE, addressof, byref, c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import dataclass
 from pathlib import Path
 
-MODELS = ("RailCart", "MotorCharacteristic")
+from railcart.system import MODELS
+
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 WARNING = 1  # fmi2Warning: a status above it is a failed call
 
-# raw FMI 2.0 function types (fmi2Boolean is an int); the pointers come from fmpy's loaded library
-_REAL_IO = CFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_double))
-_INT_IO = CFUNCTYPE(c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(c_int))
+# raw FMI 2.0 function types (fmi2Boolean is an int); the pointers come from fmpy's loaded library.
+# The arrays are passed as void pointers: a ctypes array or a plain address (an int, the cheapest
+# argument to convert: about 0.5 us less per call than a typed pointer).
+_ARRAY_IO = CFUNCTYPE(c_int, c_void_p, c_void_p, c_size_t, c_void_p)  # (component, vr[], n, value[])
 _DO_STEP = CFUNCTYPE(c_int, c_void_p, c_double, c_double, c_int)
-_RAW = {"fmi2GetReal": _REAL_IO, "fmi2SetReal": _REAL_IO, "fmi2GetInteger": _INT_IO,
-        "fmi2SetInteger": _INT_IO, "fmi2GetBoolean": _INT_IO, "fmi2SetBoolean": _INT_IO,
-        "fmi2DoStep": _DO_STEP}
+_RAW = {**dict.fromkeys(("fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger",
+                         "fmi2GetBoolean", "fmi2SetBoolean"), _ARRAY_IO), "fmi2DoStep": _DO_STEP}
 _GETTER = {"Real": ("fmi2GetReal", c_double), "Integer": ("fmi2GetInteger", c_int),
            "Enumeration": ("fmi2GetInteger", c_int), "Boolean": ("fmi2GetBoolean", c_int)}
 _SETTER = {"Real": ("fmi2SetReal", c_double), "Integer": ("fmi2SetInteger", c_int),
@@ -80,6 +81,21 @@ def extract(path: Path) -> str:
     return _extracted[key]
 
 
+_descriptions: dict[tuple, object] = {}
+
+
+def model_description(path: Path):
+    """fmpy's ModelDescription of an FMU, read once per FMU file version and process (shared:
+    do not change it)."""
+    from fmpy import read_model_description
+
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    if key not in _descriptions:
+        _descriptions[key] = read_model_description(str(path))
+    return _descriptions[key]
+
+
 # ---- the logger ------------------------------------------------------------------------
 # fmpy's native logger proxy (which formats the variadic message) keeps one Python callback
 # for the whole process, the one registered last; so every instance uses this one dispatcher,
@@ -119,11 +135,10 @@ class Instance:
     """One co-simulation instance of an FMU, its variables by name, its log kept."""
 
     def __init__(self, path: Path, name: str, log: list[LogRecord]):
-        from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Slave
 
         self.path, self.name, self.log = Path(path), name, log
-        self.md = read_model_description(str(path))
+        self.md = model_description(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.vr = {n: v.valueReference for n, v in self.variables.items()}
         self.types = {n: v.type for n, v in self.variables.items()}
@@ -189,6 +204,18 @@ class Instance:
     def _fail(self, function: str, status: int, time, mark: int):
         raise FMUCallError(self.name, function, status, self.log[mark:], time)
 
+    fail = _fail  # for loops calling raw(): raise for the call that returned status (log from mark)
+
+    def raw(self, function: str):
+        """The FMU's function pointer: fmi2Get*/fmi2Set* as fn(component, vr[], n, value[]) taking
+        ctypes arrays or their addresses (ints), fmi2DoStep as fn(component, t, h, 1); returns the
+        status. For a caller's own loop; check the status (> fmi2Warning: ``fail``)."""
+        return self._fn[function]
+
+    def vr_array(self, names: list[str]):
+        """The value references of names as a ctypes array (keep it alive while it is used)."""
+        return (c_uint * len(names))(*[self.vr[k] for k in names])
+
     def real_setter(self, names: list[str]):
         """A function setting the Real variables names (values in that order) with one fmi2SetReal."""
         if any(self.types[n] != "Real" for n in names):
@@ -196,13 +223,15 @@ class Instance:
         n = len(names)
         vrs, vals = (c_uint * n)(*[self.vr[k] for k in names]), (c_double * n)()
         fn, comp, log = self._fn["fmi2SetReal"], self.component, self.log
+        a_vrs, a_vals = addressof(vrs), addressof(vals)
 
         def put(values) -> None:
             vals[:] = values
             mark = len(log)
-            status = fn(comp, vrs, n, vals)
+            status = fn(comp, a_vrs, n, a_vals)
             if status > WARNING:
                 self._fail("fmi2SetReal", status, None, mark)
+        put.arrays = vrs, vals  # alive as long as the addresses are used
         return put
 
     def scalar_setter(self, name: str):
@@ -211,13 +240,15 @@ class Instance:
         function, ctype = _SETTER[typ]
         vrs, vals = (c_uint * 1)(self.vr[name]), (ctype * 1)()
         fn, comp, log = self._fn[function], self.component, self.log
+        a_vrs, a_vals = addressof(vrs), addressof(vals)
 
         def put(value) -> None:
             vals[0] = value
             mark = len(log)
-            status = fn(comp, vrs, 1, vals)
+            status = fn(comp, a_vrs, 1, a_vals)
             if status > WARNING:
                 self._fail(function, status, None, mark)
+        put.arrays = vrs, vals
         return put
 
     def getter(self, names: list[str]):
@@ -237,13 +268,15 @@ class Instance:
             order += idx
         if len(plan) == 1 and not plan[0][5] and order == list(range(len(names))):
             fn, function, vr_arr, n, vals, _ = plan[0]
+            a_vrs, a_vals = addressof(vr_arr), addressof(vals)
 
             def get_reals() -> list[float]:  # the common case: Reals only, in order
                 mark = len(log)
-                status = fn(comp, vr_arr, n, vals)
+                status = fn(comp, a_vrs, n, a_vals)
                 if status > WARNING:
                     self._fail(function, status, None, mark)
                 return vals[:]  # (a slice: iterating a ctypes array costs ~0.5 us per value)
+            get_reals.arrays = vr_arr, vals
             return get_reals
         # position of each name's value in the concatenation of the groups' values
         where = [0] * len(names)

@@ -29,19 +29,32 @@ from __future__ import annotations
 import math
 import time as _time
 from collections.abc import Callable
+from ctypes import addressof, c_double, c_int, sizeof
 from pathlib import Path
 
 import numpy as np
 
+from railcart.system import CART_INPUTS, DEFAULT_STEP, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT
+
 from . import stability
 from .fmus import FMUCallError, Instance, LogRecord, ensure
-from .result import Result, table_from_columns
-from .scenario import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SIGNALS, Scenario, normalize_algorithm
+from .result import Result, Rows, table_from_columns
+from .scenario import _OPS, SIGNALS, Scenario, normalize_algorithm
 from .schedule import TIME_EPS, Schedule
 
-DEFAULT_STEP = 1e-3  # s, see the module docstring
+__all__ = ["Master", "Override", "check_step", "fmu_paths", "run",
+           # from railcart.system, importable from here as before
+           "CART_INPUTS", "DEFAULT_STEP", "DRIVES", "MOTOR_INPUTS", "MOTOR_OUTPUTS", "SHAFT"]
+
 PROGRESS_STEPS = 2000  # show a progress bar from this many communication steps on
-SHAFT = {"travel": ("dq[1]", "M1"), "hoist": ("dq[5]", "M2")}
+PROGRESS_EVERY = 500  # the stream updates the bar every this many steps
+_CALL = object()  # Master._exchanged: call the override (no result given)
+_GET = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Enumeration": "fmi2GetInteger",
+        "Boolean": "fmi2GetBoolean"}
+
+
+class _StreamPlan:
+    """Master.stream()'s arrays, calls and conditions for one state of the schedule."""
 
 #: called at every communication point with (t, signals); may return input values to override,
 #: e.g. {"M1": nan} or {"travel.w": 0.0}, set after the master's own (for tests and disturbances).
@@ -84,6 +97,7 @@ class Master:
             raise
         self.cart_outputs = self.cart.names("output")
         self.t = 0.0
+        self.steps = 0  # communication steps done (every FMU stepped)
         #: the values of columns() at the last exchange that recorded (what run() records)
         self.row: list[float] = []
         self._gs = algorithm == "gauss-seidel"
@@ -116,6 +130,7 @@ class Master:
             self._links.append((role, CART_INPUTS.index(SHAFT[role][1]), m, *calls, drives[role]))
         self._direction_set: dict[str, int] = {}
         self._steppers = [inst.stepper() for inst in (*self.motors.values(), self.cart)]
+        self._build_stream()
         self._plan()
 
     def _open(self, path: Path, name: str) -> Instance:
@@ -144,6 +159,8 @@ class Master:
         shafts = [w for w, _ in SHAFT.values()]
         lean = shafts + [n for n in self.cart_outputs if n in needs and n not in shafts]
         self._get_cart_lean = self.cart.getter(lean)
+        self._lean_names = lean
+        self._stream_plan = None  # built again by stream() when needed
         self._w_lean = [lean.index(SHAFT[role][0]) for role in self._roles]
         # where each needed signal comes from, in the order of the full signals
         self._sig_cart = [(n, self.cart_outputs.index(n), lean.index(n))
@@ -256,19 +273,26 @@ class Master:
         record: read every output and keep the values of columns() in ``row`` (also done when an
         entry of the schedule fires); otherwise only what the connections and signals need.
         """
-        t = self.t
         cart_vals = lean = None
         if record or self._all_signals:
             cart_vals = self._get_cart()
         else:
             lean = self._get_cart_lean()
+        return self._exchanged(cart_vals, lean, record)
+
+    def _exchanged(self, cart_vals: list | None, lean: list | None, record: bool, result=_CALL) -> list:
+        """exchange() once the cart is read: all outputs (cart_vals) or the lean read (lean);
+        result: what the override returned for these signals, if it was called already."""
+        t = self.t
         signals = None
         if self._needs_signals:
             signals = self._signals(lean if cart_vals is None else cart_vals, cart_vals is not None)
         events = self.schedule.update(t, signals) if signals is not None or t >= self._due - TIME_EPS else []
         self._override = {}
         if self.override is not None:
-            for key, value in (self.override(t, signals) or {}).items():
+            if result is _CALL:
+                result = self.override(t, signals)
+            for key, value in (result or {}).items():
                 role, _, name = key.rpartition(".")
                 self._override.setdefault(role or "cart", {})[name] = value
         if events:
@@ -315,6 +339,11 @@ class Master:
         return row
 
     @property
+    def recorded(self) -> bool:
+        """Whether the last exchange recorded (``row`` is its values)."""
+        return self._recorded
+
+    @property
     def signals(self) -> dict[str, float]:
         """The last recorded exchange's values by column name."""
         return dict(zip(self.columns(), self.row))
@@ -335,11 +364,333 @@ class Master:
         """The motor outputs as last read (M at every exchange, the others when recorded or needed)."""
         return {role: dict(zip(self._out_names[role], self._out[role])) for role in self._out_order}
 
+    # -- the stream: plain exchanges and steps in a tight loop -----------------------------
+    # Between the points where the schedule, the override or the stop time need the general
+    # exchange above, stream() runs the same FMI calls from prebuilt arrays: every value goes
+    # from one FMU straight to the next through addresses (cart dq[1] -> motor w, motor M -> cart
+    # M1), the brakes M1st/M2st are not set again (the cart holds them; only the schedule changes
+    # them, at an exchange of the general path), a recorded row is assembled in place and copied
+    # into the run's buffer. The Python attributes (_w, _out, _inputs, row) are brought up to date
+    # whenever it stops.
+
+    def _build_stream(self) -> None:
+        """What stream() needs that does not depend on the schedule's state."""
+        cols = self.columns()
+        at = {c: i for i, c in enumerate(cols)}
+        size = sizeof(c_double)
+        self._state = state = (c_double * len(cols))()  # the row of columns() being assembled
+        self._state_np = np.frombuffer(state, float)
+        a_state = addressof(state)
+        self._cin = cin = (c_double * len(CART_INPUTS))()  # the cart inputs as set, CART_INPUTS order
+        a_cin = addressof(cin)
+        keep = [state, cin]  # every ctypes array an address below points into
+        cart = self.cart
+        by_type: dict[str, list[str]] = {}
+        for name in self.cart_outputs:
+            by_type.setdefault(cart.types[name], []).append(name)
+        full = []  # one read per type, in the order the types first appear (as Instance.getter)
+        for typ, names in by_type.items():
+            vrs = cart.vr_array(names)
+            idx = [at[n] for n in names]
+            if typ == "Real" and idx == list(range(idx[0], idx[0] + len(idx))):
+                tmp, dst, scatter = None, a_state + size * idx[0], ()  # straight into the row
+            else:
+                tmp = ((c_double if typ == "Real" else c_int) * len(names))()
+                dst, scatter = addressof(tmp), tuple(zip(idx, range(len(names))))
+            keep += [vrs, tmp]
+            function = _GET[typ]
+            full.append((cart.raw(function), cart.component, addressof(vrs), len(names), dst, tmp, scatter,
+                         cart, function))
+        self._s_full = full
+        torques = list(CART_INPUTS[:2])
+        vr_torques = cart.vr_array(torques)
+        keep.append(vr_torques)
+        self._s_set_cart = (cart.raw("fmi2SetReal"), cart.component, addressof(vr_torques), len(torques),
+                            a_cin)
+        #: per drive: role, index of its torque in CART_INPUTS, columns of w, direction, M and the
+        #: shaft speed, the motor (None: a torque source) and its raw calls
+        self._s_drives = []
+        for role, k_M, m, *_ in self._links:
+            cols_of = (at[f"{role}.w"], at[f"{role}.direction"], at[f"{role}.M"], at[SHAFT[role][0]])
+            if m is None:
+                self._s_drives.append((role, k_M, *cols_of, None, None))
+                continue
+            if any(m.types[n] != "Real" for n in ("w", *MOTOR_OUTPUTS)):
+                raise ValueError(f"{m.name}: w and {', '.join(MOTOR_OUTPUTS)} must be Real")
+            vr_w, vr_out, vr_M = m.vr_array(["w"]), m.vr_array(list(MOTOR_OUTPUTS)), m.vr_array(["M"])
+            keep += [vr_w, vr_out, vr_M]
+            raw = (m.raw("fmi2SetReal"), m.raw("fmi2GetReal"), m.component, addressof(vr_w),
+                   addressof(vr_out), addressof(vr_M))
+            self._s_drives.append((role, k_M, *cols_of, m, raw))
+        self._s_steppers = [(inst.raw("fmi2DoStep"), inst.component, inst)
+                            for inst in (*self.motors.values(), self.cart)]
+        self._s_row_fill = [(at[n], cin, j) for j, n in enumerate(CART_INPUTS)] + \
+            [(w, state, dq) for _, _, w, _, _, dq, _, _ in self._s_drives]
+        self._s_addr = a_state, a_cin, size
+        self._s_keep = keep
+
+    def _make_stream_plan(self):
+        """What stream() needs for the schedule's state now (built again after every event);
+        fast = False when the general exchange must run every step (see can_stream)."""
+        P = _StreamPlan()
+        a_state, a_cin, size = self._s_addr
+        state, cin, cart = self._state, self._cin, self.cart
+        at = {c: i for i, c in enumerate(self.columns())}
+        armed = self.schedule.armed()
+        P.due = min((e.at for e in armed if e.at is not None), default=math.inf)
+        # the lean read, as the general path's (the same values in the same calls)
+        lean = self._lean_names
+        reals = [n for n in lean if cart.types[n] == "Real"]
+        ints = [n for n in lean if cart.types[n] != "Real"]
+        P.lean_r, P.lean_i = (c_double * len(reals))(), (c_int * len(ints))()
+        P.lean_f = (c_double * len(ints))()  # the integers as floats (as the getter gives them)
+        reads, keep = [], [P.lean_r, P.lean_i, P.lean_f]
+        groups: dict[str, list[str]] = {}
+        for n in lean:
+            groups.setdefault(cart.types[n], []).append(n)
+        for typ, names in groups.items():
+            vrs = cart.vr_array(names)
+            keep.append(vrs)
+            offset = (reals if typ == "Real" else ints).index(names[0])
+            arr = P.lean_r if typ == "Real" else P.lean_i
+            reads.append((cart.raw(_GET[typ]), cart.component, addressof(vrs), len(names),
+                          addressof(arr) + sizeof(arr._type_) * offset, cart, _GET[typ]))
+        P.lean_reads, P.n_ints, P.keep = reads, len(ints), keep
+        P.lean_where = [(P.lean_r, reals.index(n)) if n in reals else (P.lean_f, ints.index(n)) for n in lean]
+        # signal sources, by mode: (array, index), None for the time; a name without one is not fast
+        dirs = self._s_dirs = [int(getattr(self.schedule.settings, role)) for role in self._roles]
+
+        def source(name: str, rec: bool):
+            if name == "time":
+                return None
+            if name in self.cart_outputs:
+                if rec:
+                    return state, at[name]
+                return (P.lean_r, reals.index(name)) if name in reals else (P.lean_f, ints.index(name))
+            if name in CART_INPUTS:
+                return cin, CART_INPUTS.index(name)
+            role, _, key = name.partition(".")
+            for r, k_M, _, _, col_M, _, m, _ in self._s_drives:
+                if r != role:
+                    continue
+                if key == "direction":
+                    return dirs, self._roles.index(role)
+                if key == "M":
+                    return cin, k_M
+                if m is not None and key in MOTOR_OUTPUTS and (not self._gs or role in self._motor_all):
+                    return state, col_M + MOTOR_OUTPUTS.index(key)
+            raise KeyError(name)  # (w: the previous exchange's, not kept by the stream)
+
+        P.fast = not self._all_signals
+        try:
+            conds = [e.when for e in armed if e.when is not None]
+            P.conds = {rec: [(*(source(c.signal, rec) or (None, 0)), _OPS[c.op], c.value) for c in conds]
+                       for rec in (False, True)}
+            P.signals = None
+            if self.override is not None and P.fast:
+                names = ([n for n in ("time",) if n in self._needs] + [n for n, _, _ in self._sig_cart]
+                         + [n for n, _, _ in self._sig_out] + [n for n, _, _ in self._sig_in]
+                         + [n for n, _ in self._sig_inputs])
+                P.signals = {rec: [(n, *(source(n, rec) or (None, 0))) for n in names]
+                             for rec in (False, True)}
+        except KeyError:
+            P.fast = False
+        # the calls of an exchange after the read, by mode: (function, component, vr[], n, value[],
+        # instance, name); then the copies cin[j] = state[col]
+        P.calls, P.copies = {}, {}
+        P.w_lean = {role: reals.index(SHAFT[role][0]) for role in self._roles}
+        lean_at = {role: addressof(P.lean_r) + size * j for role, j in P.w_lean.items()}
+        for rec in (False, True):
+            calls, copies = [], []
+            for role, k_M, _, _, col_M, col_dq, m, raw in self._s_drives:
+                if m is None:
+                    continue
+                set_w, get, comp, a_w, a_out, a_M = raw
+                w_at = a_state + size * col_dq if rec else lean_at[role]
+                put = (set_w, comp, a_w, 1, w_at, m, "fmi2SetReal")
+                if not self._gs or rec or role in self._motor_all:
+                    read = (get, comp, a_out, len(MOTOR_OUTPUTS), a_state + size * col_M, m, "fmi2GetReal")
+                    copies.append((k_M, col_M))
+                else:
+                    read = (get, comp, a_M, 1, a_cin + size * k_M, m, "fmi2GetReal")
+                calls += [put, read] if self._gs else [read, put]
+            P.calls[rec], P.copies[rec] = calls, copies
+        return P
+
+    def can_stream(self) -> bool:
+        """Whether stream() may run from here: no override values in effect, every direction set,
+        and the waiting conditions and the override's signals among those the stream keeps (not a
+        motor's w; an override without declared signals needs the general exchange every step)."""
+        if self._stream_plan is None:
+            self._stream_plan = self._make_stream_plan()
+        if not self._stream_plan.fast or self._in_extra or self._cart_extra:
+            return False
+        s = self.schedule.settings
+        return all(self._direction_set.get(role) == int(getattr(s, role)) for role in self.motors)
+
+    def stream(self, k: int, every: int, t_end: float, rows: Rows, bar=None) -> tuple[int, list | None, int]:
+        """Exchanges and steps of run() from grid point k (self.t == k * h; can_stream()), recording
+        the exchanges at k % every == 0 into rows, while nothing but the connections happens.
+
+        Stops before an exchange the caller must do (the stop time, a time entry due, a step
+        shortened by the schedule or the stop time): returns (k, None, steps done); or after the
+        read of one where a waiting condition holds or the override returns values: that exchange
+        is done here as exchange() does it, and its events are returned in place of None. A failed
+        step ends the table with the row of the step's start, as run() does, and raises.
+        """
+        P = self._stream_plan
+        h, log, eps = self.h, self.log, TIME_EPS
+        state, cin, sv = self._state, self._cin, self._state_np
+        # the attributes into the arrays
+        cin[:] = self._inputs
+        for (role, _, _, col_d, col_M, _, _, _), d in zip(self._s_drives, self._s_dirs):
+            out = self._out[role]
+            state[col_M:col_M + len(out)] = out
+            state[col_d] = d
+        full, lean_reads, lean_i, lean_f, n_ints = self._s_full, P.lean_reads, P.lean_i, P.lean_f, P.n_ints
+        set_cart, comp_cart, vr_cart, n_cart, a_cin = self._s_set_cart
+        steppers, row_fill = self._s_steppers, self._s_row_fill
+        calls_rec, calls_plain, copies_rec, copies_plain = P.calls[True], P.calls[False], P.copies[True], \
+            P.copies[False]
+        conds_rec, conds_plain = P.conds[True], P.conds[False]
+        sig_rec, sig_plain = (P.signals[True], P.signals[False]) if P.signals is not None else (None, None)
+        override = self.override if P.signals is not None else None
+        next_time = self.schedule.next_time
+        t_stop, t_fire = t_end - eps, P.due - eps
+        t = k * h
+        nt = next_time(t)
+        nt = math.inf if nt is None else nt
+        n = 0
+        rec = recorded = hit = False
+        result = _CALL
+        stepping = False
+        try:
+            while True:
+                t = k * h
+                if t >= t_stop or t >= t_fire:
+                    break
+                t_next = (k + 1) * h
+                if t_next > t_end:
+                    t_next = t_end
+                if nt <= t + eps:
+                    nt = next_time(t)
+                    nt = math.inf if nt is None else nt
+                if nt < t_next - eps or abs(t_next - (k + 1) * h) > eps:
+                    break
+                rec = k % every == 0
+                if rec:
+                    for fn, comp, vrs, nv, dst, tmp, scatter, inst, name in full:
+                        mark = len(log)
+                        status = fn(comp, vrs, nv, dst)
+                        if status > 1:
+                            inst.fail(name, status, None, mark)
+                        for col, j in scatter:
+                            state[col] = tmp[j]
+                    conds, sig, calls, copies = conds_rec, sig_rec, calls_rec, copies_rec
+                else:
+                    for fn, comp, vrs, nv, dst, inst, name in lean_reads:
+                        mark = len(log)
+                        status = fn(comp, vrs, nv, dst)
+                        if status > 1:
+                            inst.fail(name, status, None, mark)
+                    for j in range(n_ints):
+                        lean_f[j] = lean_i[j]
+                    conds, sig, calls, copies = conds_plain, sig_plain, calls_plain, copies_plain
+                for arr, j, op, value in conds:
+                    if op(t if arr is None else arr[j], value):
+                        hit = True
+                        break
+                if override is not None and not hit:
+                    result = override(t, {name: t if arr is None else arr[j] for name, arr, j in sig})
+                    if result:
+                        hit = True
+                    else:
+                        result = _CALL
+                if hit:
+                    break
+                for fn, comp, vrs, nv, value, inst, name in calls:
+                    mark = len(log)
+                    status = fn(comp, vrs, nv, value)
+                    if status > 1:
+                        inst.fail(name, status, None, mark)
+                for j, col in copies:
+                    cin[j] = state[col]
+                mark = len(log)
+                status = set_cart(comp_cart, vr_cart, n_cart, a_cin)
+                if status > 1:
+                    self.cart.fail("fmi2SetReal", status, None, mark)
+                if rec:
+                    state[0] = t
+                    for col, arr, j in row_fill:
+                        state[col] = arr[j]
+                    rows.append(sv)
+                    recorded = True
+                stepping = True
+                step = t_next - t
+                for fn, comp, inst in steppers:
+                    mark = len(log)
+                    status = fn(comp, t, step, 1)
+                    if status > 1:
+                        inst.fail("fmi2DoStep", status, t, mark)
+                stepping = False
+                n += 1
+                k += 1
+                if bar is not None and n % PROGRESS_EVERY == 0:
+                    bar.update(min(k * h, t_end) - bar.n)
+        except BaseException as exc:
+            self.t = t
+            self.steps += n
+            if stepping:  # the exchange at t is done: its values as the attributes, the row if not recorded
+                self._stream_sync(P, rec, recorded, rows)
+                if isinstance(exc, FMUCallError) and not rec:
+                    rows.append(self.last_row())
+            elif n:
+                self._stream_sync(P, None, recorded, rows)
+            raise
+        self.t = t
+        self.steps += n
+        if bar is not None:
+            bar.update(min(t, t_end) - bar.n)
+        if n:  # the values of the last exchange (at t - h) as the attributes
+            self._stream_sync(P, None if hit else rec, recorded, rows)
+        if not hit:
+            return k, None, n
+        if rec:
+            cart_vals, lean = sv[1:1 + len(self.cart_outputs)].tolist(), None
+        else:
+            cart_vals, lean = None, [arr[j] for arr, j in P.lean_where]
+        return k, self._exchanged(cart_vals, lean, rec, result), n
+
+    def _stream_sync(self, P, rec: bool | None, recorded: bool, rows: Rows) -> None:
+        """The arrays into the attributes after stream(): the cart inputs and the motor outputs as
+        last set and read; the w set at the last exchange when rec says how it was read (True: all
+        outputs, False: lean; None: no longer known, the attributes keep theirs); the last row."""
+        self._inputs = self._cin[:]
+        state = self._state
+        for role, k_M, _, _, col_M, col_dq, m, _ in self._s_drives:
+            if m is None:
+                self._out[role] = [self._cin[k_M]]
+            elif self._gs:
+                self._out[role] = [self._cin[k_M], *state[col_M + 1:col_M + len(MOTOR_OUTPUTS)]]
+            else:
+                self._out[role] = state[col_M:col_M + len(MOTOR_OUTPUTS)]
+            if rec is not None:
+                if rec:
+                    self._w[role] = state[col_dq]
+                else:
+                    self._w[role] = P.lean_r[P.w_lean[role]]
+        if rec is not None:
+            self._recorded = rec
+        if recorded:
+            self.row = rows.array()[-1].tolist()
+        self._override = {}
+
     def do_step(self, h: float) -> None:
         t = self.t
         for step in self._steppers:  # motors, then the cart; the motors are stateless: the order
             step(t, h)               # only matters through what _connect read before
         self.t = t + h
+        self.steps += 1
 
     def columns(self) -> list[str]:
         cols = ["time", *self.cart_outputs, *CART_INPUTS]
@@ -384,32 +735,32 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     notes = check_step(scenario, h, alg)
 
     started = _time.perf_counter()
-    rows: list[np.ndarray] = []  # one float array per recorded point, in the order of cols
+    rows = Rows(1)
     cols: list[str] = ["time"]
     status, message = "ok", ""
     master = None
     bar = None
-    n_steps = 0
+    loop_start, loop = None, (0.0, 0.0)
     try:
         master = Master(scenario, fmus, h, alg, override)
         cols = master.columns()
-
-        def record(row: list[float]) -> None:
-            rows.append(np.array(row, float) if len(row) == len(cols) else np.full(len(cols), np.nan))
-
-        master.initialize(t_end)
         n_total = int(math.ceil(t_end / h - 1e-9))
+        rows = Rows(len(cols), n_total // every + 2 + len(scenario.schedule))
+        master.initialize(t_end)
         bar = _progress_bar(progress, n_total, t_end, scenario.name)
+        loop_start = _time.perf_counter(), _time.process_time()
         k = 0  # index of the last grid point passed
-        last_recorded = -1.0
         while True:
+            events = None
+            if master.t == k * h and master.can_stream():  # the plain stretch from here in one loop
+                k, events, _ = master.stream(k, every, t_end, rows, bar)
             on_grid = abs(master.t - k * h) <= TIME_EPS
             done = master.t >= t_end - TIME_EPS
             wanted = (on_grid and k % every == 0) or done
-            events = master.exchange(record=wanted)  # records at events too
+            if events is None:  # (else the stream did this exchange)
+                events = master.exchange(record=wanted)  # records at events too
             if wanted or events:
-                record(master.row)
-                last_recorded = master.t
+                rows.append(master.row)
             if done:
                 break
             t_next = min((k + 1) * h, t_end)
@@ -419,10 +770,9 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
             try:
                 master.do_step(t_next - master.t)
             except FMUCallError:
-                if last_recorded != master.t:
-                    record(master.last_row())
+                if not master.recorded:  # the row of the failed step's start
+                    rows.append(master.last_row())
                 raise
-            n_steps += 1
             if abs(t_next - (k + 1) * h) <= TIME_EPS:
                 k += 1
                 master.t = k * h  # no drift of the grid
@@ -433,18 +783,22 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted by the user at t = {master.t if master else 0:.6g} s"
     finally:
+        if loop_start is not None:
+            loop = _time.perf_counter() - loop_start[0], _time.process_time() - loop_start[1]
         if bar is not None:
             bar.close()
         units = master.units() if master else {}
         log = list(master.log) if master else []
         events = list(master.schedule.events) if master else []
+        n_steps = master.steps if master else 0
         if master is not None:
             master.close()
     wanted = ["time", *scenario.outputs] if scenario.outputs else cols
-    data = np.vstack(rows) if rows else np.empty((0, len(cols)))
+    data = rows.array() if len(rows) else np.empty((0, len(cols)))
     table = table_from_columns({c: data[:, cols.index(c)] for c in wanted if c in cols})
     res = Result(table, scenario.name, alg, h, status, message, events, log,
-                 {c: units.get(c, "") for c in wanted}, t_end, _time.perf_counter() - started, n_steps, notes)
+                 {c: units.get(c, "") for c in wanted}, t_end, _time.perf_counter() - started, n_steps, notes,
+                 loop)
     if output is not None:
         res.to_csv(output)
         if not res.ok:

@@ -8,10 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
+from railcart.system import CART_INPUTS
+
 from .fmus import LogRecord
 from .schedule import Event
 
-INPUT_COLUMNS = ("time", "M1", "M2", "M1st", "M2st")
+INPUT_COLUMNS = ("time", *CART_INPUTS)
 
 
 @dataclass
@@ -35,6 +37,7 @@ class Result:
     elapsed: float = 0.0  # wall-clock time (s)
     steps: int = 0  # communication steps done
     notes: list[str] = field(default_factory=list)
+    loop: tuple[float, float] = (0.0, 0.0)  # wall-clock and CPU time (s) from the first exchange to the last
 
     # -- access ------------------------------------------------------------------------------
     @property
@@ -158,6 +161,29 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
         rows = list(csv.reader(f))
     header, body = rows[0], np.array(rows[1:], float).reshape(-1, len(rows[0]))
     return {name: body[:, k] for k, name in enumerate(header)}
+
+
+class Rows:
+    """Recorded rows in a preallocated float64 buffer (grown by doubling when full)."""
+
+    def __init__(self, n_cols: int, capacity: int = 1024):
+        self.n_cols = n_cols
+        self.data = np.empty((max(1, capacity), n_cols))
+        self.n = 0
+
+    def append(self, row) -> None:
+        """One row: a sequence or array of n_cols values; anything else as a row of NaN."""
+        if self.n == len(self.data):
+            self.data = np.concatenate([self.data, np.empty_like(self.data)])
+        self.data[self.n] = row if len(row) == self.n_cols else np.nan
+        self.n += 1
+
+    def array(self) -> np.ndarray:
+        """The rows recorded so far (a view)."""
+        return self.data[:self.n]
+
+    def __len__(self) -> int:
+        return self.n
 
 
 def table_from_columns(columns: dict[str, list | np.ndarray]) -> np.ndarray:

@@ -82,6 +82,10 @@ class Schedule:
                     changed = True
         return new
 
+    def armed(self) -> list[Entry]:
+        """The entries that may fire now: not fired, and their ``after`` entry (if any) fired."""
+        return [e for e in self.entries if self._armed(e)]
+
     def waits_on_condition(self) -> bool:
         """True while an entry that fires on a condition has not fired (it needs the outputs)."""
         return any(e.when is not None and e.name not in self.fired for e in self.entries)
