@@ -566,10 +566,28 @@ def rope_runs_out(sc):
                       schedule=(Entry("start", Action(travel=1, hoist=-1), at=0.0),))
 
 
+def w_waits(sc):
+    """A condition on a motor's w (the previous exchange's, which the stream does not keep) armed
+    by an entry firing at the same exchange: the general exchange runs while it waits."""
+    return sc.replace(schedule=(
+        sc.schedule[0],
+        Entry("moved", Action(travel_brake=1.0), when=Condition("q[4]", ">=", 0.001)),
+        Entry("turning", Action(travel_brake=2.0), when=Condition("travel.w", ">", -1e3), after="moved")))
+
+
 @pytest.mark.parametrize("interval", ["every step", "10 ms"])
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-@pytest.mark.parametrize("case", ["many sources", "torque source", "rope runs out"])
+@pytest.mark.parametrize("case", ["many sources", "torque source", "rope runs out", "w waits"])
 def test_the_stream_gives_the_old_rows(fmu_dir, streamed, case, algorithm, interval):
+    if case == "w waits":
+        sc = w_waits(load("paper_start_lifting")).replace(output_interval=INTERVALS[interval])
+        kw = dict(algorithm=algorithm, stop_time=0.3, fmu_dir=fmu_dir)
+        res = run(sc, progress=False, build=False, **kw)
+        assert_same(res, old_run(sc, **kw))
+        moved, turning = res.events[1:]
+        assert (moved.name, turning.name) == ("moved", "turning") and moved.time == turning.time
+        assert 0 < streamed[0] <= round((0.3 - moved.time) / 1e-3)  # from the firing on
+        return
     if case == "many sources":
         sc, stop = many_sources(load("full_cycle")), 2.0
     elif case == "torque source":
@@ -594,6 +612,19 @@ def test_the_stream_gives_the_old_rows(fmu_dir, streamed, case, algorithm, inter
         t_fail = 0.836 if algorithm == "gauss-seidel" else 0.835
         assert res.message.startswith(f"cart: fmi2DoStep at t = {t_fail:g} s")
         assert res.t_end == pytest.approx(t_fail) and np.all(np.isfinite(res["q[4]"]))
+
+
+def test_the_row_buffer_grows_in_the_stream(fmu_dir, streamed, monkeypatch):
+    """A buffer of 1 row, doubled whenever it is full (also between two rows of one stretch)."""
+    from railcart.cosim import master as master_module
+    from railcart.cosim.result import Rows
+
+    monkeypatch.setattr(master_module, "Rows", lambda n_cols, capacity=1: Rows(n_cols, 1))
+    sc = many_sources(load("full_cycle")).replace(output_interval=0.01)
+    kw = dict(stop_time=0.3, fmu_dir=fmu_dir)
+    res = run(sc, progress=False, build=False, **kw)
+    assert_same(res, old_run(sc, **kw))
+    assert len(res) == 31 + 5 and streamed[0] > 0.9 * res.steps  # the grid and 5 events off it
 
 
 class Quiet:

@@ -22,6 +22,14 @@ and 5 (Jacobi), resolves the 10 Hz torsional mode of the driveline (slow-speed
 shaft c3) that carries the peak coupling torque with 100 points per period and the
 130 Hz mode of the coupling c1 (J1, J2) with 8. Accuracy at 1 ms against the
 monolithic run: ``railcart.cosim.error`` (TOLERANCE, and the stiffer Kloss motors).
+
+Speed. ``run()`` does the communication points where the schedule fires, the
+step is shortened, the stop time is reached or the override returns values with
+``Master.exchange``; the stretches in between with ``Master.stream``, one loop of
+raw FMI calls on prebuilt arguments (about 1.1 us each from Python, most of what
+a step costs besides the FMUs' own work), the same calls in the same order with
+the same values, rows recorded into a preallocated buffer. The system itself
+(parts, wiring, names, default step): ``railcart.system``.
 """
 
 from __future__ import annotations
@@ -54,7 +62,9 @@ _GET = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Enumeration": "fmi2
 
 
 class _StreamPlan:
-    """Master.stream()'s arrays, calls and conditions for one state of the schedule."""
+    """Master.stream()'s arrays, calls and conditions for one state of the schedule (built by
+    Master._make_stream_plan)."""
+
 
 #: called at every communication point with (t, signals); may return input values to override,
 #: e.g. {"M1": nan} or {"travel.w": 0.0}, set after the master's own (for tests and disturbances).
@@ -69,7 +79,8 @@ class Master:
 
     Per exchange the master reads the cart's dq[1], dq[5] and each motor's M, plus what a waiting
     condition of the schedule or the override needs; everything (``row``) only when asked to
-    record. The FMI calls go through prebuilt ctypes arrays (``fmus.Instance``).
+    record. The FMI calls go through prebuilt ctypes arrays (``fmus.Instance``); ``stream()``
+    runs a stretch of exchanges and steps in one loop.
     """
 
     def __init__(self, scenario: Scenario, fmus: dict[str, Path], step: float, algorithm: str,
@@ -381,7 +392,11 @@ class Master:
         self._state = state = (c_double * len(cols))()  # the row of columns() being assembled
         self._state_np = np.frombuffer(state, float)
         a_state = addressof(state)
-        self._cin = cin = (c_double * len(CART_INPUTS))()  # the cart inputs as set, CART_INPUTS order
+        # the cart inputs as set (CART_INPUTS order): the row's own columns of them
+        k_in = at[CART_INPUTS[0]]
+        if [at[n] for n in CART_INPUTS] != list(range(k_in, k_in + len(CART_INPUTS))):
+            raise ValueError(f"columns(): {', '.join(CART_INPUTS)} must follow one another")
+        self._cin = cin = (c_double * len(CART_INPUTS)).from_buffer(state, size * k_in)
         a_cin = addressof(cin)
         keep = [state, cin]  # every ctypes array an address below points into
         cart = self.cart
@@ -399,14 +414,14 @@ class Master:
                 dst, scatter = addressof(tmp), tuple(zip(idx, range(len(names))))
             keep += [vrs, tmp]
             function = _GET[typ]
-            full.append((cart.raw(function), cart.component, addressof(vrs), len(names), dst, tmp, scatter,
+            full.append((cart.raw(function), (cart.component, addressof(vrs), len(names), dst), tmp, scatter,
                          cart, function))
         self._s_full = full
         torques = list(CART_INPUTS[:2])
         vr_torques = cart.vr_array(torques)
         keep.append(vr_torques)
-        self._s_set_cart = (cart.raw("fmi2SetReal"), cart.component, addressof(vr_torques), len(torques),
-                            a_cin)
+        self._s_set_cart = (cart.raw("fmi2SetReal"),
+                            (cart.component, addressof(vr_torques), len(torques), a_cin))
         #: per drive: role, index of its torque in CART_INPUTS, columns of w, direction, M and the
         #: shaft speed, the motor (None: a torque source) and its raw calls
         self._s_drives = []
@@ -424,8 +439,7 @@ class Master:
             self._s_drives.append((role, k_M, *cols_of, m, raw))
         self._s_steppers = [(inst.raw("fmi2DoStep"), inst.component, inst)
                             for inst in (*self.motors.values(), self.cart)]
-        self._s_row_fill = [(at[n], cin, j) for j, n in enumerate(CART_INPUTS)] + \
-            [(w, state, dq) for _, _, w, _, _, dq, _, _ in self._s_drives]
+        self._s_row_fill = [(w, dq) for _, _, w, _, _, dq, _, _ in self._s_drives]  # w = the shaft speed
         self._s_addr = a_state, a_cin, size
         self._s_keep = keep
 
@@ -453,8 +467,9 @@ class Master:
             keep.append(vrs)
             offset = (reals if typ == "Real" else ints).index(names[0])
             arr = P.lean_r if typ == "Real" else P.lean_i
-            reads.append((cart.raw(_GET[typ]), cart.component, addressof(vrs), len(names),
-                          addressof(arr) + sizeof(arr._type_) * offset, cart, _GET[typ]))
+            dst, function = addressof(arr) + sizeof(arr._type_) * offset, _GET[typ]
+            args = (cart.component, addressof(vrs), len(names), dst)
+            reads.append((cart.raw(function), args, cart, function))
         P.lean_reads, P.n_ints, P.keep = reads, len(ints), keep
         P.lean_where = [(P.lean_r, reals.index(n)) if n in reals else (P.lean_f, ints.index(n)) for n in lean]
         # signal sources, by mode: (array, index), None for the time; a name without one is not fast
@@ -479,9 +494,12 @@ class Master:
                     return cin, k_M
                 if m is not None and key in MOTOR_OUTPUTS and (not self._gs or role in self._motor_all):
                     return state, col_M + MOTOR_OUTPUTS.index(key)
-            raise KeyError(name)  # (w: the previous exchange's, not kept by the stream)
+            raise KeyError(name)
 
-        P.fast = not self._all_signals
+        # a motor's w among the signals (of any waiting condition: one armed by an entry firing
+        # at a handoff is evaluated at once) is the previous exchange's, which the stream does not
+        # keep: then the general exchange runs every step
+        P.fast = not self._all_signals and not any(key == "w" for _, _, key in self._sig_in)
         try:
             conds = [e.when for e in armed if e.when is not None]
             P.conds = {rec: [(*(source(c.signal, rec) or (None, 0)), _OPS[c.op], c.value) for c in conds]
@@ -495,7 +513,7 @@ class Master:
                              for rec in (False, True)}
         except KeyError:
             P.fast = False
-        # the calls of an exchange after the read, by mode: (function, component, vr[], n, value[],
+        # the calls of an exchange after the read, by mode: (function, (component, vr[], n, value[]),
         # instance, name); then the copies cin[j] = state[col]
         P.calls, P.copies = {}, {}
         P.w_lean = {role: reals.index(SHAFT[role][0]) for role in self._roles}
@@ -507,12 +525,12 @@ class Master:
                     continue
                 set_w, get, comp, a_w, a_out, a_M = raw
                 w_at = a_state + size * col_dq if rec else lean_at[role]
-                put = (set_w, comp, a_w, 1, w_at, m, "fmi2SetReal")
+                put = (set_w, (comp, a_w, 1, w_at), m, "fmi2SetReal")
                 if not self._gs or rec or role in self._motor_all:
-                    read = (get, comp, a_out, len(MOTOR_OUTPUTS), a_state + size * col_M, m, "fmi2GetReal")
+                    read = (get, (comp, a_out, len(MOTOR_OUTPUTS), a_state + size * col_M), m, "fmi2GetReal")
                     copies.append((k_M, col_M))
                 else:
-                    read = (get, comp, a_M, 1, a_cin + size * k_M, m, "fmi2GetReal")
+                    read = (get, (comp, a_M, 1, a_cin + size * k_M), m, "fmi2GetReal")
                 calls += [put, read] if self._gs else [read, put]
             P.calls[rec], P.copies[rec] = calls, copies
         return P
@@ -548,7 +566,7 @@ class Master:
             state[col_M:col_M + len(out)] = out
             state[col_d] = d
         full, lean_reads, lean_i, lean_f, n_ints = self._s_full, P.lean_reads, P.lean_i, P.lean_f, P.n_ints
-        set_cart, comp_cart, vr_cart, n_cart, a_cin = self._s_set_cart
+        set_cart, set_cart_args = self._s_set_cart
         steppers, row_fill = self._s_steppers, self._s_row_fill
         calls_rec, calls_plain, copies_rec, copies_plain = P.calls[True], P.calls[False], P.copies[True], \
             P.copies[False]
@@ -557,44 +575,55 @@ class Master:
         override = self.override if P.signals is not None else None
         next_time = self.schedule.next_time
         t_stop, t_fire = t_end - eps, P.due - eps
-        t = k * h
-        nt = next_time(t)
+        nt = next_time(k * h)
         nt = math.inf if nt is None else nt
+        bar_every = PROGRESS_EVERY if bar is not None else 1 << 62
         n = 0
+        data, rn = rows.data, rows.n
+        k_check = k  # the next k where the checks of run()'s loop are made (below it they all pass)
         rec = recorded = hit = False
         result = _CALL
         stepping = False
         try:
             while True:
                 t = k * h
-                if t >= t_stop or t >= t_fire:
-                    break
-                t_next = (k + 1) * h
-                if t_next > t_end:
-                    t_next = t_end
-                if nt <= t + eps:
-                    nt = next_time(t)
-                    nt = math.inf if nt is None else nt
-                if nt < t_next - eps or abs(t_next - (k + 1) * h) > eps:
-                    break
+                if k >= k_check:  # run()'s checks: the stop time, the schedule's times; the bar
+                    if t >= t_stop or t >= t_fire:
+                        break
+                    t_next = (k + 1) * h
+                    if t_next > t_end:
+                        t_next = t_end
+                    if nt <= t + eps:
+                        nt = next_time(t)
+                        nt = math.inf if nt is None else nt
+                    if nt < t_next - eps or abs(t_next - (k + 1) * h) > eps:
+                        break
+                    if bar is not None and n:
+                        bar.update(min(t, t_end) - bar.n)
+                    # up to k_check the steps end on the grid 2 steps or more before the stop time,
+                    # the next time entry and the first armed one (a margin against rounding)
+                    k_check = max(k + 1, min(int((min(t_end, P.due, nt) - 4 * eps) / h) - 2, k + bar_every))
+                    step = t_next - t
+                else:
+                    step = (k + 1) * h - t
                 rec = k % every == 0
                 if rec:
-                    for fn, comp, vrs, nv, dst, tmp, scatter, inst, name in full:
+                    for fn, args, tmp, scatter, inst, name in full:
                         mark = len(log)
-                        status = fn(comp, vrs, nv, dst)
+                        status = fn(*args)
                         if status > 1:
                             inst.fail(name, status, None, mark)
                         for col, j in scatter:
                             state[col] = tmp[j]
                     conds, sig, calls, copies = conds_rec, sig_rec, calls_rec, copies_rec
                 else:
-                    for fn, comp, vrs, nv, dst, inst, name in lean_reads:
+                    for fn, args, inst, name in lean_reads:
                         mark = len(log)
-                        status = fn(comp, vrs, nv, dst)
+                        status = fn(*args)
                         if status > 1:
                             inst.fail(name, status, None, mark)
-                    for j in range(n_ints):
-                        lean_f[j] = lean_i[j]
+                    if n_ints:
+                        lean_f[:] = lean_i
                     conds, sig, calls, copies = conds_plain, sig_plain, calls_plain, copies_plain
                 for arr, j, op, value in conds:
                     if op(t if arr is None else arr[j], value):
@@ -608,25 +637,29 @@ class Master:
                         result = _CALL
                 if hit:
                     break
-                for fn, comp, vrs, nv, value, inst, name in calls:
+                for fn, args, inst, name in calls:
                     mark = len(log)
-                    status = fn(comp, vrs, nv, value)
+                    status = fn(*args)
                     if status > 1:
                         inst.fail(name, status, None, mark)
                 for j, col in copies:
                     cin[j] = state[col]
                 mark = len(log)
-                status = set_cart(comp_cart, vr_cart, n_cart, a_cin)
+                status = set_cart(*set_cart_args)
                 if status > 1:
                     self.cart.fail("fmi2SetReal", status, None, mark)
                 if rec:
                     state[0] = t
-                    for col, arr, j in row_fill:
-                        state[col] = arr[j]
-                    rows.append(sv)
+                    for col, j in row_fill:
+                        state[col] = state[j]
+                    if rn == len(data):
+                        rows.grow()
+                        data = rows.data
+                    data[rn] = sv
+                    rn += 1
+                    rows.n = rn
                     recorded = True
                 stepping = True
-                step = t_next - t
                 for fn, comp, inst in steppers:
                     mark = len(log)
                     status = fn(comp, t, step, 1)
@@ -635,8 +668,6 @@ class Master:
                 stepping = False
                 n += 1
                 k += 1
-                if bar is not None and n % PROGRESS_EVERY == 0:
-                    bar.update(min(k * h, t_end) - bar.n)
         except BaseException as exc:
             self.t = t
             self.steps += n

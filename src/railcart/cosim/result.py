@@ -174,9 +174,13 @@ class Rows:
     def append(self, row) -> None:
         """One row: a sequence or array of n_cols values; anything else as a row of NaN."""
         if self.n == len(self.data):
-            self.data = np.concatenate([self.data, np.empty_like(self.data)])
+            self.grow()
         self.data[self.n] = row if len(row) == self.n_cols else np.nan
         self.n += 1
+
+    def grow(self) -> None:
+        """Twice the room (``data`` is a new array)."""
+        self.data = np.concatenate([self.data, np.empty_like(self.data)])
 
     def array(self) -> np.ndarray:
         """The rows recorded so far (a view)."""
