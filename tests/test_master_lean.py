@@ -704,29 +704,31 @@ def _per_step(t: tuple[float, float], steps: int) -> str:
     return f"{t[0] / steps * 1e6:6.1f} ({t[1] / steps * 1e6:6.1f})"
 
 
-#: where a function's own time goes (by its file), for the profile split
-CATEGORIES = (("FMU side, Python (the slaves inside the FMUs)", "/resources/"),
-              ("FMI calls in C (pythonfmu, wrapper, C stepper; own time of the accessors)", "cosim/fmus.py"),
-              ("master bookkeeping (master.py, schedule.py, result.py)", "cosim/"),
-              ("built-ins, numpy, other", ""))
+#: where a function's own time goes (by its file and function), for the profile split
+CATEGORIES = (("FMU side, Python (the slaves inside the FMUs)", "/resources/", None),
+              ("Master.stream: its Python and the raw FMI calls it makes (cProfile does not see ctypes "
+               "calls: the FMUs' C code, the ctypes call overhead)", "cosim/master.py", ("stream",)),
+              ("FMI calls through the accessors (own time: the C code and ctypes)", "cosim/fmus.py",
+               ("get", "get_reals", "put", "step")),
+              ("master bookkeeping (master.py, schedule.py, result.py)", "cosim/", None),
+              ("built-ins, numpy, other", "", None))
 
 
 def _profile_split(stats) -> list[tuple[str, float]]:
-    total = {name: 0.0 for name, _ in CATEGORIES}
-    accessor = ("get", "get_reals", "put", "step")
+    total = {name: 0.0 for name, _, _ in CATEGORIES}
     for (filename, _, func), (_, _, tt, _, _) in stats.stats.items():
-        for name, pattern in CATEGORIES:
-            if pattern == "cosim/fmus.py" and not (pattern in filename and func in accessor):
-                continue
-            if pattern in filename:
+        for name, pattern, funcs in CATEGORIES:
+            if pattern in filename and (funcs is None or func in funcs):
                 total[name] += tt
                 break
     return list(total.items())
 
 
 def _bench(fmu_dir, stop_time: float, repeats: int, profile: bool) -> None:
-    """old_run() and run() of paper_start_lifting, alternating, best of repeats; run() without
-    check_step (the stability check, the same in both, and left out of old_run)."""
+    """Side by side, paper_start_lifting, Gauss-Seidel, best of repeats: the C stepper alone on the
+    master's inputs, the floor (the FMI calls of a step in a bare loop), old_run() and run()
+    alternating; run() and old_run() without check_step (the stability check, the same in both)."""
+    from railcart.bench import bench_c_stepper, held_inputs
     from railcart.cosim import master as master_module
 
     master_module.check_step = lambda *a: []
@@ -737,29 +739,38 @@ def _bench(fmu_dir, stop_time: float, repeats: int, profile: bool) -> None:
         return _timed(lambda: old_run(s, step=h, stop_time=t, fmu_dir=fmu_dir))
 
     def new(s, h, t):
-        return _timed(lambda: run(s, step=h, stop_time=t, fmu_dir=fmu_dir, progress=False, build=False))
+        out = []
+        total = _timed(lambda: out.append(run(s, step=h, stop_time=t, fmu_dir=fmu_dir, progress=False,
+                                              build=False)))
+        return total, out[0].loop
 
-    setup = [min(f(sc, 1e-3, 1e-3) for _ in range(repeats)) for f in (old, new)]
-    print(f"paper_start_lifting to {stop_time:g} s, Gauss-Seidel; old_run() and run() alternating, best of "
-          f"{repeats}; us per step, wall (CPU), setup included (a 1-step run: old {setup[0][0]:.3f} s, "
-          f"new {setup[1][0]:.3f} s wall)")
+    setup = [min(f(sc, 1e-3, 1e-3) for _ in range(repeats)) for f in (old, lambda *a: new(*a)[0])]
+    print(f"paper_start_lifting to {stop_time:g} s, Gauss-Seidel, best of {repeats}; us per step, wall "
+          f"(CPU); x real time (wall); setup included unless 'loop' (a 1-step run: "
+          f"old {setup[0][0] * 1e3:.1f} ms, new {setup[1][0] * 1e3:.1f} ms wall)")
     for h in (1e-3, 1e-2):
         steps = round(stop_time / h)
+        rec = run(sc, step=h, stop_time=stop_time, fmu_dir=fmu_dir, progress=False, build=False)
+        inputs = held_inputs({c: rec[c] for c in ("time", *CART_INPUTS)}, h, steps)
+        c = min((bench_c_stepper(sc.cart_values(), inputs, h)[0] for _ in range(repeats)),
+                key=lambda r: r.wall)
+        print(f"  h = {h * 1e3:2g} ms, C stepper alone (ctypes, the master's inputs): "
+              f"{_per_step((c.wall, c.cpu), steps)}")
+        f = min(_floor(fmu_dir, h, stop_time) for _ in range(repeats))
+        print(f"  h = {h * 1e3:2g} ms, floor (the 9 FMI calls of a step in a bare loop, no setup): "
+              f"{_per_step(f, steps)}, {stop_time / f[0]:6.1f} x")
         for interval in (None, 1e-2):
             s = sc.replace(output_interval=interval)
             t_old, t_new = [], []
             for _ in range(repeats):
                 t_old.append(old(s, h, stop_time))
                 t_new.append(new(s, h, stop_time))
-            o, n = min(t_old), min(t_new)
-            rec = "every step" if interval is None else f"every {interval * 1e3:g} ms"
-            print(f"  h = {h * 1e3:2g} ms, recorded {rec:>11}: "
-                  f"old {_per_step(o, steps)}, {stop_time / o[0]:5.1f} x real time;  "
-                  f"new {_per_step(n, steps)}, {stop_time / n[0]:5.1f} x;  "
-                  f"speed-up {o[0] / n[0]:4.2f} ({o[1] / n[1]:4.2f})")
-        f = min(_floor(fmu_dir, h, stop_time) for _ in range(repeats))
-        print(f"  h = {h * 1e3:2g} ms, floor (the 8 FMI calls of a step through the same accessors in a bare "
-              f"loop, no setup): {_per_step(f, steps)}")
+            o, (n, loop) = min(t_old), min(t_new)
+            what = "every step" if interval is None else f"every {interval * 1e3:g} ms"
+            print(f"  h = {h * 1e3:2g} ms, recorded {what:>11}: "
+                  f"old {_per_step(o, steps)}, {stop_time / o[0]:6.1f} x;  "
+                  f"new {_per_step(n, steps)}, {stop_time / n[0]:6.1f} x, loop {_per_step(loop, steps)}, "
+                  f"{stop_time / loop[0]:6.1f} x = {loop[1] / c.cpu:4.2f} x the C stepper (CPU)")
     if profile:
         import cProfile
         import pstats
@@ -780,29 +791,45 @@ def _bench(fmu_dir, stop_time: float, repeats: int, profile: bool) -> None:
 
 
 def _floor(fmu_dir, h: float, stop_time: float) -> tuple[float, float]:
-    """Wall and CPU time of the loop alone: cart get dq[1], dq[5]; per motor set w, get M; cart set
-    M1, M2, M1st, M2st; 3 doSteps (the directions and brakes of the paper's start, fixed)."""
+    """Wall and CPU time of the FMI calls of a step in a bare loop on the master's instances (set up
+    by Master.initialize): cart get dq[1], dq[5], rope_length; per motor set w, get M; cart set M1,
+    M2; 3 doSteps; raw function pointers with addresses, the status checked; the hoist stop at
+    rope_length <= 5 m by hand."""
+    from ctypes import addressof, c_double, c_int
+
     from railcart.cosim.master import Master
 
     m = Master(load("paper_start_lifting"), fmu_paths(fmu_dir, build=False), h, "gauss-seidel")
     try:
         m.initialize(stop_time)
-        get = m.cart.getter(["dq[1]", "dq[5]"])
-        set_cart = m.cart.real_setter(list(CART_INPUTS))
-        set_w = [m.motors[r].scalar_setter("w") for r in ("travel", "hoist")]
-        get_M = [m.motors[r].getter(["M"]) for r in ("travel", "hoist")]
-        steps = [inst.stepper() for inst in (*m.motors.values(), m.cart)]
+        cart, tr, ho = m.cart, m.motors["travel"], m.motors["hoist"]
+        keep = (cart.vr_array(["dq[1]", "dq[5]", "rope_length"]), (c_double * 3)(), tr.vr_array(["w"]),
+                tr.vr_array(["M"]), cart.vr_array(["M1", "M2"]), (c_double * 2)(*m._inputs[:2]),
+                ho.vr_array(["direction"]), (c_int * 1)(0), cart.vr_array(["M2st"]), (c_double * 1)(20000.0))
+        a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b = map(addressof, keep)
+        cg, cs, cd = cart.raw("fmi2GetReal"), cart.raw("fmi2SetReal"), cart.raw("fmi2DoStep")
+        ts, tg, td = tr.raw("fmi2SetReal"), tr.raw("fmi2GetReal"), tr.raw("fmi2DoStep")
+        hs, hg, hd = ho.raw("fmi2SetReal"), ho.raw("fmi2GetReal"), ho.raw("fmi2DoStep")
+        hi = ho.raw("fmi2SetInteger")
+        cc, tc, hc = cart.component, tr.component, ho.component
+        lean = keep[1]
         n = round(stop_time / h)
 
         def loop():
+            waiting = True
             for k in range(n):
                 t = k * h
-                w1, w5 = get()
-                set_w[0](w1)
-                set_w[1](w5)
-                set_cart([get_M[0]()[0], get_M[1]()[0], 0.0, 0.0])
-                for step in steps:
-                    step(t, h)
+                if cg(cc, a_vl, 3, a_l) > 1:
+                    raise RuntimeError("floor: fmi2GetReal failed")
+                if waiting and lean[2] <= 5.0:
+                    waiting = False
+                    if hi(hc, a_vd, 1, a_d) > 1 or cs(cc, a_vb, 1, a_b) > 1:
+                        raise RuntimeError("floor: the hoist stop failed")
+                if ts(tc, a_w, 1, a_l) > 1 or tg(tc, a_M, 1, a_c) > 1 or hs(hc, a_w, 1, a_l + 8) > 1 \
+                        or hg(hc, a_M, 1, a_c + 8) > 1 or cs(cc, a_vc, 2, a_c) > 1:
+                    raise RuntimeError("floor: an FMI call failed")
+                if td(tc, t, h, 1) > 1 or hd(hc, t, h, 1) > 1 or cd(cc, t, h, 1) > 1:
+                    raise RuntimeError(f"floor: fmi2DoStep failed at t = {t} s")
         return _timed(loop)
     finally:
         m.close()
