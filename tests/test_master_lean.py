@@ -20,7 +20,7 @@ import pytest
 from fmpy import read_model_description
 
 from railcart.cosim import fmus as fmus_module
-from railcart.cosim import load, run
+from railcart.cosim import load, loads, run
 from railcart.cosim.fmus import FMUCallError, Instance, LogRecord
 from railcart.cosim.master import SHAFT, fmu_paths
 from railcart.cosim.scenario import (
@@ -496,6 +496,203 @@ def test_condition_and_declared_override_signals_are_read(fmu_dir, counted_reads
         run(sc, stop_time=0.01, fmu_dir=fmu_dir, progress=False, build=False, override=bad)
 
 
+# ---- the stream (Master.stream): run()'s tight loop between the exchanges that need the general path ----
+@pytest.fixture
+def streamed(monkeypatch):
+    """[communication steps done by Master.stream], summed over the runs of a test."""
+    from railcart.cosim.master import Master
+
+    count = [0]
+    real = Master.stream
+
+    def spy(self, *a, **k):
+        before = self.steps
+        try:
+            return real(self, *a, **k)
+        finally:
+            count[0] += self.steps - before
+    monkeypatch.setattr(Master, "stream", spy)
+    return count
+
+
+def many_sources(sc):
+    """full_cycle with conditions on every kind of signal the stream evaluates itself: a Boolean cart
+    output, a cart input set by the master (M2) and by the schedule (M1st), a motor output other
+    than M, a motor input (direction), the time; entries armed by others; entries never armed whose
+    times still shorten a step (one within TIME_EPS after a grid point, which shortens none); a
+    time entry within TIME_EPS after a grid point."""
+    return sc.replace(schedule=(
+        sc.schedule[0],
+        Entry("moving", Action(travel_brake=1.0), when=Condition("cart_standstill", "<", 0.5)),
+        Entry("M2 high", Action(travel_brake=2.0), when=Condition("M2", ">=", 30000.0)),
+        Entry("lifted", Action(hoist=0, hoist_brake=20000.0), when=Condition("hoist.M_motor", "<=", 72.0)),
+        Entry("hoist off", Action(travel_brake=3.0), when=Condition("hoist.direction", "<", 1),
+              after="lifted"),
+        Entry("braked", Action(travel_brake=0.0), when=Condition("M1st", ">=", 2.5), after="hoist off"),
+        Entry("never", Action(travel=0), when=Condition("q[4]", ">=", 1e6)),
+        Entry("orphan", Action(travel=-1), at=0.5005, after="never"),
+        Entry("orphan at a grid point", Action(travel=-1), at=0.6 + 1e-10, after="never"),
+        Entry("late orphan", Action(travel=-1), at=0.6505, after="never"),
+        Entry("near grid", Action(travel_brake=5.0), at=0.7 + 1e-10),
+        Entry("late", Action(travel_brake=6.0), when=Condition("time", ">=", 1.2345))))
+
+
+TORQUE_HOIST = """
+[simulation]
+stop_time = 1.0
+[motors.travel]
+preset = "travel_kloss"
+[motors.hoist]
+torque = 9900.0
+[[schedule]]
+name = "start"
+at = 0.0
+travel = "forward"
+hoist = "lift"
+[[schedule]]
+name = "stop"
+when = "q[4] >= 0.05"
+travel = "off"
+hoist = "off"
+hoist_brake = 20000.0
+"""
+
+
+def rope_runs_out(sc):
+    """paper_start_lifting lowering from 11.9 m: the cart returns fmi2Discard at l_max = 12 m in the
+    step from 0.836 s (Gauss-Seidel; Jacobi 0.835 s), inside a stretch of the stream (between
+    recording points at 10 ms)."""
+    return sc.replace(cart={**sc.cart, "L": 11.9},
+                      schedule=(Entry("start", Action(travel=1, hoist=-1), at=0.0),))
+
+
+def w_waits(sc):
+    """A condition on a motor's w (the previous exchange's, which the stream does not keep) armed
+    by an entry firing at the same exchange: the general exchange runs while it waits."""
+    return sc.replace(schedule=(
+        sc.schedule[0],
+        Entry("moved", Action(travel_brake=1.0), when=Condition("q[4]", ">=", 0.001)),
+        Entry("turning", Action(travel_brake=2.0), when=Condition("travel.w", ">", -1e3), after="moved")))
+
+
+@pytest.mark.parametrize("interval", ["every step", "10 ms"])
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("case", ["many sources", "torque source", "rope runs out", "w waits"])
+def test_the_stream_gives_the_old_rows(fmu_dir, streamed, case, algorithm, interval):
+    if case == "w waits":
+        sc = w_waits(load("paper_start_lifting")).replace(output_interval=INTERVALS[interval])
+        kw = dict(algorithm=algorithm, stop_time=0.3, fmu_dir=fmu_dir)
+        res = run(sc, progress=False, build=False, **kw)
+        assert_same(res, old_run(sc, **kw))
+        moved, turning = res.events[1:]
+        assert (moved.name, turning.name) == ("moved", "turning") and moved.time == turning.time
+        assert 0 < streamed[0] <= round((0.3 - moved.time) / 1e-3)  # from the firing on
+        return
+    if case == "many sources":
+        sc, stop = many_sources(load("full_cycle")), 2.0
+    elif case == "torque source":
+        sc, stop = loads(TORQUE_HOIST, "torque.toml"), 0.9996  # a last step of 0.6 ms
+    else:
+        sc, stop = rope_runs_out(load("paper_start_lifting")), 2.0
+    sc = sc.replace(output_interval=INTERVALS[interval])
+    kw = dict(algorithm=algorithm, stop_time=stop, fmu_dir=fmu_dir)
+    res = run(sc, progress=False, build=False, **kw)
+    assert_same(res, old_run(sc, **kw))
+    assert streamed[0] > 0.9 * res.steps  # nearly every step went through the stream
+    if case == "many sources":
+        assert res.ok and {e.name for e in res.events} == {
+            "start", "moving", "M2 high", "lifted", "hoist off", "braked", "near grid", "late"}
+        assert res.steps == 2002  # two steps split at the never armed entries' times
+    elif case == "torque source":
+        assert res.ok and [e.name for e in res.events] == ["start", "stop"] and res.steps == 1000
+        assert res.t_end == stop
+        assert np.all(res["hoist.M"][res.time < 0.418 - 1e-9] == 9900.0) and res["hoist.M"][-1] == 0.0
+    else:
+        assert res.status == "failed" and "rope length reached l_max" in res.message
+        t_fail = 0.836 if algorithm == "gauss-seidel" else 0.835
+        assert res.message.startswith(f"cart: fmi2DoStep at t = {t_fail:g} s")
+        assert res.t_end == pytest.approx(t_fail) and np.all(np.isfinite(res["q[4]"]))
+
+
+def test_the_row_buffer_grows_in_the_stream(fmu_dir, streamed, monkeypatch):
+    """A buffer of 1 row, doubled whenever it is full (also between two rows of one stretch)."""
+    from railcart.cosim import master as master_module
+    from railcart.cosim.result import Rows
+
+    monkeypatch.setattr(master_module, "Rows", lambda n_cols, capacity=1: Rows(n_cols, 1))
+    sc = many_sources(load("full_cycle")).replace(output_interval=0.01)
+    kw = dict(stop_time=0.3, fmu_dir=fmu_dir)
+    res = run(sc, progress=False, build=False, **kw)
+    assert_same(res, old_run(sc, **kw))
+    assert len(res) == 31 + 5 and streamed[0] > 0.9 * res.steps  # the grid and 5 events off it
+
+
+class Quiet:
+    """An override that changes nothing and reads no signal (a clock, a probe)."""
+
+    signals = ()
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, t, signals):
+        self.calls += 1
+
+
+def _watch(seen):
+    def watch(t, signals):
+        seen.append(dict(signals))
+    watch.signals = ("v_cart", "hoist.slip", "M2", "travel.direction", "cart_standstill", "hoist.M")
+    return watch
+
+
+def _sparse(t, s):
+    """Overrides a motor input and a cart input in two short windows only."""
+    if 0.1 <= t < 0.103 or abs(t - 0.2) < 1e-9:
+        return {"travel.w": s["dq[1]"] * 0.5, "M1": s["M1"] * 0.9 + s["travel.M"] * 0.1}
+    return None
+
+
+_sparse.signals = ("dq[1]", "M1", "travel.M")
+
+
+def _poison_declared(t, s):
+    return {"M1": math.nan} if t >= 0.1045 else {}
+
+
+_poison_declared.signals = ()
+
+
+@pytest.mark.parametrize("interval", ["every step", "10 ms"])
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("kind", ["quiet", "watch", "sparse", "poison"])
+def test_overrides_with_declared_signals_in_the_stream(fmu_dir, streamed, kind, algorithm, interval):
+    """An override naming its signals is called by the stream with those signals (equal to what the
+    old master passed); values it returns are set as exchange() sets them, failures included."""
+    sc = load("paper_start_lifting").replace(output_interval=INTERVALS[interval])
+    seen_new, seen_old = [], []
+    override = {"quiet": Quiet(), "watch": _watch(seen_new), "sparse": _sparse,
+                "poison": _poison_declared}[kind]
+    old_override = (lambda t, s: seen_old.append(dict(s))) if kind == "watch" else \
+        (lambda t, s: None) if kind == "quiet" else override
+    kw = dict(algorithm=algorithm, stop_time=0.3, fmu_dir=fmu_dir)
+    res = run(sc, progress=False, build=False, override=override, **kw)
+    assert_same(res, old_run(sc, override=old_override, **kw))
+    assert streamed[0] > 0.9 * res.steps
+    if kind == "quiet":
+        assert res.ok and override.calls == 301
+    elif kind == "watch":
+        assert len(seen_new) == len(seen_old) == 301
+        for new, old in zip(seen_new, seen_old):
+            assert set(new) == {"time", "rope_length", *_watch(None).signals}
+            assert new == {k: old[k] for k in new}
+            assert [type(new[k]) for k in new] == [type(old[k]) for k in new]
+    elif kind == "sparse":
+        assert res.ok and np.any(res["travel.w"] != res["dq[1]"])
+    else:
+        assert res.status == "failed" and res.t_end == pytest.approx(0.105)
+
+
 # ---- side-by-side timing (python tests/test_master_lean.py) ------------------------------------------
 def _timed(fn) -> tuple[float, float]:
     w, c = _time.perf_counter(), _time.process_time()
@@ -507,29 +704,31 @@ def _per_step(t: tuple[float, float], steps: int) -> str:
     return f"{t[0] / steps * 1e6:6.1f} ({t[1] / steps * 1e6:6.1f})"
 
 
-#: where a function's own time goes (by its file), for the profile split
-CATEGORIES = (("FMU side, Python (the slaves inside the FMUs)", "/resources/"),
-              ("FMI calls in C (pythonfmu, wrapper, C stepper; own time of the accessors)", "cosim/fmus.py"),
-              ("master bookkeeping (master.py, schedule.py, result.py)", "cosim/"),
-              ("built-ins, numpy, other", ""))
+#: where a function's own time goes (by its file and function), for the profile split
+CATEGORIES = (("FMU side, Python (the slaves inside the FMUs)", "/resources/", None),
+              ("Master.stream: its Python and the raw FMI calls it makes (cProfile does not see ctypes "
+               "calls: the FMUs' C code, the ctypes call overhead)", "cosim/master.py", ("stream",)),
+              ("FMI calls through the accessors (own time: the C code and ctypes)", "cosim/fmus.py",
+               ("get", "get_reals", "put", "step")),
+              ("master bookkeeping (master.py, schedule.py, result.py)", "cosim/", None),
+              ("built-ins, numpy, other", "", None))
 
 
 def _profile_split(stats) -> list[tuple[str, float]]:
-    total = {name: 0.0 for name, _ in CATEGORIES}
-    accessor = ("get", "get_reals", "put", "step")
+    total = {name: 0.0 for name, _, _ in CATEGORIES}
     for (filename, _, func), (_, _, tt, _, _) in stats.stats.items():
-        for name, pattern in CATEGORIES:
-            if pattern == "cosim/fmus.py" and not (pattern in filename and func in accessor):
-                continue
-            if pattern in filename:
+        for name, pattern, funcs in CATEGORIES:
+            if pattern in filename and (funcs is None or func in funcs):
                 total[name] += tt
                 break
     return list(total.items())
 
 
 def _bench(fmu_dir, stop_time: float, repeats: int, profile: bool) -> None:
-    """old_run() and run() of paper_start_lifting, alternating, best of repeats; run() without
-    check_step (the stability check, the same in both, and left out of old_run)."""
+    """Side by side, paper_start_lifting, Gauss-Seidel, best of repeats: the C stepper alone on the
+    master's inputs, the floor (the FMI calls of a step in a bare loop), old_run() and run()
+    alternating; run() and old_run() without check_step (the stability check, the same in both)."""
+    from railcart.bench import bench_c_stepper, held_inputs
     from railcart.cosim import master as master_module
 
     master_module.check_step = lambda *a: []
@@ -540,29 +739,38 @@ def _bench(fmu_dir, stop_time: float, repeats: int, profile: bool) -> None:
         return _timed(lambda: old_run(s, step=h, stop_time=t, fmu_dir=fmu_dir))
 
     def new(s, h, t):
-        return _timed(lambda: run(s, step=h, stop_time=t, fmu_dir=fmu_dir, progress=False, build=False))
+        out = []
+        total = _timed(lambda: out.append(run(s, step=h, stop_time=t, fmu_dir=fmu_dir, progress=False,
+                                              build=False)))
+        return total, out[0].loop
 
-    setup = [min(f(sc, 1e-3, 1e-3) for _ in range(repeats)) for f in (old, new)]
-    print(f"paper_start_lifting to {stop_time:g} s, Gauss-Seidel; old_run() and run() alternating, best of "
-          f"{repeats}; us per step, wall (CPU), setup included (a 1-step run: old {setup[0][0]:.3f} s, "
-          f"new {setup[1][0]:.3f} s wall)")
+    setup = [min(f(sc, 1e-3, 1e-3) for _ in range(repeats)) for f in (old, lambda *a: new(*a)[0])]
+    print(f"paper_start_lifting to {stop_time:g} s, Gauss-Seidel, best of {repeats}; us per step, wall "
+          f"(CPU); x real time (wall); setup included unless 'loop' (a 1-step run: "
+          f"old {setup[0][0] * 1e3:.1f} ms, new {setup[1][0] * 1e3:.1f} ms wall)")
     for h in (1e-3, 1e-2):
         steps = round(stop_time / h)
+        rec = run(sc, step=h, stop_time=stop_time, fmu_dir=fmu_dir, progress=False, build=False)
+        inputs = held_inputs({c: rec[c] for c in ("time", *CART_INPUTS)}, h, steps)
+        c = min((bench_c_stepper(sc.cart_values(), inputs, h)[0] for _ in range(repeats)),
+                key=lambda r: r.wall)
+        print(f"  h = {h * 1e3:2g} ms, C stepper alone (ctypes, the master's inputs): "
+              f"{_per_step((c.wall, c.cpu), steps)}")
+        f = min(_floor(fmu_dir, h, stop_time) for _ in range(repeats))
+        print(f"  h = {h * 1e3:2g} ms, floor (the 9 FMI calls of a step in a bare loop, no setup): "
+              f"{_per_step(f, steps)}, {stop_time / f[0]:6.1f} x")
         for interval in (None, 1e-2):
             s = sc.replace(output_interval=interval)
             t_old, t_new = [], []
             for _ in range(repeats):
                 t_old.append(old(s, h, stop_time))
                 t_new.append(new(s, h, stop_time))
-            o, n = min(t_old), min(t_new)
-            rec = "every step" if interval is None else f"every {interval * 1e3:g} ms"
-            print(f"  h = {h * 1e3:2g} ms, recorded {rec:>11}: "
-                  f"old {_per_step(o, steps)}, {stop_time / o[0]:5.1f} x real time;  "
-                  f"new {_per_step(n, steps)}, {stop_time / n[0]:5.1f} x;  "
-                  f"speed-up {o[0] / n[0]:4.2f} ({o[1] / n[1]:4.2f})")
-        f = min(_floor(fmu_dir, h, stop_time) for _ in range(repeats))
-        print(f"  h = {h * 1e3:2g} ms, floor (the 8 FMI calls of a step through the same accessors in a bare "
-              f"loop, no setup): {_per_step(f, steps)}")
+            o, (n, loop) = min(t_old), min(t_new)
+            what = "every step" if interval is None else f"every {interval * 1e3:g} ms"
+            print(f"  h = {h * 1e3:2g} ms, recorded {what:>11}: "
+                  f"old {_per_step(o, steps)}, {stop_time / o[0]:6.1f} x;  "
+                  f"new {_per_step(n, steps)}, {stop_time / n[0]:6.1f} x, loop {_per_step(loop, steps)}, "
+                  f"{stop_time / loop[0]:6.1f} x = {loop[1] / c.cpu:4.2f} x the C stepper (CPU)")
     if profile:
         import cProfile
         import pstats
@@ -583,29 +791,45 @@ def _bench(fmu_dir, stop_time: float, repeats: int, profile: bool) -> None:
 
 
 def _floor(fmu_dir, h: float, stop_time: float) -> tuple[float, float]:
-    """Wall and CPU time of the loop alone: cart get dq[1], dq[5]; per motor set w, get M; cart set
-    M1, M2, M1st, M2st; 3 doSteps (the directions and brakes of the paper's start, fixed)."""
+    """Wall and CPU time of the FMI calls of a step in a bare loop on the master's instances (set up
+    by Master.initialize): cart get dq[1], dq[5], rope_length; per motor set w, get M; cart set M1,
+    M2; 3 doSteps; raw function pointers with addresses, the status checked; the hoist stop at
+    rope_length <= 5 m by hand."""
+    from ctypes import addressof, c_double, c_int
+
     from railcart.cosim.master import Master
 
     m = Master(load("paper_start_lifting"), fmu_paths(fmu_dir, build=False), h, "gauss-seidel")
     try:
         m.initialize(stop_time)
-        get = m.cart.getter(["dq[1]", "dq[5]"])
-        set_cart = m.cart.real_setter(list(CART_INPUTS))
-        set_w = [m.motors[r].scalar_setter("w") for r in ("travel", "hoist")]
-        get_M = [m.motors[r].getter(["M"]) for r in ("travel", "hoist")]
-        steps = [inst.stepper() for inst in (*m.motors.values(), m.cart)]
+        cart, tr, ho = m.cart, m.motors["travel"], m.motors["hoist"]
+        keep = (cart.vr_array(["dq[1]", "dq[5]", "rope_length"]), (c_double * 3)(), tr.vr_array(["w"]),
+                tr.vr_array(["M"]), cart.vr_array(["M1", "M2"]), (c_double * 2)(*m._inputs[:2]),
+                ho.vr_array(["direction"]), (c_int * 1)(0), cart.vr_array(["M2st"]), (c_double * 1)(20000.0))
+        a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b = map(addressof, keep)
+        cg, cs, cd = cart.raw("fmi2GetReal"), cart.raw("fmi2SetReal"), cart.raw("fmi2DoStep")
+        ts, tg, td = tr.raw("fmi2SetReal"), tr.raw("fmi2GetReal"), tr.raw("fmi2DoStep")
+        hs, hg, hd = ho.raw("fmi2SetReal"), ho.raw("fmi2GetReal"), ho.raw("fmi2DoStep")
+        hi = ho.raw("fmi2SetInteger")
+        cc, tc, hc = cart.component, tr.component, ho.component
+        lean = keep[1]
         n = round(stop_time / h)
 
         def loop():
+            waiting = True
             for k in range(n):
                 t = k * h
-                w1, w5 = get()
-                set_w[0](w1)
-                set_w[1](w5)
-                set_cart([get_M[0]()[0], get_M[1]()[0], 0.0, 0.0])
-                for step in steps:
-                    step(t, h)
+                if cg(cc, a_vl, 3, a_l) > 1:
+                    raise RuntimeError("floor: fmi2GetReal failed")
+                if waiting and lean[2] <= 5.0:
+                    waiting = False
+                    if hi(hc, a_vd, 1, a_d) > 1 or cs(cc, a_vb, 1, a_b) > 1:
+                        raise RuntimeError("floor: the hoist stop failed")
+                if ts(tc, a_w, 1, a_l) > 1 or tg(tc, a_M, 1, a_c) > 1 or hs(hc, a_w, 1, a_l + 8) > 1 \
+                        or hg(hc, a_M, 1, a_c + 8) > 1 or cs(cc, a_vc, 2, a_c) > 1:
+                    raise RuntimeError("floor: an FMI call failed")
+                if td(tc, t, h, 1) > 1 or hd(hc, t, h, 1) > 1 or cd(cc, t, h, 1) > 1:
+                    raise RuntimeError(f"floor: fmi2DoStep failed at t = {t} s")
         return _timed(loop)
     finally:
         m.close()
