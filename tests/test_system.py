@@ -1,5 +1,5 @@
-"""railcart.system, the one definition of the cart system, against what still keeps its own copy
-(railcart.cosim.scenario, railcart.fmi.ssp, until they import it) and against the FMUs."""
+"""railcart.system, the one definition of the cart system: nobody keeps a copy, and the FMUs and the
+master's columns agree with it."""
 
 from __future__ import annotations
 
@@ -12,13 +12,20 @@ from railcart.cosim.result import INPUT_COLUMNS
 from railcart.fmi import ssp
 
 
-def test_the_copies_agree_with_the_system():
-    assert (scenario.DRIVES, scenario.CART_INPUTS, scenario.MOTOR_INPUTS, tuple(scenario.MOTOR_OUTPUTS)) == \
-        (system.DRIVES, system.CART_INPUTS, system.MOTOR_INPUTS, tuple(system.MOTOR_OUTPUTS))
-    assert ssp.MODELS == system.MODELS and ssp.STEP == system.DEFAULT_STEP
-    assert ssp.CONNECTIONS == system.CONNECTIONS and ssp.OPERATING_STATE == system.OPERATING_STATE
-    assert [(p.name, p.model, p.description, p.preset) for p in ssp.PARTS] == \
-        [(p.name, p.model, p.description, p.preset) for p in system.PARTS]
+def test_the_system_is_defined_once():
+    """No other module keeps its own copy of the system's names (they import railcart.system)."""
+    import re
+    from pathlib import Path
+
+    names = ("MODELS", "DRIVES", "CART_INPUTS", "MOTOR_INPUTS", "MOTOR_OUTPUTS", "SHAFT", "BRAKE",
+             "DEFAULT_STEP", "PARTS", "CONNECTIONS", "OPERATING_STATE")
+    pattern = re.compile(rf"^({'|'.join(names)})\s*(:[^=]*)?=", re.M)
+    root = Path(system.__file__).resolve().parents[2]
+    copies = [f"{f.relative_to(root)}: {m.group(1)}" for folder in ("src", "benchmarks", "crosscheck")
+              for f in (root / folder).rglob("*.py") if f.name != "system.py"
+              for m in pattern.finditer(f.read_text())]
+    assert copies == []
+    assert scenario.CART_INPUTS is system.CART_INPUTS and ssp.CONNECTIONS is system.CONNECTIONS
     assert SHAFT is system.SHAFT and INPUT_COLUMNS == ("time", *system.CART_INPUTS)
 
 

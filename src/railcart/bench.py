@@ -41,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
+from railcart.system import CART_INPUTS as INPUT_NAMES
+
 SCENARIO = "paper_start_lifting"
 RTOL = 1e-6  # the FMU's default tolerance and the baseline's
 REF_RTOL = 1e-9  # the tight reference
@@ -48,7 +50,6 @@ REF_METHOD = "LSODA"  # Radau at 1e-9 takes minutes here; DOP853 1.5 x longer, a
 GRID = 0.01  # s: the grid on which results are compared
 #: compared signals: name in the Result / the monolithic table
 SIGNALS = ("q[4]", "v_cart", "dq[1]", "q[6]", "rope_length", "M_coupling")
-INPUT_NAMES = ("M1", "M2", "M1st", "M2st")
 
 # targets of issue 5 on the 2-core machine
 TARGET_RAILCART_OVER_FLOOR = 3.0  # at most, at 1 ms
@@ -336,6 +337,8 @@ def bench_c_stepper(cart_values: dict, inputs: list[list[float]], h: float) -> t
 class LoopClock:
     """An override hook of the master (returns nothing, changes nothing) that notes the wall and
     CPU time of the first and the last communication point: the stepping loop alone."""
+
+    signals = ()  # it reads no signal: the master's tight loop (Master.stream) keeps running
 
     def __init__(self, rss_every: int = 0):
         self.first = self.last = None

@@ -23,11 +23,11 @@ import tomllib
 from railcart.physics import cart as cart_model
 from railcart.physics import motor
 from railcart.physics import parameters as par
+from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 _ALGORITHM_ALIASES = {"gauss-seidel": "gauss-seidel", "gauss_seidel": "gauss-seidel", "gs": "gauss-seidel",
                       "seidel": "gauss-seidel", "jacobi": "jacobi"}
-DRIVES = ("travel", "hoist")
 
 #: RailCart.fmu parameters that are not physics parameters: name -> (type, description)
 CART_SETTINGS = {
@@ -36,12 +36,9 @@ CART_SETTINGS = {
     "rk4_dt": (float, "internal step of the RK4 solver (s)"),
     "default_tolerance": (float, "relative tolerance when the scenario gives none"),
 }
-CART_INPUTS = ("M1", "M2", "M1st", "M2st")
 CART_OUTPUTS = tuple([f"q[{i}]" for i in range(1, 7)] + [f"dq[{i}]" for i in range(1, 7)]
                      + [name for name, _, _ in cart_model.OUTPUTS])
 CART_START = tuple([f"q[{i}]" for i in range(1, 7)] + [f"dq[{i}]" for i in range(1, 7)])
-MOTOR_INPUTS = ("w", "direction")
-MOTOR_OUTPUTS = motor.DriveOutput._fields  # M, M_motor, n_motor, slip, P
 #: every name a condition or the ``outputs`` list may use
 SIGNALS = ("time", *CART_OUTPUTS, *CART_INPUTS,
            *[f"{d}.{n}" for d in DRIVES for n in (*MOTOR_INPUTS, *MOTOR_OUTPUTS)])

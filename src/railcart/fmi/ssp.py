@@ -59,12 +59,13 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
+from railcart.system import CONNECTIONS, DEFAULT_STEP, MODELS, OPERATING_STATE, PARTS, Part  # noqa: F401
+
 SYSTEM_NAME = "RailCartSystem"
 ARCHIVE = f"{SYSTEM_NAME}.ssp"
 PARAMETER_SET = "defaults"
-STEP = 1e-3  # s, communication step (the master's DEFAULT_STEP; see railcart.cosim.master)
+STEP = DEFAULT_STEP  # s, communication step (railcart.system)
 STOP_TIME = 20.0  # s, DefaultExperiment
-MODELS = ("RailCart", "MotorCharacteristic")
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -77,37 +78,6 @@ OMS_ANNOTATION = "org.openmodelica"  # the annotation type OMSimulator reads (ss
 OMS_MASTER = "oms-ma"  # OMSimulator's fixed-step master of a weakly coupled (co-simulation) system
 OSP_NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 ECOS_SCENARIO_NS = "http://github.com/Ecos-platform/libecos/resources/schema/ScenarioConfig"
-
-
-@dataclass(frozen=True)
-class Part:
-    """A component of the cart system: an instance of one of the project's FMUs."""
-
-    name: str  # instance name in the system
-    model: str  # FMU model name
-    description: str
-    preset: str | None = None  # motor preset (railcart.physics.motor.PRESETS)
-
-
-PARTS = (
-    Part("cart", "RailCart", "rail-guided cart with the rope-suspended payload (6-DOF)"),
-    Part("travel", "MotorCharacteristic", "travel drive: cage motor by Kloss, i = 75", "travel_kloss"),
-    Part("hoist", "MotorCharacteristic", "hoist drive: crane-duty cage motor by Kloss, i = 150",
-         "hoist_kloss"),
-)
-#: (start element, start connector) -> (end element, end connector)
-CONNECTIONS = (
-    (("cart", "dq[1]"), ("travel", "w")),
-    (("travel", "M"), ("cart", "M1")),
-    (("cart", "dq[5]"), ("hoist", "w")),
-    (("hoist", "M"), ("cart", "M2")),
-)
-#: start values of the inputs no connection drives: motors on (forward, lifting), brakes released
-OPERATING_STATE = {
-    "cart": {"M1st": 0.0, "M2st": 0.0},
-    "travel": {"direction": 1},
-    "hoist": {"direction": 1},
-}
 
 
 @dataclass(frozen=True)
