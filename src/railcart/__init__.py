@@ -1,0 +1,13 @@
+"""railcart: the rail-guided cart with a rope-suspended payload as FMI 2.0 co-simulation FMUs.
+
+``railcart.sweep(study, ...)`` runs a parameter study (``railcart.study.sweep.sweep``) and returns
+its table as a pandas DataFrame; it is imported on first use (``import railcart`` stays light).
+"""
+
+
+def __getattr__(name: str):
+    if name == "sweep":
+        from railcart.study.sweep import sweep
+
+        return sweep
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

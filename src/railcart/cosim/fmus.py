@@ -305,6 +305,21 @@ class Instance:
                 self._fail("fmi2DoStep", status, t, mark)
         return step
 
+    def attach(self, name: str, log: list[LogRecord]) -> None:
+        """Report under ``name`` into ``log`` from now on (an instance kept for another run)."""
+        self.name, self.log = name, log
+        _routes[self._key] = (name, log)
+
+    def reset(self) -> None:
+        """fmi2Reset: the instance as just instantiated (start values, no state), still loaded;
+        FMUCallError if the FMU refuses."""
+        self.call("fmi2Reset", self.fmu.reset)
+
+    @property
+    def live(self) -> bool:
+        """Whether the instance is instantiated (not yet closed)."""
+        return self._live
+
     def close(self) -> None:
         if not self._live:
             return
@@ -319,6 +334,82 @@ class Instance:
                     except Exception:  # noqa: BLE001
                         pass
         _routes.pop(self._key, None)
+
+
+class Instances:
+    """FMU instances kept loaded between runs, for a process that runs many (a study's worker).
+
+    ``Master``/``run(..., instances=pool)`` take their instances from here and hand them back
+    after the run; a handed-back instance is reset (fmi2Reset) and kept, one that cannot be
+    reset is freed. Instances are kept per FMU file version (path, size, mtime): a rebuilt FMU
+    gets new ones. Thread-safe: each run takes its own instances. ``opened`` counts the
+    instantiations, ``resets`` the resets so far.
+    """
+
+    def __init__(self):
+        import threading
+
+        self._free: dict[tuple, list[Instance]] = {}
+        self._lock = threading.Lock()
+        self.opened = 0
+        self.resets = 0
+
+    @staticmethod
+    def _key(path: Path) -> tuple:
+        st = Path(path).stat()
+        return str(Path(path).resolve()), st.st_mtime_ns, st.st_size
+
+    def take(self, path: Path, name: str, log: list[LogRecord]) -> Instance:
+        """A kept instance of the FMU at path (reset, reporting as name into log), else a new one."""
+        key = self._key(path)
+        with self._lock:
+            for old in [k for k in self._free if k[0] == key[0] and k != key]:  # the FMU was rebuilt
+                for inst in self._free.pop(old):
+                    inst.close()
+            kept = self._free.get(key)
+            inst = kept.pop() if kept else None
+        if inst is not None:
+            inst.attach(name, log)
+            return inst
+        inst = Instance(path, name, log)
+        inst.pool_key = key
+        with self._lock:
+            self.opened += 1
+        return inst
+
+    def give(self, inst: Instance) -> bool:
+        """Reset inst and keep it for the next take (True); freed if the reset fails (False)."""
+        if not inst.live:
+            return False
+        inst.attach(inst.name, [])  # messages of the reset are nobody's
+        try:
+            inst.reset()
+        except FMUCallError:
+            inst.close()
+            return False
+        with self._lock:
+            self.resets += 1
+            self._free.setdefault(inst.pool_key, []).append(inst)
+        return True
+
+    def kept(self) -> int:
+        """Instances waiting for a run."""
+        with self._lock:
+            return sum(len(v) for v in self._free.values())
+
+    def close(self) -> None:
+        """Free every kept instance."""
+        with self._lock:
+            free, self._free = self._free, {}
+        for insts in free.values():
+            for inst in insts:
+                inst.close()
+
+    def __enter__(self) -> Instances:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 # ---- the project's FMUs ---------------------------------------------------------------

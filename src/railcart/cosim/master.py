@@ -45,7 +45,7 @@ import numpy as np
 from railcart.system import CART_INPUTS, DEFAULT_STEP, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT
 
 from . import stability
-from .fmus import FMUCallError, Instance, LogRecord, ensure
+from .fmus import FMUCallError, Instance, Instances, LogRecord, ensure
 from .result import Result, Rows, table_from_columns
 from .scenario import _OPS, SIGNALS, Scenario, normalize_algorithm
 from .schedule import TIME_EPS, Schedule
@@ -81,11 +81,15 @@ class Master:
     condition of the schedule or the override needs; everything (``row``) only when asked to
     record. The FMI calls go through prebuilt ctypes arrays (``fmus.Instance``); ``stream()``
     runs a stretch of exchanges and steps in one loop.
+
+    instances: take the FMU instances from this pool (``fmus.Instances``) instead of loading
+    them, and hand them back (reset) at ``close()``; None: instantiate and free them.
     """
 
     def __init__(self, scenario: Scenario, fmus: dict[str, Path], step: float, algorithm: str,
-                 override: Override | None = None):
+                 override: Override | None = None, instances: Instances | None = None):
         self.sc = scenario
+        self._pool = instances
         self.h = float(step)
         self.algorithm = algorithm
         self.override = override
@@ -145,13 +149,17 @@ class Master:
         self._plan()
 
     def _open(self, path: Path, name: str) -> Instance:
-        inst = Instance(path, name, self.log)
+        inst = Instance(path, name, self.log) if self._pool is None else self._pool.take(path, name, self.log)
         self.instances.append(inst)
         return inst
 
     def close(self) -> None:
+        """Free the instances, or hand them back to the pool they came from (reset there)."""
         for inst in self.instances:
-            inst.close()
+            if self._pool is None:
+                inst.close()
+            else:
+                self._pool.give(inst)
         self.instances = []
 
     def _plan(self) -> None:
@@ -188,7 +196,7 @@ class Master:
     # -- initialization --------------------------------------------------------------------
     def initialize(self, stop_time: float) -> None:
         sc = self.sc
-        self.cart.set({**sc.cart, **sc.initial})
+        self.cart.set({**sc.fmu_parameters(), **sc.initial})  # W derived from the masses unless given
         for role, m in self.motors.items():
             m.set(dict(self._drives[role].values))
         for inst in self.instances:
@@ -745,13 +753,16 @@ class Master:
 
 def run(scenario: Scenario, step: float | None = None, algorithm: str | None = None,
         stop_time: float | None = None, output: str | Path | None = None, fmu_dir: str | Path | None = None,
-        progress: bool | None = None, override: Override | None = None, build: bool = True) -> Result:
+        progress: bool | None = None, override: Override | None = None, build: bool = True,
+        instances: Instances | None = None) -> Result:
     """Run a scenario through the FMUs; returns the Result (also written as CSV to ``output``).
 
     step, algorithm, stop_time: override the scenario's. A failing FMU call ends the run
     with ``status == "failed"``, the FMU's message in ``message`` and the rows up to the
     last completed communication point (``raise_for_status()`` raises instead).
     progress: None shows a bar on long runs when stderr is a terminal.
+    instances: a pool (``fmus.Instances``) to take the FMU instances from and give them back
+    to, reset, after the run (for many runs in one process); None: loaded and freed here.
     """
     h = float(step if step is not None else scenario.step or DEFAULT_STEP)
     alg = normalize_algorithm(algorithm or scenario.algorithm)
@@ -773,7 +784,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     bar = None
     loop_start, loop = None, (0.0, 0.0)
     try:
-        master = Master(scenario, fmus, h, alg, override)
+        master = Master(scenario, fmus, h, alg, override, instances)
         cols = master.columns()
         n_total = int(math.ceil(t_end / h - 1e-9))
         rows = Rows(len(cols), n_total // every + 2 + len(scenario.schedule))

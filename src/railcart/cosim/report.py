@@ -1,4 +1,8 @@
-"""Summary figures of a run: peak coupling torque, swing, speeds, the stop and the brake."""
+"""Summary figures of a run: peak coupling torque, swing, speeds, the stop and the brake.
+
+``summarize`` gives what ``railcart simulate`` prints; ``Summary.figures()`` the same numbers as
+the figures of a parameter study (``FIGURES``: name -> unit, meaning), one code for both.
+"""
 
 from __future__ import annotations
 
@@ -36,10 +40,30 @@ class Summary:
     rocking: float | None = None  # range of q4 after the stop: elastic rocking on the held brake (m)
     v_reverse: float | None = None  # largest backward speed after the brake was applied (m/s)
     v_end: float | None = None  # max |v_cart| over the last swing period (m/s)
+    t_brake: float | None = None  # s, when the brake was first applied (M1st > 0)
+    brake_position: float | None = None  # m, q4 then
+    energy_dissipated: float | None = None  # J, E_diss at the end (dampers, brakes, travel resistance)
 
     @property
     def ratio(self) -> float:
         return self.peak_coupling / self.static if self.static else math.nan
+
+    def figures(self) -> dict[str, float]:
+        """The figures of a parameter study (FIGURES, in that order): nan where the run has
+        none (no stop: t_stop, stop distance, residual swing and brake peak are nan)."""
+        def num(x) -> float:
+            return math.nan if x is None else float(x)
+
+        stop_distance = (self.stop_position - self.brake_position
+                         if self.stop_position is not None and self.brake_position is not None else None)
+        values = {
+            "peak_coupling": self.peak_coupling, "dynamic_factor": self.ratio,
+            "swing_max": self.swing_amplitude, "residual_swing": self.residual_swing,
+            "v_max": self.v_max, "t_stop": self.t_stop, "stop_distance": stop_distance,
+            "stop_position": self.stop_position, "brake_peak": self.brake_peak,
+            "energy_dissipated": self.energy_dissipated, "swing_period": self.swing_period,
+        }
+        return {name: num(values[name]) for name in FIGURES}
 
     def lines(self) -> list[str]:
         out = [
@@ -65,6 +89,23 @@ class Summary:
         elif self.brake_moment:
             out.append(f"brake applied (M1st = {self.brake_moment:.0f} N.m) but not yet holding at the end")
         return out
+
+
+#: figures of a run (Summary.figures()): name -> (unit, meaning)
+FIGURES = {
+    "peak_coupling": ("N.m", "peak coupling torque: M_coupling of the largest magnitude (sign kept)"),
+    "dynamic_factor": ("1", "peak coupling torque over its static value W r"),
+    "swing_max": ("deg", "maximum swing angle |q6|"),
+    "residual_swing": ("deg", "maximum swing angle after the stop (brake holding)"),
+    "v_max": ("m/s", "maximum cart speed"),
+    "t_stop": ("s", "time from which the brake holds the cart"),
+    "stop_distance": ("m", "travel from the brake's application to the stop"),
+    "stop_position": ("m", "cart position q4 at the stop"),
+    "brake_peak": ("N.m", "peak brake moment |M_brake| after the stop"),
+    "energy_dissipated": ("J", "energy dissipated by dampers, brakes and travel resistance (E_diss at "
+                               "the end)"),
+    "swing_period": ("s", "swing period from successive extrema (nan with fewer than 3)"),
+}
 
 
 def find_peaks(x: np.ndarray, prominence: float) -> np.ndarray:
@@ -132,10 +173,13 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
     s = Summary(res.scenario_name, res.t_end, values["W"] * values["r"], float(Mc[i_pk]), float(t[i_pk]),
                 float(abs(sw[i_sw])), float(t[i_sw]), swing_period(t, sw), float(np.max(res["v_cart"])),
                 float(res["q[4]"][-1]))
+    if "E_diss" in res:
+        s.energy_dissipated = float(res["E_diss"][-1])
     braking = res["M1st"] > 0 if "M1st" in res else np.zeros(len(t), bool)
     if np.any(braking):
         k0 = int(np.argmax(braking))
         s.brake_moment = float(res["M1st"][k0])
+        s.t_brake, s.brake_position = float(t[k0]), float(res["q[4]"][k0])
         bh = res["brake_holding"]
         v = res["v_cart"]
         s.v_reverse = float(max(0.0, -np.min(v[k0:])))

@@ -36,6 +36,8 @@ CART_SETTINGS = {
     "rk4_dt": (float, "internal step of the RK4 solver (s)"),
     "default_tolerance": (float, "relative tolerance when the scenario gives none"),
 }
+#: [cart] keys the scenario layer turns into RailCart.fmu parameters (not FMU variables)
+SCENARIO_CART = {par.W_SPECIFIC.name: par.W_SPECIFIC}
 CART_OUTPUTS = tuple([f"q[{i}]" for i in range(1, 7)] + [f"dq[{i}]" for i in range(1, 7)]
                      + [name for name, _, _ in cart_model.OUTPUTS])
 CART_START = tuple([f"q[{i}]" for i in range(1, 7)] + [f"dq[{i}]" for i in range(1, 7)])
@@ -258,8 +260,18 @@ class Scenario:
         return {d.role: d for d in (self.travel, self.hoist) if d is not None}
 
     def cart_values(self) -> dict[str, float]:
-        """Physics parameters of the cart: defaults with the scenario's overrides."""
-        return {**par.DEFAULTS, **{k: float(v) for k, v in self.cart.items() if k in par.DEFAULTS}}
+        """Physics parameters of the cart: defaults with the scenario's overrides, W derived from
+        W_specific and the masses unless given (``parameters.travel_resistance``)."""
+        values = {**par.DEFAULTS, **{k: float(v) for k, v in self.cart.items() if k in par.DEFAULTS}}
+        values["W"] = par.travel_resistance(self.cart)
+        return values
+
+    def fmu_parameters(self) -> dict:
+        """What the master sets on RailCart.fmu: the [cart] values without the scenario-level
+        ones (W_specific), and W (given, else derived from W_specific and the masses)."""
+        out = {k: v for k, v in self.cart.items() if k not in SCENARIO_CART}
+        out["W"] = par.travel_resistance(self.cart)
+        return out
 
 
 # ---- reading ----------------------------------------------------------------------------
@@ -446,7 +458,7 @@ def normalize_algorithm(value: str) -> str:
 
 def _cart(rd: _Reader, table: dict) -> dict:
     out = {}
-    allowed = {*par.BY_NAME, *CART_SETTINGS}
+    allowed = {*par.BY_NAME, *CART_SETTINGS, *SCENARIO_CART}
     rd.unknown(table, allowed, "cart.")
     for key, value in table.items():
         if key in CART_SETTINGS:
@@ -465,13 +477,35 @@ def _cart(rd: _Reader, table: dict) -> dict:
             out[key] = value
         else:
             out[key] = rd.number(f"cart.{key}", value)
+            if key in SCENARIO_CART:
+                problem = SCENARIO_CART[key].problem(out[key])
+                if problem:
+                    raise rd.fail(f"cart.{key}", value, problem)
     vals = {**par.DEFAULTS, **{k: v for k, v in out.items() if k in par.BY_NAME}}
     for msg in par.problems(vals):
         culprit = next((k for k in out if re.search(rf"\b{re.escape(k)}\b", msg)), None)
         key = f"cart.{culprit}" if culprit else "cart"
         raise ScenarioError(f"{rd.file}: {key} = {_show(out.get(culprit, vals))}: {msg}"
                             if culprit else f"{rd.file}: [cart]: {msg}")
+    problem = _resistance_problem(out)
+    if problem:
+        raise ScenarioError(f"{rd.file}: {problem}")
     return out
+
+
+def _resistance_problem(cart: dict) -> str | None:
+    """When W is derived (not given): the derived W outside W's range, naming the [cart] keys it
+    comes from; None if fine."""
+    if "W" in cart:
+        return None
+    W = par.travel_resistance(cart)
+    msg = par.BY_NAME["W"].problem(W)
+    if msg is None:
+        return None
+    given = [k for k in ("W_specific", "m1", "m2", "g") if k in cart]
+    keys = ", ".join(f"cart.{k} = {_show(cart[k])}" for k in given) or "the defaults"
+    return (f"{keys}: the travel resistance W_specific (m1 + m2) g = {W:g} N derived from them: {msg}; "
+            "give cart.W or a smaller W_specific")
 
 
 def _check_start(rd: _Reader, cart: dict, initial: dict) -> None:
@@ -618,6 +652,9 @@ def _check_scenario(sc: Scenario, file: str) -> None:
                             f"{', '.join(ALGORITHMS)}")
     if not (math.isfinite(sc.stop_time) and sc.stop_time > 0):
         raise ScenarioError(f"{file}: simulation.stop_time = {sc.stop_time!r}: must be > 0")
+    problem = _resistance_problem(sc.cart)
+    if problem:
+        raise ScenarioError(f"{file}: {problem}")
     if sc.step is not None:
         if not (math.isfinite(sc.step) and 0 < sc.step <= sc.stop_time):
             raise ScenarioError(f"{file}: simulation.step = {sc.step!r}: must lie in (0, stop_time = "

@@ -137,7 +137,8 @@ PHYSICAL = (
 EXTRA = (
     Parameter("W", 3100.0, "N",
               "travel resistance of the cart (rolling, flange and bearing friction)",
-              "resistance factor 0.02 times (m1 + m2) g = 157 kN", min=0.0, max=1e7),
+              "specific resistance W_specific = 19.75 N/kN times (m1 + m2) g = 157 kN; a scenario "
+              "that gives no W derives it so", min=0.0, max=1e7),
     Parameter("i1", 7.5, "1", "gear ratio of stage I (reporting motor speed only)",
               "two-stage helical gearbox", min=0.01, max=1000.0),
     Parameter("i2", 10.0, "1", "gear ratio of stage II (reporting motor speed only)",
@@ -164,7 +165,27 @@ NUMERICS = (
 )
 BY_NAME = {p.name: p for p in ALL + NUMERICS}
 
+#: the specific travel resistance (N per N of weight): W = W_specific (m1 + m2) g when W is not
+#: given. Not an FMU parameter (the FMU has W): scenarios turn it into W (``travel_resistance``).
+#: The default reproduces the default W = 3100 N at m1 + m2 = 16 t exactly.
+W_SPECIFIC = Parameter(
+    "W_specific", DEFAULTS["W"] / ((DEFAULTS["m1"] + DEFAULTS["m2"]) * DEFAULTS["g"]), "1",
+    "specific travel resistance: W = W_specific (m1 + m2) g unless W is given",
+    "19.75 N/kN: the default W = 3100 N at m1 + m2 = 16 t; rail carts on steel wheels 15-25 N/kN "
+    "(rolling, flange and bearing friction), so W follows the payload mass", min=0.0, max=1.0)
+
+
+def travel_resistance(values: dict[str, float]) -> float:
+    """W (N) of a cart: ``values["W"]`` if given, else W_specific (m1 + m2) g, each missing name
+    taking its default (W_SPECIFIC, DEFAULTS)."""
+    if "W" in values:
+        return float(values["W"])
+    w = float(values.get("W_specific", W_SPECIFIC.default))
+    m1, m2, g = (float(values.get(n, DEFAULTS[n])) for n in ("m1", "m2", "g"))
+    return w * (m1 + m2) * g
+
 assert _i == DEFAULTS["i1"] * DEFAULTS["i2"]
+assert travel_resistance({}) == DEFAULTS["W"]  # bit for bit: default runs keep W = 3100 N
 
 #: the cart FMU's integer parameter ``solver``: 0 the compiled RODAS4 stepper (C),
 #: 1..4 the Python reference stepper (integrate.Stepper) with that integrator

@@ -1,0 +1,660 @@
+"""Study files as data: a TOML file read into a ``Study`` and its runs (format: examples/studies/README.md).
+
+A study is a base scenario (a scenario file, with changes), the parameters to vary by the names
+of the scenario files (``cart.m2``, ``motors.travel.M_start``, ``simulation.step``,
+``initial.dq[4]``, ``schedule.travel stop.travel_brake``) and a design: a full grid, a list of
+cases (and both), a Monte Carlo sample, or a Sobol/Saltelli sample for sensitivity (SALib).
+Every run is a scenario made the way a scenario file is read (``scenario.parse``), so a value
+the FMUs would refuse is refused before any run, with the message naming the study file, the key
+and the value (``StudyError``, a ``ScenarioError``). A sampled value outside the allowed range
+(Monte Carlo, Sobol) is not the file's mistake: that run is recorded as ``invalid``.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import difflib
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+from railcart.cosim import scenario as scn
+from railcart.cosim.report import FIGURES
+from railcart.cosim.scenario import Scenario, ScenarioError
+from railcart.physics import parameters as par
+from railcart.system import DEFAULT_STEP, DRIVES
+
+KINDS = ("grid", "cases", "monte_carlo", "sobol")
+DISTRIBUTIONS = ("uniform", "normal")
+SECTIONS = ("cart", "initial", "simulation", "motors", "schedule")
+TOP_KEYS = ("name", "description", "scenario", "figures", "base", "design", "parameters", "cases")
+DESIGN_KEYS = ("kind", "samples", "seed")
+#: simulation settings a study may vary (outputs are the study's: the figures' columns)
+SIMULATION_PARAMS = ("stop_time", "step", "algorithm", "tolerance", "output_interval")
+ENTRY_PARAMS = ("at", "when", "travel", "hoist", "travel_brake", "hoist_brake")
+MAX_RUNS = 1_000_000
+#: the columns the figures are computed from (every run records only these)
+SUMMARY_COLUMNS = ("M_coupling", "swing_deg", "v_cart", "q[4]", "M1st", "brake_holding", "M_brake", "E_diss")
+
+
+class StudyError(ScenarioError):
+    """A study file or value that cannot be used; the message names file, key and value."""
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+class _Reader:
+    def __init__(self, label: str):
+        self.file = label
+
+    def fail(self, key: str, value: Any, problem: str) -> StudyError:
+        return StudyError(f"{self.file}: {key} = {_show(value)}: {problem}")
+
+    def unknown(self, table: dict, allowed, where: str) -> None:
+        for key in table:
+            if key not in allowed:
+                close = difflib.get_close_matches(key, list(allowed), n=3)
+                hint = f"; did you mean {' or '.join(close)}?" if close else \
+                    f"; known keys: {', '.join(sorted(allowed))}"
+                raise self.fail(f"{where}{key}", table[key], "unknown key" + hint)
+
+    def number(self, key: str, value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(key, value, "must be a number")
+        if not math.isfinite(float(value)):
+            raise self.fail(key, value, "must be finite")
+        return float(value)
+
+    def integer(self, key: str, value: Any, lo: int, hi: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise self.fail(key, value, f"must be an integer in [{lo}, {hi}]")
+        return value
+
+
+# ---- parameters -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Param:
+    """A varied parameter: its name (``cart.m2``) and where it goes in a scenario file."""
+
+    name: str
+    section: str  # cart, initial, simulation, motors, schedule
+    key: str  # the key inside the section (for motors and schedule: inside the role / entry)
+    owner: str | None = None  # the drive role (motors) or the schedule entry's name
+
+    def set(self, data: dict, value: Any) -> None:
+        """Put value into the scenario file's data (a dict as read from TOML)."""
+        if self.section in ("cart", "initial", "simulation"):
+            data.setdefault(self.section, {})[self.key] = value
+        elif self.section == "motors":
+            motors = data.setdefault("motors", {})
+            if self.key == "preset":  # a new preset starts from its own values (the base's
+                motors[self.owner] = {"preset": value}  # overrides of this drive are dropped)
+            elif self.key == "torque":
+                motors[self.owner] = {"torque": value}
+            else:
+                motors.setdefault(self.owner, {})[self.key] = value
+        else:
+            entry = _entry(data, self.owner)
+            if self.key in ("at", "when"):
+                entry.pop("when" if self.key == "at" else "at", None)
+            entry[self.key] = value
+
+    @property
+    def numeric_kind(self) -> bool:
+        """Whether its values are numbers (not a preset, algorithm, condition or direction)."""
+        if self.section == "motors":
+            return self.key not in ("preset", "characteristic", "table")
+        if self.section == "simulation":
+            return self.key != "algorithm"
+        if self.section == "schedule":
+            return self.key in ("at", "travel_brake", "hoist_brake")
+        if self.section == "cart":
+            return self.key not in ("small_angle", "solver")
+        return True
+
+
+def _entry(data: dict, name: str) -> dict:
+    for k, e in enumerate(data.get("schedule", [])):
+        if isinstance(e, dict) and e.get("name", f"entry {k}") == name:
+            return e
+    raise KeyError(name)
+
+
+def param(name: str, base_data: dict, fail) -> Param:
+    """The Param of a name (``cart.m2``, ``initial.dq[4]``, ``motors.travel.M_start``,
+    ``simulation.stop_time``, ``schedule.<entry name>.travel_brake``); fail(problem) makes the
+    error."""
+    section, _, rest = name.partition(".")
+    if section not in SECTIONS or not rest:
+        close = difflib.get_close_matches(section, SECTIONS, n=1)
+        raise fail("a parameter is named <section>.<key> with section one of " + ", ".join(SECTIONS)
+                   + (f" (did you mean {close[0]}?)" if close else "") + ", e.g. cart.m2")
+    if section == "cart":
+        allowed = {*par.BY_NAME, *scn.CART_SETTINGS, *scn.SCENARIO_CART}
+        _known(rest, allowed, fail, "cart parameter")
+        return Param(name, section, rest)
+    if section == "initial":
+        _known(rest, scn.CART_START, fail, "start value (q[1]..q[6], dq[1]..dq[6])")
+        return Param(name, section, rest)
+    if section == "simulation":
+        _known(rest, SIMULATION_PARAMS, fail, "simulation setting")
+        return Param(name, section, rest)
+    if section == "motors":
+        role, _, key = rest.partition(".")
+        _known(role, DRIVES, fail, "drive")
+        _known(key, scn.DRIVE_KEYS, fail, f"key of motors.{role}")
+        return Param(name, section, key, role)
+    entry, _, key = rest.rpartition(".")
+    names = [e.get("name", f"entry {k}") for k, e in enumerate(base_data.get("schedule", []))
+             if isinstance(e, dict)]
+    if entry not in names:
+        raise fail(f"the base scenario has no schedule entry {entry!r} (entries: {', '.join(names)}); "
+                   "write schedule.<entry name>.<key>, e.g. schedule.travel stop.travel_brake")
+    _known(key, ENTRY_PARAMS, fail, f"key of schedule entry {entry!r}")
+    return Param(name, section, key, entry)
+
+
+def _known(key: str, allowed, fail, what: str) -> None:
+    if key not in allowed:
+        close = difflib.get_close_matches(key, list(allowed), n=3)
+        raise fail(f"unknown {what} {key!r}" + (f"; did you mean {' or '.join(close)}?" if close else
+                                                 f"; known: {', '.join(sorted(allowed))}"))
+
+
+def flatten(table: dict, leaf, prefix: tuple = ()) -> list[tuple[str, Any]]:
+    """(name, value) of a nested table of parameters (TOML dotted keys: cart.m2 = ..., or quoted
+    whole names: "cart.m2" = ...); leaf(value) says where the nesting stops."""
+    out = []
+    for key, value in table.items():
+        path = (*prefix, key)
+        if isinstance(value, dict) and not leaf(value):
+            out += flatten(value, leaf, path)
+        else:
+            out.append((".".join(path), value))
+    return out
+
+
+def base_value(p: Param, sc: Scenario) -> Any:
+    """The base scenario's value of a parameter (for +-% and normal distributions around it)."""
+    if p.section == "cart":
+        if p.key in par.DEFAULTS:
+            return sc.cart_values()[p.key]
+        if p.key == "W_specific":
+            return float(sc.cart.get("W_specific", par.W_SPECIFIC.default))
+        return sc.cart.get(p.key, par.BY_NAME[p.key].default if p.key in par.BY_NAME else None)
+    if p.section == "initial":
+        return float(sc.initial.get(p.key, 0.0))
+    if p.section == "simulation":
+        if p.key == "step":
+            return sc.step or DEFAULT_STEP
+        return getattr(sc, p.key)
+    if p.section == "motors":
+        d = sc.drives().get(p.owner)
+        if d is None:
+            return None
+        if p.key == "torque":
+            return d.torque
+        if p.key == "preset":
+            return d.preset
+        return d.values.get(p.key) if d.values else None
+    e = next(e for e in sc.schedule if e.name == p.owner)
+    if p.key == "when":
+        return str(e.when) if e.when else None
+    if p.key == "at":
+        return e.at
+    return getattr(e.action, p.key)
+
+
+# ---- distributions ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Distribution:
+    """uniform on [lo, hi], or normal (mean, std); the SI unit of the parameter."""
+
+    kind: str  # uniform or normal
+    a: float  # lo or mean
+    b: float  # hi or std
+
+    def draw(self, rng, n: int):
+        return rng.uniform(self.a, self.b, n) if self.kind == "uniform" else rng.normal(self.a, self.b, n)
+
+    def salib(self) -> tuple[str, list[float]]:
+        """SALib's dists entry and bounds."""
+        return ("unif", [self.a, self.b]) if self.kind == "uniform" else ("norm", [self.a, self.b])
+
+    def describe(self) -> str:
+        if self.kind == "uniform":
+            return f"uniform on [{self.a:.6g}, {self.b:.6g}]"
+        return f"normal, mean {self.a:.6g}, std {self.b:.6g}"
+
+
+DIST_KEYS = ("distribution", "min", "max", "mean", "std", "percent")
+
+
+def distribution(rd: _Reader, key: str, spec: Any, base: Any) -> Distribution:
+    """A distribution table: {distribution = "uniform", min, max} or {..., percent} (+-percent of
+    the base value), {distribution = "normal", mean (default: the base value), std} or {...,
+    percent} (std in percent of the mean)."""
+    if not isinstance(spec, dict) or "distribution" not in spec:
+        raise rd.fail(key, spec, 'must be a distribution, e.g. {distribution = "uniform", percent = 10} '
+                                 'or {distribution = "normal", mean = 2000.0, std = 200.0}')
+    rd.unknown(spec, DIST_KEYS, key + ".")
+    kind = spec["distribution"]
+    if kind not in DISTRIBUTIONS:
+        raise rd.fail(key + ".distribution", kind, f"must be one of {', '.join(DISTRIBUTIONS)}")
+    nums = {k: rd.number(f"{key}.{k}", v) for k, v in spec.items() if k != "distribution"}
+    if "percent" in nums:
+        if not 0 < nums["percent"] <= 100:
+            raise rd.fail(key + ".percent", spec["percent"], "must lie in (0, 100]")
+        if not isinstance(base, (int, float)) or isinstance(base, bool) or base == 0:
+            raise rd.fail(key + ".percent", spec["percent"], f"needs a non-zero number as the base value "
+                                                             f"(the base scenario has {base!r})")
+    if kind == "uniform":
+        extra = {"mean", "std"} & set(nums)
+        if extra:
+            raise rd.fail(f"{key}.{sorted(extra)[0]}", spec[sorted(extra)[0]], "a uniform distribution "
+                                                                              "takes min and max, or percent")
+        if "percent" in nums:
+            if {"min", "max"} & set(nums):
+                raise rd.fail(key, spec, "give min and max, or percent, not both")
+            d = abs(base) * nums["percent"] / 100
+            return Distribution("uniform", base - d, base + d)
+        if not {"min", "max"} <= set(nums):
+            raise rd.fail(key, spec, "a uniform distribution needs min and max (or percent)")
+        if not nums["min"] < nums["max"]:
+            raise rd.fail(key + ".max", spec["max"], f"must be > min = {spec['min']!r}")
+        return Distribution("uniform", nums["min"], nums["max"])
+    extra = {"min", "max"} & set(nums)
+    if extra:
+        raise rd.fail(f"{key}.{sorted(extra)[0]}", spec[sorted(extra)[0]], "a normal distribution takes "
+                                                                          "mean and std, or percent")
+    mean = nums.get("mean", base)
+    if not isinstance(mean, (int, float)) or isinstance(mean, bool):
+        raise rd.fail(key, spec, f"needs a mean (the base scenario has {base!r})")
+    if "percent" in nums and "std" in nums:
+        raise rd.fail(key, spec, "give std or percent, not both")
+    if "percent" in nums:
+        if mean == 0:
+            raise rd.fail(key + ".percent", spec["percent"], "needs a non-zero mean")
+        std = abs(mean) * nums["percent"] / 100
+    elif "std" in nums:
+        std = nums["std"]
+        if not std > 0:
+            raise rd.fail(key + ".std", spec["std"], "must be > 0")
+    else:
+        raise rd.fail(key, spec, "a normal distribution needs std (or percent)")
+    return Distribution("normal", float(mean), float(std))
+
+
+# ---- the study ---------------------------------------------------------------------------
+@dataclass
+class Run:
+    """One run of a study: its number, case, parameter values and scenario (None if the values
+    cannot make one: ``problem`` says why; the run is then recorded as invalid)."""
+
+    id: int
+    values: dict[str, Any]
+    case: str | None = None
+    scenario: Scenario | None = None
+    problem: str | None = None
+
+
+@dataclass
+class Study:
+    """A parameter study: base scenario, parameters, design, the figures to show."""
+
+    name: str
+    kind: str
+    base: Scenario
+    base_data: dict = field(repr=False)
+    params: list[Param]
+    runs: list[Run] = field(repr=False)
+    figures: tuple[str, ...] = tuple(FIGURES)
+    description: str = ""
+    path: Path | None = None
+    grid: dict[str, list] = field(default_factory=dict)  # grid: parameter -> values
+    cases: list[str] = field(default_factory=list)  # case names, in order
+    distributions: dict[str, Distribution] = field(default_factory=dict)
+    samples: int | None = None
+    seed: int | None = None
+
+    @property
+    def param_names(self) -> list[str]:
+        return [p.name for p in self.params]
+
+    def fingerprint(self) -> str:
+        """Hash of what decides the runs: the base scenario's data and every run's values."""
+        doc = {"kind": self.kind, "base": self.base_data,
+               "runs": [(r.id, r.case, r.values) for r in self.runs]}
+        text = json.dumps(doc, sort_keys=True, default=repr)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def headline(self) -> str:
+        text = " ".join(self.description.split())
+        head, dot, _ = text.partition(". ")
+        return head + ("." if dot else "")
+
+
+def study_folder() -> Path:
+    from railcart.fmi.builder import repo_root
+
+    try:
+        return repo_root() / "examples" / "studies"
+    except FileNotFoundError:
+        return Path.cwd() / "examples" / "studies"
+
+
+def find(name_or_path: str | Path) -> Path:
+    """A study file by path, or by name in examples/studies/ of the checkout."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    folder = study_folder()
+    for cand in (folder / p.name, folder / f"{p.name}.toml"):
+        if cand.is_file():
+            return cand
+    known = ", ".join(sorted(f.stem for f in folder.glob("*.toml"))) if folder.is_dir() else "none"
+    raise StudyError(f"{name_or_path}: no such study file (shipped studies: {known})")
+
+
+def load(path: str | Path) -> Study:
+    """Read and check a study file (a path or a shipped study's name)."""
+    path = find(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise StudyError(f"{path}: cannot be read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise StudyError(f"{path}: not UTF-8 text (TOML files are UTF-8): byte {exc.start}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise StudyError(f"{path}: not valid TOML: {exc}") from None
+    return parse(data, path)
+
+
+def loads(text: str, name: str = "<string>") -> Study:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise StudyError(f"{name}: not valid TOML: {exc}") from None
+    return parse(data, Path(name))
+
+
+def _is_dist(value: Any) -> bool:
+    return isinstance(value, dict) and "distribution" in value
+
+
+def _merge(into: dict, changes: dict) -> None:
+    """Tables merged key by key; any other value (also the [[schedule]] list) replaces."""
+    for key, value in changes.items():
+        if isinstance(value, dict) and isinstance(into.get(key), dict):
+            _merge(into[key], value)
+        else:
+            into[key] = copy.deepcopy(value)
+
+
+def parse(data: dict, path: Path) -> Study:
+    """A Study from the parsed TOML (a dict); path names the file in messages and is where a
+    relative base scenario is looked for."""
+    rd = _Reader(str(path))
+    if not isinstance(data, dict):
+        raise StudyError(f"{path}: a study is a table of keys, got {type(data).__name__}")
+    rd.unknown(data, TOP_KEYS, "")
+    name = data.get("name", path.stem)
+    problem = scn.name_problem(name)
+    if problem:
+        raise rd.fail("name", name, problem)
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise rd.fail("description", description, "must be a string")
+
+    # the base scenario, with the study's changes
+    if "scenario" not in data:
+        raise StudyError(f"{path}: scenario is missing: the base scenario, a shipped scenario's name or a "
+                         "file (relative to the study file)")
+    ref = data["scenario"]
+    if not isinstance(ref, str) or not ref.strip():
+        raise rd.fail("scenario", ref, "must be a scenario name or file")
+    local = path.parent / ref
+    try:
+        base_path = local if local.is_file() else scn.find(ref)
+    except ScenarioError as exc:
+        raise rd.fail("scenario", ref, str(exc)) from None
+    try:
+        base_data = tomllib.loads(base_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise rd.fail("scenario", ref, f"{base_path} cannot be read as TOML: {exc}") from None
+    changes = data.get("base", {})
+    if not isinstance(changes, dict):
+        raise rd.fail("base", changes, "must be a table ([base]) in the scenario file's format")
+    _merge(base_data, changes)
+    base_data.pop("name", None)
+    base_data["name"] = name
+    sim = base_data.setdefault("simulation", {})
+    if isinstance(sim, dict):
+        sim["outputs"] = list(SUMMARY_COLUMNS)  # the figures' columns (values as with all)
+    label = f"{path} (base scenario {base_path.name}" + (" with [base])" if changes else ")")
+    try:
+        base = scn.parse(copy.deepcopy(base_data), Path(label))
+    except ScenarioError as exc:
+        raise StudyError(str(exc)) from None
+    base = dataclasses.replace(base, path=base_path)
+
+    figures = data.get("figures", list(FIGURES))
+    if not isinstance(figures, list) or not figures or not all(isinstance(f, str) for f in figures):
+        raise rd.fail("figures", figures, "must be a list of figure names")
+    for k, f in enumerate(figures):
+        if f not in FIGURES:
+            close = difflib.get_close_matches(f, list(FIGURES), n=2)
+            hint = f"; did you mean {' or '.join(close)}?" if close else f"; known: {', '.join(FIGURES)}"
+            raise rd.fail(f"figures[{k}]", f, "unknown figure" + hint)
+
+    design = data.get("design", {})
+    if not isinstance(design, dict):
+        raise rd.fail("design", design, "must be a table ([design])")
+    rd.unknown(design, DESIGN_KEYS, "design.")
+    kind = design.get("kind", "cases" if "cases" in data and "parameters" not in data else "grid")
+    if kind not in KINDS:
+        raise rd.fail("design.kind", kind, f"must be one of {', '.join(KINDS)}")
+
+    table = data.get("parameters", {})
+    if not isinstance(table, dict):
+        raise rd.fail("parameters", table, "must be a table ([parameters])")
+    flat = flatten(table, _is_dist)
+    params = {}
+    for pname, _value in flat:
+        params[pname] = param(pname, base_data, lambda problem, n=pname, v=_value: rd.fail(
+            f"parameters.{n}", v, problem))
+    study = Study(name=name, kind=kind, base=base, base_data=base_data, params=list(params.values()),
+                  runs=[], figures=tuple(figures), description=description.strip(), path=path)
+    maker = _RunMaker(study, rd)
+
+    cases = data.get("cases")
+    if kind in ("monte_carlo", "sobol"):
+        if cases is not None:
+            raise rd.fail("cases", cases, f"a {kind} design takes no cases (use kind = \"grid\" with cases)")
+        if not flat:
+            raise StudyError(f"{path}: [parameters] is missing: the distributions of the parameters to vary")
+        samples = rd.integer("design.samples", design.get("samples", 64), 1, MAX_RUNS)
+        seed = rd.integer("design.seed", design.get("seed", 1), 0, 2**32 - 1)
+        study.samples, study.seed = samples, seed
+        for pname, spec in flat:
+            p = params[pname]
+            key = f"parameters.{pname}"
+            if not p.numeric_kind:
+                raise rd.fail(key, spec, "only numeric parameters can be sampled; vary it in a grid")
+            study.distributions[pname] = d = distribution(rd, key, spec, base_value(p, base))
+            if d.kind == "uniform":  # the ends of the range are values the user gave: must be valid
+                for end, x in (("min", d.a), ("max", d.b)):
+                    maker.check_single(p, x, f"{key} (the range's {end}, {x:.6g})", spec)
+        study.runs = _sampled(study, maker)
+        return study
+
+    if "samples" in design or "seed" in design:
+        k = "samples" if "samples" in design else "seed"
+        raise rd.fail(f"design.{k}", design[k], f"only a monte_carlo or sobol design takes {k}")
+    grid = {}
+    for pname, values in flat:
+        key = f"parameters.{pname}"
+        if kind == "cases":
+            raise rd.fail(key, values, "a cases design takes its values from [[cases]]; use kind = \"grid\" "
+                                       "to combine cases with a grid")
+        if not isinstance(values, list) or not values:
+            raise rd.fail(key, values, "a grid parameter takes a non-empty list of values, e.g. "
+                                       "[5000.0, 10000.0]")
+        for j, v in enumerate(values):
+            if isinstance(v, (dict, list)):
+                raise rd.fail(f"{key}[{j}]", v, "must be a number, string or boolean")
+            maker.check_single(params[pname], v, f"{key}[{j}]", v)
+        if len(set(map(repr, values))) != len(values):
+            raise rd.fail(key, values, "lists a value twice")
+        grid[pname] = values
+    study.grid = grid
+    case_list = _cases(rd, cases, base_data, study, maker) if cases is not None else []
+    if kind == "cases" and not case_list:
+        raise StudyError(f"{path}: a cases design needs [[cases]]")
+    if kind == "grid" and not grid and not case_list:
+        raise StudyError(f"{path}: [parameters] is missing: the lists of values of the grid")
+    n = math.prod(len(v) for v in grid.values()) * max(1, len(case_list))
+    if n > MAX_RUNS:
+        raise rd.fail("parameters", {k: len(v) for k, v in grid.items()}, f"gives {n} runs, more than "
+                                                                             f"MAX_RUNS = {MAX_RUNS}")
+    runs = []
+    for case in case_list or [(None, {})]:
+        for combo in itertools.product(*grid.values()):
+            values = {**case[1], **dict(zip(grid, combo))}
+            runs.append(maker.make(len(runs), values, case[0], explicit=True))
+    study.runs = runs
+    return study
+
+
+def _cases(rd: _Reader, cases: Any, base_data: dict, study: Study, maker: _RunMaker) -> list:
+    if not isinstance(cases, list) or not cases or not all(isinstance(c, dict) for c in cases):
+        raise rd.fail("cases", cases, "must be one or more [[cases]] tables")
+    out, names = [], []
+    for k, c in enumerate(cases):
+        name = c.get("name", f"case {k}")
+        if not isinstance(name, str) or not name.strip() or scn._control(name):
+            raise rd.fail(f"cases[{k}].name", name, "must be a non-empty string without control characters")
+        if name in names:
+            raise rd.fail(f"cases[{k}].name", name, "is used by more than one case")
+        names.append(name)
+        values = {}
+        for pname, v in flatten({k2: v2 for k2, v2 in c.items() if k2 != "name"}, lambda _: False):
+            key = f"cases[{k}] ('{name}').{pname}"
+            p = param(pname, base_data, lambda problem, key=key, v=v: rd.fail(key, v, problem))
+            if pname in study.grid:
+                raise rd.fail(key, v, "is also a grid parameter")
+            if isinstance(v, list):
+                raise rd.fail(key, v, "a case gives one value per parameter")
+            if p not in study.params:
+                study.params.append(p)
+            values[pname] = v
+        if not values:
+            raise StudyError(f"{rd.file}: cases[{k}] ('{name}'): changes nothing; give parameters, e.g. "
+                             "motors.travel.preset = \"travel_kloss\"")
+        maker.make(-1, values, name, explicit=True, key=f"cases[{k}] ('{name}')")
+        out.append((name, values))
+    study.cases = names
+    # every case names the same columns: a parameter a case does not set keeps the base's value
+    return out
+
+
+def _sampled(study: Study, maker: _RunMaker) -> list[Run]:
+    import numpy as np
+
+    names = list(study.distributions)
+    dists = [study.distributions[n] for n in names]
+    if study.kind == "monte_carlo":
+        rng = np.random.default_rng(study.seed)
+        cols = [d.draw(rng, study.samples) for d in dists]
+        rows = np.column_stack(cols)
+    else:
+        rows = saltelli(dists, study.samples, study.seed)
+    if len(rows) > MAX_RUNS:
+        raise StudyError(f"{study.path}: design.samples = {study.samples} gives {len(rows)} runs, more than "
+                         f"MAX_RUNS = {MAX_RUNS}")
+    return [maker.make(k, {n: float(x) for n, x in zip(names, row)}, None, explicit=False)
+            for k, row in enumerate(rows)]
+
+
+def salib_problem(dists: list[Distribution], names: list[str] | None = None) -> dict:
+    names = names or [f"x{k}" for k in range(len(dists))]
+    entries = [d.salib() for d in dists]
+    return {"num_vars": len(dists), "names": list(names), "dists": [e[0] for e in entries],
+            "bounds": [e[1] for e in entries]}
+
+
+def saltelli(dists: list[Distribution], n: int, seed: int):
+    """SALib's Saltelli extension of a Sobol sequence: N (D + 2) rows (first order and total)."""
+    import warnings
+
+    from SALib.sample import sobol as sobol_sample
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # N not a power of 2: SALib warns; the study README says why
+        return sobol_sample.sample(salib_problem(dists), n, calc_second_order=False, seed=seed)
+
+
+class _RunMaker:
+    """Scenarios of runs from parameter values, as a scenario file with those values is read."""
+
+    def __init__(self, study: Study, rd: _Reader):
+        self.study, self.rd = study, rd
+        self.by_name = {p.name: p for p in study.params}
+
+    def _scenario(self, values: dict, run_id: int) -> Scenario:
+        data = copy.deepcopy(self.study.base_data)
+        presets = [self._param(n) for n in values if self._param(n).key in ("preset", "torque")]
+        for p in presets:  # a preset first: the run's other values of that drive go on top
+            p.set(data, values[p.name])
+        for n, v in values.items():
+            p = self._param(n)
+            if p not in presets:
+                p.set(data, v)
+        data["name"] = f"{self.study.name}-{run_id}" if run_id >= 0 else self.study.name
+        sc = scn.parse(data, Path(str(self.study.base.path)))
+        scn.check_grid(sc.step or DEFAULT_STEP, sc.stop_time, sc.output_interval)
+        return dataclasses.replace(sc, path=self.study.base.path)
+
+    def _param(self, name: str) -> Param:
+        p = self.by_name.get(name)
+        if p is None:
+            p = self.by_name[name] = next(q for q in self.study.params if q.name == name)
+        return p
+
+    def check_single(self, p: Param, value: Any, key: str, shown: Any) -> None:
+        """The base scenario with only this value changed must be valid (a value the user wrote)."""
+        try:
+            self._scenario({p.name: value}, -1)
+        except ScenarioError as exc:
+            raise self.rd.fail(key, shown, self.problem_of(exc)) from None
+
+    def make(self, run_id: int, values: dict, case: str | None, explicit: bool,
+             key: str | None = None) -> Run:
+        try:
+            sc = self._scenario(values, run_id)
+        except ScenarioError as exc:
+            if explicit:
+                if key is None:
+                    key = "the combination " + ", ".join(f"{n} = {_show(v)}" for n, v in values.items())
+                    raise StudyError(f"{self.rd.file}: {key}: {self.problem_of(exc)}") from None
+                raise self.rd.fail(key, values, self.problem_of(exc)) from None
+            return Run(run_id, values, case, None, self.problem_of(exc))
+        return Run(run_id, values, case, sc)
+
+    def problem_of(self, exc: ScenarioError) -> str:
+        """A scenario error without the base scenario's file in front: '<key> = <value>: <problem>'
+        (the key as in a scenario file)."""
+        text, label = str(exc), f"{self.study.base.path}: "
+        return text[len(label):] if text.startswith(label) else text

@@ -1,0 +1,224 @@
+"""Running a study on Dask: ``sweep(study)`` (``railcart.sweep``, ``railcart sweep STUDY``).
+
+The driver (this process) reads the study, builds the FMUs if needed (only here), sends them to
+the workers as a plugin, submits one task per run not yet recorded and writes each result into
+the study's Parquet dataset as it arrives (``store``). A run that fails is a row with its status
+and message; a run lost with its worker is run again by Dask elsewhere (one that kills workers
+three times is recorded as failed); Ctrl-C, a killed scheduler or a killed driver leave every
+recorded row in place and the same call resumes with the runs not recorded.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from railcart.cosim.fmus import ensure
+from railcart.cosim.report import FIGURES
+from railcart.cosim.scenario import output_file
+
+from . import spec
+from .spec import Study, StudyError
+
+DEFAULT_OUTPUT = Path("out") / "studies"
+
+
+def load_study(study: str | Path | dict | Study) -> Study:
+    """A Study from a Study, a study file (path or shipped name) or a dict in the file's format."""
+    if isinstance(study, Study):
+        return study
+    if isinstance(study, dict):
+        return spec.parse(study, Path(f"<study {study.get('name', 'dict')}>"))
+    return spec.load(study)
+
+
+def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None, scheduler: Any = None,
+          workers: int | None = None, fresh: bool = False, fmu_dir: str | Path | None = None,
+          progress: bool | None = None, plots: bool = True, log=print):
+    """Run a study; returns its table (pandas DataFrame, one row per run, sorted by run).
+
+    study: a study file or a shipped study's name (examples/studies/), a dict in the file's
+    format, or a ``spec.Study``. output: the study's folder (default out/studies/<name>): the
+    Parquet dataset ``runs.parquet``, ``summary.txt``, ``summary.json`` and the PNG plots.
+    scheduler: None starts a LocalCluster of ``workers`` processes (default one per core) for
+    this call; else the address of a running scheduler (``tcp://host:8786``), a
+    ``distributed.Client`` or a cluster object. Runs already recorded in output are not run
+    again; fresh=True discards them first. progress: None shows a bar when stderr is a terminal.
+
+    The DataFrame's ``attrs``: folder, ran (runs done by this call), recorded_before, files,
+    summary (the JSON summary), instances (per worker: instances opened and resets).
+    """
+    import pandas as pd  # noqa: F401 - the return type; fail early when it is missing
+
+    st = load_study(study)
+    folder = Path(output) if output is not None else output_file(DEFAULT_OUTPUT, st.name, "")
+    from .store import Store
+
+    store = Store(folder, st, fresh=fresh, log=log)
+    before = len(store.done)
+    todo = [r for r in st.runs if r.id not in store.done]
+    log(f"study {st.name}: {len(st.runs)} runs ({describe_design(st)}), base scenario "
+        f"{st.base.path.name if st.base.path else st.base.name}; "
+        + (f"{before} recorded in {store.data}, {len(todo)} to run" if before else f"writing into {folder}"))
+    started = time.perf_counter()
+    ran, instances = 0, {}
+    for r in [r for r in todo if r.scenario is None]:  # sampled values no scenario accepts
+        store.add(row_of(r, {"status": "invalid", "message": r.problem, "wall_time": 0.0, "worker": ""}))
+        ran += 1
+    todo = [r for r in todo if r.scenario is not None]
+    if todo:
+        from . import worker
+
+        paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
+        sha, data = worker.payload(paths)
+        with _client(scheduler, workers, log) as client:
+            n, lost, instances = _run(client, st, todo, store, sha, data, progress, log)
+            ran += n
+        if lost:
+            store.flush()
+            raise StudyError(
+                f"{lost} run(s) did not finish (their worker or the scheduler was lost); "
+                f"{len(store.done)} of {len(st.runs)} runs are recorded in {store.data}: run the same "
+                "command again to run the others")
+    store.flush()
+    complete = len(store.done) == len(st.runs)
+    if complete:
+        store.compact()
+    df = store.read()
+    from . import analysis
+
+    summary = analysis.summary(st, df, instances)
+    files = analysis.write(summary, folder)
+    if plots and len(df):
+        from . import plots as study_plots
+
+        files += study_plots.make(st, df, folder, summary)
+    wall = time.perf_counter() - started
+    for line in analysis.lines(summary):
+        log(f"  {line}")
+    log(f"  {ran} run(s) in {wall:.1f} s by this call" + ("" if complete else
+        f"; {len(st.runs) - len(store.done)} not recorded yet: the same command resumes"))
+    log("  files: " + ", ".join(str(f) for f in [store.data, *files]))
+    df.attrs.update(folder=str(folder), ran=ran, recorded_before=before, files=[str(f) for f in files],
+                    summary=summary, instances=instances)
+    return df
+
+
+def describe_design(st: Study) -> str:
+    if st.kind in ("grid", "cases"):
+        axes = [f"{len(st.cases)} cases"] if st.cases else []
+        axes += [f"{n} ({len(v)})" for n, v in st.grid.items()]
+        return ("grid over " if st.grid else "") + " x ".join(axes)
+    what = "Monte Carlo" if st.kind == "monte_carlo" else "Sobol/Saltelli"
+    return f"{what}, {st.samples} samples, seed {st.seed}, over {', '.join(st.distributions)}"
+
+
+def row_of(r: spec.Run, result: dict) -> dict:
+    base = {"run": r.id, "case": r.case, **r.values, "t_end": math.nan, **dict.fromkeys(FIGURES, math.nan)}
+    return {**base, **result, "run": r.id}
+
+
+@contextmanager
+def _client(scheduler, workers: int | None, log):
+    from distributed import Client, LocalCluster
+
+    if scheduler is None:
+        n = int(workers or os.cpu_count() or 1)
+        t0 = time.perf_counter()
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        client = Client(cluster)
+        log(f"  LocalCluster of {n} worker process(es) started in {time.perf_counter() - t0:.1f} s")
+        try:
+            yield client
+        finally:
+            client.close()
+            cluster.close()
+        return
+    if isinstance(scheduler, Client):
+        yield scheduler
+        return
+    address = getattr(scheduler, "scheduler_address", scheduler)
+    client = Client(address, timeout="30s")
+    n = len(client.scheduler_info().get("workers", {}))
+    log(f"  scheduler {address}: {n} worker(s)")
+    try:
+        yield client
+    finally:
+        client.close()
+
+
+def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, progress, log):
+    """Submit the runs, record each result as it arrives; (runs recorded, runs lost, pool stats)."""
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
+
+    from . import worker
+
+    client.register_plugin(worker.FMUPlugin(sha, data), name=worker.plugin_name(sha))
+    fp = st.fingerprint()[:12]
+    futures = {client.submit(worker.run_one, sha, r.id, r.scenario, key=f"railcart-{st.name}-{fp}-run-{r.id}",
+                             pure=False): r for r in todo}
+    failed = store.failed  # rows recorded with a status other than ok (also before this call)
+    bar = _bar(progress, st, len(store.done), failed)
+    recorded = lost = 0
+    try:
+        for fut in as_completed(list(futures)):
+            r = futures.pop(fut)
+            row = None
+            if fut.status == "finished":
+                row = fut.result()
+            elif fut.status == "error":
+                exc = fut.exception()
+                if isinstance(exc, worker.NotRecorded):
+                    log(f"  note: run {r.id}: {exc}")
+                    lost += 1
+                elif isinstance(exc, KilledWorker):
+                    row = {"status": "failed", "message": f"the run's worker died each time it ran it: {exc}"}
+                else:
+                    row = {"status": "failed", "message": f"{type(exc).__name__}: {exc}"}
+            else:  # cancelled: the scheduler is gone
+                lost += 1
+            fut.release()
+            if row is None:
+                continue
+            store.add(row_of(r, row))
+            recorded += 1
+            failed = store.failed
+            if bar is not None:
+                bar.set_postfix_str(f"{failed} failed", refresh=False)
+                bar.update(1)
+    except KeyboardInterrupt:
+        store.flush()
+        client.cancel(list(futures))
+        log(f"\n  interrupted: {len(store.done)} of {len(st.runs)} runs recorded in {store.data}; "
+            "the same command resumes")
+        raise
+    finally:
+        store.flush()
+        if bar is not None:
+            bar.close()
+    stats = {}
+    if not lost:
+        try:
+            stats = {addr: s.get(sha[:12], {}) for addr, s in client.run(worker.pool_stats).items()}
+        except Exception:  # noqa: BLE001 - only a report
+            stats = {}
+    return recorded, lost, stats
+
+
+def _bar(progress, st: Study, done: int, failed: int):
+    if progress is False:
+        return None
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(st.runs), initial=done, desc=st.name, unit="run", disable=None if progress is None
+               else False, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n}/{total} runs, {postfix} "
+                                      "[{elapsed}<{remaining}]")
+    bar.set_postfix_str(f"{failed} failed", refresh=False)
+    return bar
