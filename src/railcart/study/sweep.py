@@ -124,14 +124,31 @@ def row_of(r: spec.Run, result: dict) -> dict:
 
 
 @contextmanager
+def _sigint_ignored():
+    """SIGINT ignored meanwhile (in the main thread): processes started then ignore it too."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextmanager
 def _client(scheduler, workers: int | None, log):
     from distributed import Client, LocalCluster
 
     if scheduler is None:
         n = int(workers or os.cpu_count() or 1)
         t0 = time.perf_counter()
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+        with _sigint_ignored():  # the workers inherit it: Ctrl-C stops the driver, which closes them
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
         client = Client(cluster)
         log(f"  LocalCluster of {n} worker process(es) started in {time.perf_counter() - t0:.1f} s")
         try:
