@@ -72,13 +72,18 @@ def summary(st: Study, df, instances: dict | None = None) -> dict:
                 q = col.quantile([0.05, 0.5, 0.95])
                 entry["quantiles"] = {"5%": _num(q[0.05]), "50%": _num(q[0.5]), "95%": _num(q[0.95])}
             elif axes:
-                means = {a: ok.groupby(a, sort=False)[f].mean() for a in axes}
-                entry["effects"] = {a: {str(_plain(k)): _num(v) for k, v in m.items()}
-                                    for a, m in means.items()}
+                entry["effects"] = {a: _effect(st, ok, a, f) for a in axes}
         out["figures"][f] = entry
     if st.kind == "sobol":
         out["sobol"] = sobol(st, df)
     return out
+
+
+def _effect(st: Study, ok, axis: str, f: str) -> dict:
+    """The mean of figure f over the other parameters, for each value of axis (in the design's order)."""
+    means = ok.groupby(axis, sort=False)[f].mean()
+    order = st.cases if axis == "case" else st.grid.get(axis, list(means.index))
+    return {str(_plain(k)): _num(means[k]) for k in order if k in means.index}
 
 
 def sobol(st: Study, df) -> dict:

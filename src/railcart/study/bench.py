@@ -1,0 +1,91 @@
+"""The speed-up of a study over Dask workers, for the benchmarks (``railcart bench``).
+
+``speedup()`` runs the same study of ``runs`` runs (a grid over the payload mass on a shipped
+scenario) on a fresh LocalCluster of each number of workers and measures the study's wall time
+from the first submit to the last row written (the cluster's start is measured apart). Measured,
+not asserted: on a machine shared with other processes the ratio says more than the seconds.
+"""
+
+from __future__ import annotations
+
+import logging
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+@dataclass
+class SpeedUp:
+    """Wall times (s) of one study by number of workers, and what follows."""
+
+    runs: int
+    scenario: str
+    stop_time: float  # s simulated per run
+    wall: dict[int, float] = field(default_factory=dict)  # the study, cluster start excluded
+    start: dict[int, float] = field(default_factory=dict)  # starting the LocalCluster
+    per_run: dict[int, float] = field(default_factory=dict)  # mean wall time of a run on its worker
+    cpu_per_run: dict[int, float] = field(default_factory=dict)  # mean CPU time of a run (its worker)
+
+    @property
+    def speedup(self) -> dict[int, float]:
+        """wall(fewest workers) / wall(n) for each n (the fewest: 1 when measured)."""
+        base = self.wall[min(self.wall)]
+        return {n: base / w for n, w in self.wall.items()}
+
+    def lines(self) -> list[str]:
+        out = [f"study of {self.runs} runs ({self.scenario}, {self.stop_time:g} s each) on a LocalCluster:"]
+        for n in sorted(self.wall):
+            rt = self.runs * self.stop_time / self.wall[n]
+            out.append(f"  {n} worker(s): {self.wall[n]:.2f} s ({rt:.0f} x real time), speed-up "
+                       f"{self.speedup[n]:.2f}; a run {self.per_run[n]:.3f} s wall, "
+                       f"{self.cpu_per_run[n]:.3f} s CPU; cluster start {self.start[n]:.1f} s")
+        return out
+
+
+def speedup(runs: int = 16, workers: tuple[int, ...] = (1, 2), scenario: str = "paper_start_lifting",
+            stop_time: float = 10.0, fmu_dir: str | Path | None = None, log=print) -> SpeedUp:
+    """Wall time of one study of ``runs`` runs (grid over m2 from 2 to 20 t on ``scenario``, cut
+    to ``stop_time`` s) on a LocalCluster of each number of ``workers``; returns a SpeedUp
+    (``.speedup[n]`` = wall(1) / wall(n)). fmu_dir: the FMUs (default build/, built if missing)."""
+    from distributed import Client, LocalCluster
+
+    from railcart.cosim.fmus import ensure
+
+    from .sweep import _sigint_ignored, sweep
+
+    paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
+    folder = paths["RailCart"].parent
+    masses = [2000.0 + k * 18000.0 / max(1, runs - 1) for k in range(runs)]
+    study = {"name": "speedup", "scenario": scenario, "base": {"simulation": {"stop_time": float(stop_time)}},
+             "parameters": {"cart": {"m2": masses}}}
+    result = SpeedUp(runs, scenario, float(stop_time))
+    for n in workers:
+        t0 = time.perf_counter()
+        with _sigint_ignored():
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
+        try:
+            with Client(cluster) as client:
+                client.wait_for_workers(n)
+                result.start[n] = time.perf_counter() - t0
+                with tempfile.TemporaryDirectory(prefix="railcart-speedup-") as out:
+                    t1 = time.perf_counter()
+                    df = sweep(study, output=out, scheduler=client, fmu_dir=folder, progress=False,
+                               plots=False, log=lambda *a: None)
+                    result.wall[n] = time.perf_counter() - t1
+        finally:
+            cluster.close()
+        ok = df[df["status"] == "ok"]
+        if len(ok) != runs:
+            raise RuntimeError(f"speed-up study on {n} worker(s): {runs - len(ok)} run(s) failed: "
+                               + "; ".join(df.loc[df["status"] != "ok", "message"].head(3)))
+        result.per_run[n] = float(ok["wall_time"].mean())
+        result.cpu_per_run[n] = float(ok["cpu_time"].mean())
+        log(f"  {n} worker(s): {result.wall[n]:.2f} s")
+    return result
+
+
+if __name__ == "__main__":  # python -m railcart.study.bench
+    for line in speedup().lines():
+        print(line)
