@@ -172,9 +172,8 @@ def test_rhs_events_and_modes_equal_the_python_cart(small_angle):
 
 def _run(stepper, cart, t_end, h, u_of, q0=None):
     """Outputs per step, inputs u_of(t, y) sampled at the start of each step."""
-    st = CartState(0.0, cart.state_of(np.zeros(6) if q0 is None else q0, np.zeros(6)), [1, 1, 1],
-                   min(h, 1e-3))
-    st.modes, st.y = cart.resolve_modes(st.y, u_of(0.0, st.y), st.modes)
+    at_rest = cart.state_of(np.zeros(6), np.zeros(6))
+    st = CartState.start(cart, q0, None, u_of(0.0, at_rest), h_next=min(h, 1e-3))
     E0 = sum(cart.energy(st.y))
     rows, transitions = [cart.outputs(st.y, u_of(0.0, st.y), st.modes, E0)], []
     for i in range(int(round(t_end / h))):
@@ -248,8 +247,7 @@ def test_events_located_to_1e_12_s():
     cart = Cart(dict(D, W=0.0))  # only the brake has events
     cs = compiled.CompiledStepper(cart)
     u = Inputs(M1st=3000.0)
-    st = CartState(0.0, cart.state_of(np.zeros(6), [2.0, 2.0, 2.0, 0.5, 0, 0]), [1, 1, 1], 1e-3)
-    st.modes, st.y = cart.resolve_modes(st.y, u, st.modes)
+    st = CartState.start(cart, None, [2.0, 2.0, 2.0, 0.5, 0, 0], u, h_next=1e-3)
     for _ in range(100):
         res = cs.step(st, 0.05, u)
         assert res.status == "ok"
@@ -316,9 +314,7 @@ def test_rope_limit_is_a_discard_and_leaves_the_state_unchanged():
     cs = compiled.CompiledStepper(cart)
     ref_stepper = Stepper(cart, "radau")
     u = Inputs(M2=1.5 * M_HOLD)
-    sts = [CartState(0.0, cart.state_of(np.zeros(6), np.zeros(6)), [1, 1, 1], 1e-3) for _ in range(2)]
-    for st in sts:
-        st.modes, st.y = cart.resolve_modes(st.y, u, st.modes)
+    sts = [CartState.start(cart, inputs=u, h_next=1e-3) for _ in range(2)]
     results = []
     for stepper, st in zip((cs, ref_stepper), sts):
         n = 0
@@ -343,8 +339,7 @@ def test_slack_rope_is_a_discard():
     u = Inputs(M1=3e4, M2=M_HOLD, M2st=1e6)
     outcome = []
     for stepper in (compiled.CompiledStepper(cart), Stepper(cart, "radau")):
-        st = CartState(0.0, cart.state_of([0, 0, 0, 0, 0, 1.4], np.zeros(6)), [1, 1, 1], 1e-3)
-        st.modes, st.y = cart.resolve_modes(st.y, u, st.modes)
+        st = CartState.start(cart, [0, 0, 0, 0, 0, 1.4], None, u, h_next=1e-3)
         n = 0
         while n < 200:
             res = stepper.step(st, 0.01, u)
@@ -359,8 +354,7 @@ def test_slack_rope_is_a_discard():
 def test_state_restored_continues_bit_identically():
     cart = Cart(D)
     cs = compiled.CompiledStepper(cart)
-    st = CartState(0.0, cart.state_of(np.zeros(6), np.zeros(6)), [1, 1, 1], 1e-3)
-    st.modes, st.y = cart.resolve_modes(st.y, _lifting(0, st.y), st.modes)
+    st = CartState.start(cart, inputs=_lifting(0, cart.state_of(np.zeros(6), np.zeros(6))), h_next=1e-3)
     cs.load_state(st, E0=sum(cart.energy(st.y)))
 
     def advance(n):

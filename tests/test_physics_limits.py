@@ -44,9 +44,7 @@ def _stepper(cart: Cart, solver: str, rtol: float = 1e-6):
 
 
 def _start(cart: Cart, q0, dq0, u: Inputs) -> CartState:
-    st = CartState(0.0, cart.state_of(q0, dq0), [1, 1, 1], 1e-4)
-    st.modes, st.y = cart.resolve_modes(st.y, u, st.modes)
-    return st
+    return CartState.start(cart, q0, dq0, u)
 
 
 # ---- parameter ranges ------------------------------------------------------------------

@@ -106,9 +106,7 @@ class RailCart(Slave):
             return problems
         tol = self.tolerance if self.tolerance is not None else float(self["default_tolerance"])
         self.cart = Cart(values, small_angle=bool(self["small_angle"]))
-        y0 = self.cart.state_of(q0, dq0)
-        state = CartState(self.start_time, y0, [1, 1, 1], 1e-4)
-        state.modes, state.y = self.cart.resolve_modes(y0, self.inputs(), state.modes)
+        state = CartState.start(self.cart, q0, dq0, self.inputs(), t=self.start_time)
         self.E0 = sum(self.cart.energy(state.y))
         self._drop_native()
         self.fast = self.stepper = self.state = None

@@ -29,6 +29,7 @@ from .cart import (
     STUCK,
     V_REST,
     Cart,
+    Inputs,
     ModelError,
     time_resolution,
 )
@@ -75,6 +76,16 @@ class CartState:
     def to_dict(self) -> dict:
         return {"t": self.t, "y": [float(x) for x in self.y], "modes": list(self.modes),
                 "h_next": self.h_next}
+
+    @classmethod
+    def start(cls, cart: Cart, q0=None, dq0=None, inputs: Inputs | None = None, t: float = 0.0,
+              h_next: float = 1e-4) -> CartState:
+        """The state at t with coordinates q0 and velocities dq0 (zeros if None; rad, m, rad/s,
+        m/s), zero energy accounts, and the friction modes resolved for inputs (held elements
+        stick, the others slide); h_next (s) is the first step-size guess."""
+        y = cart.state_of(np.zeros(6) if q0 is None else q0, np.zeros(6) if dq0 is None else dq0)
+        modes, y = cart.resolve_modes(y, inputs or Inputs(0.0, 0.0, 0.0, 0.0), [1, 1, 1])
+        return cls(float(t), y, modes, h_next)
 
     @classmethod
     def from_dict(cls, d: dict) -> CartState:
