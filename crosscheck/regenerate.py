@@ -11,7 +11,7 @@ Input files of the FMU cases, from INPUTS below and the case's StepSize (<case>_
   Every switch is a short ramp inside one communication step, so that every importer reads
   the same value at every communication point (switch_rows; crosscheck/README.md).
 
-Host files, from code (railcart.fmi.ssp) and RailCartSystem/RailCartSystem.toml:
+Host files, from code (railcart.fmi.ssp, host_files.py) and RailCartSystem/RailCartSystem.toml:
   RailCartSystem/OspSystemStructure.xml   the cart system for libcosim, FMUs from ../../build/
   RailCartSystem/libcosim_scenario.json   the scenario's schedule as libcosim events
   RailCartSystem/ecos_scenario.xml        the same for ecos (--scenarioConfig)
@@ -134,11 +134,13 @@ def host_files(fmu_dir: Path) -> dict[Path, bytes]:
 
     The OSP file refers to the FMUs of build/ relative to its own folder (../../build/),
     wherever fmu_dir is."""
+    import host_files
+
     import railcart.cosim as cosim
     from railcart.fmi import ssp
 
     sc = cosim.load(SCENARIO)
-    initial, actions = ssp.schedule_actions(sc)
+    initial, actions = host_files.schedule_actions(sc)
     if initial != ssp.OPERATING_STATE:
         raise ValueError(f"{SCENARIO}: the entries at t = 0 give {initial}; the shipped system structures "
                          f"start in ssp.OPERATING_STATE = {ssp.OPERATING_STATE}")
@@ -160,10 +162,10 @@ def host_files(fmu_dir: Path) -> dict[Path, bytes]:
     return {
         **inputs,
         osp_path: system.osp(rel),
-        SYSTEM / "libcosim_scenario.json": ssp.libcosim_scenario(
+        SYSTEM / "libcosim_scenario.json": host_files.libcosim_scenario(
             actions, end=1e6, description=f"schedule of {SCENARIO.name} (crosscheck/regenerate.py)").encode(),
-        SYSTEM / "ecos_scenario.xml": ssp.ecos_scenario(actions, name=sc.name),
-        SYSTEM / "ecos_csv.xml": ssp.ecos_csv_config(columns, EVERY),
+        SYSTEM / "ecos_scenario.xml": host_files.ecos_scenario(actions, name=sc.name),
+        SYSTEM / "ecos_csv.xml": host_files.ecos_csv_config(columns, EVERY),
         SYSTEM / "RailCartSystem_ref.opt": opt.encode(),
     }
 

@@ -20,7 +20,7 @@ converts its CSV (``iterations, time, <instance>::<variable>[REAL], ...``, value
 For one FMU the script writes, in the work folder (``--work``, default a temporary one),
 an unpacked SSP with that FMU and a parameter set "defaults" (the ``--set`` values and
 the inputs at the start time, set in initialization mode) and an ecos scenario with the
-input file's values at each communication point (``railcart.fmi.ssp.input_actions``):
+input file's values at each communication point (``host_files.input_actions``):
 ecos applies neither parameters nor inputs of a bare FMU otherwise.
 
 ecos runs while ``time + step <= stopTime`` with the time summed step by step, so a stop
@@ -116,15 +116,16 @@ def simulate(ssp: Path, work: Path, step: float, stop: float, parameter_set: str
 
 
 def system(args) -> None:
-    from railcart.fmi import ssp as ssp_mod
+    import host_files
+
 
     ssp = Path(args.path).resolve()
     work = Path(args.work or tempfile.mkdtemp(prefix="railcart_ecos_")).resolve()
     work.mkdir(parents=True, exist_ok=True)
     csv_config = Path(args.csv_config).resolve() if args.csv_config else None
-    if csv_config is None:  # every number of every component (no Strings: see ssp.ecos_csv_config)
+    if csv_config is None:  # every number of every component (no Strings: see host_files.ecos_csv_config)
         csv_config = work / "csv_config.xml"
-        csv_config.write_bytes(ssp_mod.ecos_csv_config(_numeric_variables(ssp), args.every))
+        csv_config.write_bytes(host_files.ecos_csv_config(_numeric_variables(ssp), args.every))
     out = simulate(ssp, work, args.step, args.stop_time, args.parameter_set,
                    Path(args.scenario).resolve() if args.scenario else None, csv_config)
     cols, rows = read_ecos_csv(out, prefix=True)
@@ -159,6 +160,7 @@ def _numeric_variables(ssp: Path) -> dict[str, list[str]]:
 
 
 def fmu(args) -> None:
+    import host_files
     from fmpy import read_model_description
     from fmpy.util import read_ref_opt_file
 
@@ -175,7 +177,7 @@ def fmu(args) -> None:
     instance = args.instance
     initial, actions = ({}, [])
     if args.input:
-        initial, actions = ssp_mod.input_actions(path, args.input, start, stop, step, instance)
+        initial, actions = host_files.input_actions(path, args.input, start, stop, step, instance)
     for item in args.set or []:
         name, _, text = item.partition("=")
         initial[name] = ssp_mod.parse_value(text)
@@ -186,11 +188,11 @@ def fmu(args) -> None:
     scenario = None
     if actions:
         scenario = work / "scenario.xml"
-        scenario.write_bytes(ssp_mod.ecos_scenario(actions, name=f"{md.modelName} inputs"))
+        scenario.write_bytes(host_files.ecos_scenario(actions, name=f"{md.modelName} inputs"))
     numbers = [v.name for v in md.modelVariables if v.type in ("Real", "Integer", "Boolean")
                and v.causality in ("input", "output")]
     csv_config = work / "csv_config.xml"
-    csv_config.write_bytes(ssp_mod.ecos_csv_config({instance: numbers}))
+    csv_config.write_bytes(host_files.ecos_csv_config({instance: numbers}))
     out = simulate(folder, work, step, stop, ssp_mod.PARAMETER_SET if initial else None, scenario, csv_config)
     cols, rows = read_ecos_csv(out, prefix=False)
     write_csv(Path(args.output), cols, rows)

@@ -184,6 +184,7 @@ def _initial(execution, slave, vr, typ, value, types) -> None:
 
 
 def fmu(args) -> None:
+    import host_files
     from fmpy import read_model_description
     from fmpy.util import read_ref_opt_file
 
@@ -206,7 +207,7 @@ def fmu(args) -> None:
     tmap = {"Real": types.REAL, "Integer": types.INTEGER, "Boolean": types.BOOLEAN, "String": types.STRING}
     initial, actions = ({}, [])
     if args.input:
-        initial, actions = ssp.input_actions(args.path, args.input, start, stop, step, args.instance)
+        initial, actions = host_files.input_actions(args.path, args.input, start, stop, step, args.instance)
     for item in args.set or []:
         name, _, text = item.partition("=")
         initial[name] = ssp.parse_value(text)
@@ -221,7 +222,7 @@ def fmu(args) -> None:
     pending = list(reversed(actions))
 
     def before_step(k: int) -> None:
-        t = start + k * step  # the communication point, as ssp.input_actions computes it
+        t = start + k * step  # the communication point, as host_files.input_actions computes it
         while pending and pending[-1].time <= t + 1e-9 * step:
             a = pending.pop()
             if not setters[a.type](slave, [by_name[a.variable].valueReference], [a.value]):

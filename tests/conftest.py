@@ -5,6 +5,7 @@ import importlib.util
 import os
 import stat
 import subprocess
+import sys
 from ctypes import byref
 from pathlib import Path
 
@@ -26,6 +27,9 @@ from railcart.fmi import builder
 from railcart.runtime.status import DISCARD, ERROR, FATAL, OK, WARNING  # noqa: F401 (for the tests)
 
 HERE = Path(__file__).resolve().parent
+CROSSCHECK = HERE.parent / "crosscheck"
+if str(CROSSCHECK) not in sys.path:  # the host scripts' modules (host_files), as the scripts see them
+    sys.path.insert(0, str(CROSSCHECK))
 CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"}  # what a native host may see: nothing of ours
 
 

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+import host_files  # crosscheck/host_files.py (conftest puts crosscheck/ on sys.path)
 import numpy as np
 import pytest
 from conftest import ecos_binary, require_module
@@ -215,7 +216,7 @@ def python_host_job(layout: Path, fmu_dir: Path, out: Path) -> Path:
                       "stop": opt["StopTime"], "step": opt["StepSize"], "reltol": opt["RelTol"],
                       "columns": case_columns(case)})
     archive = layout / "build" / ssp.ARCHIVE
-    params = [(p.name, p.type, p.value) for p in ssp.fmpy_parameter_set(archive).parameters]
+    params = [(p.name, p.type, p.value) for p in host_files.fmpy_parameter_set(archive).parameters]
     job = {"out": str(out), "cases": cases,
            "ssp": {"path": str(archive), "stop": FMPY_SSP_STOP, "step": ssp.STEP, "parameters": params}}
     (out / "job.json").write_text(json.dumps(job, indent=1))

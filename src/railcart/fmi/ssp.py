@@ -44,14 +44,15 @@ every host sets the same values.
 Prefixes are fixed (ssd:, ssc:, ssv:, osp:, oms:): ecos, libcosim and OMSimulator (pugixml)
 match element names literally.
 
-``osp_system_structure`` writes the same system as an ``OspSystemStructure.xml`` for
-libcosim (shipped as crosscheck/RailCartSystem/OspSystemStructure.xml).
+``System.osp`` writes the same system as an ``OspSystemStructure.xml`` for libcosim (shipped as
+crosscheck/RailCartSystem/OspSystemStructure.xml). What the other hosts need beyond the system
+(schedules as time events, their scenario and CSV files) is host translation, in
+crosscheck/host_files.py beside the host scripts.
 """
 
 from __future__ import annotations
 
 import io
-import json
 import zipfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -210,7 +211,7 @@ class System:
                             {"type": "com.opensimulationplatform"})
         alg = ET.SubElement(ann, _q("osp", "Algorithm"))
         ET.SubElement(alg, _q("osp", "FixedStepAlgorithm"), {"baseStepSize": repr(self.step)})
-        return _pretty(root)
+        return pretty_xml(root)
 
     def _oms_annotation(self, system: ET.Element) -> None:
         """OMSimulator's system annotation: a weakly coupled system (FMI co-simulation) with its
@@ -238,7 +239,7 @@ class System:
             ET.SubElement(p, _q("ssv", v.type), attrs)
         if used_units:
             self._units(ET.SubElement(root, _q("ssv", "Units")), used_units)
-        return _pretty(root)
+        return pretty_xml(root)
 
     def _units(self, parent: ET.Element, names: Iterable[str]) -> None:
         for name in sorted(names):
@@ -271,7 +272,7 @@ class System:
                 vc = ET.SubElement(conns, "VariableConnection")
                 ET.SubElement(vc, "Variable", {"simulator": se, "name": sc})
                 ET.SubElement(vc, "Variable", {"simulator": ee, "name": ec})
-        return _pretty(root)
+        return pretty_xml(root)
 
 
 # ---- the cart system ---------------------------------------------------------------------
@@ -416,183 +417,6 @@ def add_to_build(fmus: list[Path], dest: Path, log=print) -> list[Path]:
     return fmus
 
 
-def osp_system_structure(path: str | Path, fmu_dir: str | Path) -> Path:
-    """Write the cart system as OspSystemStructure.xml at path, FMU sources relative to it."""
-    import os
-
-    path, fmu_dir = Path(path), Path(fmu_dir)
-    fmus = {m: fmu_dir / f"{m}.fmu" for m in MODELS}
-    system = cart_system(fmus)
-    rel = {p.name: Path(os.path.relpath(fmus[p.model].resolve(), path.parent.resolve())).as_posix()
-           for p in PARTS}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(system.osp(rel))
-    return path
-
-
-# ---- fmpy's SSP runner ---------------------------------------------------------------------
-def fmpy_parameter_set(ssp: str | Path):
-    """The archive's parameter bindings as one ``fmpy.ssp.ssd.ParameterSet`` for
-    ``fmpy.ssp.simulation.simulate_ssp(..., parameter_set=...)``.
-
-    simulate_ssp does not apply the SSD's own bindings; it applies a parameter set whose
-    names are ``<component>.<variable>``. Strings are left out (its set_value raises
-    for them) and so are Booleans (it sets every literal, "false" included, as True):
-    those keep the FMU's default. In the cart system that is ``small_angle`` of the cart
-    (default false); its parameter sets hold no String (``unused_parameters``).
-    """
-    from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
-
-    ssd = read_ssd(str(ssp))
-    out = ParameterSet(name=PARAMETER_SET)
-    for comp in find_components(ssd.system):
-        for binding in comp.parameterBindings:
-            for pset in binding.parameterValues:
-                for p in pset.parameters:
-                    if p.type in ("Real", "Integer"):
-                        out.parameters.append(Parameter(name=f"{comp.name}.{p.name}", type=p.type,
-                                                        value=p.value, unit=p.unit))
-    return out
-
-
-# ---- schedules for hosts with time events ---------------------------------------------------
-#: scenario setting -> (component, variable, type)
-SCHEDULE_TARGETS = {
-    "travel": ("travel", "direction", "Integer"),
-    "hoist": ("hoist", "direction", "Integer"),
-    "travel_brake": ("cart", "M1st", "Real"),
-    "hoist_brake": ("cart", "M2st", "Real"),
-}
-
-
-@dataclass(frozen=True)
-class Action:
-    """Set component.variable to value at time t (s)."""
-
-    time: float
-    component: str
-    variable: str
-    type: str
-    value: float | int
-
-
-def schedule_actions(scenario) -> tuple[dict[str, dict[str, float | int]], list[Action]]:
-    """A master scenario's schedule (``railcart.cosim.Scenario``) as host actions.
-
-    Returns (initial values by component: the entries at t = 0 on top of OPERATING_STATE,
-    actions for t > 0). Only time entries (``at = ...``) translate: the hosts' schedules
-    have no conditions.
-    """
-    initial = {k: dict(v) for k, v in OPERATING_STATE.items()}
-    # before any entry the master has motors off and brakes released
-    initial["travel"]["direction"] = 0
-    initial["hoist"]["direction"] = 0
-    actions = []
-    for e in sorted(scenario.schedule, key=lambda e: (e.at is None, e.at or 0.0)):
-        if e.at is None or e.after is not None:
-            raise ValueError(f"schedule entry {e.name!r} ({e.trigger()}): only time entries without "
-                             "'after' translate to a host schedule")
-        for key, (comp, var, typ) in SCHEDULE_TARGETS.items():
-            value = getattr(e.action, key)
-            if value is None:
-                continue
-            value = int(value) if typ == "Integer" else float(value)
-            if e.at == 0.0:
-                initial[comp][var] = value
-            else:
-                actions.append(Action(float(e.at), comp, var, typ, value))
-    return initial, actions
-
-
-def input_actions(fmu: str | Path, input_csv: str | Path, start: float, stop: float, step: float,
-                  component: str = "instance") -> tuple[dict[str, float | int], list[Action]]:
-    """An FMI cross-check input file as fmpy's ``simulate_fmu`` applies it, for hosts that take
-    time events instead of an input file.
-
-    Returns (the values fmpy sets in initialization mode: interpolated at the start time,
-    before a discontinuity there; actions at the communication points t_k = start + k step,
-    k = 0 .. n-1: the values interpolated at t_k, after a discontinuity at t_k, each held
-    over the step). An action is emitted only where a value changes.
-    """
-    import numpy as np
-    from fmpy import read_model_description
-    from fmpy.simulation import Input
-    from fmpy.util import read_csv
-
-    md = read_model_description(str(fmu))
-    by_name = {v.name: v for v in md.modelVariables}
-    signals = read_csv(str(input_csv))
-    t_in = signals[signals.dtype.names[0]]
-    initial: dict[str, float | int] = {}
-    actions: list[Action] = []
-    n = int(round((stop - start) / step))
-    for name in signals.dtype.names[1:]:
-        var = by_name.get(name)
-        if var is None or var.causality != "input":
-            continue
-        continuous = var.type == "Real" and var.variability == "continuous"
-        table = np.asarray(signals[name], float).reshape(1, -1)
-
-        def at(t: float, after: bool, var=var, continuous=continuous, table=table):
-            x, _ = Input.interpolate(time=t, t=t_in, table=table, discrete=not continuous, after_event=after)
-            x = float(np.asarray(x).ravel()[0])
-            return int(round(x)) if var.type in ("Integer", "Enumeration") else x
-
-        last = initial[name] = at(start, False)
-        for k in range(n):
-            t = start + k * step
-            value = at(t, True)
-            if value != last:
-                actions.append(Action(t, component, name, "Integer" if isinstance(value, int) else "Real",
-                                      value))
-                last = value
-    actions.sort(key=lambda a: a.time)
-    return initial, actions
-
-
-def ecos_csv_config(columns: Mapping[str, Iterable[str]], decimation: int = 1) -> bytes:
-    """An ecos CSV configuration (``--csvConfig``): the variables to log per component, every
-    ``decimation``-th step. Without it ecos logs every variable, Strings too, unquoted: a
-    String with commas (the motors' ``table``) shifts the columns after it."""
-    ns_uri = "http://github.com/Ecos-platform/libecos/resources/schema/CsvConfig"
-    ET.register_namespace("ecos", ns_uri)
-    q = f"{{{ns_uri}}}"
-    root = ET.Element(q + "CsvConfig", {"decimationFactor": str(int(decimation))})
-    comps = ET.SubElement(root, q + "components")
-    for comp, names in columns.items():
-        c = ET.SubElement(comps, q + "component", {"name": comp})
-        for n in names:
-            ET.SubElement(c, q + "variable", {"name": n})
-    return _pretty(root)
-
-
-def ecos_scenario(actions: Iterable[Action], name: str = SYSTEM_NAME) -> bytes:
-    """An ecos scenario file (``ecos simulate --scenarioConfig``)."""
-    ET.register_namespace("ecos", ECOS_SCENARIO_NS)
-    q = f"{{{ECOS_SCENARIO_NS}}}"
-    root = ET.Element(q + "Scenario", {"name": name})
-    by_time: dict[float, list[Action]] = {}
-    for a in actions:
-        by_time.setdefault(a.time, []).append(a)
-    for t in sorted(by_time):
-        act = ET.SubElement(root, q + "action", {"t": repr(t)})
-        for a in by_time[t]:
-            var = ET.SubElement(act, q + "variable", {"id": f"{a.component}::{a.variable}"})
-            lit = repr(float(a.value)) if a.type == "Real" else str(int(a.value))
-            ET.SubElement(var, q + a.type.lower(), {"value": lit})
-    return _pretty(root)
-
-
-def libcosim_scenario(actions: Iterable[Action], end: float, description: str = "") -> str:
-    """A libcosim scenario file (JSON, which its YAML reader reads), for
-    ``CosimExecution.load_scenario``. ``end`` must lie beyond the run's stop time: when the
-    scenario ends, libcosim removes its overrides and the inputs fall back."""
-    events = [{"time": a.time, "model": a.component, "variable": a.variable, "action": "override",
-               "value": a.value} for a in actions]
-    doc = {"description": description, "events": events, "end": float(end)}
-    return json.dumps(doc, indent=2) + "\n"
-
-
 # ---- XML helpers ---------------------------------------------------------------------------
 def _register() -> None:
     for prefix, uri in NS.items():
@@ -612,6 +436,6 @@ def _tool() -> str:
         return "railcart"
 
 
-def _pretty(root: ET.Element) -> bytes:
+def pretty_xml(root: ET.Element) -> bytes:
     text = ET.tostring(root, encoding="unicode")
     return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
