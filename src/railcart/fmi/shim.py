@@ -30,7 +30,7 @@ SET_INSTANTIATED, SET_INIT, SET_STEP = 1, 2, 4
 
 
 @dataclass(frozen=True)
-class Row:
+class VariableRow:
     """One line of the wrapper's variable table."""
 
     vr: int
@@ -73,7 +73,7 @@ def settable(causality: str, variability: str, initial: str | None) -> int:
     return bits
 
 
-def variable_table(cls, model_description: bytes) -> list[Row]:
+def variable_table(cls, model_description: bytes) -> list[VariableRow]:
     """Rows for vr 0 (hidden ``_status``) and every variable of cls.VARIABLES.
 
     Value references come from the model description and are checked against
@@ -81,7 +81,7 @@ def variable_table(cls, model_description: bytes) -> list[Row]:
     """
     root = ET.fromstring(model_description)
     by_name = {sv.get("name"): sv for sv in root.find("ModelVariables")}
-    rows = [Row(0, "_status", "Integer", "local", "discrete", "calculated", 0)]
+    rows = [VariableRow(0, "_status", "Integer", "local", "discrete", "calculated", 0)]
     for i, var in enumerate(cls.VARIABLES):
         sv = by_name.get(var.name)
         if sv is None:
@@ -94,7 +94,7 @@ def variable_table(cls, model_description: bytes) -> list[Row]:
             raise ValueError(f"{cls.__name__}: {var.name}: causality/variability differ from the "
                              "model description")
         initial = var.initial or default_initial(var.causality, var.variability)
-        rows.append(Row(vr, var.name, var.type, var.causality, var.variability, initial,
+        rows.append(VariableRow(vr, var.name, var.type, var.causality, var.variability, initial,
                         settable(var.causality, var.variability, initial),
                         -math.inf if var.min is None else float(var.min),
                         math.inf if var.max is None else float(var.max)))
@@ -129,7 +129,7 @@ def fnv1a64(data: bytes) -> int:
     return h
 
 
-def config_header(model: str, guid: str, inner: str, rows: list[Row], *, soname: str,
+def config_header(model: str, guid: str, inner: str, rows: list[VariableRow], *, soname: str,
                   plan_vr: int, entry_module: str, entry_script: bytes) -> str:
     """The generated C header the wrapper is compiled with (no path of the build machine)."""
     nvr = max(r.vr for r in rows) + 1
