@@ -95,12 +95,12 @@ class Log:
 
 
 class Fmu:
-    """An extracted FMU and its value references."""
+    """An extracted FMU (into where, else a new temporary folder) and its value references."""
 
-    def __init__(self, path: Path, where: Path):
+    def __init__(self, path: Path, where: Path | None = None):
         self.path = path
         self.md = read_model_description(str(path))
-        self.dir = extract(str(path), unzipdir=str(where))
+        self.dir = extract(str(path), unzipdir=None if where is None else str(where))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.id = self.md.coSimulation.modelIdentifier
 
@@ -126,3 +126,55 @@ def status_of(call, *args) -> int:
     except FMICallException as exc:
         return exc.status
     return OK
+
+
+class Run:
+    """An instantiated FMU, its variables by name, its log kept: the harness of the FMU tests.
+
+    start: values set in initialization mode (by type: str, int/bool for Integer/Boolean
+    variables, float); initialize: also exit initialization mode (else it stays in it).
+    """
+
+    def __init__(self, path: Path, where: Path | None = None, name: str = "run", start: dict | None = None,
+                 tolerance: float | None = None, initialize: bool = True, logging_on: bool = False):
+        self.fmu = Fmu(Path(path), where)
+        self.md, self.vr = self.fmu.md, self.fmu.vr
+        self.types = {v.name: v.type for v in self.md.modelVariables}
+        self.log = Log()
+        self.slave = self.fmu.slave(self.log, name, logging_on=logging_on)
+        self.slave.setupExperiment(tolerance=tolerance, startTime=0.0)
+        self.slave.enterInitializationMode()
+        for k, v in (start or {}).items():
+            self.set(k, v)
+        if initialize:
+            self.slave.exitInitializationMode()
+        self.t = 0.0
+
+    def set(self, name: str, value) -> None:
+        typ, vr = self.types[name], [self.vr[name]]
+        if typ == "Boolean":
+            self.slave.setBoolean(vr, [bool(value)])
+        elif typ in ("Integer", "Enumeration"):
+            self.slave.setInteger(vr, [int(value)])
+        elif typ == "String":
+            self.slave.setString(vr, [str(value)])
+        else:
+            self.slave.setReal(vr, [float(value)])
+
+    def get(self, *names: str) -> list[float]:
+        return self.slave.getReal([self.vr[n] for n in names])
+
+    def step(self, h: float) -> None:
+        self.slave.doStep(self.t, h)
+        self.t += h
+
+    @property
+    def messages(self) -> list[str]:
+        return [m for _, _, m in self.log.records]
+
+    def close(self) -> None:
+        try:
+            self.slave.terminate()
+        except FMICallException:  # a failed instance may refuse terminate
+            pass
+        self.slave.freeInstance()

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import Run
 from scipy.optimize import brentq, minimize_scalar
 
 from railcart.physics import motor
@@ -270,60 +271,9 @@ def test_fmu_ramp_reproduces_formulas_and_reference(motor_fmu):
         assert np.allclose(ref[name], res[name], rtol=1e-12, atol=1e-9), name
 
 
-class Logged:
-    """fmpy FMU2Slave with a logger that keeps (status, message)."""
-
-    def __init__(self, path, **start):
-        from ctypes import byref
-
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-        from fmpy.fmi2 import defaultCallbacks as dflt
-        from fmpy.logging import addLoggerProxy
-
-        self.md = read_model_description(str(path))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.messages: list[tuple[int, str]] = []
-        self.cb = fmi2CallbackFunctions()
-        self.cb.logger = fmi2CallbackLoggerTYPE(
-            lambda env, inst, status, cat, msg: self.messages.append((status, msg.decode())))
-        self.cb.allocateMemory, self.cb.freeMemory = dflt.allocateMemory, dflt.freeMemory
-        addLoggerProxy(byref(self.cb))
-        self.unzipped = extract(str(path))
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzipped,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="m")
-        self.fmu.instantiate(callbacks=self.cb, loggingOn=True)
-        self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.enterInitializationMode()
-        for name, value in start.items():
-            self.set(name, value)
-
-    def set(self, name, value):
-        if isinstance(value, str):
-            self.fmu.setString([self.vr[name]], [value])
-        elif isinstance(value, int):
-            self.fmu.setInteger([self.vr[name]], [value])
-        else:
-            self.fmu.setReal([self.vr[name]], [float(value)])
-
-    def get(self, *names):
-        return self.fmu.getReal([self.vr[n] for n in names])
-
-    def close(self):
-        import shutil
-
-        try:
-            self.fmu.terminate()
-        except Exception:  # noqa: BLE001 - a failed instance may refuse terminate
-            pass
-        self.fmu.freeInstance()
-        shutil.rmtree(self.unzipped, ignore_errors=True)
-
-
 @pytest.fixture
 def slave(motor_fmu):
-    s = Logged(motor_fmu)
-    s.fmu.exitInitializationMode()
+    s = Run(motor_fmu, logging_on=True)
     yield s
     s.close()
 
@@ -339,18 +289,18 @@ def test_fmu_outputs_follow_set_real_without_do_step(slave):
     assert slave.get("M", "P") == [0.0, 0.0]
     slave.set("direction", -1)
     assert slave.get("M")[0] == pytest.approx(float(expected_travel(-0.5, -1)["M"]), rel=1e-12)
-    slave.fmu.doStep(0.0, 0.1)  # and a step keeps them
+    slave.slave.doStep(0.0, 0.1)  # and a step keeps them
     assert slave.get("M")[0] == pytest.approx(float(expected_travel(-0.5, -1)["M"]), rel=1e-12)
 
 
 def test_fmu_outputs_in_initialization_mode(motor_fmu):
     """A master initializing the coupled system reads M from w before exitInitializationMode."""
-    s = Logged(motor_fmu, w=1.2)
+    s = Run(motor_fmu, initialize=False, logging_on=True, start=dict(w=1.2))
     try:
         assert s.get("M")[0] == pytest.approx(float(expected_travel(1.2, 1)["M"]), rel=1e-12)
         s.set("w", 0.3)
         assert s.get("M")[0] == pytest.approx(float(expected_travel(0.3, 1)["M"]), rel=1e-12)
-        s.fmu.exitInitializationMode()
+        s.slave.exitInitializationMode()
         assert s.get("M")[0] == pytest.approx(float(expected_travel(0.3, 1)["M"]), rel=1e-12)
     finally:
         s.close()
@@ -358,39 +308,41 @@ def test_fmu_outputs_in_initialization_mode(motor_fmu):
 
 def test_fmu_state_save_restore(slave):
     slave.set("w", 1.0)
-    slave.fmu.doStep(0.0, 0.1)
+    slave.slave.doStep(0.0, 0.1)
     before = slave.get("w", "M", "slip")
-    state = slave.fmu.getFMUstate()
-    blob = slave.fmu.serializeFMUstate(state)
+    state = slave.slave.getFMUstate()
+    blob = slave.slave.serializeFMUstate(state)
     slave.set("w", 2.3)
     slave.set("direction", 0)
-    slave.fmu.doStep(0.1, 0.1)
+    slave.slave.doStep(0.1, 0.1)
     assert slave.get("M")[0] == 0.0
-    slave.fmu.setFMUstate(state)
+    slave.slave.setFMUstate(state)
     assert slave.get("w", "M", "slip") == before
-    assert slave.fmu.getInteger([slave.vr["direction"]]) == [1]
+    assert slave.slave.getInteger([slave.vr["direction"]]) == [1]
     slave.set("w", 2.3)  # still live after restore
     assert slave.get("M")[0] == pytest.approx(float(expected_travel(2.3, 1)["M"]), rel=1e-12)
-    slave.fmu.setFMUstate(slave.fmu.deSerializeFMUstate(blob))
+    slave.slave.setFMUstate(slave.slave.deSerializeFMUstate(blob))
     assert slave.get("w", "M", "slip") == before
-    slave.fmu.doStep(0.1, 0.1)
-    slave.fmu.freeFMUstate(state)
+    slave.slave.doStep(0.1, 0.1)
+    slave.slave.freeFMUstate(state)
 
 
 def test_fmu_other_characteristic_and_hoist_preset(motor_fmu):
     values = motor.PRESETS["hoist_kloss"].values
-    s = Logged(motor_fmu, **{k: v for k, v in values.items()})
+    s = Run(motor_fmu, initialize=False, logging_on=True, start=dict(values))
     try:
-        s.fmu.exitInitializationMode()
+        s.slave.exitInitializationMode()
         s.set("w", 0.0)
         M_st = 2 * 282.4439835151946 * 0.28881809952663484 / (1 + 0.28881809952663484**2)
         assert s.get("M")[0] == pytest.approx(150 * 0.92 * M_st, rel=1e-9)
-        assert any("breakdown" in m for _, m in s.messages)  # the summary is logged
+        assert any("breakdown" in m for m in s.messages)  # the summary is logged
     finally:
         s.close()
-    s = Logged(motor_fmu, characteristic=4, table="0:60, 1000:55, 1400:30, 1500:0", i=1.0, eta=1.0)
+    table = "0:60, 1000:55, 1400:30, 1500:0"
+    s = Run(motor_fmu, initialize=False, logging_on=True,
+            start=dict(characteristic=4, table=table, i=1.0, eta=1.0))
     try:
-        s.fmu.exitInitializationMode()
+        s.slave.exitInitializationMode()
         for n, M in [(0, 60), (500, 57.5), (1000, 55), (1450, 15), (1500, 0)]:
             s.set("w", n * RPM)
             assert s.get("M")[0] == pytest.approx(M, rel=1e-12, abs=1e-12)
@@ -410,18 +362,18 @@ def test_fmu_bad_parameter_fails_initialization(motor_fmu, start, words):
     from fmpy.fmi1 import FMICallException
     from fmpy.fmi2 import fmi2OK
 
-    s = Logged(motor_fmu, **start)
+    s = Run(motor_fmu, initialize=False, logging_on=True, start=dict(start))
     try:
         try:
-            s.fmu.exitInitializationMode()
+            s.slave.exitInitializationMode()
             status = fmi2OK  # pythonfmu alone cannot return fmi2Error here
         except FMICallException as exc:
             status = exc.status
         assert status in (fmi2OK, 3)  # 3: fmi2Error, once the native wrapper lands
-        errors = [m for st, m in s.messages if st >= 3]
-        assert any(all(w in m for w in words) for m in errors), s.messages
+        errors = [m for st, _, m in s.log.records if st >= 3]
+        assert any(all(w in m for w in words) for m in errors), s.log.records
         with pytest.raises(FMICallException):
-            s.fmu.doStep(0.0, 0.1)
+            s.slave.doStep(0.0, 0.1)
     finally:
         s.close()
 
@@ -433,11 +385,11 @@ def test_fmu_non_finite_input_fails_the_step(slave):
     good = slave.get("M")
     slave.set("w", math.nan)
     assert slave.get("M") == good  # outputs not updated from a bad input
-    assert any("w = nan" in m for _, m in slave.messages)
+    assert any("w = nan" in m for m in slave.messages)
     with pytest.raises(FMICallException):
-        slave.fmu.doStep(0.0, 0.1)
+        slave.slave.doStep(0.0, 0.1)
     # the base class words it "w = nan" or, numpy 2, "w = np.float64(nan)"
-    assert any("fmi2DoStep" in m and "w = " in m and "nan" in m for _, m in slave.messages)
+    assert any("fmi2DoStep" in m and "w = " in m and "nan" in m for m in slave.messages)
 
 
 def test_fmu_bad_direction_fails_the_step(slave):
@@ -448,8 +400,8 @@ def test_fmu_bad_direction_fails_the_step(slave):
     slave.set("direction", 2)
     assert slave.get("M") == good
     with pytest.raises(FMICallException):
-        slave.fmu.doStep(0.0, 0.1)
-    assert any("fmi2DoStep" in m and "direction = 2" in m for _, m in slave.messages)
+        slave.slave.doStep(0.0, 0.1)
+    assert any("fmi2DoStep" in m and "direction = 2" in m for m in slave.messages)
 
 
 @pytest.mark.parametrize("preset", sorted(motor.PRESETS))

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
+from conftest import Run
 from fmpy import read_model_description, simulate_fmu
-from fmpy.fmi2 import FMU2Slave
 from fmpy.util import read_csv, validate_result
 from fmpy.validation import validate_fmu
 
@@ -21,69 +21,6 @@ from railcart.physics.symbols import PARAM_NAMES, P, q
 
 HERE = Path(__file__).resolve().parent
 SRC = HERE.parent / "crosscheck" / "RailCart"  # the cross-check case (crosscheck/README.md)
-
-
-def callbacks_logging_to(log: list):
-    """FMI callbacks whose logger appends the messages to log."""
-    from fmpy import calloc, free
-    from fmpy.fmi2 import (
-        fmi2CallbackAllocateMemoryTYPE,
-        fmi2CallbackFreeMemoryTYPE,
-        fmi2CallbackFunctions,
-        fmi2CallbackLoggerTYPE,
-    )
-
-    def logger(env, instance, status, category, message):
-        log.append(message.decode())
-
-    cb = fmi2CallbackFunctions()
-    cb.logger = fmi2CallbackLoggerTYPE(logger)
-    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    return cb
-
-
-class Instance:
-    """An instantiated RailCart.fmu with name-based access and a captured log."""
-
-    def __init__(self, fmu: Path, name: str = "cart", start: dict | None = None, tolerance=None):
-        self.md = read_model_description(str(fmu))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.types = {v.name: v.type for v in self.md.modelVariables}
-        from fmpy import extract
-
-        self.dir = extract(str(fmu))
-        self.log: list[str] = []
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                               modelIdentifier=self.md.coSimulation.modelIdentifier,
-                               instanceName=name)
-        self.callbacks = callbacks_logging_to(self.log)
-        self.slave.instantiate(loggingOn=False, callbacks=self.callbacks)
-        self.slave.setupExperiment(tolerance=tolerance, startTime=0.0)
-        for k, v in (start or {}).items():
-            self.set(k, v)
-        self.slave.enterInitializationMode()
-        self.slave.exitInitializationMode()
-        self.t = 0.0
-
-    def set(self, name, value):
-        if self.types[name] == "Boolean":
-            self.slave.setBoolean([self.vr[name]], [bool(value)])
-        elif self.types[name] == "Integer":
-            self.slave.setInteger([self.vr[name]], [int(value)])
-        else:
-            self.slave.setReal([self.vr[name]], [float(value)])
-
-    def get(self, *names):
-        return self.slave.getReal([self.vr[n] for n in names])
-
-    def step(self, h):
-        self.slave.doStep(self.t, h)
-        self.t += h
-
-    def close(self):
-        self.slave.terminate()
-        self.slave.freeInstance()
 
 
 def test_fmpy_validate_reports_no_problem(railcart_fmu):
@@ -154,7 +91,7 @@ def test_free_response_oscillates_at_the_natural_frequencies(railcart_fmu, k):
 
 
 def test_state_save_restore_continues_bit_identically(railcart_fmu):
-    a = Instance(railcart_fmu)
+    a = Run(railcart_fmu)
     a.set("M1", 1400.0)
     a.set("M2", 10006.0)
     for _ in range(50):
@@ -181,7 +118,7 @@ def test_state_save_restore_continues_bit_identically(railcart_fmu):
         again.append(a.get("q[4]", "M_coupling", "E_diss", "rope_length"))
     assert first == again
     # a serialized state restores into another instance
-    b = Instance(railcart_fmu, name="other")
+    b = Run(railcart_fmu, name="other")
     b.slave.setFMUstate(b.slave.deSerializeFMUstate(blob))
     b.t = 0.5
     b.set("M1", 1400.0)
@@ -200,7 +137,7 @@ def test_state_save_restore_continues_bit_identically(railcart_fmu):
 
 
 def test_reset_returns_to_the_defaults(railcart_fmu):
-    a = Instance(railcart_fmu, start={"m2": 5000.0, "q[6]": 0.1})
+    a = Run(railcart_fmu, start={"m2": 5000.0, "q[6]": 0.1})
     a.set("M1", 1400.0)
     a.step(0.1)
     a.slave.reset()
@@ -218,15 +155,15 @@ def test_reset_returns_to_the_defaults(railcart_fmu):
 
 
 def test_two_instances_are_independent(railcart_fmu):
-    a = Instance(railcart_fmu, name="a")
-    b = Instance(railcart_fmu, name="b", start={"m2": 2000.0})
+    a = Run(railcart_fmu, name="a")
+    b = Run(railcart_fmu, name="b", start={"m2": 2000.0})
     a.set("M1", 1400.0)
     b.set("M1", 700.0)
     for _ in range(30):
         a.step(0.01)
         b.step(0.01)
     va, vb = a.get("v_cart")[0], b.get("v_cart")[0]
-    c = Instance(railcart_fmu, name="c")
+    c = Run(railcart_fmu, name="c")
     c.set("M1", 1400.0)
     for _ in range(30):
         c.step(0.01)
@@ -236,8 +173,8 @@ def test_two_instances_are_independent(railcart_fmu):
 
 
 def test_variable_communication_steps_agree_with_uniform_ones(railcart_fmu):
-    a = Instance(railcart_fmu, tolerance=1e-9)
-    b = Instance(railcart_fmu, name="b", tolerance=1e-9)
+    a = Run(railcart_fmu, tolerance=1e-9)
+    b = Run(railcart_fmu, name="b", tolerance=1e-9)
     for x in (a, b):
         x.set("M1", 1400.0)
         x.set("M2", 10006.0)
@@ -256,7 +193,7 @@ def test_variable_communication_steps_agree_with_uniform_ones(railcart_fmu):
 def test_rope_limit_is_a_discard_with_message_and_no_nan(railcart_fmu):
     from fmpy.fmi1 import FMICallException
 
-    a = Instance(railcart_fmu, start={"l_min": 5.9})
+    a = Run(railcart_fmu, start={"l_min": 5.9})
     a.set("M2", 1.5 * D["m2"] * D["g"] * D["R"])
     status = None
     for _ in range(400):
@@ -267,7 +204,7 @@ def test_rope_limit_is_a_discard_with_message_and_no_nan(railcart_fmu):
             break
     assert status == 2  # fmi2Discard
     assert 0.5 < a.t < 4.0
-    assert any("l_min" in m and "drum fully wound" in m for m in a.log), a.log
+    assert any("l_min" in m and "drum fully wound" in m for m in a.messages), a.messages
     values = a.get("rope_length", "q[5]", "M_coupling", "v_cart")
     assert np.all(np.isfinite(values)) and values[0] >= 5.9
     a.slave.freeInstance()
