@@ -178,3 +178,18 @@ class Run:
         except FMICallException:  # a failed instance may refuse terminate
             pass
         self.slave.freeInstance()
+
+
+def random_point(rng):
+    """A random model point for comparing generated code with the derivation: parameters by name
+    (all of railcart.physics.generated.PARAM_NAMES), q, dq, ddq (lists of 6) and M1, M2 (N.m)."""
+    from railcart.physics.generated import PARAM_NAMES
+
+    p = {n: rng.uniform(0.5, 3.0) for n in PARAM_NAMES}
+    p["R"] = rng.uniform(0.05, 0.2)
+    p["L"] = rng.uniform(3.0, 8.0)
+    qv = [rng.uniform(-2, 2) for _ in range(6)]
+    qv[5] = rng.uniform(-1.2, 1.2)
+    vv = [rng.uniform(-2, 2) for _ in range(6)]
+    av = [rng.uniform(-2, 2) for _ in range(6)]
+    return p, qv, vv, av, rng.uniform(-100, 100), rng.uniform(-100, 100)

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import random_point
 
 from railcart.physics import compiled
 from railcart.physics import derivation as d
@@ -56,14 +57,8 @@ def test_mass_matrix_couples_only_q4_to_q6():
 
 
 def _random_point(rng):
-    p = {n: rng.uniform(0.5, 3.0) for n in gen.PARAM_NAMES}
-    p["R"] = rng.uniform(0.05, 0.2)
-    p["L"] = rng.uniform(3.0, 8.0)
-    qv = [rng.uniform(-2, 2) for _ in range(6)]
-    qv[5] = rng.uniform(-1.2, 1.2)
-    vv = [rng.uniform(-2, 2) for _ in range(6)]
-    av = [rng.uniform(-2, 2) for _ in range(6)]
-    return p, np.array(qv), np.array(vv), np.array(av), rng.uniform(-100, 100), rng.uniform(-100, 100)
+    p, qv, vv, av, M1, M2 = random_point(rng)
+    return p, np.array(qv), np.array(vv), np.array(av), M1, M2
 
 
 @pytest.mark.parametrize("tag", ["nonlinear", "small_angle"])

@@ -10,6 +10,7 @@ import random
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import random_point
 
 from railcart.physics import derivation as d
 from railcart.physics import generated as gen
@@ -121,17 +122,6 @@ def test_generated_file_is_up_to_date():
     assert Path(gen.__file__).read_text() == d.generate_python()
 
 
-def _random_point(rng):
-    p = {n: rng.uniform(0.5, 3.0) for n in PARAM_NAMES}
-    p["R"] = rng.uniform(0.05, 0.2)
-    p["L"] = rng.uniform(3.0, 8.0)
-    qv = [rng.uniform(-2, 2) for _ in range(6)]
-    qv[5] = rng.uniform(-1.2, 1.2)
-    vv = [rng.uniform(-2, 2) for _ in range(6)]
-    av = [rng.uniform(-2, 2) for _ in range(6)]
-    return p, qv, vv, av, rng.uniform(-100, 100), rng.uniform(-100, 100)
-
-
 @pytest.mark.parametrize("small_angle", [False, True])
 def test_generated_code_equals_derivation_at_random_states(small_angle):
     form = d.small_angle_form() if small_angle else d.matrix_form()
@@ -140,7 +130,7 @@ def test_generated_code_equals_derivation_at_random_states(small_angle):
     forces = gen.forces_small_angle if small_angle else gen.forces_nonlinear
     rng = random.Random(1)
     for _ in range(20):
-        p, qv, vv, av, m1v, m2v = _random_point(rng)
+        p, qv, vv, av, m1v, m2v = random_point(rng)
         subs = {P[n]: p[n] for n in PARAM_NAMES}
         subs.update({ddq[i]: av[i] for i in range(6)})
         subs.update({dq[i]: vv[i] for i in range(6)})

@@ -38,7 +38,7 @@ from xml.etree import ElementTree as ET
 import host_files  # crosscheck/host_files.py (conftest puts crosscheck/ on sys.path)
 import numpy as np
 import pytest
-from conftest import ecos_binary, require_module
+from conftest import CLEAN_ENV, ecos_binary, require_module
 from fmpy import read_model_description, simulate_fmu
 from fmpy.util import read_csv, read_ref_opt_file, validate_result
 
@@ -53,7 +53,6 @@ RTOL = 1e-8  # of a column's scale: max(range, max |x|); E_residual: max |E_pot|
 ECOS_ABS = 5e-7  # ecos writes every number with 6 decimals (std::to_string)
 FMPY_SSP_STOP = 1.0  # s: fmpy's SSP runner has no schedule; the case's first entry after 0 is at 1 s
 LIBCOSIM_SSP_STOP = 2.5
-CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"}  # what a native host may see: nothing of ours
 DEBIAN_PYTHON = Path("/usr/bin/python3.11")
 DEBIAN_PACKAGES = ("fmpy", "numpy", "scipy")
 TIMEOUT = 900  # s per host run
