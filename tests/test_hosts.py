@@ -29,7 +29,6 @@ import json
 import shutil
 import subprocess
 import sys
-import textwrap
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -170,39 +169,6 @@ def tolerance_settings(fmu: Path, opt: dict) -> list[str]:
 
 
 # ---- Python hosts: the same script under this interpreter and Debian's ---------------------------
-PYTHON_HOST = textwrap.dedent('''
-    """fmpy in this interpreter: the FMU cases (API) and the cart system (fmpy's SSP runner)."""
-    import json
-    import sys
-    from pathlib import Path
-
-    import numpy as np
-    from fmpy import simulate_fmu
-    from fmpy.ssp.simulation import simulate_ssp
-    from fmpy.ssp.ssd import Parameter, ParameterSet
-    from fmpy.util import read_csv, write_csv
-
-    job = json.loads(Path(sys.argv[1]).read_text())
-    out = Path(job["out"])
-    for case in job["cases"]:
-        res = simulate_fmu(case["fmu"], start_time=case["start"], stop_time=case["stop"],
-                           output_interval=case["step"], relative_tolerance=case["reltol"],
-                           input=read_csv(case["input"]), output=case["columns"])
-        write_csv(str(out / (case["name"] + ".csv")), res)
-    ps = ParameterSet(name="defaults")
-    ps.parameters = [Parameter(name=n, type=t, value=v) for n, t, v in job["ssp"]["parameters"]]
-    res = simulate_ssp(job["ssp"]["path"], stop_time=job["ssp"]["stop"], step_size=job["ssp"]["step"],
-                       parameter_set=ps)
-    cols = [n for n in res.dtype.names]
-    arr = np.zeros(len(res), dtype=[(n, "f8") for n in cols])
-    for n in cols:
-        arr[n] = res[n]
-    write_csv(str(out / "RailCartSystem_fmpy_ssp.csv"), arr)
-    maps = sorted({line.split()[-1] for line in open("/proc/self/maps") if "libpython" in line})
-    (out / "process.json").write_text(json.dumps({"executable": sys.executable,
-                                                  "version": sys.version, "libpython": maps}))
-    print("done", sys.executable)
-''')
 
 
 def python_host_job(layout: Path, fmu_dir: Path, out: Path) -> Path:
@@ -219,7 +185,6 @@ def python_host_job(layout: Path, fmu_dir: Path, out: Path) -> Path:
     job = {"out": str(out), "cases": cases,
            "ssp": {"path": str(archive), "stop": FMPY_SSP_STOP, "step": ssp.STEP, "parameters": params}}
     (out / "job.json").write_text(json.dumps(job, indent=1))
-    (out / "python_host.py").write_text(PYTHON_HOST)
     return out / "job.json"
 
 
@@ -247,7 +212,7 @@ def debian_python(request) -> Path:
 
 # ---- the host runs, started together -----------------------------------------------------------
 @dataclass
-class Run:
+class HostRun:
     name: str
     cmd: list[str]
     cwd: Path
@@ -259,13 +224,13 @@ class Run:
     stderr: str = ""
     returncode: int | None = None
 
-    def start(self) -> Run:
+    def start(self) -> HostRun:
         if self.failure is None:
             self.proc = subprocess.Popen(self.cmd, cwd=self.cwd, env=self.env, stdout=subprocess.PIPE,
                                          stderr=subprocess.PIPE, text=True)
         return self
 
-    def wait(self) -> Run:
+    def wait(self) -> HostRun:
         if self.proc is not None and self.returncode is None:
             try:
                 self.stdout, self.stderr = self.proc.communicate(timeout=TIMEOUT)
@@ -301,7 +266,7 @@ def _missing(check) -> str | None:
 
 
 @pytest.fixture(scope="module")
-def runs(layout, fmu_dir) -> dict[str, Run]:
+def runs(layout, fmu_dir) -> dict[str, HostRun]:
     """Every subprocess host run of this module, started at once (2 FMUs of this project,
     3 instances in the system runs)."""
     py, out = sys.executable, layout / "out"
@@ -313,11 +278,11 @@ def runs(layout, fmu_dir) -> dict[str, Run]:
     system = layout / "crosscheck" / "RailCartSystem"
     archive = layout / "build" / ssp.ARCHIVE
     stop = cosim.load(SYSTEM_DIR / "RailCartSystem.toml").stop_time
-    r: dict[str, Run] = {}
+    r: dict[str, HostRun] = {}
     for case in CASES:
         opt, fmu = options(case), layout / "build" / f"{case}.fmu"
         inp = CC / case / f"{case}_in.csv"
-        r[f"fmpy-cli/{case}"] = Run(
+        r[f"fmpy-cli/{case}"] = HostRun(
             f"fmpy simulate {case}", [str(fmpy_cli), "simulate", str(fmu), "--input-file", str(inp),
                                       "--start-time", repr(opt["StartTime"]),
                                       "--stop-time", repr(opt["StopTime"]),
@@ -327,29 +292,29 @@ def runs(layout, fmu_dir) -> dict[str, Run]:
                                       "--output-variables", *case_columns(case)],
             layout, out / f"{case}_fmpy_cli.csv")
         sets = [a for s in tolerance_settings(fmu, opt) for a in ("--set", s)]
-        r[f"libcosim/{case}"] = Run(
+        r[f"libcosim/{case}"] = HostRun(
             f"libcosim {case}", [py, libcosim, "fmu", str(fmu), "--input", str(inp),
                                  "--options", str(CC / case / f"{case}_ref.opt"), *sets,
                                  "--output", str(out / f"{case}_libcosim.csv")],
             layout, out / f"{case}_libcosim.csv", failure=no_libcosim)
-        r[f"ecos/{case}"] = Run(
+        r[f"ecos/{case}"] = HostRun(
             f"ecos {case}", [py, ecos, "fmu", str(fmu), "--input", str(inp),
                              "--options", str(CC / case / f"{case}_ref.opt"), *sets,
                              "--work", str(out / f"ecos_{case}"), "--output", str(out / f"{case}_ecos.csv")],
             layout, out / f"{case}_ecos.csv", env={**CLEAN_ENV, "HOME": str(out)}, failure=no_ecos)
-    r["libcosim/osp"] = Run(
+    r["libcosim/osp"] = HostRun(
         "libcosim OspSystemStructure.xml", [py, libcosim, "system", str(system / "OspSystemStructure.xml"),
                                             "--scenario", str(system / "libcosim_scenario.json"),
                                             "--stop-time", repr(stop), "--every", "10",
                                             "--output", str(out / "RailCartSystem_libcosim_osp.csv")],
         layout, out / "RailCartSystem_libcosim_osp.csv", failure=no_libcosim)
-    r["libcosim/ssp"] = Run(
+    r["libcosim/ssp"] = HostRun(
         "libcosim RailCartSystem.ssp", [py, libcosim, "system", str(archive),
                                         "--scenario", str(system / "libcosim_scenario.json"),
                                         "--stop-time", repr(LIBCOSIM_SSP_STOP), "--every", "10",
                                         "--output", str(out / "RailCartSystem_libcosim_ssp.csv")],
         layout, out / "RailCartSystem_libcosim_ssp.csv", failure=no_libcosim)
-    r["ecos/ssp"] = Run(
+    r["ecos/ssp"] = HostRun(
         "ecos RailCartSystem.ssp", [py, ecos, "system", str(archive), "--parameter-set", ssp.PARAMETER_SET,
                                     "--scenario", str(system / "ecos_scenario.xml"),
                                     "--csv-config", str(system / "ecos_csv.xml"),
@@ -364,9 +329,9 @@ def runs(layout, fmu_dir) -> dict[str, Run]:
     _stop(r.values())
 
 
-def python_run(layout: Path, fmu_dir: Path, interpreter: Path, label: str) -> Run:
+def python_run(layout: Path, fmu_dir: Path, interpreter: Path, label: str) -> HostRun:
     job = python_host_job(layout, fmu_dir, layout / "out" / label)
-    return Run(f"fmpy under {interpreter}", [str(interpreter), str(job.parent / "python_host.py"), str(job)],
+    return HostRun(f"fmpy under {interpreter}", [str(interpreter), str(CC / "run_fmpy.py"), str(job)],
                layout, job.parent / "process.json")
 
 
@@ -378,14 +343,14 @@ def _stop(runs) -> None:
 
 
 @pytest.fixture(scope="module")
-def debian_run(layout, fmu_dir, debian_python, runs) -> Run:
+def debian_run(layout, fmu_dir, debian_python, runs) -> HostRun:
     """The Python host script under Debian's python (after the other hosts were started)."""
     run = python_run(layout, fmu_dir, debian_python, "debian").start()
     yield run
     _stop([run])
 
 
-def python_output(run: Run, name: str) -> dict[str, np.ndarray]:
+def python_output(run: HostRun, name: str) -> dict[str, np.ndarray]:
     return table(read_csv(str(run.check().parent / name)))
 
 
