@@ -13,6 +13,8 @@ import pytest
 
 from railcart import bench
 
+pytestmark = pytest.mark.slow  # end to end: whole runs in other processes and hosts
+
 #: max |x - x_ref| / max |x_ref| over the compared signals (bench.SIGNALS), first 0.5 s of the
 #: paper's scenario (start transient, the hardest part). Measured: baseline 5e-5, co-simulation
 #: 4e-3 at 1 ms and 6e-2 at 10 ms (the coupling torque M_coupling; the motor torque is held over

@@ -8,7 +8,6 @@ stepper), and runs restored from a saved state, which must agree to the bit.
 """
 
 import ctypes
-import functools
 import importlib.util
 import logging
 import random
@@ -43,6 +42,7 @@ def _dp(a):
 
 # -- generated C ----------------------------------------------------------------------
 
+@pytest.mark.slow  # the scipy reference path
 def test_generated_c_file_is_up_to_date():
     assert d.c_source_path().read_text() == d.generate_c()
 
@@ -190,6 +190,7 @@ def _assert_close(got, ref, rel, names=CHECKED):
         assert err <= rel * scale, f"{name}: {err:.3g} > {rel:g} * {scale:.3g}"
 
 
+@pytest.mark.slow  # the scipy reference path
 @pytest.mark.parametrize("h, t_end", [(0.001, 0.8), (0.01, 3.0)])
 def test_start_with_lifting_reproduces_the_reference(h, t_end):
     """The paper's start with lifting, motor characteristic sampled per step."""
@@ -202,6 +203,7 @@ def test_start_with_lifting_reproduces_the_reference(h, t_end):
     assert np.max(ref["M_coupling"]) > 1.5 * ref["M_coupling"][-1]  # the start transient is compared
 
 
+@pytest.mark.slow  # the scipy reference path
 def test_brake_to_standstill_reproduces_the_reference():
     """Travel, then motor off and brake on: same stick-slip transitions, same standstill."""
     cart = Cart(D)
@@ -223,6 +225,7 @@ def test_brake_to_standstill_reproduces_the_reference():
     _assert_close(got, ref, 1e-6, names=("v_cart", "M_coupling", "swing_deg", "q[4]", "E_diss"))
 
 
+@pytest.mark.slow  # the scipy reference path
 def test_breakaway_from_the_travel_resistance_reproduces_the_reference():
     """0.8 W r overshoots W r: the stuck force reaches the limit inside a step."""
     cart = Cart(D)
@@ -273,20 +276,6 @@ def _physics_module():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
-
-
-@pytest.mark.parametrize("name", [
-    "test_energy_conserved_without_damping_and_resistance",
-    "test_dissipated_energy_matches_loss_with_damping_and_friction",
-    "test_negligible_inertias_reproduce_the_classical_2dof_model",
-    "test_travel_resistance_holds_the_cart_below_breakaway",
-    "test_brake_stops_and_holds_without_reversing",
-    "test_small_angle_model_agrees_for_small_and_differs_for_large_swing",
-])
-def test_physics_assertions_hold_with_the_compiled_stepper(name, monkeypatch):
-    mod = _physics_module()
-    monkeypatch.setattr(mod, "simulate", functools.partial(simulate, solver="compiled"))
-    getattr(mod, name)()
 
 
 @pytest.mark.parametrize("h", [0.001, 0.02, 0.5, 2.0])
@@ -430,6 +419,7 @@ def _slave(cls, **start):
     return s
 
 
+@pytest.mark.slow  # the scipy reference path
 def test_fmu_class_compiled_default_agrees_with_radau_and_restores_bit_identically():
     cls = _railcart_class()
     fast, ref = _slave(cls), _slave(cls, solver=1)

@@ -20,6 +20,8 @@ from railcart.cli import main
 from railcart.cosim.result import read_csv
 from railcart.physics.parameters import DEFAULTS as D
 
+pytestmark = pytest.mark.slow  # end to end: whole runs in other processes and hosts
+
 ROOT = Path(__file__).resolve().parents[1]
 INPUTS = ROOT / "examples" / "inputs" / "paper_start_lifting.csv"
 DEMO_STOP = 2.0  # s: the start transient with the peak coupling torque (0.05 s) and the first swing

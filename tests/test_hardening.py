@@ -174,6 +174,7 @@ def test_no_path_of_the_build_machine_is_in_the_fmus(fmu_dir):
 
 # -- 3. no memory kept per instance -------------------------------------------------------------------
 
+@pytest.mark.slow  # 500 cycles each
 @pytest.mark.parametrize("model", ["RailCart", "MotorCharacteristic"])
 @pytest.mark.parametrize("step", [False, True], ids=["instantiate-free", "with-a-step"])
 def test_an_instantiate_free_cycle_keeps_nothing(fmu_dir, model, step):
@@ -274,7 +275,7 @@ def test_an_overflowing_motor_parameter_is_refused_by_name(motor_fmu, tmp_path):
     s.freeInstance()
 
 
-@pytest.mark.parametrize("solver", [0, 1, 2, 3, 4])
+@pytest.mark.parametrize("solver", [0, *(pytest.param(k, marks=pytest.mark.slow) for k in (1, 2, 3, 4))])
 def test_one_doStep_does_bounded_work_and_says_why_it_refuses(cart, solver):
     """A single 1000 s step (and RK4 with its steps): refused with a reason, the state unchanged."""
     log = Log()

@@ -44,6 +44,8 @@ from fmpy.util import read_csv, read_ref_opt_file, validate_result
 import railcart.cosim as cosim
 from railcart.fmi import ssp
 
+pytestmark = pytest.mark.slow  # end to end: whole runs in other processes and hosts
+
 ROOT = Path(__file__).resolve().parents[1]
 CC = ROOT / "crosscheck"
 SYSTEM_DIR = CC / "RailCartSystem"

@@ -29,7 +29,8 @@ from railcart.physics.parameters import DEFAULTS as D
 from railcart.physics.run import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
-SOLVERS = ("compiled", "radau", "bdf", "lsoda", "rk4")
+#: the compiled stepper (the FMU's default) in the fast loop; the scipy/Python reference marked slow
+SOLVERS = ("compiled", *(pytest.param(s, marks=pytest.mark.slow) for s in ("radau", "bdf", "lsoda", "rk4")))
 M_HOLD = D["m2"] * D["g"] * D["R"]  # drum torque holding the payload (N·m)
 needs_compiled = pytest.mark.skipif(not compiled.available(),
                                     reason=f"no compiled stepper: {compiled.unavailable_reason()}")
@@ -328,7 +329,7 @@ def test_impulse_keeps_the_other_momenta_and_books_the_kinetic_energy(solver):
     assert T0 - T1 > 0.9 * 0.5 * D["J4"] * 1.5 ** 2
 
 
-@pytest.mark.parametrize("solver", ["compiled", "radau"])
+@pytest.mark.parametrize("solver", ["compiled", pytest.param("radau", marks=pytest.mark.slow)])
 def test_impulse_is_the_limit_of_ever_larger_integrated_brakes(solver):
     """dq4, dq6, E_diss after 1 ms with M2st = 1e7, 1e8, 1e9 (integrated stops of 0.5 ms to
     5 us) approach those of the impulse (M2st = 1e300) as 1 / M2st."""
@@ -375,6 +376,7 @@ def _moving(cart):
     return _start(cart, [0] * 6, [0] * 6, u), u
 
 
+@pytest.mark.slow
 def test_rk4_step_that_needs_too_many_internal_steps_is_refused_at_once():
     cart = Cart(D)
     st, u = _moving(cart)
@@ -388,6 +390,7 @@ def test_rk4_step_that_needs_too_many_internal_steps_is_refused_at_once():
     assert res.status == "error" and "10000000 internal steps" in res.message
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["radau", "bdf", "lsoda"])
 def test_scipy_step_over_the_evaluation_budget_is_refused(solver):
     """A single 1000 s step: refused after MAX_EVALUATIONS model evaluations, state kept."""

@@ -355,6 +355,7 @@ def reference(fmu: Path, steps: int, names=OUT) -> dict[str, float]:
     return {n: float(res[n][-1]) for n in names}
 
 
+@pytest.mark.slow  # a native host in another process
 def test_native_host_runs_railcart_without_environment(native_host, railcart_fmu, tmp_path):
     expected = reference(railcart_fmu, 20)
     for _ in range(2):  # fresh extraction each time (no __pycache__): once crashed at exit
@@ -379,6 +380,7 @@ def runtime_file(folder: Path, *, libpython: str | None = None, home: str | None
     return {**CLEAN_ENV, "XDG_CONFIG_HOME": str(folder)}
 
 
+@pytest.mark.slow  # a native host in another process
 def test_native_host_without_libpython_gets_a_message_not_a_crash(native_host, tmp_path, monkeypatch):
     """The runtime file names a libpython that is gone, and the soname is not on the machine either
     (this machine has Debian's libpython3.11, so the probe is built to look for another soname)."""
@@ -397,6 +399,7 @@ def test_native_host_without_libpython_gets_a_message_not_a_crash(native_host, t
         assert part in msg, (part, msg)
 
 
+@pytest.mark.slow  # a native host in another process
 def test_native_host_without_numpy_names_module_and_runtime_file(native_host, railcart_fmu, tmp_path):
     """The registered Python's home has the standard library only (PYTHONHOME, which the wrapper
     respects) and the runtime file names no site folder: numpy is missing, and the message says
@@ -417,6 +420,7 @@ def test_native_host_without_numpy_names_module_and_runtime_file(native_host, ra
     assert "register_python.py" in text and "requirements.txt" in text and "lists 0 site folder" in text
 
 
+@pytest.mark.slow  # a native host in another process
 def test_native_host_takes_the_system_libpython_and_the_registered_site_folders(native_host, railcart_fmu,
                                                                                tmp_path):
     """A runtime file that names no libpython: the system's libpython3.11 (found by soname) runs
@@ -435,6 +439,7 @@ def test_native_host_takes_the_system_libpython_and_the_registered_site_folders(
         assert got[n][0] == pytest.approx(expected[n], rel=1e-12, abs=1e-12), n
 
 
+@pytest.mark.slow  # a native host in another process
 @pytest.mark.parametrize("what", ["file", "folder"])
 def test_native_host_ignores_a_runtime_file_others_can_write(native_host, railcart_fmu, tmp_path, what):
     """A runtime file (or its folder) writable by others could name any library: it is not used."""
@@ -447,6 +452,7 @@ def test_native_host_ignores_a_runtime_file_others_can_write(native_host, railca
     assert "is not trusted" in res.stdout and "writable by group or others" in res.stdout, res.stdout
 
 
+@pytest.mark.slow  # a native host in another process
 def test_ecos_simulates_railcart_without_environment(railcart_fmu, tmp_path):
     """ecos (native C++ host) runs the FMU; no LD_PRELOAD/PYTHONPATH. Its CSV matches fmpy."""
     ecos = ecos_binary()
