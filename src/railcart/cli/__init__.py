@@ -13,7 +13,33 @@ import importlib
 import sys
 
 #: command modules of this package, in the order of the help text
-COMMANDS = ("demo", "simulate", "verify", "error", "build", "bench")
+COMMANDS = ("demo", "simulate", "verify", "error", "build", "check_fmu", "bench")
+
+
+def version() -> str:
+    """``railcart <version> (<where the package and its data are>; Python <version>)``."""
+    import platform
+    from importlib import metadata
+
+    from railcart import paths
+
+    try:
+        v = metadata.version("railcart")
+    except metadata.PackageNotFoundError:
+        v = "(not installed)"
+    py = f"{platform.python_implementation()} {platform.python_version()}"
+    return f"railcart {v} ({paths.describe()}; {py})"
+
+
+class _Version(argparse.Action):
+    """--version: prints version() (computed only when asked) and exits."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(version())
+        parser.exit()
 
 
 def _modules():
@@ -23,6 +49,8 @@ def _modules():
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="railcart", description="Rail-guided cart with rope-suspended payload: "
                                 "6-DOF model as FMI 2.0 co-simulation FMUs and their master.")
+    p.add_argument("--version", action=_Version, help="print the version, where railcart and its data are, "
+                   "the Python, and exit")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for module in _modules():
         module.add(sub)

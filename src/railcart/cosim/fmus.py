@@ -12,6 +12,7 @@ from ctypes import CFUNCTYPE, addressof, byref, c_double, c_int, c_size_t, c_uin
 from dataclasses import dataclass
 from pathlib import Path
 
+from railcart import paths
 from railcart.system import MODELS
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -323,19 +324,15 @@ class Instance:
 
 # ---- the project's FMUs ---------------------------------------------------------------
 def default_dir() -> Path:
-    from railcart.fmi.builder import repo_root
-
-    try:
-        return repo_root() / "build"
-    except FileNotFoundError:
-        return Path.cwd() / "build"
+    """build/ of the checkout, else of the current directory (``railcart.paths.build_dir``)."""
+    return paths.build_dir()
 
 
 def _sources(model: str) -> list[Path]:
+    """The files an FMU is built from (its model folder, what it bundles, the build code)."""
     from railcart.fmi import builder
 
-    root = builder.repo_root()
-    spec = builder.ModelSpec(model, root / "fmu_src" / model, {})
+    spec = builder.ModelSpec(model, paths.fmu_src() / model, {})
     files = list(spec.folder.glob("*"))
     files += [builder.PACKAGE_DIR / rel for rel in builder.runtime_files(spec)]
     fmi = builder.PACKAGE_DIR / "fmi"
@@ -350,7 +347,7 @@ def stale(fmu: Path, model: str) -> str | None:
     try:
         sources = _sources(model)
     except FileNotFoundError:
-        return None  # no checkout to build from: use what is there
+        return None  # no sources to build from: use what is there
     newer = [s for s in sources if s.stat().st_mtime > fmu.stat().st_mtime]
     if newer:
         return f"{newer[0].name} is newer than {fmu.name}"

@@ -264,7 +264,7 @@ class Scenario:
 
 # ---- reading ----------------------------------------------------------------------------
 def find(name_or_path: str | Path) -> Path:
-    """A scenario file by path, or by name in examples/scenarios/ of the checkout."""
+    """A scenario file by path, or by name in the shipped scenarios (``scenario_folder()``)."""
     p = Path(name_or_path)
     if p.is_file():
         return p
@@ -277,12 +277,10 @@ def find(name_or_path: str | Path) -> Path:
 
 
 def scenario_folder() -> Path:
-    from railcart.fmi.builder import repo_root
+    """examples/scenarios/ of the checkout, else of the installed package (``railcart.paths``)."""
+    from railcart import paths
 
-    try:
-        return repo_root() / "examples" / "scenarios"
-    except FileNotFoundError:
-        return Path.cwd() / "examples" / "scenarios"
+    return paths.scenario_folder()
 
 
 def load(path: str | Path) -> Scenario:

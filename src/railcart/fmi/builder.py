@@ -31,9 +31,10 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
+from .. import paths
 from .units import UNITS
 
-PACKAGE_DIR = Path(__file__).resolve().parents[1]  # src/railcart
+PACKAGE_DIR = paths.PACKAGE_DIR  # src/railcart of the checkout, or the installed package
 #: files a bundled module needs besides its own source (relative to PACKAGE_DIR)
 DATA_FILES = {
     "physics/compiled.py": ("physics/cart_c/stepper.c", "physics/cart_c/generated.c",
@@ -62,17 +63,20 @@ class ModelSpec:
 
 
 def repo_root() -> Path:
-    """The checkout that holds fmu_src/ (the package is installed editable)."""
-    for cand in (PACKAGE_DIR.parents[1], Path.cwd()):
-        if (cand / "fmu_src").is_dir():
-            return cand
-    raise FileNotFoundError("fmu_src/ not found: run from the railcart checkout")
+    """The checkout this package is imported from (``railcart.paths.checkout``);
+    FileNotFoundError for an installed package."""
+    root = paths.checkout()
+    if root is None:
+        raise FileNotFoundError(f"railcart is an installed package ({PACKAGE_DIR}), not a checkout")
+    return root
 
 
 def models(root: Path | None = None) -> list[ModelSpec]:
-    root = root or repo_root()
+    """The models of ``<root>/fmu_src`` (default: ``railcart.paths.fmu_src()``, the checkout's
+    or the installed package's)."""
+    src = root / "fmu_src" if root is not None else paths.fmu_src()
     out = []
-    for folder in sorted((root / "fmu_src").iterdir()):
+    for folder in sorted(src.iterdir()):
         script = folder / f"{folder.name}.py"
         if script.is_file():
             out.append(ModelSpec(folder.name, folder, {}))
@@ -351,16 +355,16 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
 
 
 def build_all(dest: Path | None = None, log=print, register: bool = True) -> list[Path]:
-    """Every FMU of fmu_src/ and the SSP into dest (default build/ of the checkout).
+    """Every FMU of fmu_src/ and the SSP into dest (default ``railcart.paths.build_dir()``:
+    build/ of the checkout, else of the current directory).
 
     register: also record this Python as the runtime of railcart FMUs in native hosts
     (``railcart.runtime.register_python``; the user's file, not part of any FMU).
     """
-    root = repo_root()
-    dest = dest or root / "build"
+    dest = Path(dest) if dest else paths.build_dir()
     from . import ssp  # the cart system as build/RailCartSystem.ssp (railcart.fmi.ssp)
 
-    fmus = ssp.add_to_build([build_model(spec, dest, log=log) for spec in models(root)], dest, log=log)
+    fmus = ssp.add_to_build([build_model(spec, dest, log=log) for spec in models()], dest, log=log)
     if register:
         from ..runtime import register_python
 

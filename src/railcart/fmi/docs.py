@@ -1,8 +1,14 @@
-"""documentation/index.html of an FMU: the model's readme and its interface table."""
+"""documentation/index.html of an FMU: the model's readme, where the FMU runs, its interface table.
+
+"Where this FMU runs" is also written as ``<meta name="railcart:KEY" content="...">`` in the
+page's head (``TARGET_KEYS``): ``railcart check-fmu`` (``railcart.fmi.check``) reads it there.
+"""
 
 from __future__ import annotations
 
 import html
+import platform
+import sysconfig
 
 _CSS = """body{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.4}
 table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #bbb;padding:2px 6px;
@@ -30,9 +36,81 @@ def interface_table(cls) -> str:
     return f"<table><tr>{head}</tr>{''.join(rows)}</table>"
 
 
-def model_html(spec, cls) -> str:
+#: what the target needs, as meta tags of documentation/index.html (railcart.fmi.check reads them)
+TARGET_KEYS = ("platform", "python", "build-python", "build-libc", "libpython", "requirements")
+
+
+def target(model: str, requirements: str | None = None) -> dict[str, str]:
+    """What an FMU built by this interpreter needs where it runs (TARGET_KEYS).
+
+    python: the minor version (3.11) of the building CPython, the only one the FMU's code and
+    its native wrapper are made for; libpython: the soname the wrapper loads in native hosts
+    (as ``railcart.fmi.shim`` compiles it in); requirements: resources/requirements.txt.
+    """
+    from ..runtime.register_python import libpython
+    from .builder import DEFAULT_REQUIREMENTS, REQUIREMENTS
+
+    if requirements is None:
+        requirements = REQUIREMENTS.get(model, DEFAULT_REQUIREMENTS)
+    libc = " ".join(platform.libc_ver()).strip() or "unknown libc"
+    return {"platform": "linux64", "python": sysconfig.get_python_version(),
+            "build-python": f"{platform.python_implementation()} {platform.python_version()}",
+            "build-libc": libc, "libpython": libpython()[1], "requirements": requirements.strip()}
+
+
+def target_html(model: str, t: dict[str, str]) -> str:
+    """The section "Where this FMU runs": platform, Python, packages, how to prepare a machine."""
+    e = html.escape
+    py, so = e(t["python"]), e(t["libpython"])
+    req = [line.strip() for line in t["requirements"].splitlines() if line.strip()]
+    items = "".join(f"<li><code>{e(line.split('#')[0].strip())}</code>"
+                    + (f": {e(line.split('#', 1)[1].strip())}" if "#" in line else "") + "</li>"
+                    for line in req)
+    fmu = f"{e(model)}.fmu"
+    return f"""<h2>Where this FMU runs</h2>
+<ul>
+<li><b>Platform: {e(t["platform"])} only</b> (Linux on x86-64 with glibc): <code>binaries/linux64</code> holds
+railcart's native wrapper and pythonfmu's library (which needs libstdc++), <code>resources</code> the model's
+compiled code; there are no Windows or macOS binaries. They were built on {e(t["build-libc"])} and may need
+that glibc (and the libstdc++ of that system): an older one refuses to load them, which
+<code>railcart check-fmu</code> reports.</li>
+<li><b>Python: CPython {py}</b>, the minor version it was built with ({e(t["build-python"])}). The model is
+Python code run by an interpreter of the host's process: another minor version is not supported.</li>
+<li><b>Packages</b> in that interpreter (<code>resources/requirements.txt</code>):<ul>{items}</ul></li>
+<li><b>Python hosts</b> (fmpy, libcosimpy, a Python script): the host's own interpreter runs the FMU, so it
+must be CPython {py} with these packages.</li>
+<li><b>Native hosts</b> (ecos, C++ simulators): the wrapper loads a libpython. It takes the one named in the
+user's runtime file <code>~/.config/railcart/python-{py}.conf</code> (<code>$XDG_CONFIG_HOME/railcart/</code>
+if that is set), which <code>resources/register_python.py</code> writes; else <code>{so}</code> from the
+library search path. Files another user could write are not used. Without a usable Python, fmi2Instantiate
+returns NULL and the log says what is missing.</li>
+</ul>
+<h3>Preparing another Linux machine</h3>
+<pre>
+# a CPython {py} with its shared libpython (Debian/Ubuntu; the last package only for native hosts)
+sudo apt-get install python{py} python{py}-venv libpython{py}
+python{py} -m venv ~/railcart-fmu
+# the FMU's requirements, with pythonfmu's deploy (it pip-installs resources/requirements.txt) ...
+~/railcart-fmu/bin/pip install pythonfmu==0.7.0
+~/railcart-fmu/bin/python -m pythonfmu deploy -f {fmu}
+# ... or with pip directly
+unzip -p {fmu} resources/requirements.txt &gt; requirements.txt
+~/railcart-fmu/bin/pip install -r requirements.txt
+# native hosts only: name this environment as the Python of railcart FMUs (once per user and machine)
+unzip -q {fmu} -d {e(model)}
+~/railcart-fmu/bin/python {e(model)}/resources/register_python.py
+# what is present and what is missing, on this machine (railcart installed anywhere)
+railcart check-fmu {fmu} --python ~/railcart-fmu/bin/python
+</pre>"""
+
+
+def model_html(spec, cls, target_info: dict[str, str] | None = None) -> str:
+    """The whole page; target_info: ``target(spec.name)`` unless given."""
     readme = spec.folder / "readme.md"
     body = _markdown(readme.read_text()) if readme.exists() else ""
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{spec.name}</title>"
-            f"<style>{_CSS}</style></head><body>{body}"
+    t = target_info or target(spec.name)
+    meta = "".join(f"<meta name='railcart:{k}' content='{html.escape(t[k], quote=True)}'>"
+                   for k in TARGET_KEYS)
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'>{meta}<title>{spec.name}</title>"
+            f"<style>{_CSS}</style></head><body>{body}{target_html(spec.name, t)}"
             f"<h2>Interface of {spec.name}.fmu</h2>{interface_table(cls)}</body></html>")
