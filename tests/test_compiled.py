@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import random_point
 
 from railcart.physics import compiled
 from railcart.physics import derivation as d
@@ -56,14 +57,8 @@ def test_mass_matrix_couples_only_q4_to_q6():
 
 
 def _random_point(rng):
-    p = {n: rng.uniform(0.5, 3.0) for n in gen.PARAM_NAMES}
-    p["R"] = rng.uniform(0.05, 0.2)
-    p["L"] = rng.uniform(3.0, 8.0)
-    qv = [rng.uniform(-2, 2) for _ in range(6)]
-    qv[5] = rng.uniform(-1.2, 1.2)
-    vv = [rng.uniform(-2, 2) for _ in range(6)]
-    av = [rng.uniform(-2, 2) for _ in range(6)]
-    return p, np.array(qv), np.array(vv), np.array(av), rng.uniform(-100, 100), rng.uniform(-100, 100)
+    p, qv, vv, av, M1, M2 = random_point(rng)
+    return p, np.array(qv), np.array(vv), np.array(av), M1, M2
 
 
 @pytest.mark.parametrize("tag", ["nonlinear", "small_angle"])
@@ -172,9 +167,8 @@ def test_rhs_events_and_modes_equal_the_python_cart(small_angle):
 
 def _run(stepper, cart, t_end, h, u_of, q0=None):
     """Outputs per step, inputs u_of(t, y) sampled at the start of each step."""
-    st = CartState(0.0, cart.state_of(np.zeros(6) if q0 is None else q0, np.zeros(6)), [1, 1, 1],
-                   min(h, 1e-3))
-    st.modes, st.y = cart.resolve_modes(st.y, u_of(0.0, st.y), st.modes)
+    at_rest = cart.state_of(np.zeros(6), np.zeros(6))
+    st = CartState.start(cart, q0, None, u_of(0.0, at_rest), h_next=min(h, 1e-3))
     E0 = sum(cart.energy(st.y))
     rows, transitions = [cart.outputs(st.y, u_of(0.0, st.y), st.modes, E0)], []
     for i in range(int(round(t_end / h))):
@@ -248,8 +242,7 @@ def test_events_located_to_1e_12_s():
     cart = Cart(dict(D, W=0.0))  # only the brake has events
     cs = compiled.CompiledStepper(cart)
     u = Inputs(M1st=3000.0)
-    st = CartState(0.0, cart.state_of(np.zeros(6), [2.0, 2.0, 2.0, 0.5, 0, 0]), [1, 1, 1], 1e-3)
-    st.modes, st.y = cart.resolve_modes(st.y, u, st.modes)
+    st = CartState.start(cart, None, [2.0, 2.0, 2.0, 0.5, 0, 0], u, h_next=1e-3)
     for _ in range(100):
         res = cs.step(st, 0.05, u)
         assert res.status == "ok"
@@ -316,9 +309,7 @@ def test_rope_limit_is_a_discard_and_leaves_the_state_unchanged():
     cs = compiled.CompiledStepper(cart)
     ref_stepper = Stepper(cart, "radau")
     u = Inputs(M2=1.5 * M_HOLD)
-    sts = [CartState(0.0, cart.state_of(np.zeros(6), np.zeros(6)), [1, 1, 1], 1e-3) for _ in range(2)]
-    for st in sts:
-        st.modes, st.y = cart.resolve_modes(st.y, u, st.modes)
+    sts = [CartState.start(cart, inputs=u, h_next=1e-3) for _ in range(2)]
     results = []
     for stepper, st in zip((cs, ref_stepper), sts):
         n = 0
@@ -343,8 +334,7 @@ def test_slack_rope_is_a_discard():
     u = Inputs(M1=3e4, M2=M_HOLD, M2st=1e6)
     outcome = []
     for stepper in (compiled.CompiledStepper(cart), Stepper(cart, "radau")):
-        st = CartState(0.0, cart.state_of([0, 0, 0, 0, 0, 1.4], np.zeros(6)), [1, 1, 1], 1e-3)
-        st.modes, st.y = cart.resolve_modes(st.y, u, st.modes)
+        st = CartState.start(cart, [0, 0, 0, 0, 0, 1.4], None, u, h_next=1e-3)
         n = 0
         while n < 200:
             res = stepper.step(st, 0.01, u)
@@ -359,8 +349,7 @@ def test_slack_rope_is_a_discard():
 def test_state_restored_continues_bit_identically():
     cart = Cart(D)
     cs = compiled.CompiledStepper(cart)
-    st = CartState(0.0, cart.state_of(np.zeros(6), np.zeros(6)), [1, 1, 1], 1e-3)
-    st.modes, st.y = cart.resolve_modes(st.y, _lifting(0, st.y), st.modes)
+    st = CartState.start(cart, inputs=_lifting(0, cart.state_of(np.zeros(6), np.zeros(6))), h_next=1e-3)
     cs.load_state(st, E0=sum(cart.energy(st.y)))
 
     def advance(n):
