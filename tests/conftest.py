@@ -6,6 +6,7 @@ import os
 import stat
 import subprocess
 import sys
+import tempfile
 from ctypes import byref
 from pathlib import Path
 
@@ -30,7 +31,13 @@ HERE = Path(__file__).resolve().parent
 CROSSCHECK = HERE.parent / "crosscheck"
 if str(CROSSCHECK) not in sys.path:  # the host scripts' modules (host_files), as the scripts see them
     sys.path.insert(0, str(CROSSCHECK))
-CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"}  # what a native host may see: nothing of ours
+#: the session's user configuration folder: the FMU builds register the test environment's Python there
+#: (railcart.runtime.register_python), never in the user's own ~/.config/railcart
+RUNTIME_CONFIG = Path(tempfile.mkdtemp(prefix="railcart_test_config_"))
+os.environ["XDG_CONFIG_HOME"] = str(RUNTIME_CONFIG)
+#: what a native host may see: nothing of ours (no PYTHONPATH, PYTHONHOME, LD_*), only where the user's
+#: configuration is
+CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8", "XDG_CONFIG_HOME": str(RUNTIME_CONFIG)}
 
 
 @pytest.fixture(scope="session")

@@ -2,10 +2,10 @@
 
 import ast
 import re
+import tomllib
 from pathlib import Path
 
 import pytest
-import tomllib
 
 from railcart import cli, paths
 from railcart.cosim import fmus, scenario

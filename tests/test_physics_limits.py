@@ -14,11 +14,11 @@ import random
 import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
-import tomllib
 
 from railcart.physics import compiled, motor
 from railcart.physics import generated as gen

@@ -13,12 +13,11 @@ import dataclasses
 import difflib
 import math
 import re
+import tomllib
 import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 from railcart.physics import cart as cart_model
 from railcart.physics import motor
