@@ -5,7 +5,7 @@ NAME = "build"
 
 def add(sub) -> None:
     b = sub.add_parser(NAME, help="build RailCart.fmu, MotorCharacteristic.fmu and RailCartSystem.ssp")
-    b.add_argument("--dest", help="folder (default: build/ of the checkout)")
+    b.add_argument("--dest", help="folder (default: build/ of the checkout, else ./build)")
     b.add_argument("--no-register", action="store_true",
                    help="do not record this Python as the runtime of railcart FMUs in native hosts")
 

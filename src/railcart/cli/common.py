@@ -45,7 +45,7 @@ def step_option(p: argparse.ArgumentParser, help: str) -> None:
 
 def fmu_dir_option(p: argparse.ArgumentParser, built: bool = True) -> None:
     p.add_argument("--fmu-dir", help="where the FMUs are" + (" (and are built)" if built else "")
-                   + ": default build/ of the checkout")
+                   + ": default build/ of the checkout, else ./build")
 
 
 def run_command(name: str, fn, args) -> int:
