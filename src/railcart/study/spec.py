@@ -19,11 +19,10 @@ import hashlib
 import itertools
 import json
 import math
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 from railcart.cosim import scenario as scn
 from railcart.cosim.report import FIGURES
@@ -345,12 +344,10 @@ class Study:
 
 
 def study_folder() -> Path:
-    from railcart.fmi.builder import repo_root
+    """examples/studies/ of the checkout, else of the installed package (``railcart.paths``)."""
+    from railcart import paths
 
-    try:
-        return repo_root() / "examples" / "studies"
-    except FileNotFoundError:
-        return Path.cwd() / "examples" / "studies"
+    return paths.study_folder()
 
 
 def find(name_or_path: str | Path) -> Path:

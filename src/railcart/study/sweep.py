@@ -25,8 +25,6 @@ from railcart.cosim.scenario import output_file
 from . import spec
 from .spec import Study, StudyError
 
-DEFAULT_OUTPUT = Path("out") / "studies"
-
 
 def load_study(study: str | Path | dict | Study) -> Study:
     """A Study from a Study, a study file (path or shipped name) or a dict in the file's format."""
@@ -56,7 +54,12 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
     import pandas as pd  # noqa: F401 - the return type; fail early when it is missing
 
     st = load_study(study)
-    folder = Path(output) if output is not None else output_file(DEFAULT_OUTPUT, st.name, "")
+    if output is None:
+        from railcart import paths
+
+        folder = output_file(paths.output_dir() / "studies", st.name, "")
+    else:
+        folder = Path(output)
     from .store import Store
 
     store = Store(folder, st, fresh=fresh, log=log)
