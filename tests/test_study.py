@@ -472,7 +472,8 @@ def test_an_interrupted_study_resumes_without_repeating_or_losing_a_run(fmu_dir,
     path.write_text(SMALL.replace('name = "small"', 'name = "resume"')
                     .replace('cart.m2 = [5000.0, 20000.0]',
                              'cart.m2 = [2000.0, 5000.0, 10000.0, 15000.0, 20000.0]')
-                    .replace("stop_time = 6.0", "stop_time = 4.0"))
+                    .replace('["q[4] >= 1.0", "q[4] >= 1.5"]',
+                             '["q[4] >= 1.0", "q[4] >= 1.25", "q[4] >= 1.5"]'))
     n = len(spec.load(path).runs)
     out = tmp_path / "out"
     cmd = [sys.executable, "-c", "import sys; from railcart.cli import main; sys.exit(main())", "sweep",

@@ -69,38 +69,44 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
         f"{st.base.path.name if st.base.path else st.base.name}; "
         + (f"{before} recorded in {store.data}, {len(todo)} to run" if before else f"writing into {folder}"))
     started = time.perf_counter()
-    ran, instances = 0, {}
-    for r in [r for r in todo if r.scenario is None]:  # sampled values no scenario accepts
-        store.add(row_of(r, {"status": "invalid", "message": r.problem, "wall_time": 0.0, "worker": ""}))
-        ran += 1
-    todo = [r for r in todo if r.scenario is not None]
-    if todo:
-        from . import worker
+    try:
+        ran, instances = 0, {}
+        for r in [r for r in todo if r.scenario is None]:  # sampled values no scenario accepts
+            store.add(row_of(r, {"status": "invalid", "message": r.problem, "wall_time": 0.0, "worker": ""}))
+            ran += 1
+        todo = [r for r in todo if r.scenario is not None]
+        if todo:
+            from . import worker
 
-        paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
-        sha, data = worker.payload(paths)
-        with _client(scheduler, workers, log) as client:
-            n, lost, instances = _run(client, st, todo, store, sha, data, progress, log)
-            ran += n
-        if lost:
-            store.flush()
-            raise StudyError(
-                f"{lost} run(s) did not finish (their worker or the scheduler was lost); "
-                f"{len(store.done)} of {len(st.runs)} runs are recorded in {store.data}: run the same "
-                "command again to run the others")
-    store.flush()
-    complete = len(store.done) == len(st.runs)
-    if complete:
-        store.compact()
-    df = store.read()
-    from . import analysis
+            paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
+            sha, data = worker.payload(paths)
+            with _client(scheduler, workers, log) as client:
+                n, lost, instances = _run(client, st, todo, store, sha, data, progress, log)
+                ran += n
+            if lost:
+                store.flush()
+                raise StudyError(
+                    f"{lost} run(s) did not finish (their worker or the scheduler was lost); "
+                    f"{len(store.done)} of {len(st.runs)} runs are recorded in {store.data}: run the same "
+                    "command again to run the others")
+        store.flush()
+        complete = len(store.done) == len(st.runs)
+        if complete:
+            store.compact()
+        df = store.read()
+        from . import analysis
 
-    summary = analysis.summary(st, df, instances)
-    files = analysis.write(summary, folder)
-    if plots and len(df):
-        from . import plots as study_plots
+        summary = analysis.summary(st, df, instances)
+        files = analysis.write(summary, folder)
+        if plots and len(df):
+            from . import plots as study_plots
 
-        files += study_plots.make(st, df, folder, summary)
+            files += study_plots.make(st, df, folder, summary)
+    except KeyboardInterrupt:
+        store.flush()
+        log(f"\n  interrupted: {len(store.done)} of {len(st.runs)} runs recorded in {store.data}; "
+            "the same command resumes")
+        raise
     wall = time.perf_counter() - started
     for line in analysis.lines(summary):
         log(f"  {line}")
@@ -216,8 +222,6 @@ def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, p
     except KeyboardInterrupt:
         store.flush()
         client.cancel(list(futures))
-        log(f"\n  interrupted: {len(store.done)} of {len(st.runs)} runs recorded in {store.data}; "
-            "the same command resumes")
         raise
     finally:
         store.flush()
