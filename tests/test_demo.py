@@ -154,3 +154,12 @@ def test_fmpy_simulate_on_recorded_inputs_reproduces_the_master(demo, railcart_f
         assert err < rel, (name, err)
     # the inputs reached the FMU: the cart moved and the payload was lifted
     assert f["v_cart"][-1] > 0.05 and f["rope_length"][-1] < 6.0 - 0.05
+    # the README's next step: railcart plot and animate on fmpy's file (units from the cart's interface)
+    png = tmp_path / "fmpy_plot.png"
+    assert main(["plot", str(result), "v_cart", "swing_deg", "M_coupling", "-o", str(png)]) == 0
+    _png_ok(png)
+    assert main(["animate", str(result), "--fps", "2", "--size", "400x300"]) == 0
+    from PIL import Image
+
+    film = Image.open(tmp_path / "fmpy_out.gif")
+    assert film.size == (400, 300) and film.n_frames == int(DEMO_STOP * 2) + 1

@@ -13,7 +13,7 @@ import importlib
 import sys
 
 #: command modules of this package, in the order of the help text
-COMMANDS = ("demo", "simulate", "verify", "error", "build", "bench")
+COMMANDS = ("demo", "simulate", "plot", "animate", "verify", "error", "build", "bench")
 
 
 def _modules():

@@ -4,15 +4,32 @@ from .common import fmu_dir_option, positive, step_option
 
 NAME = "simulate"
 
+SET_HELP = """change a parameter or start value for this run (repeatable), named as in the scenario
+files: a cart parameter (m2=5000, cart.L=9), a motor parameter (travel.lambda_k=2.2,
+hoist.M_start=150; travel.preset=NAME, travel.torque=N.m), a start value ('q[6]=0.05'), a run
+setting (simulation.tolerance=1e-8); checked like a scenario file before anything runs"""
+
 
 def add(sub) -> None:
     s = sub.add_parser(NAME, help="run a scenario file through the co-simulation master")
     s.add_argument("scenario", help="scenario file, or the name of one in examples/scenarios/")
+    s.add_argument("--set", dest="settings", action="append", default=[], metavar="NAME=VALUE",
+                   help=" ".join(SET_HELP.split()))
     step_option(s, "communication step in s (default: the scenario's, else %(default_step)s)")
     s.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
                    help="coupling order (default: the scenario's, else gauss-seidel)")
     s.add_argument("--stop-time", type=positive, help="end time in s (default: the scenario's)")
-    s.add_argument("--output", "-o", help="CSV file (default: out/<scenario name>.csv)")
+    s.add_argument("--output", "-o", help="result file, .csv, .mat or .parquet "
+                   "(default: out/<scenario name>.csv, or the extension of --format)")
+    s.add_argument("--format", choices=("csv", "mat", "parquet"),
+                   help="format of the result file (default: from its extension)")
+    s.add_argument("--outputs", action="append", metavar="NAMES",
+                   help="record only these signals: names or globs, comma separated, repeatable "
+                        "(v_cart,swing_deg; 'q[*]'; 'travel.*'); time is always recorded")
+    s.add_argument("--output-interval", type=positive, metavar="S",
+                   help="record a row every S seconds, a multiple of the step (default: the scenario's, "
+                        "else every step)")
+    s.add_argument("--summary", metavar="FILE.json", help="also write the run's summary as JSON")
     s.add_argument("--plot", help="also write an overview PNG to this file")
     fmu_dir_option(s, built=False)
 
@@ -21,5 +38,7 @@ def run(args) -> int:
     from railcart.cosim import jobs
 
     job = jobs.simulate(args.scenario, step=args.step, algorithm=args.algorithm, stop_time=args.stop_time,
-                        output=args.output, plot=args.plot, fmu_dir=args.fmu_dir)
+                        output=args.output, plot=args.plot, fmu_dir=args.fmu_dir, settings=args.settings,
+                        outputs=args.outputs, output_interval=args.output_interval, format=args.format,
+                        summary=args.summary)
     return 0 if job.ok else 1

@@ -7,15 +7,18 @@ the error sweep and the verification are imported when a job needs them.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .fmus import ensure
-from .master import DEFAULT_STEP, run
+from .formats import FORMATS, format_of, json_safe
+from .master import DEFAULT_STEP, check_step, run
 from .report import Summary, summarize
 from .result import Result
-from .scenario import Scenario, check_grid, load, output_file
+from .scenario import Scenario, ScenarioError, check_grid, load, output_file
 
 if TYPE_CHECKING:
     from .error import Sweep
@@ -42,31 +45,77 @@ def _headline(sc: Scenario) -> str:
     return head + ("." if dot else "")
 
 
-def _finish(res: Result, job: Job, csv: Path, log) -> None:
-    job.files.append(res.to_csv(csv))
-    job.results[res.scenario_name] = res
+def _finish(res: Result, job: Job, path: Path, log, format: str | None = None, shown=()) -> None:
+    """Write the result file (format from the extension unless given), log what happened;
+    notes already in ``shown`` (the stability warning printed before the run) are not repeated."""
     log(f"  {res.describe()}")
-    log(f"  wrote {csv}")
+    log(f"  writing {path} ({len(res)} rows x {len(res.names)} columns)")
+    job.files.append(res.write(path, format))
+    job.results[res.scenario_name] = res
+    log(f"  wrote {path} ({_size(path)})")
     for note in res.notes:
-        log(f"  note: {note}")
+        if note not in shown:
+            log(f"  note: {note}")
     if not res.ok:
         job.ok = False
-        log(f"  the run stopped early: the {len(res)} rows up to t = {res.t_end:.6g} s are in {csv}")
+        log(f"  the run stopped early: the {len(res)} rows up to t = {res.t_end:.6g} s are in {path}")
+
+
+def _size(path: Path) -> str:
+    n = path.stat().st_size
+    return f"{n / 1e6:.1f} MB" if n >= 1e5 else f"{n / 1e3:.1f} kB"
+
+
+def _announce(sc: Scenario, fmus: dict[str, Path], log, step: float | None = None,
+              stop_time: float | None = None) -> list[str]:
+    """Log the run about to start (length, step, steps, order, FMUs) and the stability warning
+    (master.check_step), before the run; returns the warnings logged. step, stop_time (s):
+    the run's, if not the scenario's."""
+    h = step or sc.step or DEFAULT_STEP
+    T = stop_time or sc.stop_time
+    n = math.ceil(T / h - 1e-9)
+    every = f"every {sc.output_interval:g} s" if sc.output_interval else "every step"
+    folder = next(iter(fmus.values())).parent
+    log(f"  running {T:g} s at a step of {h * 1e3:g} ms ({n:,} steps, {sc.algorithm}), "
+        f"recording {every}; FMUs from {folder}")
+    warnings = check_step(sc, h, sc.algorithm)
+    for w in warnings:
+        log(f"  warning: {w}")
+    return warnings
 
 
 def simulate(scenario: str | Path | Scenario, step: float | None = None, algorithm: str | None = None,
              stop_time: float | None = None, output: str | Path | None = None, plot: str | Path | None = None,
-             fmu_dir=None, progress=None, log=print) -> Job:
-    """One scenario: CSV (default out/<name>.csv), optional overview PNG, summary printed."""
+             fmu_dir=None, progress=None, log=print, settings: Sequence[str] = (), outputs=None,
+             output_interval: float | None = None, format: str | None = None,
+             summary: str | Path | None = None, check: bool = False) -> Job:
+    """One scenario: a result file (default out/<name>.csv), optional overview PNG and JSON summary.
+
+    settings: ``--set`` items NAME=VALUE (``railcart.cosim.settings``); outputs: names or globs
+    of the recorded columns; output_interval (s); format: csv, mat or parquet (default: from the
+    output's extension). Everything is validated before the FMUs are loaded. check: raise
+    RunError (after writing the files) when the run failed.
+    """
+    from . import settings as _settings
+
     sc = scenario if isinstance(scenario, Scenario) else load(scenario)
-    _check_run(sc, step, stop_time)
-    csv = Path(output) if output else output_file("out", sc.name, ".csv")
-    job = Job(csv.parent)
-    ensure(fmu_dir, log=log, stale_ok=True)
+    sc = _settings.apply(sc, settings, {"step": step, "stop_time": stop_time, "algorithm": algorithm,
+                                        "output_interval": output_interval})
+    if outputs:
+        sc = _settings.apply(sc, options={"outputs": _settings.expand(outputs, _settings.columns(sc))})
+    _check_run(sc, None, None)
+    path = Path(output) if output else output_file("out", sc.name, FORMATS[format or "csv"][0])
+    fmt = format_of(path, format)
+    if plot:
+        _check_image(Path(plot))
+    job = Job(path.parent)
+    fmus = ensure(fmu_dir, log=log, stale_ok=True)
     log(f"{sc.name}: {_headline(sc)}")
-    res = run(sc, step=step, algorithm=algorithm, stop_time=stop_time, fmu_dir=fmu_dir, progress=progress)
-    _finish(res, job, csv, log)
-    if len(res) > 1 and "M_coupling" in res and "swing_deg" in res:
+    shown = _announce(sc, fmus, log)
+    res = run(sc, fmu_dir=fmu_dir, progress=progress)
+    _finish(res, job, path, log, fmt, shown)
+    s = None
+    if len(res) > 1 and all(c in res for c in _SUMMARY_COLUMNS):
         s = summarize(res, sc.cart_values())
         job.summaries[sc.name] = s
         for line in s.lines():
@@ -76,14 +125,56 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
 
         job.files.append(plots.overview(res, Path(plot)))
         log(f"  wrote {plot}")
+    if summary:
+        job.files.append(write_summary(Path(summary), sc, res, s, job.files, settings))
+        log(f"  wrote {summary}")
+    if check:
+        res.raise_for_status()
     return job
+
+
+#: columns ``report.summarize`` reads
+_SUMMARY_COLUMNS = ("M_coupling", "swing_deg", "v_cart", "q[4]")
+
+
+def write_summary(path: Path, sc: Scenario, res: Result, s: Summary | None, files=(), settings=()) -> Path:
+    """The run as JSON: scenario, settings, status, rows, times, events, notes, files and the
+    summary figures (``report.Summary``, SI units, angles in deg; NaN as null)."""
+    import dataclasses
+    import json
+
+    data = {"scenario": sc.name, "file": sc.path, "settings": list(settings), "status": res.status,
+            "ok": res.ok, "message": res.message, "algorithm": res.algorithm, "step": res.step,
+            "stop_time": res.stop_time, "t_end": res.t_end, "rows": len(res), "columns": list(res.names),
+            "steps": res.steps, "elapsed": res.elapsed,
+            "events": [{"name": e.name, "time": e.time} for e in res.events], "notes": list(res.notes),
+            "files": [str(f) for f in files],
+            "summary": {**dataclasses.asdict(s), "ratio": s.ratio} if s is not None else None}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n")
+    return path
+
+
+def _check_image(path: Path) -> None:
+    """An image file matplotlib can write (by its extension), else ValueError before the run."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    kinds = FigureCanvasBase.get_supported_filetypes()
+    if path.suffix.lower().lstrip(".") not in kinds:
+        raise ValueError(f"{path}: unknown image extension {path.suffix or '(none)'!r}; use one of "
+                         + ", ".join("." + k for k in sorted(kinds)))
 
 
 def _check_run(sc: Scenario, step: float | None, stop_time: float | None) -> None:
     """The run's time grid (arguments over the scenario's, else the master's default step)
     within scenario.MIN_STEP, MAX_STEPS and MAX_ROWS; ScenarioError naming the limit."""
-    check_grid(step if step is not None else sc.step or DEFAULT_STEP,
-               stop_time if stop_time is not None else sc.stop_time, sc.output_interval)
+    h = step if step is not None else sc.step or DEFAULT_STEP
+    check_grid(h, stop_time if stop_time is not None else sc.stop_time, sc.output_interval)
+    if sc.output_interval is not None and sc.step is None:  # (the file's check needs its step)
+        n = sc.output_interval / h
+        if n < 1 - 1e-9 or abs(n - round(n)) > 1e-6:
+            raise ScenarioError(f"{sc.path or sc.name}: output interval {sc.output_interval!r} s must be a "
+                                f"multiple of the step {h:g} s")
 
 
 def demo(output: str | Path = "out", fmu_dir=None, step: float | None = None, stop_time: float | None = None,
@@ -94,19 +185,19 @@ def demo(output: str | Path = "out", fmu_dir=None, step: float | None = None, st
     scs = [load(name) for name in scenarios]
     for sc in scs:
         _check_run(sc, step, stop_time)
-    ensure(fmu_dir, log=log)
+    fmus = ensure(fmu_dir, log=log)
     log(f"railcart demo: writing into {out.resolve()}")
     runs = {}
     for sc in scs:
-        h = step or sc.step or DEFAULT_STEP
-        log(f"\n{sc.name} ({sc.stop_time if stop_time is None else stop_time:g} s, step {h * 1e3:g} ms, "
-            f"{sc.algorithm}): {_headline(sc)}")
+        log(f"\n{sc.name}: {_headline(sc)}")
+        shown = _announce(sc, fmus, log, step, stop_time)
         res = run(sc, step=step, stop_time=stop_time, fmu_dir=fmu_dir, progress=progress)
-        _finish(res, job, output_file(out, sc.name, ".csv"), log)
+        _finish(res, job, output_file(out, sc.name, ".csv"), log, shown=shown)
         s = summarize(res, sc.cart_values()) if len(res) > 1 else None
         if s is not None:
             job.summaries[sc.name] = s
         runs[sc.name] = (sc, res, s)
+    log(f"\nwriting the figures into {out}")
     from . import plots
 
     if "paper_start_lifting" in runs and runs["paper_start_lifting"][2] is not None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -90,19 +89,31 @@ class Result:
             return head + f" ({self.elapsed:.1f} s wall clock)"
         return head + f"; {self.status.upper()}: {self.message}"
 
+    def to_pandas(self, time_index: bool = True):
+        """The table as a pandas DataFrame (float64 columns by name; the time in s as its index
+        unless time_index is False); ``df.attrs["units"]`` maps each column to its unit."""
+        import pandas as pd
+
+        df = pd.DataFrame({n: self.table[n] for n in self.names})
+        if time_index and "time" in df:
+            df = df.set_index("time")
+        df.attrs["units"] = {n: self.units.get(n, "") for n in self.names}
+        df.attrs["scenario"] = self.scenario_name
+        return df
+
     # -- files -------------------------------------------------------------------------------
-    def to_csv(self, path: str | Path, columns=None) -> Path:
-        """Write the table (or some columns) as CSV with a header of names; returns the path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        cols = list(columns or self.names)
-        data = [self.table[c] for c in cols]
-        with path.open("w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(cols)
-            for row in zip(*data):
-                w.writerow([_fmt(x) for x in row])
-        return path
+    def to_csv(self, path: str | Path, columns=None, units: bool = True) -> Path:
+        """Write the table (or some columns) as CSV (``railcart.cosim.formats``: a header of
+        ``name [unit]``, LF line endings); units=False: plain names. Returns the path."""
+        from .formats import write_csv
+
+        return write_csv(self, path, columns, units)
+
+    def write(self, path: str | Path, format: str | None = None, columns=None) -> Path:
+        """Write the table as CSV, MAT or Parquet (format from the extension unless given)."""
+        from .formats import write
+
+        return write(self, path, format, columns)
 
     def write_inputs_csv(self, path: str | Path, interval: float | None = 0.01, average: bool = True) -> Path:
         """time, M1, M2, M1st, M2st every ``interval`` s (None: every row): an input file for
@@ -119,7 +130,7 @@ class Result:
         t = self.time
         cols = INPUT_COLUMNS[1:]
         if not interval:
-            return self.to_csv(path, INPUT_COLUMNS)
+            return self.to_csv(path, INPUT_COLUMNS, units=False)
         grid = np.arange(0.0, t[-1] + interval / 2, interval)
         grid = grid[grid <= t[-1] + 1e-9]
         if average:
@@ -140,7 +151,7 @@ class Result:
             idx = np.searchsorted(t, grid - 1e-9)
             idx = idx[(idx < len(t)) & (np.abs(t[np.minimum(idx, len(t) - 1)] - grid) < 1e-9)]
             sub = Result(self.table[idx], self.scenario_name, self.algorithm, self.step)
-        return sub.to_csv(path, INPUT_COLUMNS)
+        return sub.to_csv(path, INPUT_COLUMNS, units=False)
 
 
 class RunError(RuntimeError):
@@ -151,16 +162,11 @@ class RunError(RuntimeError):
         super().__init__(result.describe())
 
 
-def _fmt(x) -> str:
-    return f"{float(x):.12g}"
-
-
 def read_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """A CSV written by ``Result.to_csv`` back as columns by name."""
-    with Path(path).open() as f:
-        rows = list(csv.reader(f))
-    header, body = rows[0], np.array(rows[1:], float).reshape(-1, len(rows[0]))
-    return {name: body[:, k] for k, name in enumerate(header)}
+    """A CSV written by ``Result.to_csv`` (or fmpy) back as columns by name (units dropped)."""
+    from .formats import read
+
+    return read(path, "csv").to_dict()
 
 
 class Rows:

@@ -249,10 +249,9 @@ class Scenario:
     path: Path | None = None
 
     def replace(self, **changes) -> Scenario:
-        """A copy with fields changed (validated like a file)."""
-        new = dataclasses.replace(self, **changes)
-        _check_scenario(new, str(self.path or self.name))
-        return new
+        """A copy with fields changed, validated exactly as a file is (``checked``): a bad key or
+        value raises ScenarioError naming it, e.g. ``replace(cart={"m2": -1})``."""
+        return checked(dataclasses.replace(self, **changes))
 
     def drives(self) -> dict[str, Drive]:
         return {d.role: d for d in (self.travel, self.hoist) if d is not None}
@@ -426,6 +425,66 @@ def parse(data: dict, path: Path) -> Scenario:
                   description=description.strip(), path=path)
     _check_scenario(sc, rd.file)
     return sc
+
+
+def checked(sc: Scenario, where: str | None = None) -> Scenario:
+    """sc validated exactly as a file is: ``parse(to_data(sc))``; where names it in messages
+    (default: its path, else its name). Values come back as a file gives them (numbers as float)."""
+    out = parse(to_data(sc), Path(where or str(sc.path or sc.name)))
+    keep = {role: dataclasses.replace(getattr(out, role), preset=None) for role, d in sc.drives().items()
+            if d.is_motor and d.preset is None}
+    return dataclasses.replace(out, path=sc.path, **keep)
+
+
+def to_data(sc: Scenario) -> dict:
+    """The scenario as the data of a TOML file (``parse(to_data(sc), sc.path) == sc``).
+
+    A motor drive is its preset and the values that differ from it; one without a preset
+    (made in Python) is written as the first preset of the same parameter names."""
+    sim = {"stop_time": sc.stop_time, "algorithm": sc.algorithm}
+    for key in ("step", "tolerance", "output_interval"):
+        if getattr(sc, key) is not None:
+            sim[key] = getattr(sc, key)
+    if sc.outputs is not None:
+        sim["outputs"] = list(sc.outputs)
+    data = {"name": sc.name, "description": sc.description, "simulation": sim,
+            "cart": dict(sc.cart), "initial": dict(sc.initial), "motors": {}}
+    for role, d in sc.drives().items():
+        if not d.is_motor:
+            data["motors"][role] = {"torque": d.torque}
+            continue
+        preset = d.preset or next((n for n, p in motor.PRESETS.items() if set(p.values) == set(d.values)),
+                                  next(iter(motor.PRESETS)))
+        base = motor.PRESETS[preset].values if preset in motor.PRESETS else {}
+        data["motors"][role] = {"preset": preset,
+                                **{k: v for k, v in d.values.items() if k not in base or base[k] != v}}
+    data["schedule"] = [_entry_data(e) for e in sc.schedule]
+    return _plain(data)
+
+
+def _entry_data(e: Entry) -> dict:
+    out: dict[str, Any] = {"name": e.name}
+    if e.at is not None:
+        out["at"] = e.at
+    if e.when is not None:
+        out["when"] = f"{e.when.signal} {e.when.op} {float(e.when.value)!r}"
+    if e.after is not None:
+        out["after"] = e.after
+    for key in ("travel", "hoist", "travel_brake", "hoist_brake"):
+        if getattr(e.action, key) is not None:
+            out[key] = getattr(e.action, key)
+    return out
+
+
+def _plain(value: Any) -> Any:
+    """numpy scalars as Python numbers, tuples as lists (as tomllib gives them)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "item") and callable(value.item) and getattr(value, "shape", None) == ():
+        return value.item()
+    return value
 
 
 def _suggest(name: str) -> str:

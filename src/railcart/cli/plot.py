@@ -1,0 +1,61 @@
+"""railcart plot: signals of a result file against time, one axis per unit (railcart.cosim.plotting)."""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+
+NAME = "plot"
+
+
+def size(text: str) -> tuple[int, int]:
+    """WIDTHxHEIGHT in pixels, e.g. 1200x800."""
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"{text!r}: give WIDTHxHEIGHT in pixels, e.g. 1200x800")
+    w, h = int(m[1]), int(m[2])
+    from railcart.cosim.plotting import MAX_SIZE, MIN_SIZE
+
+    if not (MIN_SIZE <= w <= MAX_SIZE and MIN_SIZE <= h <= MAX_SIZE):
+        raise argparse.ArgumentTypeError(f"{text!r}: each side must lie in [{MIN_SIZE}, {MAX_SIZE}] px")
+    return w, h
+
+
+def result_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("result", help="result file: CSV, MAT or Parquet of railcart simulate/demo, or the CSV "
+                                  "of fmpy simulate")
+    p.add_argument("--format", choices=("csv", "mat", "parquet"),
+                   help="format of the result file (default: from its extension)")
+
+
+def add(sub) -> None:
+    s = sub.add_parser(NAME, help="plot signals of a result file against time, one axis per unit")
+    result_argument(s)
+    s.add_argument("signals", nargs="*", metavar="SIGNAL",
+                   help="signal names or globs (v_cart, 'q[*]', 'travel.*'); none: list the file's signals")
+    s.add_argument("--output", "-o", help="image file, format from its extension (default: "
+                                          "<result without extension>_plot.png)")
+    s.add_argument("--size", type=size, default=None, metavar="WxH",
+                   help="image size in pixels (default: 1200x800)")
+    s.add_argument("--title", help="title (default: the scenario's name)")
+
+
+def run(args) -> int:
+    from railcart.cosim import formats, plotting
+
+    res = formats.read(args.result, args.format)
+    if not args.signals:
+        print(f"{args.result}: {len(res)} rows, t = {res.time[0]:g} .. {res.t_end:g} s; signals:")
+        for n in res.names:
+            if n != "time":
+                unit = res.units.get(n, "")
+                print(f"  {n}" + (f" [{unit}]" if unit else ""))
+        return 0
+    result = Path(args.result)
+    out = Path(args.output) if args.output else result.with_name(result.stem + "_plot.png")
+    title = args.title or (res.scenario_name if res.scenario_name != result.stem else result.name)
+    path = plotting.signals(res, args.signals, out, args.size or plotting.DEFAULT_SIZE, title,
+                            where=str(args.result))
+    print(f"wrote {path}")
+    return 0
