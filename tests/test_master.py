@@ -206,3 +206,23 @@ def test_bad_arguments(paper, fmu_dir):
         run(paper, step=-1.0, fmu_dir=fmu_dir)
     with pytest.raises(ValueError, match="algorithm"):
         run(paper, algorithm="newton", fmu_dir=fmu_dir)
+
+
+def test_run_refuses_a_grid_beyond_the_limits_before_loading_an_fmu(paper, tmp_path):
+    """master.run itself (not only the CLI) refuses a step below MIN_STEP and too many rows."""
+    from railcart.cosim.scenario import MAX_ROWS, MIN_STEP, ScenarioError
+
+    with pytest.raises(ScenarioError, match="step"):
+        run(paper, step=1e-300, fmu_dir=tmp_path / "nothing", build=False)
+    with pytest.raises(ScenarioError, match=f"more than MAX_ROWS = {MAX_ROWS:,}"):
+        run(paper, step=MIN_STEP, stop_time=1e9 * MIN_STEP, fmu_dir=tmp_path / "nothing", build=False)
+
+
+def test_run_with_check_raises_on_a_failed_run(paper, fmu_dir, tmp_path):
+    from railcart.cosim.result import RunError
+
+    bad = paper.replace(cart={"l_min": 5.9})  # lifting: the drum winds up fully within seconds
+    out = tmp_path / "partial.csv"
+    with pytest.raises(RunError, match="l_min"):
+        run(bad, stop_time=5.0, fmu_dir=fmu_dir, build=False, output=out, check=True)
+    assert out.is_file()  # the partial result is written first

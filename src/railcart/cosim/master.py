@@ -47,7 +47,7 @@ from railcart.system import CART_INPUTS, DEFAULT_STEP, DRIVES, MOTOR_INPUTS, MOT
 from . import stability
 from .fmus import FMUCallError, Instance, LogRecord, ensure
 from .result import Result, Rows, table_from_columns
-from .scenario import _OPS, SIGNALS, Scenario, normalize_algorithm
+from .scenario import _OPS, SIGNALS, Scenario, check_grid, normalize_algorithm
 from .schedule import TIME_EPS, Schedule
 
 __all__ = ["Master", "Override", "check_step", "fmu_paths", "run",
@@ -745,12 +745,15 @@ class Master:
 
 def run(scenario: Scenario, step: float | None = None, algorithm: str | None = None,
         stop_time: float | None = None, output: str | Path | None = None, fmu_dir: str | Path | None = None,
-        progress: bool | None = None, override: Override | None = None, build: bool = True) -> Result:
+        progress: bool | None = None, override: Override | None = None, build: bool = True,
+        check: bool = False) -> Result:
     """Run a scenario through the FMUs; returns the Result (also written as CSV to ``output``).
 
     step, algorithm, stop_time: override the scenario's. A failing FMU call ends the run
     with ``status == "failed"``, the FMU's message in ``message`` and the rows up to the
-    last completed communication point (``raise_for_status()`` raises instead).
+    last completed communication point; check: raise RunError instead (after writing
+    ``output``), as ``raise_for_status()`` does. The step and the number of rows are checked
+    against the limits (scenario.check_grid) before any FMU is loaded.
     progress: None shows a bar on long runs when stderr is a terminal.
     """
     h = float(step if step is not None else scenario.step or DEFAULT_STEP)
@@ -760,6 +763,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
         raise ValueError(f"step = {h!r} s must be positive")
     if not (math.isfinite(t_end) and t_end > 0):
         raise ValueError(f"stop_time = {t_end!r} s must be positive")
+    check_grid(h, t_end, scenario.output_interval)
     fmus = fmu_paths(fmu_dir, build)
     interval = scenario.output_interval
     every = max(1, int(round(interval / h))) if interval else 1
@@ -834,7 +838,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
         res.to_csv(output)
         if not res.ok:
             res.notes.append(f"partial result ({len(res)} rows to t = {res.t_end:.6g} s) written to {output}")
-    return res
+    return res.raise_for_status() if check else res
 
 
 def fmu_paths(fmu_dir: str | Path | None = None, build: bool = True) -> dict[str, Path]:
