@@ -2,17 +2,21 @@
 
 Modules, each importing only those above it:
   scenario   TOML scenario files -> Scenario (ScenarioError names file, key, value)
+  settings   --set items (names as users know them) applied to a Scenario, checked as a file is
   schedule   entries that fire at a time or on a condition; settings they switch
   fmus       fmpy FMU2Slave instances with the FMU log captured; build when needed
-  result     the recorded table (numpy structured array), CSV
+  result     the recorded table (numpy structured array), to pandas
+  formats    result files: CSV with units, MAT, Parquet, fmpy's CSV (read and write)
   stability  stability limit of the explicit motor coupling (communication step)
   master     the master: Gauss-Seidel / Jacobi, fixed step, recording, failures
   reference  the same scenario in one integration (railcart.physics.run.simulate)
   error      co-simulation error: master against reference, sweep over the step
   verify     the paper's verification against the classical 2-DOF model (Eq. 13)
   report     summary figures of a run (peak coupling torque, swing, speeds)
-  plots      the figures (matplotlib)
-  jobs       demo, verify and error sweep as the CLI runs them
+  plots      the figures of the demo and the verification (matplotlib)
+  plotting   any signals of a result against time, one axis per unit (railcart plot)
+  animation  the motion to scale: rail, cart, rope, payload (railcart animate)
+  jobs       demo, simulate, verify and error sweep as the CLI runs them
 
 The names below are imported on first use (``import railcart.cosim.scenario`` does not
 load the master, fmpy or numpy's users).
