@@ -19,7 +19,7 @@ from railcart.cosim import jobs
 from railcart.cosim.fmus import Instances
 from railcart.cosim.master import run
 from railcart.cosim.report import FIGURES
-from railcart.cosim.scenario import Action, Drive, Entry, ScenarioError, load, loads
+from railcart.cosim.scenario import Action, DriveSetting, Entry, ScenarioError, load, loads
 from railcart.physics import parameters as par
 from railcart.study import spec
 from railcart.study.spec import StudyError
@@ -82,7 +82,7 @@ def test_master_runs_on_given_instances_resets_them_and_keeps_todays_results(fmu
             for name in fresh.names:
                 np.testing.assert_array_equal(res[name], fresh[name], err_msg=name)
         # a run with a constant torque source uses one motor: the pool hands out what it has
-        torque = sc.replace(travel=Drive("travel", torque=1000.0))
+        torque = sc.replace(travel=DriveSetting("travel", torque=1000.0))
         assert run(torque, fmu_dir=fmu_dir, progress=False, instances=pool).ok
         assert pool.opened == 3
     assert pool.kept() == 0
@@ -142,7 +142,7 @@ def test_the_fmu_gets_the_derived_travel_resistance(fmu_dir):
     heavy = {**sc.cart, "m2": 20000.0}
     F = 4000.0  # N at the wheels
     assert 3100.0 < F < par.travel_resistance(heavy)
-    push = sc.replace(cart=heavy, travel=Drive("travel", torque=F * par.DEFAULTS["r"]), hoist=None,
+    push = sc.replace(cart=heavy, travel=DriveSetting("travel", torque=F * par.DEFAULTS["r"]), hoist=None,
                       stop_time=3.0, schedule=(Entry("start", Action(travel=1, hoist_brake=1e5), at=0.0),))
     res = run(push, fmu_dir=fmu_dir, progress=False)
     assert res.ok, res.message

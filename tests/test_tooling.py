@@ -21,6 +21,7 @@ from railcart.cosim import animation, formats, jobs, plotting, settings
 from railcart.cosim.result import Result, RunError, table_from_columns
 from railcart.cosim.scenario import Action, Entry, ScenarioError, checked, load, loads, parse, to_data
 from railcart.physics.parameters import DEFAULTS as D
+from railcart.physics.parameters import travel_resistance
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted(p.stem for p in (ROOT / "examples" / "scenarios").glob("*.toml"))
@@ -235,7 +236,8 @@ def test_the_summary_json_is_the_run(run):
     assert s["peak_coupling"] == pytest.approx(float(np.max(res["M_coupling"])))
     assert s["v_max"] == pytest.approx(float(np.max(res["v_cart"])))
     assert s["swing_period"] is None  # too few swings in 1 s: null, not NaN
-    assert s["ratio"] == pytest.approx(s["peak_coupling"] / (D["W"] * D["r"]))
+    W = travel_resistance({"m2": 5000.0})  # the resistance follows the lighter payload (W_specific)
+    assert W < D["W"] and s["ratio"] == pytest.approx(s["peak_coupling"] / (W * D["r"]))
     assert str(out / "run.csv") in data["files"] and [e["name"] for e in data["events"]][0] == "start"
     printed = next(x for x in lines if "peak coupling torque" in x)
     assert f"{s['peak_coupling']:.0f} N.m" in printed

@@ -136,7 +136,7 @@ class Master:
         self._set_cart = self.cart.real_setter(list(CART_INPUTS))
         self._get_motor = {role: m.getter(list(MOTOR_OUTPUTS)) for role, m in self.motors.items()}
         #: per drive: role, index of its torque in CART_INPUTS, motor instance (None: a torque
-        #: source) and its calls (set w, set direction, get M, get all outputs), the Drive
+        #: source) and its calls (set w, set direction, get M, get all outputs), the DriveSetting
         self._links = []
         for role in self._roles:
             m = self.motors.get(role)

@@ -145,7 +145,7 @@ def output_file(folder: str | Path, name: str, suffix: str, prefix: str = "") ->
 
 # ---- the data -------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Drive:
+class DriveSetting:
     """A drive of the cart: a MotorCharacteristic.fmu (``values``) or a constant torque (N·m)."""
 
     role: str  # travel or hoist
@@ -237,8 +237,8 @@ class Scenario:
     name: str
     stop_time: float
     schedule: tuple[Entry, ...]
-    travel: Drive | None = None
-    hoist: Drive | None = None
+    travel: DriveSetting | None = None
+    hoist: DriveSetting | None = None
     cart: dict = field(default_factory=dict)  # RailCart.fmu parameter overrides
     initial: dict = field(default_factory=dict)  # start values q[i], dq[i]
     step: float | None = None  # communication step (s); None: master.DEFAULT_STEP
@@ -254,7 +254,7 @@ class Scenario:
         value raises ScenarioError naming it, e.g. ``replace(cart={"m2": -1})``."""
         return checked(dataclasses.replace(self, **changes))
 
-    def drives(self) -> dict[str, Drive]:
+    def drives(self) -> dict[str, DriveSetting]:
         return {d.role: d for d in (self.travel, self.hoist) if d is not None}
 
     def cart_values(self) -> dict[str, float]:
@@ -580,7 +580,7 @@ def _check_start(rd: _Reader, cart: dict, initial: dict) -> None:
 DRIVE_KEYS = ("preset", "torque", *motor.PARAMETER_NAMES)
 
 
-def _drive(rd: _Reader, role: str, table: Any) -> Drive:
+def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
     where = f"motors.{role}"
     if not isinstance(table, dict):
         raise rd.fail(where, table, "must be a table ([motors." + role + "])")
@@ -588,7 +588,7 @@ def _drive(rd: _Reader, role: str, table: Any) -> Drive:
     if "torque" in table:
         if len(table) > 1:
             raise rd.fail(where, table, "a constant torque source takes no other keys")
-        return Drive(role, torque=rd.number(f"{where}.torque", table["torque"]))
+        return DriveSetting(role, torque=rd.number(f"{where}.torque", table["torque"]))
     if "preset" not in table:
         raise ScenarioError(f"{rd.file}: {where}.preset is missing; choose one of "
                             f"{', '.join(motor.PRESETS)} (or give torque = ... N.m)")
@@ -631,7 +631,7 @@ def _drive(rd: _Reader, role: str, table: Any) -> Drive:
         given = ", ".join(f"{k} = {_show(table[k])}" for k in overrides) or "no overrides"
         raise ScenarioError(f"{rd.file}: {where} (preset {preset!r}, {given}): the characteristic "
                             f"cannot be built: {type(exc).__name__}: {exc}") from None
-    return Drive(role, preset=preset, values=values)
+    return DriveSetting(role, preset=preset, values=values)
 
 
 ENTRY_KEYS = ("name", "at", "when", "after", "travel", "hoist", "travel_brake", "hoist_brake")

@@ -23,7 +23,7 @@ from railcart.physics.parameters import DEFAULTS
 from .master import run
 from .report import swing_period
 from .result import Result
-from .scenario import Action, Drive, Entry, Scenario
+from .scenario import Action, DriveSetting, Entry, Scenario
 
 NEGLIGIBLE = {"J1": 1e-3, "J2": 1e-3, "J3": 1e-3, "J4": 1e-3}
 HOLD = 1e6  # N.m, hoist brake: holds the drum against any rope force of the model
@@ -50,7 +50,7 @@ def scenario(F: float = F_DEFAULT, negligible: bool = True, stop_time: float = 2
     r = {**DEFAULTS, **cart}["r"]
     name = "verify_" + ("negligible_inertias" if negligible else "real_inertias")
     return Scenario(name=name, stop_time=stop_time, step=step, cart=cart,
-                    travel=Drive("travel", torque=F * r),
+                    travel=DriveSetting("travel", torque=F * r),
                     schedule=(Entry("start", Action(travel=1, hoist_brake=HOLD), at=0.0),),
                     description=f"constant driving force F = {F:g} N (M1 = F r), drum held, b6 = 0")
 
