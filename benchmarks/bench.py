@@ -1,4 +1,4 @@
-"""The benchmarks of issue 5 (also ``railcart bench``): see railcart.bench for what is measured.
+"""The benchmarks of issues 5 and 9 (also ``railcart bench``): see railcart.bench for what is measured.
 
 Usage: python benchmarks/bench.py [--quick] [--fmu-dir DIR] [--json FILE]
 Results of full runs: benchmarks/RESULTS.md.

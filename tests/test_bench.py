@@ -1,48 +1,56 @@
 """Smoke test of the benchmarks (railcart.bench) and the accuracy of the paths they compare.
 
-Timings are printed by the benchmark, never asserted here. Asserted: the table is printed
-with finite figures, and the baseline (solve_ivp LSODA rtol 1e-6 on Cart.rhs) and the
-co-simulation reproduce the tight reference (LSODA rtol 1e-9) within stated tolerances.
+Timings are printed by the benchmark, never asserted here. Asserted: the tables are printed with
+finite figures, the baseline (the monolithic reference, LSODA rtol 1e-6) and the co-simulation
+reproduce the tight reference (LSODA rtol 1e-9) within stated tolerances, the native hot path and
+the Python path end in the same state, and RailCart.fmu from a C host ends where the C stepper
+alone ends.
 """
 
 import json
 import math
 import re
+import shutil
 
 import pytest
 
 from railcart import bench
+from railcart.bench import keys as K
 
 #: max |x - x_ref| / max |x_ref| over the compared signals (bench.SIGNALS), first 0.5 s of the
 #: paper's scenario (start transient, the hardest part). Measured: baseline 5e-5, co-simulation
 #: 4e-3 at 1 ms and 6e-2 at 10 ms (the coupling torque M_coupling; the motor torque is held over
 #: each communication step). The bounds leave a factor of about 3 to 20.
-TOLERANCE = {"baseline LSODA rtol 1e-06": 1e-3, "co-simulation 1 ms": 2e-2, "co-simulation 10 ms": 0.2}
+TOLERANCE = {K.baseline(1e-6): 1e-3, K.key(K.COSIM, 1e-3, K.HOT): 2e-2, K.key(K.COSIM, 1e-2, K.HOT): 0.2}
+NUMBER = re.compile(r"-?[0-9.]+(e[-+]?\d+)?")
 
 
-def test_quick_bench_prints_the_table_and_agrees_with_the_reference(fmu_dir, tmp_path, capsys):
+def test_quick_bench_prints_the_tables_and_agrees_with_the_reference(fmu_dir, tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert bench.main(["--quick", "--fmu-dir", str(fmu_dir), "--json", str(out)]) == 0
     text = capsys.readouterr().out
+    data = json.loads(out.read_text())
 
-    # the table, with finite figures in every row
-    assert "| measurement | steps | wall s |" in text
-    assert "Targets (issue 5):" in text
-    rows = [line for line in text.splitlines() if line.startswith("| ") and " | " in line]
-    kinds = ("| floor", "| RailCart.fmu alone", "| C stepper", "| co-simulation (")
-    measured = [r for r in rows if r.startswith(kinds)]
-    assert len(measured) == 8, measured
+    # the tables, with finite figures in every row of the measurements (load column included)
+    for heading in ("| measurement | steps | wall s |", "Targets (issue 5):", "Targets (issue 9):",
+                    "The native hot path against the Python path", "Load (os.getloadavg)"):
+        assert heading in text, heading
+    main = text[text.index("| measurement | steps | wall s |"):text.index("Ratios (same run")]
+    kinds = ("| floor", "| RailCart.fmu alone", "| C stepper", "| co-simulation (", "| FMI calls alone")
+    measured = [r for r in main.splitlines() if r.startswith(kinds)]
+    c_hosts = 4 if shutil.which("gcc") or shutil.which("cc") else 0  # RailCart.fmu from C, stepper from C
+    assert len(measured) == 2 + 4 + 2 + 2 + 2 + c_hosts, measured
     for row in measured:
         cells = [c.strip() for c in row.strip("|").split("|")][1:]
-        numbers = [float(c) for c in cells if re.fullmatch(r"-?[0-9.]+(e[-+]?\d+)?", c)]
-        assert len(numbers) == 7 and all(math.isfinite(x) and x >= 0 for x in numbers), row
-
-    data = json.loads(out.read_text())
+        numbers = [float(c) for c in cells if NUMBER.fullmatch(c)]
+        assert len(numbers) == 8 and all(math.isfinite(x) and x >= 0 for x in numbers), row
     for key, row in data["rows"].items():
         assert math.isfinite(row["wall"]) and row["wall"] > 0, key
-    assert len(data["targets"]) == 7
+        assert row["load"].startswith("load average"), key
+    assert len(data["targets"]["issue 5"]) == 7 and len(data["targets"]["issue 9"]) == 6
     for m in data["memory"].values():
         assert m["peak_kb"] > 0 and m["rows"] > 0
+    assert "skipped" in data["study"] or data["study"]["runs"] == 16
 
     # accuracy (not timing): each path against the tight reference
     errors = data["errors"]
@@ -51,7 +59,16 @@ def test_quick_bench_prints_the_table_and_agrees_with_the_reference(fmu_dir, tmp
         assert all(math.isfinite(v) for v in err.values()), (name, err)
         assert err["max"] <= tol, f"{name}: max relative error {err['max']:.2e} > {tol:g}: {err}"
     # and the finer step is the more accurate
-    assert errors["co-simulation 1 ms"]["max"] < errors["co-simulation 10 ms"]["max"]
+    assert errors[K.key(K.COSIM, 1e-3, K.HOT)]["max"] < errors[K.key(K.COSIM, 1e-2, K.HOT)]["max"]
+
+    # the native hot path gives the numbers of the Python path, to the bit
+    finals = data["finals"]
+    for kind in (K.FMU_CTYPES, K.COSIM):
+        for h in K.STEPS:
+            hot, py = finals[K.key(kind, h, K.HOT, "paths")], finals[K.key(kind, h, K.PYTHON, "paths")]
+            assert hot == py and all(math.isfinite(x) for x in hot), (kind, h, hot, py)
+    if c_hosts:  # the FMU's hot path from C is the C stepper's computation
+        assert data["identical"] == {K.key(K.FMU_C, h, K.HOT): True for h in K.STEPS}
 
 
 def test_held_inputs_zero_order_hold():
@@ -67,3 +84,9 @@ def test_errors_on_the_grid_only():
     run = {"time": [0.0, 0.005, 0.01, 0.015, 0.02], **{s: [1.0, 99.0, 2.0, 99.0, 3.0] for s in bench.SIGNALS}}
     err = bench.errors(run, ref)
     assert err["max"] == pytest.approx(0.25)  # |3 - 4| / 4; the off-grid rows are ignored
+
+
+def test_keys_are_made_in_one_place():
+    assert K.key(K.COSIM, 1e-3, K.HOT) == "co-simulation 1ms hot"
+    assert K.key(K.LIBCOSIM, 1e-2, K.PYTHON, "paths") == "libcosim 10ms python paths"
+    assert K.baseline(1e-6) == "baseline rtol 1e-06" and K.key(K.FLOOR) == "floor"

@@ -4,12 +4,15 @@
  * stepper_host.c, so both do the same work.
  *
  * usage: fmu_host <unzipped FMU> <guid> <vr M1> <vr M2> <vr M1st> <vr M2st> <vr dq1> <vr v_cart>
- *                 <steps> <h> <Ms> <w0> <M2>
- * prints: "US_PER_STEP <x>" and "FINAL <dq1> <v_cart>"
+ *                 <steps> <h> <Ms> <w0> <M2> [inputs.bin]
+ * inputs.bin (optional): steps x 4 doubles, the inputs M1, M2, M1st, M2st of each step (recorded
+ * inputs held over the step) instead of the characteristic; the first row also sets the start.
+ * prints: "US_PER_STEP <x>", "CPU_US_PER_STEP <x>" and "FINAL <dq1> <v_cart>"
  */
 #include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
 #include "fmi2Functions.h"
@@ -26,6 +29,22 @@ static double now(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+static double cpu(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+static double *load_inputs(const char *path, long n)
+{
+    FILE *f = fopen(path, "rb");
+    double *a = malloc(sizeof(double) * 4 * (size_t)n);
+    if (f == NULL || a == NULL || fread(a, sizeof(double), 4 * (size_t)n, f) != 4 * (size_t)n) return NULL;
+    fclose(f);
+    return a;
 }
 
 int main(int argc, char **argv)
@@ -50,21 +69,28 @@ int main(int argc, char **argv)
     const fmi2ValueReference out[2] = {atoi(argv[7]), atoi(argv[8])};
     const long n = atol(argv[9]);
     const double dt = atof(argv[10]), Ms = atof(argv[11]), w0 = atof(argv[12]), M2 = atof(argv[13]);
+    const double *rec = argc > 14 ? load_inputs(argv[14], n) : NULL;
+    if (argc > 14 && rec == NULL) return 7;
     if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK) return 5;
     double u[4] = {Ms, M2, 0.0, 0.0}, y[2] = {0.0, 0.0};
+    if (rec != NULL) memcpy(u, rec, sizeof u);
     if (fmi2SetReal(c, in, 4, u) != fmi2OK) return 5;  /* the inputs of the start state */
     if (fmi2EnterInitializationMode(c) != fmi2OK || fmi2ExitInitializationMode(c) != fmi2OK) return 5;
-    const double t0 = now();
+    const double t0 = now(), c0 = cpu();
     for (long k = 0; k < n; k++) {
-        u[0] = Ms * (1.0 - y[0] / w0);
+        if (rec != NULL)
+            memcpy(u, rec + 4 * k, sizeof u);
+        else
+            u[0] = Ms * (1.0 - y[0] / w0);
         if (fmi2SetReal(c, in, 4, u) != fmi2OK || fmi2DoStep(c, k * dt, dt, fmi2True) != fmi2OK
             || fmi2GetReal(c, out, 2, y) != fmi2OK) {
             printf("FAILED at step %ld\n", k);
             return 6;
         }
     }
-    const double t1 = now();
-    printf("US_PER_STEP %.4f\nFINAL %.17g %.17g\n", (t1 - t0) / n * 1e6, y[0], y[1]);
+    const double t1 = now(), c1 = cpu();
+    printf("US_PER_STEP %.4f\nCPU_US_PER_STEP %.4f\nFINAL %.17g %.17g\n", (t1 - t0) / n * 1e6,
+           (c1 - c0) / n * 1e6, y[0], y[1]);
     fmi2Terminate(c);
     fmi2FreeInstance(c);
     return 0;

@@ -5,6 +5,13 @@ shortens a step to land on it), a condition entry at the first communication
 point where its condition holds on the outputs there. An entry with ``after``
 is armed only once that entry has fired. Before any entry, motors are off and
 brakes released.
+
+Public API for a host that runs the schedule itself (the master, the monolithic reference):
+``update(t, values)`` fires what is due at a communication point; ``armed()`` lists the entries
+that may fire now; ``fire(entry, t)`` fires one of them at a time the host found itself (a
+condition located inside an integration, a replayed time); ``next_time``/``next_due`` give the
+time entries ahead; ``settings`` what the fired entries set; ``fired`` (name -> t, read only)
+and ``events`` what fired.
 """
 
 from __future__ import annotations
@@ -74,17 +81,40 @@ class Schedule:
                 else:
                     due = values is not None and e.when.holds(values)
                 if due:
-                    self.fired[e.name] = t
-                    self.settings.apply(e)
-                    ev = Event(t, e.name, e.trigger(), str(e.action))
-                    self.events.append(ev)
-                    new.append(ev)
+                    new.append(self._fire(e, t))
                     changed = True
         return new
 
     def armed(self) -> list[Entry]:
         """The entries that may fire now: not fired, and their ``after`` entry (if any) fired."""
         return [e for e in self.entries if self._armed(e)]
+
+    def fire(self, entry: Entry | str, t: float) -> Event:
+        """Fire one armed entry (or the entry of that name) at t (s), whatever its trigger says:
+        for a host that found the time itself (a condition located inside an integration, a
+        replayed event). Entries it arms fire at the next ``update``. Raises ValueError if the
+        entry is not armed (fired already, or its ``after`` entry has not fired)."""
+        e = self.entry(entry) if isinstance(entry, str) else entry
+        if e not in self.entries:
+            raise ValueError(f"{e.name!r} is not an entry of this schedule")
+        if not self._armed(e):
+            why = "fired already" if e.name in self.fired else f"'{e.after}' has not fired"
+            raise ValueError(f"schedule entry {e.name!r} is not armed: {why}")
+        return self._fire(e, t)
+
+    def entry(self, name: str) -> Entry:
+        """The entry of that name (KeyError if none)."""
+        for e in self.entries:
+            if e.name == name:
+                return e
+        raise KeyError(f"no schedule entry {name!r}")
+
+    def _fire(self, e: Entry, t: float) -> Event:
+        self.fired[e.name] = t
+        self.settings.apply(e)
+        ev = Event(t, e.name, e.trigger(), str(e.action))
+        self.events.append(ev)
+        return ev
 
     def waits_on_condition(self) -> bool:
         """True while an entry that fires on a condition has not fired (it needs the outputs)."""

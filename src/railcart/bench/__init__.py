@@ -1,0 +1,25 @@
+"""Benchmarks (issues 5 and 9): what one doStep and one co-simulation cost, against the floor,
+the compiled stepper alone, libcosim and the monolithic baseline.
+
+``railcart bench`` / ``python benchmarks/bench.py`` (``--quick``: the smoke test). Modules:
+
+    harness   what the measurements stand on: the FMUs, fmpy and ctypes harnesses, the recorded
+              inputs, timing rows (Row), load, memory probes
+    hosts     measurements in other processes: RailCart.fmu from a C host against the stepper
+              from C (benchmarks/native/*.c), the cart system in libcosim under its settings
+    measure   the measurements and one run of them all (measure), the children's entry
+    report    ratios, targets with met/missed, the Markdown tables (reads a Report)
+    keys      the keys of the report's rows and errors, made in one place
+    cli       the command line
+
+The benchmarks measure; they own no solver: the monolithic baseline and the judge of every
+error is ``railcart.cosim.reference``. Results of full runs: benchmarks/RESULTS.md.
+"""
+
+from .cli import main
+from .harness import RawSlave, Row, floor_script, held_inputs, prepare_fmus, recorded_inputs
+from .measure import GRID, SIGNALS, Config, bench_c_stepper, errors, measure
+from .report import Report, table
+
+__all__ = ["GRID", "SIGNALS", "Config", "RawSlave", "Report", "Row", "bench_c_stepper", "errors",
+           "floor_script", "held_inputs", "main", "measure", "prepare_fmus", "recorded_inputs", "table"]

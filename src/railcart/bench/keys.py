@@ -1,0 +1,42 @@
+"""The keys of a benchmark report (its rows and errors): made here and nowhere else.
+
+A key names what was measured, the communication step and, where both are measured, the FMUs'
+path (``HOT``: the native hot path; ``PYTHON``: every call in Python, RAILCART_HOT_PATH=0).
+"""
+
+from __future__ import annotations
+
+HOT, PYTHON = "hot", "python"
+PATHS = (HOT, PYTHON)
+STEPS = (1e-3, 1e-2)  # s: the communication steps measured
+
+FLOOR = "floor"  # a trivial pythonfmu FMU through fmpy: set 1 input, doStep, get 2 outputs
+FLOOR_DOSTEP = "floor doStep"
+FMU_FMPY = "RailCart fmpy"  # RailCart.fmu alone through fmpy's FMU2Slave
+FMU_CTYPES = "RailCart ctypes"  # ... through raw ctypes calls from Python
+FMU_C = "RailCart C host"  # ... from a C program
+STEPPER_CTYPES = "C stepper ctypes"  # the compiled stepper alone, one ctypes call per step
+STEPPER_C = "C stepper C"  # ... from a C program
+COSIM = "co-simulation"  # the paper's case through railcart.cosim.run (cart + 2 motor FMUs)
+FMI_CALLS = "FMI calls alone"  # the same three FMUs: a step's FMI calls in a bare loop
+LIBCOSIM = "libcosim"  # the same system in libcosim; setting: see hosts.LIBCOSIM_SETTINGS
+BASELINE = "baseline"  # the monolithic reference at a tolerance, timed
+REFERENCE = "reference"  # the tight monolithic reference the errors are taken against
+STUDY = "study"  # a 16-run parameter study on Dask
+
+
+def key(kind: str, h: float | None = None, path: str | None = None, setting: str | None = None) -> str:
+    """The key of a measurement: kind, step (ms), path, setting, e.g. 'co-simulation 1ms hot'."""
+    parts = [kind]
+    if h is not None:
+        parts.append(f"{h * 1e3:g}ms")
+    if path is not None:
+        parts.append(path)
+    if setting is not None:
+        parts.append(setting)
+    return " ".join(parts)
+
+
+def baseline(rtol: float) -> str:
+    """The key of the baseline at rtol."""
+    return f"{BASELINE} rtol {rtol:g}"

@@ -1,0 +1,720 @@
+"""The measurements of ``railcart bench`` and one run of them all (``measure``).
+
+Everything of one table is measured in one run, back to back (interleaved rounds where the
+figures are short), so that the ratios hold on a shared machine; the load average is noted
+before each measurement. What is measured (keys: ``railcart.bench.keys``):
+
+1. the step: a trivial pythonfmu FMU (the floor) and RailCart.fmu alone on the recorded inputs of
+   the paper's case at 1 and 10 ms, through fmpy, through raw ctypes calls and from a C host,
+   beside the compiled stepper alone through ctypes and from C;
+2. the co-simulation of the paper's case (cart and both motor FMUs) through railcart.cosim.run
+   at 1 and 10 ms, a step's FMI calls alone in a bare loop on the same FMUs, and the same system
+   in libcosim (with a profile of its settings);
+3. the native hot path against the Python path (RAILCART_HOT_PATH=0), each in a fresh process;
+4. the monolithic baseline: ``railcart.cosim.reference`` timed at rtol 1e-6 (and coarser), and
+   the accuracy of every run against it at rtol 1e-9;
+5. memory and cost per simulated second in fresh processes (10 s against 300 s);
+6. the speed-up of a 16-run parameter study on 1 and 2 Dask workers (``study_speedup``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from railcart.system import CART_INPUTS as INPUT_NAMES
+
+from . import hosts
+from . import keys as K
+from .harness import (
+    RTOL,
+    SCENARIO,
+    CtypesSlave,
+    LoopClock,
+    Progress,
+    RawSlave,
+    Row,
+    best,
+    held_inputs,
+    load_average,
+    peak_kb,
+    prepare_fmus,
+    recorded_inputs,
+    repo_root,
+    rss_kb,
+    timed,
+)
+from .report import Report
+
+REF_RTOL = 1e-9  # the tight reference
+REF_METHOD = "LSODA"  # Radau at 1e-9 takes twice as long here, agreeing to 2e-7
+BASE_METHOD = "LSODA"
+LOOSE_RTOLS = (1e-4, 1e-3)  # the baseline also at these, for the comparison at equal accuracy
+GRID = 0.01  # s: the grid on which results are compared
+#: compared signals (cart outputs)
+SIGNALS = ("q[4]", "v_cart", "dq[1]", "q[6]", "rope_length", "M_coupling")
+STUDY_RUNS, STUDY_WORKERS = 16, (1, 2)
+
+
+@dataclass
+class Config:
+    quick: bool = False
+    repeats: int = 3  # rounds of the short measurements (floor, RailCart alone, C stepper): best kept
+    t_sim: float = 30.0  # s simulated: RailCart alone, co-simulation, baseline, libcosim
+    floor_steps: int = 30000  # as many as RailCart at 1 ms over t_sim
+    t_slow: float = 3.0  # s simulated for the slow settings (libcosim's last-value observer, Python path)
+    mem_short: float = 10.0
+    mem_long: float = 300.0
+    mem_step: float = 1e-2
+
+    @classmethod
+    def make(cls, quick: bool) -> Config:
+        if quick:
+            return cls(quick=True, repeats=1, t_sim=0.5, floor_steps=1000, t_slow=0.2, mem_short=0.5,
+                       mem_long=2.0)
+        return cls()
+
+
+def _row(name: str, steps: int, wall: float, cpu: float, sim: float | None = None, **kw) -> Row:
+    return Row(name, steps, wall, cpu, sim, load=kw.pop("load", load_average()), **kw)
+
+
+# ---- 1. the step --------------------------------------------------------------------------------
+def bench_floor(fmu: Path, n: int, h: float = 1e-3) -> tuple[Row, Row]:
+    """Floor.fmu through fmpy: set 1 input, doStep, get 2 outputs; and doStep alone."""
+    load = load_average()
+    x = RawSlave(fmu, tolerance=None)
+    s, u, outs = x.s, [x.vr["u"]], [x.vr["x"], x.vr["y"]]
+    setReal, doStep, getReal = s.setReal, s.doStep, s.getReal
+
+    def full():
+        for i in range(n):
+            setReal(u, [1.0])
+            doStep(i * h, h)
+            getReal(outs)
+
+    def dostep_only():
+        for i in range(n, 2 * n):
+            doStep(i * h, h)
+
+    try:
+        _, w1, c1 = timed(full)
+        if abs(getReal([x.vr["x"]])[0] - n * h) > 1e-6:
+            raise RuntimeError("the floor FMU did not integrate x' = u")
+        _, w2, c2 = timed(dostep_only)
+    finally:
+        x.close()
+    return (_row("floor: set 1 input + doStep + get 2 outputs (fmpy)", n, w1, c1, n * h, load=load),
+            _row("floor: doStep alone (fmpy)", n, w2, c2, n * h, load=load))
+
+
+def bench_railcart(fmu: Path, cart_values: dict, inputs: list[list[float]], h: float) -> tuple[Row, list]:
+    """RailCart.fmu alone through fmpy's FMU2Slave: set 4 inputs, doStep, get dq[1] and dq[5]."""
+    load = load_average()
+    x = RawSlave(fmu, cart_values)
+    s = x.s
+    ins = [x.vr[k] for k in INPUT_NAMES]
+    outs = [x.vr["dq[1]"], x.vr["dq[5]"]]
+    setReal, doStep, getReal = s.setReal, s.doStep, s.getReal
+    n = len(inputs)
+
+    def loop():
+        last = None
+        for i in range(n):
+            setReal(ins, inputs[i])
+            doStep(i * h, h)
+            last = getReal(outs)
+        return last
+
+    try:
+        last, wall, cpu = timed(loop)
+    finally:
+        x.close()
+    return _row(f"RailCart.fmu alone, h = {h * 1e3:g} ms: set 4 + doStep + get 2 (fmpy)", n, wall, cpu,
+                n * h, load=load), last
+
+
+def bench_railcart_ctypes(fmu: Path, cart_values: dict, inputs: list[list[float]], h: float
+                          ) -> tuple[Row, list[float]]:
+    """RailCart.fmu alone through raw ctypes calls from Python: the inputs of all steps in one
+    prebuilt array, per step fmi2SetReal (4), fmi2DoStep, fmi2GetReal (dq[1], v_cart) with int
+    addresses: what Python cannot go below. Returns the row and the last dq[1], v_cart."""
+    load = load_average()
+    n = len(inputs)
+    x = CtypesSlave(fmu, cart_values, inputs=dict(zip(INPUT_NAMES, inputs[0])))
+    inst = x.inst
+    vr_in, vr_out = inst.vr_array(list(INPUT_NAMES)), inst.vr_array(["dq[1]", "v_cart"])
+    table = (ctypes.c_double * (4 * n))(*[v for row in inputs for v in row])
+    y = (ctypes.c_double * 2)()
+    set_real, do_step, get_real = inst.raw("fmi2SetReal"), inst.raw("fmi2DoStep"), inst.raw("fmi2GetReal")
+    comp = inst.component
+    a_in, a_out, a_u, a_y = (ctypes.addressof(a) for a in (vr_in, vr_out, table, y))
+
+    def loop():
+        for i in range(n):
+            if set_real(comp, a_in, 4, a_u + 32 * i) > 1 or do_step(comp, i * h, h, 1) > 1 \
+                    or get_real(comp, a_out, 2, a_y) > 1:
+                raise RuntimeError(f"RailCart.fmu (ctypes): an FMI call failed at step {i}: "
+                                   + "; ".join(str(r) for r in x.log[-3:]))
+
+    try:
+        _, wall, cpu = timed(loop)
+    finally:
+        x.close()
+    return _row(f"RailCart.fmu alone, h = {h * 1e3:g} ms: set 4 + doStep + get 2 (ctypes from Python)",
+                n, wall, cpu, n * h, load=load), [y[0], y[1]]
+
+
+def bench_c_stepper(cart_values: dict, inputs: list[list[float]], h: float) -> tuple[Row, dict]:
+    """The C stepper on the same inputs, in-process: the FMU's hot path minus FMI and Python layers."""
+    from railcart.physics import compiled
+    from railcart.physics.cart import Cart, Inputs
+    from railcart.physics.integrate import CartState
+
+    load = load_average()
+    cart = Cart(cart_values)
+    fast = compiled.CompiledStepper(cart, rtol=RTOL)
+    st = CartState(0.0, cart.state_of(np.zeros(6), np.zeros(6)), [1, 1, 1], 1e-4)
+    st.modes, st.y = cart.resolve_modes(st.y, Inputs(*inputs[0]), st.modes)
+    fast.load_state(st, sum(cart.energy(st.y)))
+    u, step, handle = fast.u, fast.c_step, fast.handle
+    n = len(inputs)
+
+    def loop():
+        for i in range(n):
+            u[:] = inputs[i]
+            rc = step(handle, i * h, h)
+            if rc > compiled.RC_OK_EVENTS:
+                raise RuntimeError(f"C stepper: {fast.message()}")
+
+    _, wall, cpu = timed(loop)
+    stats = fast.stats()
+    return (_row(f"C stepper alone (ctypes, no FMI), h = {h * 1e3:g} ms", n, wall, cpu, n * h, load=load),
+            {"internal_steps": stats["steps"] / n, "rejected": stats["rejected"] / n,
+             "jacobians": stats["jacobians"] / n})
+
+
+def c_host_rows(res: dict, h: float, steps: int, path: str = K.HOT, setting: str | None = None
+                ) -> dict[str, Row]:
+    """Rows of a CHosts.measure result."""
+    out = {}
+    for which, kind, name in (
+            ("fmu", K.FMU_C, "RailCart.fmu alone, h = {} ms: set 4 + doStep + get 2 (C host)"),
+            ("stepper", K.STEPPER_C, "C stepper alone (C program, no FMI), h = {} ms")):
+        if which not in res:
+            continue
+        r = res[which]
+        wall, cpu = r["us"] * steps * 1e-6, r["cpu_us"] * steps * 1e-6
+        key = K.key(kind, h, path if which == "fmu" else None, setting)
+        label = name.format(f"{h * 1e3:g}") + (", Python path" if which == "fmu" and path == K.PYTHON else "")
+        out[key] = Row(label, steps, wall, cpu, steps * h, load=r["load"],
+                       note=f"best of the rounds; final dq[1], v_cart {r['final'][0]:.9g}, "
+                            f"{r['final'][1]:.9g}")
+    return out
+
+
+# ---- 2. the co-simulation -----------------------------------------------------------------------
+def bench_cosim(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT):
+    """railcart.cosim.run as a user calls it (setup included: check_step, instantiation,
+    initialization, freeing); the stepping loop apart (Result.loop)."""
+    from railcart.cosim import load, run
+
+    load_ = load_average()
+    sc = load(SCENARIO)
+    res, wall, cpu = timed(lambda: run(sc, step=h, stop_time=t_end, fmu_dir=fmu_dir, progress=False,
+                                       build=False).raise_for_status())
+    lw, lc = res.loop
+    label = f"co-simulation (cart + 2 motors, railcart.cosim.run), h = {h * 1e3:g} ms" + \
+        (", Python path" if path == K.PYTHON else "")
+    return _row(label, res.steps, wall, cpu, t_end, fmus=3, setup_wall=wall - lw, setup_cpu=cpu - lc,
+                load=load_,
+                note=f"{len(res)} rows recorded; setup (check_step, instantiate .. free) {wall - lw:.2f} s "
+                     "of the wall time, excluded from the µs per step"), res
+
+
+def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) -> Row:
+    """A step's FMI calls alone, on the three FMUs of the paper's case set up as the master sets
+    them up, in a bare loop of raw calls (int addresses, statuses checked): cart get dq[1], dq[5],
+    rope_length; per motor set w, get M; cart set M1, M2; 3 doSteps; the hoist stop at
+    rope_length <= 5 m by hand. What a Python master cannot go below (the master's own share is
+    the co-simulation's step over this one). Built on railcart.cosim.fmus.Instance."""
+    from ctypes import addressof, c_double, c_int
+
+    from railcart.cosim import load
+    from railcart.cosim.fmus import Instance
+    from railcart.cosim.master import fmu_paths
+
+    load_ = load_average()
+    sc = load(SCENARIO)
+    paths = fmu_paths(fmu_dir, build=False)
+    log: list = []
+    opened: list[Instance] = []
+
+    def setup():
+        cart = Instance(paths["RailCart"], "cart", log)
+        opened.append(cart)
+        motors = {}
+        for role, d in sc.drives().items():
+            motors[role] = m = Instance(paths["MotorCharacteristic"], role, log)
+            opened.append(m)
+            m.set(dict(d.values))
+        cart.set({**sc.cart, **sc.initial})
+        for inst in opened:
+            inst.call("fmi2SetupExperiment", lambda i=inst: i.fmu.setupExperiment(
+                tolerance=sc.tolerance, startTime=0.0, stopTime=t_end))
+            inst.call("fmi2EnterInitializationMode", inst.fmu.enterInitializationMode)
+        tr, ho = motors["travel"], motors["hoist"]
+        for m in (tr, ho):  # the schedule's start entry: both motors on
+            m.set({"direction": 1, "w": 0.0})
+        M = [tr.getter(["M"])()[0], ho.getter(["M"])()[0]]
+        cart.set({"M1": M[0], "M2": M[1], "M1st": 0.0, "M2st": 0.0})
+        for inst in opened:
+            inst.call("fmi2ExitInitializationMode", inst.fmu.exitInitializationMode)
+        keep = (cart.vr_array(["dq[1]", "dq[5]", "rope_length"]), (c_double * 3)(), tr.vr_array(["w"]),
+                tr.vr_array(["M"]), cart.vr_array(["M1", "M2"]), (c_double * 2)(*M),
+                ho.vr_array(["direction"]), (c_int * 1)(0), cart.vr_array(["M2st"]), (c_double * 1)(20000.0))
+        a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b = map(addressof, keep)
+        cg, cs, cd = cart.raw("fmi2GetReal"), cart.raw("fmi2SetReal"), cart.raw("fmi2DoStep")
+        ts, tg, td = tr.raw("fmi2SetReal"), tr.raw("fmi2GetReal"), tr.raw("fmi2DoStep")
+        hs, hg, hd = ho.raw("fmi2SetReal"), ho.raw("fmi2GetReal"), ho.raw("fmi2DoStep")
+        hi = ho.raw("fmi2SetInteger")
+        cc, tc, hc = cart.component, tr.component, ho.component
+        addresses = (a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b)
+        return keep, addresses, (cg, cs, cd, ts, tg, td, hs, hg, hd, hi), (cc, tc, hc)
+
+    def go(made):
+        keep, (a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b), fns, (cc, tc, hc) = made
+        cg, cs, cd, ts, tg, td, hs, hg, hd, hi = fns
+        lean = keep[1]
+        n = round(t_end / h)
+        waiting = True
+        for k in range(n):
+            t = k * h
+            if cg(cc, a_vl, 3, a_l) > 1:
+                raise RuntimeError("FMI calls alone: fmi2GetReal failed")
+            if waiting and lean[2] <= 5.0:
+                waiting = False
+                if hi(hc, a_vd, 1, a_d) > 1 or cs(cc, a_vb, 1, a_b) > 1:
+                    raise RuntimeError("FMI calls alone: the hoist stop failed")
+            if ts(tc, a_w, 1, a_l) > 1 or tg(tc, a_M, 1, a_c) > 1 or hs(hc, a_w, 1, a_l + 8) > 1 \
+                    or hg(hc, a_M, 1, a_c + 8) > 1 or cs(cc, a_vc, 2, a_c) > 1:
+                raise RuntimeError("FMI calls alone: an FMI call failed")
+            if td(tc, t, h, 1) > 1 or hd(hc, t, h, 1) > 1 or cd(cc, t, h, 1) > 1:
+                raise RuntimeError(f"FMI calls alone: fmi2DoStep failed at t = {t} s: "
+                                   + "; ".join(str(r) for r in log[-3:]))
+        return n
+
+    try:
+        made, w0, c0 = timed(setup)
+        n, wall, cpu = timed(lambda: go(made))
+    finally:
+        for inst in opened:
+            inst.close()
+    label = f"FMI calls alone (the 9 of a step, raw ctypes, same 3 FMUs), h = {h * 1e3:g} ms" + \
+        (", Python path" if path == K.PYTHON else "")
+    return _row(label, n, w0 + wall, c0 + cpu, t_end, fmus=3, setup_wall=w0, setup_cpu=c0, load=load_,
+                note=f"setup (instantiate .. initialize) {w0:.2f} s of the wall time, excluded from the "
+                     "µs per step")
+
+
+def warm_up(fmu_dir: Path) -> None:
+    """One short co-simulation in this process: extraction, imports inside the FMUs."""
+    from railcart.cosim import load, run
+
+    run(load(SCENARIO), step=1e-2, stop_time=0.02, fmu_dir=fmu_dir, progress=False, build=False)
+
+
+def bench_libcosim(fmu_dir: Path, folder: Path, h: float, t_end: float, setting: str,
+                   stop_at: float | None, env: dict | None = None) -> tuple[Row, dict]:
+    """The paper's case in libcosim (hosts.libcosim_child) in a fresh process, under a setting."""
+    env = dict(env or {})
+    if setting == "no worker":
+        shim = hosts.nprocs_shim(folder)
+        if isinstance(shim, str):
+            raise RuntimeError(shim)
+        env["LD_PRELOAD"] = str(shim)
+    load_ = load_average()
+    spec = {"kind": "libcosim", "fmu_dir": str(fmu_dir), "dir": str(folder / f"osp_{h:g}"), "h": h,
+            "t_end": t_end, "setting": setting, "stop_at": stop_at}
+    res = hosts.run_child(spec, env=env)
+    python = env.get("RAILCART_HOT_PATH") == "0"
+    label = f"libcosim, same system, h = {h * 1e3:g} ms, {setting}" + (", Python path" if python else "")
+    return _row(label, res["steps"], res["wall"], res["cpu"], res["steps"] * h, fmus=3, load=load_,
+                note=f"{res['switches_per_step']:.2f} context switches per step, {res['threads']} threads "
+                     "(setup excluded)"), res
+
+
+# ---- 3. the hot path against the Python path ---------------------------------------------------
+def paths_child(spec: dict) -> dict:
+    """In a fresh process (the FMUs read RAILCART_HOT_PATH when they load): RailCart.fmu alone
+    (fmpy, ctypes) and the co-simulation at each step of spec["steps"]; rows as JSON."""
+    from railcart.cosim import load
+
+    fmus = {k: Path(v) for k, v in spec["fmus"].items()}
+    cols = {k: np.asarray(v) for k, v in spec["inputs"].items()}
+    t_sim = float(spec["t_sim"])
+    sc = load(SCENARIO)
+    warm_up(Path(spec["cosim_dir"]))
+    rows, finals = {}, {}
+    for h in spec["steps"]:
+        ins = held_inputs(cols, h, int(round(t_sim / h)))
+        path = spec["path"]
+        row, _ = bench_railcart(fmus["RailCart"], sc.cart, ins, h)
+        rows[K.key(K.FMU_FMPY, h, path, "paths")] = row.to_json()
+        row, last = bench_railcart_ctypes(fmus["RailCart"], sc.cart, ins, h)
+        rows[K.key(K.FMU_CTYPES, h, path, "paths")] = row.to_json()
+        finals[K.key(K.FMU_CTYPES, h, path, "paths")] = last
+        row, res = bench_cosim(Path(spec["cosim_dir"]), h, t_sim, path)
+        rows[K.key(K.COSIM, h, path, "paths")] = row.to_json()
+        finals[K.key(K.COSIM, h, path, "paths")] = [float(res["v_cart"][-1]), float(res["q[6]"][-1])]
+    return {"rows": rows, "finals": finals}
+
+
+# ---- 4. the baseline and the accuracy ------------------------------------------------------------
+def errors(run: dict, ref: dict, grid: float = GRID) -> dict[str, float]:
+    """Max |run - ref| on the grid points of ref, relative to the signal's peak |ref|."""
+    t = np.asarray(run["time"])
+    k = np.round(t / grid)
+    on = np.abs(t - k * grid) < 1e-9
+    idx = k[on].astype(int)
+    keep = idx < len(ref["time"])
+    rows = np.flatnonzero(on)[keep]
+    idx = idx[keep]
+    out = {}
+    for name in SIGNALS:
+        a = np.asarray(run[name])[rows]
+        b = np.asarray(ref[name])[idx]
+        scale = float(np.nanmax(np.abs(ref[name]))) or 1.0
+        out[name] = float(np.nanmax(np.abs(a - b)) / scale)
+    out["max"] = max(out.values())
+    return out
+
+
+def bench_reference(t_end: float, rtol: float, method: str, label: str) -> tuple[Row, object]:
+    """railcart.cosim.reference timed: the monolithic run on the GRID, conditions located."""
+    from railcart.cosim import load
+    from railcart.cosim.reference import reference
+
+    load_ = load_average()
+    res, wall, cpu = timed(lambda: reference(load(SCENARIO), GRID, stop_time=t_end, rtol=rtol, method=method))
+    return _row(label, 0, wall, cpu, t_end, load=load_, note="; ".join(res.notes)), res
+
+
+# ---- 5. memory -------------------------------------------------------------------------------------
+def memory_child(t_end: float, h: float, fmu_dir: str, interval: float | None) -> dict:
+    """In a fresh process: one co-simulation run; peak RSS, RSS before it (after the imports),
+    wall and CPU time of the run and of its stepping loop."""
+    import resource
+
+    from railcart.cosim import load, run
+
+    sc = load(SCENARIO)
+    if interval:
+        sc = sc.replace(output_interval=interval)
+    before = rss_kb()
+    clock = LoopClock(rss_every=250)
+    (res, wall, cpu) = timed(lambda: run(sc, step=h, stop_time=t_end, fmu_dir=fmu_dir, progress=False,
+                                         build=False, override=clock).raise_for_status())
+    peak = peak_kb()
+    maxrss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    lw, lc = clock.loop()
+    return {"t_end": t_end, "h": h, "interval": interval, "rows": len(res), "columns": len(res.names),
+            "table_bytes": int(res.table.nbytes), "steps": res.steps, "wall": wall, "cpu": cpu,
+            "loop_wall": lw, "loop_cpu": lc, "rss_before_kb": before, "peak_kb": peak,
+            "rss_loop_start_kb": clock.rss_start, "rss_loop_end_kb": clock.rss_last,
+            "rss_loop_max_kb": clock.rss_max, "rss_after_kb": rss_kb(), "ru_maxrss_kb": maxrss,
+            "load": load_average()}
+
+
+def bench_memory(fmu_dir: Path, t_end: float, h: float, interval: float | None = None) -> dict:
+    return hosts.run_child({"kind": "memory", "t_end": t_end, "h": h, "interval": interval,
+                            "fmu_dir": str(fmu_dir)})
+
+
+# ---- 6. a parameter study on Dask ----------------------------------------------------------------
+def study_speedup(fmu_dir: Path, runs: int = STUDY_RUNS, workers=STUDY_WORKERS) -> dict:
+    """The speed-up of a parameter study of ``runs`` runs on 1 and 2 Dask workers.
+
+    The measurement itself belongs to the parameter studies (issue 11):
+    ``railcart.study.speedup(runs=16, workers=(1, 2), fmu_dir=...)`` returning the study's wall
+    time in s per worker count ({1: s, 2: s}). Until that function exists this is skipped with a
+    note (returned as {"skipped": why}).
+    """
+    try:
+        from railcart import study
+        speedup = study.speedup
+    except (ImportError, AttributeError) as exc:
+        return {"skipped": f"railcart.study.speedup does not exist yet ({type(exc).__name__}: {exc}); "
+                           "the parameter studies (issue 11) provide it"}
+    load_ = load_average()
+    res = speedup(runs=runs, workers=tuple(workers), fmu_dir=fmu_dir)
+    try:
+        walls = {int(k): float(v) for k, v in dict(res).items()}
+    except (TypeError, ValueError):
+        return {"skipped": f"railcart.study.speedup returned {res!r}, not {{workers: wall s}}"}
+    return {"runs": runs, "walls": walls, "load": load_}
+
+
+# ---- the run -------------------------------------------------------------------------------------
+def machine_info() -> dict[str, str]:
+    import os
+    import time
+
+    info = {"date": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "cores": str(os.cpu_count()),
+            "load": load_average(), "python": sys.version.split()[0]}
+    root = repo_root()
+    if root is not None:
+        try:
+            rev = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                                 capture_output=True, text=True).stdout.strip()
+            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                                   capture_output=True, text=True).stdout.strip()
+            info["commit"] = rev + (" (with uncommitted changes)" if dirty else "")
+        except OSError:
+            pass
+    try:
+        import fmpy
+        import pythonfmu
+        import scipy
+
+        info["versions"] = f"fmpy {fmpy.__version__}, pythonfmu {pythonfmu.__version__}, " \
+                           f"scipy {scipy.__version__}, numpy {np.__version__}"
+        import libcosimpy.__about__ as lc
+
+        info["versions"] += f", libcosimpy {lc.__version__}"
+    except (ImportError, AttributeError):
+        pass
+    return info
+
+
+def measure(cfg: Config, fmu_dir: str | Path | None = None, out=None) -> Report:
+    from railcart.cosim import load
+
+    out = out or sys.stdout
+    rep = Report(info=machine_info())
+    pr = Progress(10, out)
+    T = cfg.t_sim
+    sc = load(SCENARIO)
+    cart_values = sc.cart_values()
+    with tempfile.TemporaryDirectory(prefix="railcart_bench_") as tmpname:
+        tmp = Path(tmpname)
+        pr.start("FMUs: Floor.fmu built; RailCart.fmu and MotorCharacteristic.fmu")
+        fmus = prepare_fmus(tmp, fmu_dir, log=lambda m: print(m, file=out, flush=True))
+        cosim_dir = tmp / "cosim"
+        cosim_dir.mkdir()
+        for m in ("RailCart", "MotorCharacteristic"):
+            shutil.copy(fmus[m], cosim_dir / f"{m}.fmu")
+        pr.done()
+
+        pr.start("recorded inputs of the paper's scenario")
+        cols, source = recorded_inputs(fmu_dir=cosim_dir, t_end=T)
+        rep.info["inputs"] = source
+        ins = {h: held_inputs(cols, h, int(round(T / h))) for h in K.STEPS}
+        pr.done(source)
+
+        _the_step(rep, cfg, fmus, cart_values, ins, pr, tmp)
+        _the_cosimulation(rep, cfg, cosim_dir, pr, tmp)
+        _the_paths(rep, cfg, fmus, cosim_dir, cols, ins, cart_values, pr, tmp)
+        _the_baseline(rep, cfg, pr)
+        _the_memory(rep, cfg, cosim_dir, pr)
+
+        workers = " and ".join(map(str, STUDY_WORKERS))
+        pr.start(f"a {STUDY_RUNS}-run parameter study on {workers} Dask workers")
+        rep.study = study_speedup(cosim_dir)
+        pr.done(rep.study.get("skipped", ""))
+    rep.info["load_after"] = load_average()
+    return rep
+
+
+def _the_step(rep: Report, cfg: Config, fmus: dict, cart_values: dict, ins: dict, pr: Progress,
+              tmp: Path) -> None:
+    T = cfg.t_sim
+    pr.start(f"the step: floor ({cfg.floor_steps} steps), RailCart.fmu alone (fmpy, ctypes) and the C "
+             f"stepper (ctypes) ({T:g} s at 1 ms and 10 ms), {cfg.repeats} interleaved round(s), the "
+             "least disturbed kept")
+    first = load_average()
+    rounds: dict[str, list[Row]] = {}
+    stats = {}
+    for k in range(cfg.repeats):
+        full, alone = bench_floor(fmus["Floor"], cfg.floor_steps)
+        rounds.setdefault(K.FLOOR, []).append(full)
+        rounds.setdefault(K.FLOOR_DOSTEP, []).append(alone)
+        for h in K.STEPS:
+            row, _ = bench_railcart(fmus["RailCart"], cart_values, ins[h], h)
+            rounds.setdefault(K.key(K.FMU_FMPY, h, K.HOT), []).append(row)
+            row, _ = bench_railcart_ctypes(fmus["RailCart"], cart_values, ins[h], h)
+            rounds.setdefault(K.key(K.FMU_CTYPES, h, K.HOT), []).append(row)
+            crow, stats[h] = bench_c_stepper(cart_values, ins[h], h)
+            rounds.setdefault(K.key(K.STEPPER_CTYPES, h), []).append(crow)
+        fm = rounds[K.key(K.FMU_FMPY, 1e-3, K.HOT)][-1]
+        rep.round_ratios.append(fm.us_step / full.us_step)
+        pr.log(f"round {k + 1}: floor {full.us_step:.1f} µs, RailCart 1 ms {fm.us_step:.1f} µs (fmpy), "
+               f"{rounds[K.key(K.FMU_CTYPES, 1e-3, K.HOT)][-1].us_step:.1f} µs (ctypes) per step")
+    for key, rows in rounds.items():
+        rep.add(key, best(rows))
+    for h, st in stats.items():
+        rep.rows[K.key(K.STEPPER_CTYPES, h)].note = (
+            f"{st['internal_steps']:.2f} internal steps, {st['rejected']:.3f} rejected, "
+            f"{st['jacobians']:.2f} Jacobians per step")
+    pr.done()
+
+    pr.start(f"the step from C: RailCart.fmu from a C host and the C stepper from C, same inputs, {T:g} s at "
+             f"1 ms and 10 ms, {cfg.repeats} alternating round(s), the least disturbed kept")
+    c = hosts.CHosts(fmus["RailCart"], tmp / "c_hosts")
+    if c.problem:
+        rep.notes.append(f"C hosts not measured: {c.problem}")
+        pr.done(c.problem)
+    else:
+        for h in K.STEPS:
+            res = c.measure(cart_values, h, ins[h], len(ins[h]), repeats=cfg.repeats)
+            rep.rows.update(c_host_rows(res, h, len(ins[h])))
+            rep.identical[K.key(K.FMU_C, h, K.HOT)] = res["identical"]
+        pr.done(", ".join(f"{h * 1e3:g} ms: same final state {rep.identical[K.key(K.FMU_C, h, K.HOT)]}"
+                          for h in K.STEPS))
+    rep.loads["step"] = (first, load_average())
+
+
+def _the_cosimulation(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress, tmp: Path) -> None:
+    T = cfg.t_sim
+    first = load_average()
+    warm_up(cosim_dir)
+    pr.start(f"co-simulation of the paper's case, {T:g} s at 1 and 10 ms: railcart.cosim.run; the FMI calls "
+             "alone in a bare loop")
+    for h in K.STEPS:
+        row, res = bench_cosim(cosim_dir, h, T)
+        rep.add(K.key(K.COSIM, h, K.HOT), row)
+        rep.results[h] = res
+        fl = bench_fmi_calls(cosim_dir, h, T)
+        rep.add(K.key(K.FMI_CALLS, h, K.HOT), fl)
+        pr.log(f"h = {h * 1e3:g} ms: {row.us_step:.1f} µs per communication step ({row.rtf:.1f} x real "
+               f"time), FMI calls alone {fl.us_step:.1f} µs")
+    pr.done()
+
+    why = hosts.libcosim_available()
+    pr.start("the same system in libcosim (paper's case as OspSystemStructure.xml), settings: "
+             + ", ".join(hosts.LIBCOSIM_SETTINGS))
+    if why:
+        rep.notes.append(f"libcosim not measured: {why}")
+        pr.done(why)
+    else:
+        for h in K.STEPS:
+            stop_at = rep.results[h].event_times().get("hoist stop")
+            settings = ["default", "no worker"]
+            if h == 1e-3 and not cfg.quick:
+                settings = list(hosts.LIBCOSIM_SETTINGS)
+            for setting in settings:
+                t = cfg.t_slow if setting == "last value" else T
+                try:
+                    row, _ = bench_libcosim(cosim_dir, tmp / "libcosim", h, t, setting, stop_at)
+                except RuntimeError as exc:
+                    rep.notes.append(f"libcosim {setting} at {h * 1e3:g} ms not measured: {exc}")
+                    pr.log(f"{setting}: {exc}")
+                    continue
+                rep.add(K.key(K.LIBCOSIM, h, K.HOT, setting), row)
+                pr.log(f"h = {h * 1e3:g} ms, {setting}: {row.us_step:.1f} µs per step, "
+                       f"{row.rtf:.1f} x real time")
+        pr.done()
+    rep.loads["cosim"] = (first, load_average())
+
+
+def _the_paths(rep: Report, cfg: Config, fmus: dict, cosim_dir: Path, cols: dict, ins: dict,
+               cart_values: dict, pr: Progress, tmp: Path) -> None:
+    first = load_average()
+    t = cfg.t_slow
+    pr.start(f"the native hot path against the Python path (RAILCART_HOT_PATH=0), each in fresh processes: "
+             f"RailCart.fmu alone (fmpy, ctypes, C host) and the co-simulation, {t:g} s at 1 and 10 ms")
+    spec = {"kind": "paths", "fmus": {k: str(v) for k, v in fmus.items()}, "cosim_dir": str(cosim_dir),
+            "inputs": {k: np.asarray(v).tolist() for k, v in cols.items()}, "t_sim": t,
+            "steps": list(K.STEPS)}
+    for path in K.PATHS:
+        env = {"RAILCART_HOT_PATH": "1" if path == K.HOT else "0"}
+        res = hosts.run_child({**spec, "path": path}, env=env)
+        for key, row in res["rows"].items():
+            rep.add(key, Row.from_json(row))
+        rep.finals.update(res["finals"])
+    c = hosts.CHosts(fmus["RailCart"], tmp / "c_hosts_paths")
+    if not c.problem:
+        for h in K.STEPS:
+            n = int(round(t / h))
+            for path in K.PATHS:
+                res = c.measure(cart_values, h, ins[h][:n], n, repeats=1, stepper=False,
+                                env={"RAILCART_HOT_PATH": "1" if path == K.HOT else "0"})
+                rep.rows.update(c_host_rows(res, h, n, path, "paths"))
+                rep.finals[K.key(K.FMU_C, h, path, "paths")] = list(res["fmu"]["final"])
+    why = hosts.libcosim_available()
+    if not why:
+        stop_at = rep.results[1e-3].event_times().get("hoist stop")
+        for path in K.PATHS:
+            try:
+                row, _ = bench_libcosim(cosim_dir, tmp / "libcosim", 1e-3, t, "default", stop_at,
+                                        env={"RAILCART_HOT_PATH": "1" if path == K.HOT else "0"})
+                rep.add(K.key(K.LIBCOSIM, 1e-3, path, "paths"), row)
+            except RuntimeError as exc:
+                rep.notes.append(f"libcosim, {path} path: {exc}")
+    pr.done()
+    rep.loads["paths"] = (first, load_average())
+
+
+def _the_baseline(rep: Report, cfg: Config, pr: Progress) -> None:
+    T = cfg.t_sim
+    first = load_average()
+    pr.start(f"baseline: the monolithic reference (railcart.cosim.reference, {BASE_METHOD}) timed, {T:g} s, "
+             f"rtol {RTOL:g} (and {', '.join(f'{r:g}' for r in LOOSE_RTOLS)}); the tight reference "
+             f"({REF_METHOD} rtol {REF_RTOL:g})")
+    bench_reference(min(T, 0.05), RTOL, BASE_METHOD, "warm-up")  # scipy's imports, not timed
+    base = {}
+    for rtol in (RTOL, *LOOSE_RTOLS):
+        row, res = bench_reference(T, rtol, BASE_METHOD,
+                                   f"baseline: railcart.cosim.reference, {BASE_METHOD} rtol {rtol:g}")
+        rep.add(K.baseline(rtol), row)
+        base[rtol] = res
+    row, ref = bench_reference(T, REF_RTOL, REF_METHOD,
+                               f"tight reference: railcart.cosim.reference, {REF_METHOD} rtol {REF_RTOL:g}")
+    rep.add(K.REFERENCE, row)
+    r = ref.to_dict()
+    for rtol, res in base.items():
+        rep.errors[K.baseline(rtol)] = errors(res.to_dict(), r)
+    for h, res in rep.results.items():
+        rep.errors[K.key(K.COSIM, h, K.HOT)] = errors(res.to_dict(), r)
+    rep.info["events"] = "; ".join(
+        [f"reference {_fired(ref.event_times())}", f"baseline {_fired(base[RTOL].event_times())}"]
+        + [f"co-simulation {h * 1e3:g} ms {_fired(res.event_times())}" for h, res in rep.results.items()])
+    pr.done(f"rtol {RTOL:g}: {rep.rows[K.baseline(RTOL)].wall:.1f} s, tight {row.wall:.1f} s")
+    rep.loads["baseline"] = (first, load_average())
+
+
+def _the_memory(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress) -> None:
+    first = load_average()
+    mem_runs = [("short", cfg.mem_short, None), ("long", cfg.mem_long, None),
+                ("long, recorded every 1 s", cfg.mem_long, 1.0)]
+    pr.start(f"memory and cost per simulated second: co-simulation at {cfg.mem_step * 1e3:g} ms in fresh "
+             f"processes, {cfg.mem_short:g} s, {cfg.mem_long:g} s, {cfg.mem_long:g} s recorded every 1 s")
+    for key, t_end, interval in mem_runs:
+        rep.memory[key] = bench_memory(cosim_dir, t_end, cfg.mem_step, interval)
+        pr.log(f"{key}: peak RSS {rep.memory[key]['peak_kb'] / 1024:.0f} MB, {rep.memory[key]['wall']:.1f} s")
+    pr.done()
+    rep.loads["memory"] = (first, load_average())
+
+
+def _fired(times: dict) -> str:
+    return ", ".join(f"{k} at {v:.6g} s" for k, v in times.items())
+
+
+def child(spec: dict) -> dict:
+    """What a child process measures (``python -m railcart.bench --child JSON``)."""
+    kind = spec["kind"]
+    if kind == "memory":
+        return memory_child(spec["t_end"], spec["h"], spec["fmu_dir"], spec.get("interval"))
+    if kind == "paths":
+        return paths_child(spec)
+    if kind == "libcosim":
+        return hosts.libcosim_child(spec)
+    raise ValueError(f"unknown child kind {kind!r}")
+
