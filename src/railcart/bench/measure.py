@@ -69,7 +69,7 @@ class Config:
     repeats: int = 3  # rounds of the short measurements (floor, RailCart alone, C stepper): best kept
     t_sim: float = 30.0  # s simulated: RailCart alone, co-simulation, baseline, libcosim
     floor_steps: int = 30000  # as many as RailCart at 1 ms over t_sim
-    t_slow: float = 3.0  # s simulated for the slow settings (libcosim's last-value observer, Python path)
+    t_slow: float = 5.0  # s simulated for the slow settings (libcosim's last-value observer, Python path)
     mem_short: float = 10.0
     mem_long: float = 300.0
     mem_step: float = 1e-2
@@ -633,18 +633,23 @@ def _the_paths(rep: Report, cfg: Config, fmus: dict, cosim_dir: Path, cols: dict
     spec = {"kind": "paths", "fmus": {k: str(v) for k, v in fmus.items()}, "cosim_dir": str(cosim_dir),
             "inputs": {k: np.asarray(v).tolist() for k, v in cols.items()}, "t_sim": t,
             "steps": list(K.STEPS)}
-    for path in K.PATHS:
-        env = {"RAILCART_HOT_PATH": "1" if path == K.HOT else "0"}
-        res = hosts.run_child({**spec, "path": path}, env=env)
-        for key, row in res["rows"].items():
-            rep.add(key, Row.from_json(row))
-        rep.finals.update(res["finals"])
+    rounds: dict[str, list[Row]] = {}
+    for _ in range(max(1, min(cfg.repeats, 2))):  # alternating, the least disturbed kept
+        for path in K.PATHS:
+            env = {"RAILCART_HOT_PATH": "1" if path == K.HOT else "0"}
+            res = hosts.run_child({**spec, "path": path}, env=env)
+            for key, row in res["rows"].items():
+                rounds.setdefault(key, []).append(Row.from_json(row))
+            rep.finals.update(res["finals"])
+    for key, rows in rounds.items():
+        rep.add(key, best(rows))
     c = hosts.CHosts(fmus["RailCart"], tmp / "c_hosts_paths")
     if not c.problem:
         for h in K.STEPS:
             n = int(round(t / h))
             for path in K.PATHS:
-                res = c.measure(cart_values, h, ins[h][:n], n, repeats=1, stepper=False,
+                res = c.measure(cart_values, h, ins[h][:n], n, repeats=max(1, min(cfg.repeats, 2)),
+                                stepper=False,
                                 env={"RAILCART_HOT_PATH": "1" if path == K.HOT else "0"})
                 rep.rows.update(c_host_rows(res, h, n, path, "paths"))
                 rep.finals[K.key(K.FMU_C, h, path, "paths")] = list(res["fmu"]["final"])

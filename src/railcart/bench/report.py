@@ -304,14 +304,17 @@ def paths_table(rep: Report) -> list[str]:
     if not pairs:
         return []
     lines = ["The native hot path against the Python path (RAILCART_HOT_PATH=0: every FMI call in Python), "
-             "each in a fresh process, back to back:", "",
-             "| measurement | steps | hot path µs per step | Python path µs per step | Python / hot | "
-             "hot path x real time | Python path x real time | same end state | load (1 min) hot / Python |",
+             "each in fresh processes, alternating, the least disturbed round kept; µs per step, wall "
+             "(CPU):",
+             "", "| measurement | steps | hot path | Python path | Python / hot (CPU) | hot path x real "
+             "time | Python path x real time | same end state | load (1 min) hot / Python |",
              "|---|---:|---:|---:|---:|---:|---:|---|---|"]
     for hot, py, same in pairs:
         name = hot.name.replace(", Python path", "")
-        lines.append(f"| {name} | {hot.steps} | {hot.us_step:.2f} | {py.us_step:.2f} | "
-                     f"{py.us_step / hot.us_step:.1f} | {hot.rtf_loop:.1f} | {py.rtf_loop:.1f} | {same} | "
+        lines.append(f"| {name} | {hot.steps} | {hot.us_step:.2f} ({hot.us_step_cpu:.2f}) | "
+                     f"{py.us_step:.2f} ({py.us_step_cpu:.2f}) | {py.us_step_cpu / hot.us_step_cpu:.1f} | "
+                     f"{hot.rtf_loop:.1f} | "
+                     f"{py.rtf_loop:.1f} | {same} | "
                      f"{hot.load.split()[2].rstrip(',')} / {py.load.split()[2].rstrip(',')} |")
     return [*lines, "", _load_line(rep, "paths")]
 
