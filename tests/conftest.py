@@ -5,6 +5,8 @@ import importlib.util
 import os
 import stat
 import subprocess
+import sys
+import tempfile
 from ctypes import byref
 from pathlib import Path
 
@@ -26,7 +28,16 @@ from railcart.fmi import builder
 from railcart.runtime.status import DISCARD, ERROR, FATAL, OK, WARNING  # noqa: F401 (for the tests)
 
 HERE = Path(__file__).resolve().parent
-CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8"}  # what a native host may see: nothing of ours
+CROSSCHECK = HERE.parent / "crosscheck"
+if str(CROSSCHECK) not in sys.path:  # the host scripts' modules (host_files), as the scripts see them
+    sys.path.insert(0, str(CROSSCHECK))
+#: the session's user configuration folder: the FMU builds register the test environment's Python there
+#: (railcart.runtime.register_python), never in the user's own ~/.config/railcart
+RUNTIME_CONFIG = Path(tempfile.mkdtemp(prefix="railcart_test_config_"))
+os.environ["XDG_CONFIG_HOME"] = str(RUNTIME_CONFIG)
+#: what a native host may see: nothing of ours (no PYTHONPATH, PYTHONHOME, LD_*), only where the user's
+#: configuration is
+CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8", "XDG_CONFIG_HOME": str(RUNTIME_CONFIG)}
 
 
 @pytest.fixture(scope="session")
@@ -91,12 +102,12 @@ class Log:
 
 
 class Fmu:
-    """An extracted FMU and its value references."""
+    """An extracted FMU (into where, else a new temporary folder) and its value references."""
 
-    def __init__(self, path: Path, where: Path):
+    def __init__(self, path: Path, where: Path | None = None):
         self.path = path
         self.md = read_model_description(str(path))
-        self.dir = extract(str(path), unzipdir=str(where))
+        self.dir = extract(str(path), unzipdir=None if where is None else str(where))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.id = self.md.coSimulation.modelIdentifier
 
@@ -122,3 +133,70 @@ def status_of(call, *args) -> int:
     except FMICallException as exc:
         return exc.status
     return OK
+
+
+class Run:
+    """An instantiated FMU, its variables by name, its log kept: the harness of the FMU tests.
+
+    start: values set in initialization mode (by type: str, int/bool for Integer/Boolean
+    variables, float); initialize: also exit initialization mode (else it stays in it).
+    """
+
+    def __init__(self, path: Path, where: Path | None = None, name: str = "run", start: dict | None = None,
+                 tolerance: float | None = None, initialize: bool = True, logging_on: bool = False):
+        self.fmu = Fmu(Path(path), where)
+        self.md, self.vr = self.fmu.md, self.fmu.vr
+        self.types = {v.name: v.type for v in self.md.modelVariables}
+        self.log = Log()
+        self.slave = self.fmu.slave(self.log, name, logging_on=logging_on)
+        self.slave.setupExperiment(tolerance=tolerance, startTime=0.0)
+        self.slave.enterInitializationMode()
+        for k, v in (start or {}).items():
+            self.set(k, v)
+        if initialize:
+            self.slave.exitInitializationMode()
+        self.t = 0.0
+
+    def set(self, name: str, value) -> None:
+        typ, vr = self.types[name], [self.vr[name]]
+        if typ == "Boolean":
+            self.slave.setBoolean(vr, [bool(value)])
+        elif typ in ("Integer", "Enumeration"):
+            self.slave.setInteger(vr, [int(value)])
+        elif typ == "String":
+            self.slave.setString(vr, [str(value)])
+        else:
+            self.slave.setReal(vr, [float(value)])
+
+    def get(self, *names: str) -> list[float]:
+        return self.slave.getReal([self.vr[n] for n in names])
+
+    def step(self, h: float) -> None:
+        self.slave.doStep(self.t, h)
+        self.t += h
+
+    @property
+    def messages(self) -> list[str]:
+        return [m for _, _, m in self.log.records]
+
+    def close(self) -> None:
+        try:
+            self.slave.terminate()
+        except FMICallException:  # a failed instance may refuse terminate
+            pass
+        self.slave.freeInstance()
+
+
+def random_point(rng):
+    """A random model point for comparing generated code with the derivation: parameters by name
+    (all of railcart.physics.generated.PARAM_NAMES), q, dq, ddq (lists of 6) and M1, M2 (N.m)."""
+    from railcart.physics.generated import PARAM_NAMES
+
+    p = {n: rng.uniform(0.5, 3.0) for n in PARAM_NAMES}
+    p["R"] = rng.uniform(0.05, 0.2)
+    p["L"] = rng.uniform(3.0, 8.0)
+    qv = [rng.uniform(-2, 2) for _ in range(6)]
+    qv[5] = rng.uniform(-1.2, 1.2)
+    vv = [rng.uniform(-2, 2) for _ in range(6)]
+    av = [rng.uniform(-2, 2) for _ in range(6)]
+    return p, qv, vv, av, rng.uniform(-100, 100), rng.uniform(-100, 100)

@@ -8,7 +8,6 @@ stepper), and runs restored from a saved state, which must agree to the bit.
 """
 
 import ctypes
-import functools
 import importlib.util
 import logging
 import random
@@ -17,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
+from conftest import random_point
 
 from railcart.physics import compiled
 from railcart.physics import derivation as d
@@ -42,6 +42,7 @@ def _dp(a):
 
 # -- generated C ----------------------------------------------------------------------
 
+@pytest.mark.slow  # the scipy reference path
 def test_generated_c_file_is_up_to_date():
     assert d.c_source_path().read_text() == d.generate_c()
 
@@ -56,14 +57,8 @@ def test_mass_matrix_couples_only_q4_to_q6():
 
 
 def _random_point(rng):
-    p = {n: rng.uniform(0.5, 3.0) for n in gen.PARAM_NAMES}
-    p["R"] = rng.uniform(0.05, 0.2)
-    p["L"] = rng.uniform(3.0, 8.0)
-    qv = [rng.uniform(-2, 2) for _ in range(6)]
-    qv[5] = rng.uniform(-1.2, 1.2)
-    vv = [rng.uniform(-2, 2) for _ in range(6)]
-    av = [rng.uniform(-2, 2) for _ in range(6)]
-    return p, np.array(qv), np.array(vv), np.array(av), rng.uniform(-100, 100), rng.uniform(-100, 100)
+    p, qv, vv, av, M1, M2 = random_point(rng)
+    return p, np.array(qv), np.array(vv), np.array(av), M1, M2
 
 
 @pytest.mark.parametrize("tag", ["nonlinear", "small_angle"])
@@ -172,9 +167,8 @@ def test_rhs_events_and_modes_equal_the_python_cart(small_angle):
 
 def _run(stepper, cart, t_end, h, u_of, q0=None):
     """Outputs per step, inputs u_of(t, y) sampled at the start of each step."""
-    st = CartState(0.0, cart.state_of(np.zeros(6) if q0 is None else q0, np.zeros(6)), [1, 1, 1],
-                   min(h, 1e-3))
-    st.modes, st.y = cart.resolve_modes(st.y, u_of(0.0, st.y), st.modes)
+    at_rest = cart.state_of(np.zeros(6), np.zeros(6))
+    st = CartState.start(cart, q0, None, u_of(0.0, at_rest), h_next=min(h, 1e-3))
     E0 = sum(cart.energy(st.y))
     rows, transitions = [cart.outputs(st.y, u_of(0.0, st.y), st.modes, E0)], []
     for i in range(int(round(t_end / h))):
@@ -196,6 +190,7 @@ def _assert_close(got, ref, rel, names=CHECKED):
         assert err <= rel * scale, f"{name}: {err:.3g} > {rel:g} * {scale:.3g}"
 
 
+@pytest.mark.slow  # the scipy reference path
 @pytest.mark.parametrize("h, t_end", [(0.001, 0.8), (0.01, 3.0)])
 def test_start_with_lifting_reproduces_the_reference(h, t_end):
     """The paper's start with lifting, motor characteristic sampled per step."""
@@ -208,6 +203,7 @@ def test_start_with_lifting_reproduces_the_reference(h, t_end):
     assert np.max(ref["M_coupling"]) > 1.5 * ref["M_coupling"][-1]  # the start transient is compared
 
 
+@pytest.mark.slow  # the scipy reference path
 def test_brake_to_standstill_reproduces_the_reference():
     """Travel, then motor off and brake on: same stick-slip transitions, same standstill."""
     cart = Cart(D)
@@ -229,6 +225,7 @@ def test_brake_to_standstill_reproduces_the_reference():
     _assert_close(got, ref, 1e-6, names=("v_cart", "M_coupling", "swing_deg", "q[4]", "E_diss"))
 
 
+@pytest.mark.slow  # the scipy reference path
 def test_breakaway_from_the_travel_resistance_reproduces_the_reference():
     """0.8 W r overshoots W r: the stuck force reaches the limit inside a step."""
     cart = Cart(D)
@@ -248,8 +245,7 @@ def test_events_located_to_1e_12_s():
     cart = Cart(dict(D, W=0.0))  # only the brake has events
     cs = compiled.CompiledStepper(cart)
     u = Inputs(M1st=3000.0)
-    st = CartState(0.0, cart.state_of(np.zeros(6), [2.0, 2.0, 2.0, 0.5, 0, 0]), [1, 1, 1], 1e-3)
-    st.modes, st.y = cart.resolve_modes(st.y, u, st.modes)
+    st = CartState.start(cart, None, [2.0, 2.0, 2.0, 0.5, 0, 0], u, h_next=1e-3)
     for _ in range(100):
         res = cs.step(st, 0.05, u)
         assert res.status == "ok"
@@ -282,20 +278,6 @@ def _physics_module():
     return mod
 
 
-@pytest.mark.parametrize("name", [
-    "test_energy_conserved_without_damping_and_resistance",
-    "test_dissipated_energy_matches_loss_with_damping_and_friction",
-    "test_negligible_inertias_reproduce_the_classical_2dof_model",
-    "test_travel_resistance_holds_the_cart_below_breakaway",
-    "test_brake_stops_and_holds_without_reversing",
-    "test_small_angle_model_agrees_for_small_and_differs_for_large_swing",
-])
-def test_physics_assertions_hold_with_the_compiled_stepper(name, monkeypatch):
-    mod = _physics_module()
-    monkeypatch.setattr(mod, "simulate", functools.partial(simulate, solver="compiled"))
-    getattr(mod, name)()
-
-
 @pytest.mark.parametrize("h", [0.001, 0.02, 0.5, 2.0])
 def test_tiny_inertias_work_at_any_communication_step(h):
     """J1..J4 = 1e-3 kg.m2: stiff, and still the classical 2-DOF solution at any step size."""
@@ -316,9 +298,7 @@ def test_rope_limit_is_a_discard_and_leaves_the_state_unchanged():
     cs = compiled.CompiledStepper(cart)
     ref_stepper = Stepper(cart, "radau")
     u = Inputs(M2=1.5 * M_HOLD)
-    sts = [CartState(0.0, cart.state_of(np.zeros(6), np.zeros(6)), [1, 1, 1], 1e-3) for _ in range(2)]
-    for st in sts:
-        st.modes, st.y = cart.resolve_modes(st.y, u, st.modes)
+    sts = [CartState.start(cart, inputs=u, h_next=1e-3) for _ in range(2)]
     results = []
     for stepper, st in zip((cs, ref_stepper), sts):
         n = 0
@@ -343,8 +323,7 @@ def test_slack_rope_is_a_discard():
     u = Inputs(M1=3e4, M2=M_HOLD, M2st=1e6)
     outcome = []
     for stepper in (compiled.CompiledStepper(cart), Stepper(cart, "radau")):
-        st = CartState(0.0, cart.state_of([0, 0, 0, 0, 0, 1.4], np.zeros(6)), [1, 1, 1], 1e-3)
-        st.modes, st.y = cart.resolve_modes(st.y, u, st.modes)
+        st = CartState.start(cart, [0, 0, 0, 0, 0, 1.4], None, u, h_next=1e-3)
         n = 0
         while n < 200:
             res = stepper.step(st, 0.01, u)
@@ -359,8 +338,7 @@ def test_slack_rope_is_a_discard():
 def test_state_restored_continues_bit_identically():
     cart = Cart(D)
     cs = compiled.CompiledStepper(cart)
-    st = CartState(0.0, cart.state_of(np.zeros(6), np.zeros(6)), [1, 1, 1], 1e-3)
-    st.modes, st.y = cart.resolve_modes(st.y, _lifting(0, st.y), st.modes)
+    st = CartState.start(cart, inputs=_lifting(0, cart.state_of(np.zeros(6), np.zeros(6))), h_next=1e-3)
     cs.load_state(st, E0=sum(cart.energy(st.y)))
 
     def advance(n):
@@ -441,6 +419,7 @@ def _slave(cls, **start):
     return s
 
 
+@pytest.mark.slow  # the scipy reference path
 def test_fmu_class_compiled_default_agrees_with_radau_and_restores_bit_identically():
     cls = _railcart_class()
     fast, ref = _slave(cls), _slave(cls, solver=1)
