@@ -17,8 +17,6 @@ import pytest
 from railcart import bench
 from railcart.bench import keys as K
 
-pytestmark = pytest.mark.slow  # end to end: whole runs in other processes and hosts
-
 #: max |x - x_ref| / max |x_ref| over the compared signals (bench.SIGNALS), first 0.5 s of the
 #: paper's scenario (start transient, the hardest part). Measured: baseline 5e-5, co-simulation
 #: 4e-3 at 1 ms and 6e-2 at 10 ms (the coupling torque M_coupling; the motor torque is held over
@@ -27,6 +25,7 @@ TOLERANCE = {K.baseline(1e-6): 1e-3, K.key(K.COSIM, 1e-3, K.HOT): 2e-2, K.key(K.
 NUMBER = re.compile(r"-?[0-9.]+(e[-+]?\d+)?")
 
 
+@pytest.mark.slow  # end to end: whole runs in other processes and hosts
 def test_quick_bench_prints_the_tables_and_agrees_with_the_reference(fmu_dir, tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert bench.main(["--quick", "--fmu-dir", str(fmu_dir), "--json", str(out)]) == 0

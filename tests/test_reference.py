@@ -91,6 +91,7 @@ def test_fire_refuses_an_entry_that_is_not_armed():
 
 
 # ---- the reference -----------------------------------------------------------------------------------
+@pytest.mark.slow  # the scipy path, seconds
 def test_reference_agrees_with_the_fmus_stepper_through_stick_slip():
     """Time entries only, constant torques: the reference (one LSODA/Radau integration across the
     output points) and simulate() (RailCart.fmu's Radau stepper restarted every step, the inputs a
@@ -113,6 +114,7 @@ def test_reference_agrees_with_the_fmus_stepper_through_stick_slip():
     assert [(e.name, e.time) for e in ref.events] == [("start", 0.0), ("brake", 0.4)]
 
 
+@pytest.mark.slow  # the scipy path, seconds
 def test_reference_locates_a_condition_and_replaying_it_gives_the_same_run():
     sc = loads(LIFT_AND_STOP)
     located = reference(sc, 0.01, rtol=1e-9, method="LSODA")

@@ -112,12 +112,10 @@ class Progress:
 
 # ---- the FMUs -----------------------------------------------------------------------------
 def repo_root() -> Path | None:
-    try:
-        from railcart.fmi.builder import repo_root as root
+    """The checkout (railcart.paths.checkout), or None for an installed package."""
+    from railcart import paths
 
-        return root()
-    except FileNotFoundError:
-        return None
+    return paths.checkout()
 
 
 def benchmarks_dir() -> Path | None:
@@ -224,15 +222,17 @@ class CtypesSlave:
 def recorded_inputs(log=print, fmu_dir: Path | None = None, t_end: float = 30.0) -> tuple[dict, str]:
     """Columns time, M1, M2, M1st, M2st: examples/inputs/paper_start_lifting.csv when it exists,
     else recorded from a master run at 10 ms into a temporary file; and where they came from."""
+    from railcart import paths
     from railcart.cosim import load, run
     from railcart.cosim.result import read_csv
 
-    root = repo_root()
-    csv = root / "examples" / "inputs" / f"{SCENARIO}.csv" if root else None
-    if csv is not None and csv.is_file():
+    folder = paths.inputs_folder()
+    csv = folder / f"{SCENARIO}.csv"
+    if csv.is_file():
         cols = read_csv(csv)
         if all(k in cols for k in ("time", *INPUT_NAMES)):
-            return cols, f"{csv.relative_to(root)} ({len(cols['time'])} rows to {cols['time'][-1]:g} s)"
+            shown = f"examples/inputs/{csv.name}"
+            return cols, f"{shown} ({len(cols['time'])} rows to {cols['time'][-1]:g} s)"
         log(f"      {csv} lacks columns {INPUT_NAMES}: recording instead")
     res = run(load(SCENARIO), step=1e-2, stop_time=t_end, fmu_dir=fmu_dir, progress=False,
               build=False).raise_for_status()

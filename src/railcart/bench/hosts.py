@@ -90,8 +90,7 @@ class CHosts:
         Ms, w0, M2 = 1.8 * D["W"] * D["r"], 2.094, 1.02 * D["m2"] * D["g"] * D["R"]
         first = Inputs(*inputs[0]) if inputs else Inputs(Ms, M2, 0.0, 0.0)
         cart = Cart(cart_values)
-        st = CartState(0.0, cart.state_of(np.zeros(6), np.zeros(6)), [1, 1, 1], 1e-4)
-        st.modes, st.y = cart.resolve_modes(st.y, first, st.modes)
+        st = CartState.start(cart, inputs=first)
         fast = compiled.CompiledStepper(cart, rtol=1e-6)
         fast.load_state(st, sum(cart.energy(st.y)))
         cfg, state = self.folder / f"cfg_{tag}.bin", self.folder / f"state_{tag}.bin"

@@ -181,8 +181,7 @@ def bench_c_stepper(cart_values: dict, inputs: list[list[float]], h: float) -> t
     load = load_average()
     cart = Cart(cart_values)
     fast = compiled.CompiledStepper(cart, rtol=RTOL)
-    st = CartState(0.0, cart.state_of(np.zeros(6), np.zeros(6)), [1, 1, 1], 1e-4)
-    st.modes, st.y = cart.resolve_modes(st.y, Inputs(*inputs[0]), st.modes)
+    st = CartState.start(cart, inputs=Inputs(*inputs[0]))
     fast.load_state(st, sum(cart.energy(st.y)))
     u, step, handle = fast.u, fast.c_step, fast.handle
     n = len(inputs)

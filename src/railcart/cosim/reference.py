@@ -116,7 +116,7 @@ def reference(scenario: Scenario, step: float, stop_time: float | None = None,
     # the start: entries at t = 0 set the initial inputs (as the master's first exchange)
     q0 = [scenario.initial.get(f"q[{i}]", 0.0) for i in range(1, 7)]
     dq0 = [scenario.initial.get(f"dq[{i}]", 0.0) for i in range(1, 7)]
-    st = CartState(0.0, cart.state_of(q0, dq0), [1, 1, 1], min(step, 1e-3))
+    st = CartState.start(cart, q0, dq0, h_next=min(step, 1e-3))  # modes resolved in switch(0)
     sched = Schedule(scenario.schedule)
     started = _time.perf_counter()
 
