@@ -438,27 +438,22 @@ def bench_memory(fmu_dir: Path, t_end: float, h: float, interval: float | None =
 
 
 # ---- 6. a parameter study on Dask ----------------------------------------------------------------
-def study_speedup(fmu_dir: Path, runs: int = STUDY_RUNS, workers=STUDY_WORKERS) -> dict:
+def study_speedup(fmu_dir: Path, runs: int = STUDY_RUNS, workers=STUDY_WORKERS,
+                  stop_time: float = 10.0) -> dict:
     """The speed-up of a parameter study of ``runs`` runs on 1 and 2 Dask workers.
 
-    The measurement itself belongs to the parameter studies (issue 11):
-    ``railcart.study.speedup(runs=16, workers=(1, 2), fmu_dir=...)`` returning the study's wall
-    time in s per worker count ({1: s, 2: s}). Until that function exists this is skipped with a
-    note (returned as {"skipped": why}).
+    The measurement belongs to the parameter studies: ``railcart.study.speedup`` runs the same
+    study on a LocalCluster of each size; here its wall times (s per worker count), the cluster
+    start-up times and the load.
     """
-    try:
-        from railcart import study
-        speedup = study.speedup
-    except (ImportError, AttributeError) as exc:
-        return {"skipped": f"railcart.study.speedup does not exist yet ({type(exc).__name__}: {exc}); "
-                           "the parameter studies (issue 11) provide it"}
+    from railcart import study
+
     load_ = load_average()
-    res = speedup(runs=runs, workers=tuple(workers), fmu_dir=fmu_dir)
-    try:
-        walls = {int(k): float(v) for k, v in dict(res).items()}
-    except (TypeError, ValueError):
-        return {"skipped": f"railcart.study.speedup returned {res!r}, not {{workers: wall s}}"}
-    return {"runs": runs, "walls": walls, "load": load_}
+    res = study.speedup(runs=runs, workers=tuple(workers), stop_time=stop_time, fmu_dir=fmu_dir,
+                        log=lambda *a: None)
+    return {"runs": runs, "walls": {int(n): float(w) for n, w in res.wall.items()},
+            "start": {int(n): float(w) for n, w in res.start.items()}, "load": load_,
+            "lines": res.lines()}
 
 
 # ---- the run -------------------------------------------------------------------------------------
@@ -525,8 +520,9 @@ def measure(cfg: Config, fmu_dir: str | Path | None = None, out=None) -> Report:
         _the_memory(rep, cfg, cosim_dir, pr)
 
         workers = " and ".join(map(str, STUDY_WORKERS))
-        pr.start(f"a {STUDY_RUNS}-run parameter study on {workers} Dask workers")
-        rep.study = study_speedup(cosim_dir)
+        runs, t_run = (4, 1.0) if cfg.quick else (STUDY_RUNS, 10.0)
+        pr.start(f"a {runs}-run parameter study on {workers} Dask workers")
+        rep.study = study_speedup(cosim_dir, runs, STUDY_WORKERS, t_run)
         pr.done(rep.study.get("skipped", ""))
     rep.info["load_after"] = load_average()
     return rep

@@ -346,7 +346,10 @@ def study_lines(rep: Report) -> list[str]:
     base = w.get(min(w))
     parts = [f"{n} worker{'s' if n > 1 else ''} {t:.1f} s (speed-up {base / t:.2f})"
              for n, t in sorted(w.items())]
-    return [f"Parameter study on Dask, {s['runs']} runs: " + ", ".join(parts) + f" ({s.get('load', '')})"]
+    start = s.get("start", {})
+    tail = f"; cluster start {', '.join(f'{start[n]:.1f} s' for n in sorted(start))}" if start else ""
+    head = f"Parameter study on Dask, {s['runs']} runs: "
+    return [head + ", ".join(parts) + tail + f" ({s.get('load', '')})"]
 
 
 def header(rep: Report) -> str:
