@@ -3,7 +3,8 @@
 ``OldMaster``/``old_run`` below are the master as it was before the lean one (commit 9659a20:
 every output read at every exchange through fmpy's per-call wrappers, every exchange made into a
 row); each case runs both on the same FMUs and compares the tables exactly (NaN equal to NaN),
-the events, status, message, step count and the FMU log.
+the events, status, message, step count and the FMU log. Every test runs twice: with the plain
+stretches in C (RAILCART_STREAM=c, railcart.cosim.cstream) and in Python (RAILCART_STREAM=python).
 
 Also a side-by-side timing of both (not a test):
     python tests/test_master_lean.py [--fmu-dir DIR] [--stop-time 5] [--profile]
@@ -19,8 +20,8 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
+from railcart.cosim import cstream, load, loads, run
 from railcart.cosim import fmus as fmus_module
-from railcart.cosim import load, loads, run
 from railcart.cosim.fmus import FMUCallError, Instance, LogRecord
 from railcart.cosim.master import SHAFT, fmu_paths
 from railcart.cosim.scenario import (
@@ -324,6 +325,30 @@ def old_run(scenario, step=None, algorithm=None, stop_time=None, fmu_dir=None, o
             "elapsed": _time.perf_counter() - started}
 
 
+# ---- the two streams ---------------------------------------------------------------------------------
+@pytest.fixture(autouse=True, params=["c", "python"])
+def stream(request, monkeypatch):
+    """Every test of this file with the stretches in C and in Python (the stream the master uses)."""
+    monkeypatch.setenv("RAILCART_STREAM", request.param)
+    if request.param == "c" and cstream.load() is None:
+        pytest.fail(f"{cstream.unavailable_reason()}: the C stream needs a C compiler (apt-get install gcc)")
+    return request.param
+
+
+@pytest.fixture
+def reasons(monkeypatch):
+    """Why each call of the C loop returned (cstream.REASONS' names), in order, over a test's runs."""
+    seen = []
+    real = cstream.Runner.run
+
+    def spy(self, *a, **k):
+        reason = real(self, *a, **k)
+        seen.append(cstream.REASONS[reason])
+        return reason
+    monkeypatch.setattr(cstream.Runner, "run", spy)
+    return seen
+
+
 # ---- the comparison ------------------------------------------------------------------------------
 def assert_same(res, old: dict) -> None:
     """run()'s Result against old_run()'s record: bit-identical."""
@@ -357,7 +382,7 @@ INTERVALS = {"every step": None, "1 ms": 1e-3, "10 ms": 1e-2}
 @pytest.mark.parametrize("interval", list(INTERVALS))
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("name", ["paper_start_lifting", "full_cycle", "full_cycle, early events"])
-def test_same_rows_as_the_old_master(fmu_dir, name, algorithm, interval):
+def test_same_rows_as_the_old_master(fmu_dir, streamed, stream, name, algorithm, interval):
     sc = load(name.split(",")[0])
     if "events" in name:
         sc = early_events(sc)
@@ -367,6 +392,7 @@ def test_same_rows_as_the_old_master(fmu_dir, name, algorithm, interval):
     old = old_run(sc, **kw)
     assert res.ok, res.message
     assert_same(res, old)
+    assert in_c(streamed, stream) and streamed[0] > 0.9 * res.steps
     n_grid = 2000 // (10 if interval == "10 ms" else 1) + 1
     if "events" in name:
         assert [e.name for e in res.events] == ["start", "hoist stop", "drag", "travel stop", "restart",
@@ -435,7 +461,7 @@ def counted_reads(monkeypatch):
     return calls
 
 
-def test_reads_per_step_only_what_the_connections_need(fmu_dir, counted_reads):
+def test_reads_per_step_only_what_the_connections_need(fmu_dir, counted_reads, streamed, stream):
     """10 ms output interval, 1 ms step, no condition waiting after the start (paper case with the
     hoist stop fired early): between recording points the cart gives 2 values (dq[1], dq[5]) and
     each motor 1 (M) per step; all outputs are read at the recording points only."""
@@ -457,6 +483,7 @@ def test_reads_per_step_only_what_the_connections_need(fmu_dir, counted_reads):
         res = run(sc, stop_time=0.1, fmu_dir=fmu_dir, progress=False, build=False)
     assert res.ok and [e.name for e in res.events] == ["start", "hoist stop"]
     assert res.steps == 100 and len(res) == 12  # 0, 0.01, ..., 0.1 and the event at 0.056
+    assert in_c(streamed, stream) and streamed[0] > 90  # (the C stream calls the counting functions)
     md = read_model_description(str(fmu_dir / "RailCart.fmu"))
     types = [v.type for v in md.modelVariables if v.causality == "output"]
     n_real, n_bool = types.count("Real"), types.count("Boolean")
@@ -498,21 +525,30 @@ def test_condition_and_declared_override_signals_are_read(fmu_dir, counted_reads
 
 # ---- the stream (Master.stream): run()'s tight loop between the exchanges that need the general path ----
 @pytest.fixture
-def streamed(monkeypatch):
-    """[communication steps done by Master.stream], summed over the runs of a test."""
+def streamed(monkeypatch, stream):
+    """[communication steps done by Master.stream, of them in C], summed over the runs of a test;
+    checks that the Python stream made none in C."""
     from railcart.cosim.master import Master
 
-    count = [0]
+    count = [0, 0]
     real = Master.stream
 
     def spy(self, *a, **k):
-        before = self.steps
+        before, before_c = self.steps, self.c_steps
         try:
             return real(self, *a, **k)
         finally:
             count[0] += self.steps - before
+            count[1] += self.c_steps - before_c
     monkeypatch.setattr(Master, "stream", spy)
-    return count
+    yield count
+    if stream == "python":
+        assert count[1] == 0
+
+
+def in_c(streamed, stream) -> bool:
+    """Whether every streamed step went through the C loop on the C stream (none on the Python one)."""
+    return streamed[1] == (streamed[0] if stream == "c" else 0)
 
 
 def many_sources(sc):
@@ -578,7 +614,7 @@ def w_waits(sc):
 @pytest.mark.parametrize("interval", ["every step", "10 ms"])
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("case", ["many sources", "torque source", "rope runs out", "w waits"])
-def test_the_stream_gives_the_old_rows(fmu_dir, streamed, case, algorithm, interval):
+def test_the_stream_gives_the_old_rows(fmu_dir, streamed, stream, case, algorithm, interval):
     if case == "w waits":
         sc = w_waits(load("paper_start_lifting")).replace(output_interval=INTERVALS[interval])
         kw = dict(algorithm=algorithm, stop_time=0.3, fmu_dir=fmu_dir)
@@ -587,6 +623,7 @@ def test_the_stream_gives_the_old_rows(fmu_dir, streamed, case, algorithm, inter
         moved, turning = res.events[1:]
         assert (moved.name, turning.name) == ("moved", "turning") and moved.time == turning.time
         assert 0 < streamed[0] <= round((0.3 - moved.time) / 1e-3)  # from the firing on
+        assert in_c(streamed, stream)
         return
     if case == "many sources":
         sc, stop = many_sources(load("full_cycle")), 2.0
@@ -599,6 +636,7 @@ def test_the_stream_gives_the_old_rows(fmu_dir, streamed, case, algorithm, inter
     res = run(sc, progress=False, build=False, **kw)
     assert_same(res, old_run(sc, **kw))
     assert streamed[0] > 0.9 * res.steps  # nearly every step went through the stream
+    assert in_c(streamed, stream)
     if case == "many sources":
         assert res.ok and {e.name for e in res.events} == {
             "start", "moving", "M2 high", "lifted", "hoist off", "braked", "near grid", "late"}
@@ -614,8 +652,9 @@ def test_the_stream_gives_the_old_rows(fmu_dir, streamed, case, algorithm, inter
         assert res.t_end == pytest.approx(t_fail) and np.all(np.isfinite(res["q[4]"]))
 
 
-def test_the_row_buffer_grows_in_the_stream(fmu_dir, streamed, monkeypatch):
-    """A buffer of 1 row, doubled whenever it is full (also between two rows of one stretch)."""
+def test_the_row_buffer_grows_in_the_stream(fmu_dir, streamed, stream, reasons, monkeypatch):
+    """A buffer of 1 row, doubled whenever it is full (also between two rows of one stretch; the C
+    loop returns for it before the step that records)."""
     from railcart.cosim import master as master_module
     from railcart.cosim.result import Rows
 
@@ -625,6 +664,7 @@ def test_the_row_buffer_grows_in_the_stream(fmu_dir, streamed, monkeypatch):
     res = run(sc, progress=False, build=False, **kw)
     assert_same(res, old_run(sc, **kw))
     assert len(res) == 31 + 5 and streamed[0] > 0.9 * res.steps  # the grid and 5 events off it
+    assert in_c(streamed, stream) and ("full" in reasons) == (stream == "c")
 
 
 class Quiet:
@@ -678,7 +718,7 @@ def test_overrides_with_declared_signals_in_the_stream(fmu_dir, streamed, kind, 
     kw = dict(algorithm=algorithm, stop_time=0.3, fmu_dir=fmu_dir)
     res = run(sc, progress=False, build=False, override=override, **kw)
     assert_same(res, old_run(sc, override=old_override, **kw))
-    assert streamed[0] > 0.9 * res.steps
+    assert streamed[0] > 0.9 * res.steps and streamed[1] == 0  # an override is called from Python
     if kind == "quiet":
         assert res.ok and override.calls == 301
     elif kind == "watch":
@@ -691,6 +731,122 @@ def test_overrides_with_declared_signals_in_the_stream(fmu_dir, streamed, kind, 
         assert res.ok and np.any(res["travel.w"] != res["dq[1]"])
     else:
         assert res.status == "failed" and res.t_end == pytest.approx(0.105)
+
+
+# ---- the C stream: where it returns to Python -------------------------------------------------------
+def assert_same_results(a, b) -> None:
+    """Two Results of run(): bit-identical tables, the same events, status, message, steps and log."""
+    assert a.names == b.names and len(a) == len(b)
+    for name in a.names:
+        assert np.array_equal(a[name].view(np.int64), b[name].view(np.int64)), name
+    assert a.events == b.events
+    assert (a.status, a.message, a.steps, a.log) == (b.status, b.message, b.steps, b.log)
+
+
+def test_conditions_fire_inside_c_stretches(fmu_dir, streamed, stream, reasons):
+    """The conditions of early_events (on cart outputs and motor outputs, one armed by another) come
+    true inside stretches of the C loop: it returns after the read of that exchange ("hit") and
+    Python makes it; with a progress bar the loop also returns every PROGRESS_EVERY steps. The rows
+    are the old master's."""
+    sc = early_events(load("full_cycle")).replace(output_interval=0.01)
+    kw = dict(stop_time=2.0, fmu_dir=fmu_dir)
+    res = run(sc, progress=True, build=False, **kw)
+    assert res.ok and in_c(streamed, stream)
+    assert_same(res, old_run(sc, **kw))
+    when = {e.time for e in res.events if e.name in ("hoist stop", "drag", "travel stop", "restart")}
+    if stream == "c":
+        assert reasons.count("hit") == len(when) == 3  # (travel stop arms restart: both at once)
+        assert reasons.count("chunk") >= 2 and reasons[-1] == "stop"
+    else:
+        assert reasons == []
+
+
+@pytest.mark.parametrize("interval", ["every step", "10 ms"])
+def test_a_cart_discard_inside_a_c_stretch(fmu_dir, streamed, stream, reasons, interval):
+    """RailCart's fmi2Discard at l_max in the step from 0.836 s: the C loop returns the failed doStep,
+    Python raises it with the cart's message and ends the table with the row of the step's start
+    (read after the failure when that exchange did not record), as the old master."""
+    sc = rope_runs_out(load("paper_start_lifting")).replace(output_interval=INTERVALS[interval])
+    kw = dict(stop_time=2.0, fmu_dir=fmu_dir)
+    res = run(sc, progress=False, build=False, **kw)
+    assert_same(res, old_run(sc, **kw))
+    assert res.status == "failed"
+    assert res.message.startswith("cart: fmi2DoStep at t = 0.836 s returned discard")
+    assert res.t_end == pytest.approx(0.836) and in_c(streamed, stream)
+    assert reasons[-1:] == (["fail"] if stream == "c" else [])
+
+
+@pytest.mark.parametrize("interval", ["every step", "10 ms"])
+def test_a_motor_error_inside_a_c_stretch(fmu_dir, monkeypatch, streamed, stream, reasons, interval):
+    """The travel motor gets w = NaN in its 150th fmi2SetReal of w (t = 0.148 s, inside a stretch): the
+    set warns and the run goes on, the motor's fmi2DoStep fails. The C stream reports what the Python
+    stream reports: the same message (the doStep's alone, not the warning of the set before it: the
+    log count the C loop keeps), log, rows, the row of the failed step's start."""
+    from ctypes import addressof, c_double
+
+    raw = dict(fmus_module._RAW)
+    sets: dict[int, int] = {}
+    nan = (c_double * 1)(math.nan)
+
+    def make_set(spec):
+        fn = raw["fmi2SetReal"](spec)
+
+        def set_real(comp, vrs, n, vals):  # the first instance to get its 150th set of one value
+            if n == 1:
+                sets[comp] = sets.get(comp, 0) + 1
+                if sets[comp] == 150 and sum(v >= 150 for v in sets.values()) == 1:
+                    return fn(comp, vrs, n, addressof(nan))
+            return fn(comp, vrs, n, vals)
+        return set_real
+    monkeypatch.setattr(fmus_module, "_RAW", {**raw, "fmi2SetReal": make_set})
+    sc = load("paper_start_lifting").replace(output_interval=INTERVALS[interval])
+    kw = dict(stop_time=0.3, fmu_dir=fmu_dir, progress=False, build=False)
+    res = run(sc, **kw)
+    c_steps, c_reasons = streamed[1], list(reasons)
+    sets.clear()
+    ref = run(sc, stream="python", **kw)
+    assert_same_results(res, ref)
+    assert res.status == "failed" and res.message == (
+        "travel: fmi2DoStep at t = 0.148 s returned error: fmi2DoStep: non-finite input: w = nan")
+    warned = [r for r in res.log if r.instance == "travel" and r.status == 1]
+    assert len(warned) == 1 and "input w = nan rad/s is not finite" in warned[0].message
+    assert res.t_end == pytest.approx(0.148) and len(res) == (149 if interval == "every step" else 16)
+    assert (c_steps > 100 and c_reasons[-1] == "fail") if stream == "c" else c_steps == 0
+
+
+def test_without_the_library_the_stretches_run_in_python(fmu_dir, tmp_path, monkeypatch, caplog, streamed):
+    """No C compiler and no library built: one log line says so, every run goes on in Python with
+    the same rows."""
+    import logging
+
+    from railcart.physics import native
+
+    src = tmp_path / "stream_c"
+    src.mkdir()
+    (src / "stream.c").write_text("/* a source no library was built from */\n")
+    monkeypatch.setattr(cstream, "library", lambda: native.Library("railcart_stream", src, ("stream.c",)))
+    monkeypatch.setattr(cstream, "_lib", None)
+    monkeypatch.setattr(cstream, "_reason", None)
+    monkeypatch.setenv("CC", str(tmp_path / "no-cc"))
+    monkeypatch.setenv("RAILCART_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv("RAILCART_STREAM")  # the default: C when it can
+    sc = early_events(load("full_cycle")).replace(output_interval=0.01)
+    kw = dict(stop_time=1.0, fmu_dir=fmu_dir)
+    with caplog.at_level(logging.WARNING, logger="railcart"):
+        runs = [run(sc, progress=False, build=False, **kw) for _ in range(2)]
+    lines = [r.getMessage() for r in caplog.records if "C stream" in r.getMessage()]
+    assert len(lines) == 1 and "no C compiler" in lines[0] and "in Python" in lines[0], lines
+    old = old_run(sc, **kw)
+    for res in runs:
+        assert res.ok and res.steps == 1000
+        assert_same(res, old)
+    assert streamed[0] > 0.9 * 2000 and streamed[1] == 0
+
+
+def test_unknown_stream_is_refused(fmu_dir, monkeypatch):
+    monkeypatch.setenv("RAILCART_STREAM", "fortran")
+    with pytest.raises(ValueError, match="stream = 'fortran': one of c, python"):
+        run(load("paper_start_lifting"), stop_time=0.01, fmu_dir=fmu_dir, progress=False, build=False)
 
 
 # ---- side-by-side timing (python tests/test_master_lean.py) ------------------------------------------

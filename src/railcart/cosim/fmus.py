@@ -101,16 +101,21 @@ def model_description(path: Path):
 # fmpy's native logger proxy (which formats the variadic message) keeps one Python callback
 # for the whole process, the one registered last; so every instance uses this one dispatcher,
 # which routes each message by the instance name it carries.
-_routes: dict[str, tuple[str, list]] = {}
+# A route may carry a counter (a ctypes int64 array of 1) that counts the messages appended:
+# code that calls the FMI functions outside Python (the master's C stream) reads it before a call
+# to know which messages that call logged.
+_routes: dict[str, tuple[str, list, object]] = {}
 _counter = itertools.count(1)
 
 
 def _dispatch(env, instance, status, category, message):
     key = instance.decode(errors="replace") if instance else ""
-    name, log = _routes.get(key, (key, None))
+    name, log, count = _routes.get(key, (key, None, None))
     if log is not None:
         log.append(LogRecord(name, int(status), category.decode(errors="replace") if category else "",
                              message.decode(errors="replace") if message else ""))
+        if count is not None:
+            count[0] += 1
 
 
 _logger = None
@@ -147,7 +152,7 @@ class Instance:
                       for n, v in self.variables.items()}
 
         self._key = f"{name}-{next(_counter)}"  # unique in the process, for the log routing
-        _routes[self._key] = (name, log)
+        _routes[self._key] = (name, log, None)
         self._callbacks = _callbacks()  # kept alive with the instance
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(self.path),
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self._key)
@@ -307,9 +312,15 @@ class Instance:
         return step
 
     def attach(self, name: str, log: list[LogRecord]) -> None:
-        """Report under ``name`` into ``log`` from now on (an instance kept for another run)."""
+        """Report under ``name`` into ``log`` from now on (an instance kept for another run); no
+        message counter."""
         self.name, self.log = name, log
-        _routes[self._key] = (name, log)
+        _routes[self._key] = (name, log, None)
+
+    def count_messages(self, counter) -> None:
+        """Add 1 to counter[0] (a ctypes int64 array) for every message logged into ``log`` from now
+        on, until the next ``attach``; None: no counting."""
+        _routes[self._key] = (self.name, self.log, counter)
 
     def reset(self) -> None:
         """fmi2Reset: the instance as just instantiated (start values, no state), still loaded;

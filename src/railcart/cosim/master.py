@@ -35,6 +35,7 @@ the same values, rows recorded into a preallocated buffer. The system itself
 from __future__ import annotations
 
 import math
+import os
 import time as _time
 from collections.abc import Callable
 from ctypes import addressof, c_double, c_int, sizeof
@@ -56,6 +57,10 @@ __all__ = ["Master", "Override", "check_step", "fmu_paths", "run",
 
 PROGRESS_STEPS = 2000  # show a progress bar from this many communication steps on
 PROGRESS_EVERY = 500  # the stream updates the bar every this many steps
+C_CHUNK = 1 << 14  # without a bar, the C stream returns to Python every this many steps (Ctrl-C)
+#: how Master.stream runs its stretches: "c" (stream_c/stream.c, when the library loads) or
+#: "python"; default: the environment variable RAILCART_STREAM, else "c"
+STREAMS = ("c", "python")
 _CALL = object()  # Master._exchanged: call the override (no result given)
 _GET = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Enumeration": "fmi2GetInteger",
         "Boolean": "fmi2GetBoolean"}
@@ -84,10 +89,17 @@ class Master:
 
     instances: take the FMU instances from this pool (``fmus.Instances``) instead of loading
     them, and hand them back (reset) at ``close()``; None: instantiate and free them.
+    stream: "c" runs the plain stretches in C (``cstream``; in Python when the library is not
+    available, logged once), "python" in Python; None: $RAILCART_STREAM, else "c". The same rows
+    either way; an override that names its signals keeps them in Python.
     """
 
     def __init__(self, scenario: Scenario, fmus: dict[str, Path], step: float, algorithm: str,
-                 override: Override | None = None, instances: Instances | None = None):
+                 override: Override | None = None, instances: Instances | None = None,
+                 stream: str | None = None):
+        choice = stream if stream is not None else os.environ.get("RAILCART_STREAM") or "c"
+        if choice not in STREAMS:
+            raise ValueError(f"stream = {choice!r}: one of {', '.join(STREAMS)} (or $RAILCART_STREAM)")
         self.sc = scenario
         self._pool = instances
         self.h = float(step)
@@ -145,6 +157,18 @@ class Master:
             self._links.append((role, CART_INPUTS.index(SHAFT[role][1]), m, *calls, drives[role]))
         self._direction_set: dict[str, int] = {}
         self._steppers = [inst.stepper() for inst in (*self.motors.values(), self.cart)]
+        self._c_lib = None  # the C stream's library (cstream), None: the stretches run in Python
+        if choice == "c":
+            from . import cstream
+
+            self._c_lib = cstream.load()
+        if self._c_lib is not None:
+            self._log_count = cstream.log_counter()  # the FMUs' messages, counted for the C stream
+            for inst in self.instances:
+                inst.count_messages(self._log_count)
+        #: "c" or "python": how stream() runs the stretches it can (see __init__'s stream)
+        self.stream_kind = "python" if self._c_lib is None else "c"
+        self.c_steps = 0  # communication steps done by the C stream
         self._build_stream()
         self._plan()
 
@@ -508,10 +532,27 @@ class Master:
         # at a handoff is evaluated at once) is the previous exchange's, which the stream does not
         # keep: then the general exchange runs every step
         P.fast = not self._all_signals and not any(key == "w" for _, _, key in self._sig_in)
+        P.runner, P.c_conds = None, None
         try:
             conds = [e.when for e in armed if e.when is not None]
             P.conds = {rec: [(*(source(c.signal, rec) or (None, 0)), _OPS[c.op], c.value) for c in conds]
                        for rec in (False, True)}
+            if self._c_lib is not None:
+                from .cstream import CMP, address, exact
+
+                def where(name: str, rec: bool) -> int | None:
+                    """The address of the double the C stream compares (None: the time)."""
+                    src = source(name, rec)
+                    if src is None:
+                        return None
+                    arr, j = src
+                    if arr is dirs:  # a motor's direction: its column of the row holds it
+                        return address(state, self._s_drives[j][3])
+                    return address(arr, j)
+
+                if all(c.op in CMP and exact(c.value) for c in conds):  # else: the Python stream
+                    P.c_conds = {rec: [(where(c.signal, rec), c.op, c.value) for c in conds]
+                                 for rec in (False, True)}
             P.signals = None
             if self.override is not None and P.fast:
                 names = ([n for n in ("time",) if n in self._needs] + [n for n, _, _ in self._sig_cart]
@@ -563,6 +604,10 @@ class Master:
         read of one where a waiting condition holds or the override returns values: that exchange
         is done here as exchange() does it, and its events are returned in place of None. A failed
         step ends the table with the row of the step's start, as run() does, and raises.
+
+        The loop runs in C (``_stream_c``) when the library is loaded, no override is called and the
+        conditions compare as in Python; else in Python below. Both make the same calls in the same
+        order with the same values.
         """
         P = self._stream_plan
         h, log, eps = self.h, self.log, TIME_EPS
@@ -573,6 +618,8 @@ class Master:
             out = self._out[role]
             state[col_M:col_M + len(out)] = out
             state[col_d] = d
+        if P.c_conds is not None and P.signals is None:
+            return self._stream_c(P, k, every, t_end, rows, bar)
         full, lean_reads, lean_i, lean_f, n_ints = self._s_full, P.lean_reads, P.lean_i, P.lean_f, P.n_ints
         set_cart, set_cart_args = self._s_set_cart
         steppers, row_fill = self._s_steppers, self._s_row_fill
@@ -700,6 +747,103 @@ class Master:
             cart_vals, lean = None, [arr[j] for arr, j in P.lean_where]
         return k, self._exchanged(cart_vals, lean, rec, result), n
 
+    def _c_runner(self, P, every: int, t_end: float):
+        """The C stream's programs for plan P (cstream.Runner): the ops of Python's loop in stream(),
+        in its order, per recording mode."""
+        from . import cstream
+
+        A = cstream.address
+        state, cin = self._state, self._cin
+        set_cart, set_cart_args = self._s_set_cart
+        progs = {}
+        for rec in (False, True):
+            p = progs[rec] = cstream.Program()
+            if rec:  # every output, Booleans (and Reals off their columns) through a scatter
+                for fn, args, tmp, scatter, inst, name in self._s_full:
+                    p.call(fn, args, inst, name)
+                    for col, j in scatter:
+                        p.copy(A(state, col), A(tmp, j), integer=tmp._type_ is not c_double)
+            else:
+                for fn, args, inst, name in P.lean_reads:
+                    p.call(fn, args, inst, name)
+                for j in range(P.n_ints):  # lean_f[:] = lean_i
+                    p.copy(A(P.lean_f, j), A(P.lean_i, j), integer=True)
+            for where, op, value in P.c_conds[rec]:
+                p.cond(where, op, value)
+            for fn, args, inst, name in P.calls[rec]:
+                p.call(fn, args, inst, name)
+            for j, col in P.copies[rec]:
+                p.copy(A(cin, j), A(state, col))
+            p.call(set_cart, set_cart_args, self.cart, "fmi2SetReal")
+            if rec:
+                for col, j in self._s_row_fill:
+                    p.copy(A(state, col), A(state, j))
+                p.row()
+            for fn, comp, inst in self._s_steppers:
+                p.step(fn, comp, inst)
+        sched = self.schedule
+        times = sorted(e.at for e in sched.entries if e.name not in sched.fired and e.at is not None)
+        runner = cstream.Runner(self._c_lib, progs[False], progs[True], self.h, t_end, P.due, TIME_EPS,
+                                times, every, state, self._log_count)
+        runner.key = every, t_end
+        return runner
+
+    def _stream_c(self, P, k: int, every: int, t_end: float, rows: Rows, bar) -> tuple[int, list | None, int]:
+        """stream() with its loop in C: chunks of steps until C stops, a condition holds or a call
+        fails; then what the Python loop does at that point (the attributes, the failure raised with
+        the messages of the failed call, the row of a failed step's start, the exchange that hit)."""
+        from . import cstream
+
+        R = P.runner
+        if R is None or R.key != (every, t_end):
+            R = P.runner = self._c_runner(P, every, t_end)
+        s, h = R.s, self.h
+        s.rec, s.nt = 0, -math.inf
+        chunk = PROGRESS_EVERY if bar is not None else C_CHUNK
+        n, recorded, rec, stepping, hit = 0, False, False, False, False
+        try:
+            while True:
+                reason = R.run(k, rows, chunk)
+                n += s.steps
+                self.c_steps += s.steps
+                k, rec = s.k, bool(s.rec)
+                recorded = recorded or s.recorded > 0
+                if reason == cstream.FULL:
+                    rows.grow()
+                elif reason == cstream.CHUNK:
+                    if bar is not None:
+                        bar.update(min(k * h, t_end) - bar.n)
+                elif reason == cstream.FAIL:
+                    inst, function, stepping = (R.recording if rec else R.plain).who[s.failed_op]
+                    mark = len(self.log) - (self._log_count[0] - s.log_mark)  # the log before the call
+                    inst.fail(function, int(s.status), k * h if stepping else None, mark)
+                else:
+                    hit = reason == cstream.HIT
+                    break
+        except BaseException as exc:
+            self.t = k * h
+            self.steps += n
+            if stepping:  # the exchange at t is done: its values as the attributes, the row if not recorded
+                self._stream_sync(P, rec, recorded, rows)
+                if isinstance(exc, FMUCallError) and not rec:
+                    rows.append(self.last_row())
+            elif n:
+                self._stream_sync(P, None, recorded, rows)
+            raise
+        self.t = t = k * h
+        self.steps += n
+        if bar is not None:
+            bar.update(min(t, t_end) - bar.n)
+        if n:  # the values of the last exchange (at t - h) as the attributes
+            self._stream_sync(P, None if hit else rec, recorded, rows)
+        if not hit:
+            return k, None, n
+        if rec:
+            cart_vals, lean = self._state_np[1:1 + len(self.cart_outputs)].tolist(), None
+        else:
+            cart_vals, lean = None, [arr[j] for arr, j in P.lean_where]
+        return k, self._exchanged(cart_vals, lean, rec), n
+
     def _stream_sync(self, P, rec: bool | None, recorded: bool, rows: Rows) -> None:
         """The arrays into the attributes after stream(): the cart inputs and the motor outputs as
         last set and read; the w set at the last exchange when rec says how it was read (True: all
@@ -754,7 +898,7 @@ class Master:
 def run(scenario: Scenario, step: float | None = None, algorithm: str | None = None,
         stop_time: float | None = None, output: str | Path | None = None, fmu_dir: str | Path | None = None,
         progress: bool | None = None, override: Override | None = None, build: bool = True,
-        check: bool = False, instances: Instances | None = None) -> Result:
+        check: bool = False, instances: Instances | None = None, stream: str | None = None) -> Result:
     """Run a scenario through the FMUs; returns the Result (also written as CSV to ``output``).
 
     step, algorithm, stop_time: override the scenario's. A failing FMU call ends the run
@@ -765,6 +909,8 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     progress: None shows a bar on long runs when stderr is a terminal.
     instances: a pool (``fmus.Instances``) to take the FMU instances from and give them back
     to, reset, after the run (for many runs in one process); None: loaded and freed here.
+    stream: how the plain stretches run, "c" or "python" (None: $RAILCART_STREAM, else "c"; see
+    Master); the same rows either way.
     """
     h = float(step if step is not None else scenario.step or DEFAULT_STEP)
     alg = normalize_algorithm(algorithm or scenario.algorithm)
@@ -787,7 +933,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     bar = None
     loop_start, loop = None, (0.0, 0.0)
     try:
-        master = Master(scenario, fmus, h, alg, override, instances)
+        master = Master(scenario, fmus, h, alg, override, instances, stream)
         cols = master.columns()
         n_total = int(math.ceil(t_end / h - 1e-9))
         rows = Rows(len(cols), n_total // every + 2 + len(scenario.schedule))
