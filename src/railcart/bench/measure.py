@@ -8,8 +8,10 @@ before each measurement. What is measured (keys: ``railcart.bench.keys``):
    the paper's case at 1 and 10 ms, through fmpy, through raw ctypes calls and from a C host,
    beside the compiled stepper alone through ctypes and from C;
 2. the co-simulation of the paper's case (cart and both motor FMUs) through railcart.cosim.run
-   at 1 and 10 ms, a step's FMI calls alone in a bare loop on the same FMUs, and the same system
-   in libcosim (with a profile of its settings);
+   at 1 and 10 ms (as run() does by default: the plain stretches in C), a step's FMI calls alone
+   in a bare loop on the same FMUs, and the same system in libcosim (with a profile of its
+   settings); the master's stream in Python against the stream in C and against the bare C host
+   (the FMI calls alone in a C loop), recording every step and every 10 ms (``streams``);
 3. the native hot path against the Python path (RAILCART_HOT_PATH=0), each in a fresh process;
 4. the monolithic baseline: ``railcart.cosim.reference`` timed at rtol 1e-6 (and coarser), and
    the accuracy of every run against it at rtol 1e-9;
@@ -61,6 +63,20 @@ GRID = 0.01  # s: the grid on which results are compared
 #: compared signals (cart outputs)
 SIGNALS = ("q[4]", "v_cart", "dq[1]", "q[6]", "rope_length", "M_coupling")
 STUDY_RUNS, STUDY_WORKERS = 16, (1, 2)
+#: the stream comparison (key setting "streams"): (step s, output interval s or None) measured
+STREAM_CASES = ((1e-3, None), (1e-3, 1e-2), (1e-2, None))
+STREAMS = ("python", "c")  # railcart.cosim.master.STREAMS
+BARE_C = "bare C host"  # the setting of the FMI calls alone in a C loop (railcart.cosim.cstream)
+
+
+def stream_key(stream: str, h: float, interval: float | None) -> str:
+    """The key of a co-simulation run on a stream, e.g. 'co-simulation 1ms hot c every 10ms streams'."""
+    what = "every step" if not interval else f"every {interval * 1e3:g}ms"
+    return K.key(K.COSIM, h, K.HOT, f"{stream} {what} streams")
+
+
+def bare_c_key(h: float) -> str:
+    return K.key(K.FMI_CALLS, h, K.HOT, f"{BARE_C} streams")
 
 
 @dataclass
@@ -220,41 +236,43 @@ def c_host_rows(res: dict, h: float, steps: int, path: str = K.HOT, setting: str
 
 
 # ---- 2. the co-simulation -----------------------------------------------------------------------
-def bench_cosim(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT):
+def bench_cosim(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT, interval: float | None = None,
+                stream: str | None = None):
     """railcart.cosim.run as a user calls it (setup included: check_step, instantiation,
-    initialization, freeing); the stepping loop apart (Result.loop)."""
+    initialization, freeing); the stepping loop apart (Result.loop). interval: the output interval
+    (None: the scenario's, every step); stream: the master's stream (None: run()'s default)."""
     from railcart.cosim import load, run
 
     load_ = load_average()
     sc = load(SCENARIO)
+    if interval:
+        sc = sc.replace(output_interval=interval)
     res, wall, cpu = timed(lambda: run(sc, step=h, stop_time=t_end, fmu_dir=fmu_dir, progress=False,
-                                       build=False).raise_for_status())
+                                       build=False, stream=stream).raise_for_status())
     lw, lc = res.loop
     label = f"co-simulation (cart + 2 motors, railcart.cosim.run), h = {h * 1e3:g} ms" + \
         (", Python path" if path == K.PYTHON else "")
+    if stream is not None:
+        label = (f"co-simulation, {'Python' if stream == 'python' else 'C'} stream, recorded "
+                 f"{'every step' if not interval else f'every {interval * 1e3:g} ms'}, h = {h * 1e3:g} ms")
     return _row(label, res.steps, wall, cpu, t_end, fmus=3, setup_wall=wall - lw, setup_cpu=cpu - lc,
                 load=load_,
                 note=f"{len(res)} rows recorded; setup (check_step, instantiate .. free) {wall - lw:.2f} s "
                      "of the wall time, excluded from the µs per step"), res
 
 
-def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) -> Row:
-    """A step's FMI calls alone, on the three FMUs of the paper's case set up as the master sets
-    them up, in a bare loop of raw calls (int addresses, statuses checked): cart get dq[1], dq[5],
-    rope_length; per motor set w, get M; cart set M1, M2; 3 doSteps; the hoist stop at
-    rope_length <= 5 m by hand. What a Python master cannot go below (the master's own share is
-    the co-simulation's step over this one). Built on railcart.cosim.fmus.Instance."""
+def _bare_system(fmu_dir: Path, t_end: float, log: list, opened: list):
+    """The three FMUs of the paper's case set up as the master sets them up (railcart.cosim.fmus.Instance,
+    appended to opened), both motors on; returns a setup() giving (kept arrays, their addresses, the raw
+    functions, the components) for a bare loop of a step's FMI calls."""
     from ctypes import addressof, c_double, c_int
 
     from railcart.cosim import load
     from railcart.cosim.fmus import Instance
     from railcart.cosim.master import fmu_paths
 
-    load_ = load_average()
     sc = load(SCENARIO)
     paths = fmu_paths(fmu_dir, build=False)
-    log: list = []
-    opened: list[Instance] = []
 
     def setup():
         cart = Instance(paths["RailCart"], "cart", log)
@@ -286,10 +304,23 @@ def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) ->
         hi = ho.raw("fmi2SetInteger")
         cc, tc, hc = cart.component, tr.component, ho.component
         addresses = (a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b)
-        return keep, addresses, (cg, cs, cd, ts, tg, td, hs, hg, hd, hi), (cc, tc, hc)
+        return keep, addresses, (cg, cs, cd, ts, tg, td, hs, hg, hd, hi), (cc, tc, hc), (cart, tr, ho)
+    return setup
+
+
+def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) -> Row:
+    """A step's FMI calls alone, on the three FMUs of the paper's case set up as the master sets
+    them up, in a bare loop of raw calls (int addresses, statuses checked): cart get dq[1], dq[5],
+    rope_length; per motor set w, get M; cart set M1, M2; 3 doSteps; the hoist stop at
+    rope_length <= 5 m by hand. What a Python master cannot go below (the master's own share is
+    the co-simulation's step over this one). Built on railcart.cosim.fmus.Instance."""
+    load_ = load_average()
+    log: list = []
+    opened: list = []
+    setup = _bare_system(fmu_dir, t_end, log, opened)
 
     def go(made):
-        keep, (a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b), fns, (cc, tc, hc) = made
+        keep, (a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b), fns, (cc, tc, hc), _ = made
         cg, cs, cd, ts, tg, td, hs, hg, hd, hi = fns
         lean = keep[1]
         n = round(t_end / h)
@@ -319,6 +350,73 @@ def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) ->
     label = f"FMI calls alone (the 9 of a step, raw ctypes, same 3 FMUs), h = {h * 1e3:g} ms" + \
         (", Python path" if path == K.PYTHON else "")
     return _row(label, n, w0 + wall, c0 + cpu, t_end, fmus=3, setup_wall=w0, setup_cpu=c0, load=load_,
+                note=f"setup (instantiate .. initialize) {w0:.2f} s of the wall time, excluded from the "
+                     "µs per step")
+
+
+def bench_fmi_calls_c(fmu_dir: Path, h: float, t_end: float) -> Row | str:
+    """The same FMI calls as bench_fmi_calls in a C loop (railcart.cosim.cstream's library, one ctypes
+    call for the whole run; the hoist stop at rope_length <= 5 m made from Python when the loop
+    returns for it): what a master in C costs on these FMUs, the bare C host. A str: why not
+    measured (no C stream library)."""
+    from ctypes import c_double, c_int64
+
+    from railcart.cosim import cstream
+    from railcart.cosim.result import Rows
+    from railcart.cosim.schedule import TIME_EPS
+
+    lib = cstream.load()
+    if lib is None:
+        return cstream.unavailable_reason() or "no C stream library"
+    load_ = load_average()
+    log: list = []
+    opened: list = []
+    setup = _bare_system(fmu_dir, t_end, log, opened)
+    count = (c_int64 * 1)()
+
+    def program(made, waiting: bool):
+        _, (a_vl, a_l, a_w, a_M, a_vc, a_c, *_), fns, (cc, tc, hc), (cart, tr, ho) = made
+        cg, cs, cd, ts, tg, td, hs, hg, hd, _ = fns
+        p = cstream.Program()
+        p.call(cg, (cc, a_vl, 3, a_l), cart, "fmi2GetReal")
+        if waiting:
+            p.cond(a_l + 16, "<=", 5.0)
+        for f, comp, inst, args in ((ts, tc, tr, (a_w, 1, a_l)), (tg, tc, tr, (a_M, 1, a_c)),
+                                    (hs, hc, ho, (a_w, 1, a_l + 8)), (hg, hc, ho, (a_M, 1, a_c + 8)),
+                                    (cs, cc, cart, (a_vc, 2, a_c))):
+            p.call(f, (comp, *args), inst, "fmi2GetReal" if f in (tg, hg) else "fmi2SetReal")
+        for f, comp, inst in ((td, tc, tr), (hd, hc, ho), (cd, cc, cart)):
+            p.step(f, comp, inst)
+        return cstream.Runner(lib, p, p, h, t_end, float("inf"), TIME_EPS, [], 1 << 62, (c_double * 1)(),
+                              count)
+
+    def go(made):
+        _, (*_, a_vd, a_d, a_vb, a_b), (_, cs, _, _, _, _, _, _, _, hi), (cc, _, hc), _ = made
+        n = round(t_end / h)
+        rows = Rows(1, 1)
+        runner, k = program(made, True), 0
+        while True:
+            reason = runner.run(k, rows, n)
+            k = runner.s.k
+            if reason == cstream.HIT:  # the hoist stop, then the loop without the condition
+                if hi(hc, a_vd, 1, a_d) > 1 or cs(cc, a_vb, 1, a_b) > 1:
+                    raise RuntimeError("bare C host: the hoist stop failed")
+                runner = program(made, False)
+                continue
+            if reason != cstream.STOP:
+                raise RuntimeError(f"bare C host: the loop returned {cstream.REASONS[reason]} at step {k}: "
+                                   + "; ".join(str(r) for r in log[-3:]))
+            return k
+
+    try:
+        made, w0, c0 = timed(setup)
+        n, wall, cpu = timed(lambda: go(made))
+    finally:
+        for inst in opened:
+            inst.close()
+    return _row(f"bare C host: the FMI calls alone in a C loop (cosim.cstream, same 3 FMUs), "
+                f"h = {h * 1e3:g} ms", n, w0 + wall, c0 + cpu, t_end, fmus=3, setup_wall=w0, setup_cpu=c0,
+                load=load_,
                 note=f"setup (instantiate .. initialize) {w0:.2f} s of the wall time, excluded from the "
                      "µs per step")
 
@@ -493,7 +591,7 @@ def measure(cfg: Config, fmu_dir: str | Path | None = None, out=None) -> Report:
 
     out = out or sys.stdout
     rep = Report(info=machine_info())
-    pr = Progress(10, out)
+    pr = Progress(11, out)
     T = cfg.t_sim
     sc = load(SCENARIO)
     cart_values = sc.cart_values()
@@ -515,6 +613,7 @@ def measure(cfg: Config, fmu_dir: str | Path | None = None, out=None) -> Report:
 
         _the_step(rep, cfg, fmus, cart_values, ins, pr, tmp)
         _the_cosimulation(rep, cfg, cosim_dir, pr, tmp)
+        _the_streams(rep, cfg, cosim_dir, pr)
         _the_paths(rep, cfg, fmus, cosim_dir, cols, ins, cart_values, pr, tmp)
         _the_baseline(rep, cfg, pr)
         _the_memory(rep, cfg, cosim_dir, pr)
@@ -617,6 +716,48 @@ def _the_cosimulation(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress, t
                        f"{row.rtf:.1f} x real time")
         pr.done()
     rep.loads["cosim"] = (first, load_average())
+
+
+def _the_streams(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress) -> None:
+    """The master's stream in Python and in C, recording every step and every 10 ms, and the bare C
+    host, in interleaved rounds (the least disturbed kept); whether both streams record the same
+    table (rep.identical)."""
+    from railcart.cosim import cstream
+
+    T = cfg.t_sim
+    first = load_average()
+    why = cstream.unavailable_reason()
+    pr.start(f"the master's stream in Python against the stream in C and the bare C host, {T:g} s: "
+             + ", ".join(f"{h * 1e3:g} ms recorded {'every step' if not i else f'every {i * 1e3:g} ms'}"
+                         for h, i in STREAM_CASES) + f"; {cfg.repeats} interleaved round(s)")
+    if why:
+        rep.notes.append(f"C stream not measured: {why}")
+    streams = STREAMS if not why else ("python",)
+    rounds: dict[str, list[Row]] = {}
+    tables: dict[str, object] = {}
+    for _ in range(cfg.repeats):
+        for h, interval in STREAM_CASES:
+            for stream in streams:
+                row, res = bench_cosim(cosim_dir, h, T, interval=interval, stream=stream)
+                rounds.setdefault(stream_key(stream, h, interval), []).append(row)
+                tables[stream_key(stream, h, interval)] = res.table
+        for h in K.STEPS:
+            if not why:
+                bare = bench_fmi_calls_c(cosim_dir, h, T)
+                if isinstance(bare, Row):
+                    rounds.setdefault(bare_c_key(h), []).append(bare)
+    for key, rows in rounds.items():
+        rep.add(key, best(rows))
+    if not why:
+        for h, interval in STREAM_CASES:
+            a, b = tables[stream_key("python", h, interval)], tables[stream_key("c", h, interval)]
+            rep.identical[stream_key("c", h, interval)] = bool(
+                a.dtype == b.dtype and len(a) == len(b)
+                and all(np.array_equal(a[n].view(np.int64), b[n].view(np.int64)) for n in a.dtype.names))
+    pr.done(", ".join(f"{h * 1e3:g} ms {'every step' if not i else f'every {i * 1e3:g} ms'}: "
+                      + " / ".join(f"{s} {rep.rows[stream_key(s, h, i)].us_step_cpu:.1f}"
+                                   for s in streams) + " CPU µs" for h, i in STREAM_CASES))
+    rep.loads["streams"] = (first, load_average())
 
 
 def _the_paths(rep: Report, cfg: Config, fmus: dict, cosim_dir: Path, cols: dict, ins: dict,

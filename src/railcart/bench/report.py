@@ -181,9 +181,19 @@ def verdicts_issue9(rep: Report) -> list[tuple[str, str, str]]:
                 _verdict(None if lc is None else lc.rtf >= TARGET_LIBCOSIM,
                          f"{TARGET_LIBCOSIM / lc.rtf:.2f} x too slow" if lc else "")))
     c1, fl1 = rep.get(K.COSIM, 1e-3, K.HOT), rep.get(K.FMI_CALLS, 1e-3, K.HOT)
-    out.append((f"a co-simulation step <= {TARGET_COSIM_OVER_STEPPER:g} x the C stepper alone at 1 ms",
-                *cost(c1, TARGET_COSIM_OVER_STEPPER,
-                      f"; the FMI calls alone {_ratio(fl1, sc1, True):.2f} x" if fl1 and sc1 else "")))
+    from .measure import bare_c_key, stream_key
+
+    extra = []
+    py1, bare1 = rep.rows.get(stream_key("python", 1e-3, None)), rep.rows.get(bare_c_key(1e-3))
+    if py1 is not None and sc1 is not None:
+        extra.append(f"the stretches in Python (RAILCART_STREAM=python) {_ratio(py1, sc1, True):.2f} x")
+    if bare1 is not None and sc1 is not None:
+        extra.append(f"the bare C host {_ratio(bare1, sc1, True):.2f} x")
+    if fl1 and sc1:
+        extra.append(f"the FMI calls alone from Python {_ratio(fl1, sc1, True):.2f} x")
+    out.append((f"a co-simulation step <= {TARGET_COSIM_OVER_STEPPER:g} x the C stepper alone at 1 ms "
+                "(run()'s default: the stretches in C)",
+                *cost(c1, TARGET_COSIM_OVER_STEPPER, "; " + ", ".join(extra) if extra else "")))
     return out
 
 
@@ -211,7 +221,7 @@ def _load_line(rep: Report, *tables: str) -> str:
 
 def table(rep: Report) -> str:
     """The results as Markdown tables and lists."""
-    main = [k for k in rep.rows if not k.endswith(" paths")]
+    main = [k for k in rep.rows if not k.endswith((" paths", " streams"))]
     lines = [*ROW_HEADER, *[_line(rep.rows[k]) for k in main], "",
              _load_line(rep, "step", "cosim", "baseline")]
     lines += ["", "Ratios (same run; wall, CPU in brackets; the short rows are each the least disturbed "
@@ -246,7 +256,7 @@ def table(rep: Report) -> str:
     lines += [f"| {a} | {b} | {c} |" for a, b, c in targets["issue 5"]]
     lines += ["", "Targets (issue 9):", "", "| target | measured | verdict |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in targets["issue 9"]]
-    lines += ["", *paths_table(rep), "", *libcosim_table(rep), "", *study_lines(rep)]
+    lines += ["", *streams_table(rep), "", *paths_table(rep), "", *libcosim_table(rep), "", *study_lines(rep)]
     return "\n".join(lines)
 
 
@@ -280,6 +290,13 @@ def ratios(rep: Report) -> list[str]:
     out.append(f"- co-simulation step / the FMI calls alone (the master's own share): 1 ms "
                f"{_ratio(c1, a1):.2f} ({_ratio(c1, a1, True):.2f}); 10 ms {_ratio(c10, a10):.2f} "
                f"({_ratio(c10, a10, True):.2f})")
+    from .measure import bare_c_key
+
+    b1, b10 = rep.rows.get(bare_c_key(1e-3)), rep.rows.get(bare_c_key(1e-2))
+    if b1 is not None and b10 is not None:
+        out.append(f"- co-simulation step / the bare C host (the FMI calls alone in C; the C stream's own "
+                   f"share): 1 ms {_ratio(c1, b1):.2f} ({_ratio(c1, b1, True):.2f}); 10 ms "
+                   f"{_ratio(c10, b10):.2f} ({_ratio(c10, b10, True):.2f})")
     s1, s10 = g(K.STEPPER_C, 1e-3), g(K.STEPPER_C, 1e-2)
     out.append(f"- co-simulation step / C stepper alone (from C): 1 ms {_ratio(c1, s1):.2f} "
                f"({_ratio(c1, s1, True):.2f}); 10 ms {_ratio(c10, s10):.2f} ({_ratio(c10, s10, True):.2f})")
@@ -289,6 +306,43 @@ def ratios(rep: Report) -> list[str]:
                    f"default / without its worker thread: {_ratio(lc1, nw1):.2f} "
                    f"({_ratio(lc1, nw1, True):.2f})")
     return out
+
+
+def streams_table(rep: Report) -> list[str]:
+    """The master's stretches in Python against in C, the bare C host and the C stepper alone."""
+    from .measure import STREAM_CASES, bare_c_key, stream_key
+
+    if not any(k.endswith(" streams") for k in rep.rows):
+        return []
+    lines = ["The master's stream: the plain stretches in Python (RAILCART_STREAM=python) against in C "
+             "(cosim.cstream, run()'s default), the bare C host (the FMI calls alone in a C loop) and the "
+             "C stepper alone (from C), the paper's case, interleaved rounds, the least disturbed kept; "
+             "µs per communication step, wall (CPU), setup excluded; x real time of the loop (of the whole "
+             "run):",
+             "", "| h | recorded | Python stream | x real time | C stream | x real time | Python / C (CPU) | "
+             "same rows | bare C host | C stepper alone | C stream / C stepper (CPU) | Python stream / C "
+             "stepper (CPU) | load (1 min) Python / C |",
+             "|---|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|"]
+
+    def us(r: Row | None) -> str:
+        return "-" if r is None else f"{r.us_step:.2f} ({r.us_step_cpu:.2f})"
+
+    def rtf(r: Row | None) -> str:
+        return "-" if r is None else f"{r.rtf_loop:.1f} ({r.rtf:.1f})"
+
+    def load(r: Row | None) -> str:
+        return r.load.split()[2].rstrip(",") if r is not None and r.load.startswith("load average") else "-"
+
+    for h, interval in STREAM_CASES:
+        py, c = rep.rows.get(stream_key("python", h, interval)), rep.rows.get(stream_key("c", h, interval))
+        bare, st = rep.rows.get(bare_c_key(h)), rep.get(K.STEPPER_C, h)
+        same = rep.identical.get(stream_key("c", h, interval))
+        what = "every step" if not interval else f"every {interval * 1e3:g} ms"
+        lines.append(f"| {h * 1e3:g} ms | {what} | {us(py)} | {rtf(py)} | {us(c)} | {rtf(c)} | "
+                     f"{_f(_ratio(py, c, True), '.2f')} | {'-' if same is None else same} | {us(bare)} | "
+                     f"{us(st)} | {_f(_ratio(c, st, True), '.2f')} | {_f(_ratio(py, st, True), '.2f')} | "
+                     f"{load(py)} / {load(c)} |")
+    return [*lines, "", _load_line(rep, "streams")]
 
 
 def paths_table(rep: Report) -> list[str]:

@@ -26,10 +26,13 @@ monolithic run: ``railcart.cosim.error`` (TOLERANCE, and the stiffer Kloss motor
 Speed. ``run()`` does the communication points where the schedule fires, the
 step is shortened, the stop time is reached or the override returns values with
 ``Master.exchange``; the stretches in between with ``Master.stream``, one loop of
-raw FMI calls on prebuilt arguments (about 1.1 us each from Python, most of what
-a step costs besides the FMUs' own work), the same calls in the same order with
-the same values, rows recorded into a preallocated buffer. The system itself
-(parts, wiring, names, default step): ``railcart.system``.
+raw FMI calls on prebuilt arguments, the same calls in the same order with the
+same values, rows recorded into a preallocated buffer. That loop runs in C
+(``cstream``, ``stream_c/stream.c``: many steps per ctypes call, about 1.2 x the
+cart's C stepper alone per step at 1 ms) unless RAILCART_STREAM=python, the library
+cannot be built or an override is called; in Python each FMI call costs about
+1.5 us of ctypes (about 6 x the stepper). The system itself (parts, wiring, names,
+default step): ``railcart.system``.
 """
 
 from __future__ import annotations

@@ -142,8 +142,6 @@ RC_API int64_t rc_stream_run(rc_stream *s)
     s->stepping = 0;
     for (;;) {
         s->k = k;
-        if (s->steps >= s->max_steps)
-            return s->reason = CHUNK;
         const double t = (double)k * h;
         if (t >= t_stop || t >= t_fire)
             return s->reason = STOP;
@@ -154,6 +152,8 @@ RC_API int64_t rc_stream_run(rc_stream *s)
             s->nt = next_time(s, t);
         if (s->nt < t_next - eps || fabs(t_next - (double)(k + 1) * h) > eps)
             return s->reason = STOP;
+        if (s->steps >= s->max_steps)
+            return s->reason = CHUNK;
         const double step = t_next - t;
         const int rec = k % every == 0;
         if (rec && s->rows >= s->capacity)
