@@ -9,7 +9,7 @@ Modules, each importing only those above it:
   formats    result files: CSV with units, MAT, Parquet, fmpy's CSV (read and write)
   stability  stability limit of the explicit motor coupling (communication step)
   master     the master: Gauss-Seidel / Jacobi, fixed step, recording, failures
-  reference  the same scenario in one integration (railcart.physics.run.simulate)
+  reference  the same scenario in one integration (railcart.physics.run.Continuous): the judge
   error      co-simulation error: master against reference, sweep over the step
   verify     the paper's verification against the classical 2-DOF model (Eq. 13)
   report     summary figures of a run (peak coupling torque, swing, speeds)

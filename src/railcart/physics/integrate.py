@@ -148,7 +148,7 @@ class Stepper:
         """Integrate until t_end or the first event; returns (event index or None).
 
         u is an Inputs, or a function (t, y) -> Inputs for inputs that depend on
-        the state inside the integration (the monolithic reference).
+        the state inside the integration (e.g. a motor characteristic of the shaft speed).
         """
         cart, modes, count = self.cart, st.modes, self._count
         brentq = self._brentq
