@@ -44,7 +44,8 @@ from .reference import reference
 from .result import Result
 from .scenario import Scenario
 
-SIGNALS = ("M_coupling", "v_cart", "swing_deg", "rope_length")
+#: the signals compared with the monolithic reference (relative to their range)
+COMPARED = ("M_coupling", "v_cart", "swing_deg", "rope_length")
 #: documented tolerance at the default step (Gauss-Seidel and Jacobi, linear characteristics), relative
 #: to the signal's range over the run (see the module docstring for the measured values)
 TOLERANCE = {"M_coupling": 0.03, "v_cart": 0.005, "swing_deg": 0.005, "rope_length": 0.005}
@@ -60,7 +61,7 @@ def common_rows(a: Result, b: Result) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(hit), j[hit]
 
 
-def compare(result: Result, ref: Result, signals=SIGNALS) -> dict[str, float]:
+def compare(result: Result, ref: Result, signals=COMPARED) -> dict[str, float]:
     """Relative error of each signal (see module docstring); inf where the run failed first."""
     ia, ib = common_rows(result, ref)
     out = {}
@@ -108,7 +109,7 @@ class Sweep:
         return np.array([p.step for p in pts]), np.array([p.errors.get(signal, math.nan) for p in pts])
 
     def table(self) -> str:
-        names = list(SIGNALS)
+        names = list(COMPARED)
         lines = [f"{'step ms':>8} {'algorithm':<13}" + "".join(f"{n:>13}" for n in names) + "  status"]
         for p in sorted(self.points, key=lambda p: (p.algorithm, p.step)):
             errs = "".join(f"{p.errors.get(n, math.nan):13.3g}" for n in names)

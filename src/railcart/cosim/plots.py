@@ -10,7 +10,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .error import SIGNALS, Sweep
+from .error import COMPARED, Sweep
 from .report import Summary
 from .result import Result
 from .verify import Verification
@@ -219,7 +219,7 @@ def error_vs_step(sw: Sweep, path: Path, default_step: float | None = None) -> P
     lines = {"gauss-seidel": "-", "jacobi": "--"}
     finite = []
     for alg in ("gauss-seidel", "jacobi"):
-        for k, name in enumerate(SIGNALS):
+        for k, name in enumerate(COMPARED):
             h, e = sw.series(alg, name)
             if not len(h):
                 continue
@@ -232,7 +232,7 @@ def error_vs_step(sw: Sweep, path: Path, default_step: float | None = None) -> P
                 ax.plot(h[bad] * 1e3, np.full(bad.sum(), np.nan), "x", color=f"C{k}")
     top = max(finite) if finite else 1.0
     for alg in ("gauss-seidel", "jacobi"):
-        hs, es = sw.series(alg, SIGNALS[0])
+        hs, es = sw.series(alg, COMPARED[0])
         for h in hs[~np.isfinite(es)]:
             ax.annotate("unstable", (h * 1e3, top), ha="center", va="bottom", fontsize=8, color="C3")
             ax.plot([h * 1e3], [top], "x", color="C3", markersize=9)
