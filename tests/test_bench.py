@@ -51,7 +51,9 @@ def test_quick_bench_prints_the_tables_and_agrees_with_the_reference(fmu_dir, tm
     assert len(data["targets"]["issue 5"]) == 7 and len(data["targets"]["issue 9"]) == 6
     for m in data["memory"].values():
         assert m["peak_kb"] > 0 and m["rows"] > 0
-    assert "skipped" in data["study"] or data["study"]["runs"] == 16
+    study = data["study"]  # --quick: 4 runs of 1 s on 1 and 2 workers, the same study on each
+    assert study["runs"] == 4 and set(study["walls"]) == {"1", "2"}
+    assert all(math.isfinite(w) and w > 0 for w in study["walls"].values())
 
     # accuracy (not timing): each path against the tight reference
     errors = data["errors"]
