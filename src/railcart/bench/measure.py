@@ -721,7 +721,7 @@ def _the_cosimulation(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress, t
 def _the_streams(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress) -> None:
     """The master's stream in Python and in C, recording every step and every 10 ms, and the bare C
     host, in interleaved rounds (the least disturbed kept); whether both streams record the same
-    table (rep.identical)."""
+    table (rep.same_rows)."""
     from railcart.cosim import cstream
 
     T = cfg.t_sim
@@ -751,7 +751,7 @@ def _the_streams(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress) -> Non
     if not why:
         for h, interval in STREAM_CASES:
             a, b = tables[stream_key("python", h, interval)], tables[stream_key("c", h, interval)]
-            rep.identical[stream_key("c", h, interval)] = bool(
+            rep.same_rows[stream_key("c", h, interval)] = bool(
                 a.dtype == b.dtype and len(a) == len(b)
                 and all(np.array_equal(a[n].view(np.int64), b[n].view(np.int64)) for n in a.dtype.names))
     pr.done(", ".join(f"{h * 1e3:g} ms {'every step' if not i else f'every {i * 1e3:g} ms'}: "

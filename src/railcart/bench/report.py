@@ -36,6 +36,7 @@ class Report:
     info: dict[str, str] = field(default_factory=dict)
     round_ratios: list[float] = field(default_factory=list)  # RailCart 1 ms / floor, per round (wall)
     identical: dict[str, bool] = field(default_factory=dict)  # C host and C stepper end alike, per key
+    same_rows: dict[str, bool] = field(default_factory=dict)  # C stream's table == Python stream's, per key
     finals: dict[str, list[float]] = field(default_factory=dict)  # end values of the path runs, per key
     results: dict[float, object] = field(default_factory=dict)  # step -> the co-simulation's Result
     study: dict = field(default_factory=dict)
@@ -56,8 +57,8 @@ class Report:
     def to_json(self) -> dict:
         return {"info": self.info, "rows": {k: r.to_json() for k, r in self.rows.items()},
                 "errors": self.errors, "memory": self.memory, "round_ratios": self.round_ratios,
-                "identical": self.identical, "finals": self.finals, "study": self.study, "notes": self.notes,
-                "loads": self.loads, "targets": self.targets()}
+                "identical": self.identical, "same_rows": self.same_rows, "finals": self.finals,
+                "study": self.study, "notes": self.notes, "loads": self.loads, "targets": self.targets()}
 
     def write_json(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_json(), indent=1, default=str))
@@ -336,7 +337,7 @@ def streams_table(rep: Report) -> list[str]:
     for h, interval in STREAM_CASES:
         py, c = rep.rows.get(stream_key("python", h, interval)), rep.rows.get(stream_key("c", h, interval))
         bare, st = rep.rows.get(bare_c_key(h)), rep.get(K.STEPPER_C, h)
-        same = rep.identical.get(stream_key("c", h, interval))
+        same = rep.same_rows.get(stream_key("c", h, interval))
         what = "every step" if not interval else f"every {interval * 1e3:g} ms"
         lines.append(f"| {h * 1e3:g} ms | {what} | {us(py)} | {rtf(py)} | {us(c)} | {rtf(c)} | "
                      f"{_f(_ratio(py, c, True), '.2f')} | {'-' if same is None else same} | {us(bare)} | "
