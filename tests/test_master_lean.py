@@ -843,6 +843,25 @@ def test_without_the_library_the_stretches_run_in_python(fmu_dir, tmp_path, monk
     assert streamed[0] > 0.9 * 2000 and streamed[1] == 0
 
 
+def test_the_c_structures_are_checked_at_load():
+    """A library whose rc_stream fields differ from cstream.Stream's is refused (it would read the plan
+    at the wrong places)."""
+    from types import SimpleNamespace
+
+    def sizes(out):
+        out[0], out[1] = 56, 8 * len(cstream.Stream._fields_)
+
+    names = ",".join(n for n, _ in cstream.Stream._fields_)
+    for layout in (names.replace("rows,log_count", "log_count,rows"), names + ",extra"):
+        lib = SimpleNamespace(rc_stream_layout=lambda layout=layout: layout.encode(), rc_stream_sizes=sizes,
+                              rc_stream_run=lambda s: 0)
+        with pytest.raises(RuntimeError, match="rc_stream does not match cstream.Stream"):
+            cstream._configure(lib)
+    lib = SimpleNamespace(rc_stream_layout=lambda: names.encode(), rc_stream_sizes=sizes,
+                          rc_stream_run=lambda s: 0)
+    assert cstream._configure(lib) is lib
+
+
 def test_unknown_stream_is_refused(fmu_dir, monkeypatch):
     monkeypatch.setenv("RAILCART_STREAM", "fortran")
     with pytest.raises(ValueError, match="stream = 'fortran': one of c, python"):

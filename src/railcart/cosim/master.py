@@ -553,9 +553,12 @@ class Master:
                         return address(state, self._s_drives[j][3])
                     return address(arr, j)
 
-                if all(c.op in CMP and exact(c.value) for c in conds):  # else: the Python stream
+                sched = self.schedule  # the times Schedule.next_time looks at (none fires in a stretch)
+                P.times = sorted(e.at for e in sched.entries
+                                 if e.name not in sched.fired and e.at is not None)
+                if all(c.op in CMP and exact(c.value) for c in conds) and not any(map(math.isnan, P.times)):
                     P.c_conds = {rec: [(where(c.signal, rec), c.op, c.value) for c in conds]
-                                 for rec in (False, True)}
+                                 for rec in (False, True)}  # else: the Python stream
             P.signals = None
             if self.override is not None and P.fast:
                 names = ([n for n in ("time",) if n in self._needs] + [n for n, _, _ in self._sig_cart]
@@ -784,10 +787,8 @@ class Master:
                 p.row()
             for fn, comp, inst in self._s_steppers:
                 p.step(fn, comp, inst)
-        sched = self.schedule
-        times = sorted(e.at for e in sched.entries if e.name not in sched.fired and e.at is not None)
         runner = cstream.Runner(self._c_lib, progs[False], progs[True], self.h, t_end, P.due, TIME_EPS,
-                                times, every, state, self._log_count)
+                                P.times, every, state, self._log_count)
         runner.key = every, t_end
         return runner
 
