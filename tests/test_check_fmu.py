@@ -39,6 +39,7 @@ def texts(report, section, status):
     return [f.text for f in report.findings if f.section == section and f.status == status]
 
 
+@pytest.mark.slow  # probes in other processes
 def test_this_interpreter_is_ready_for_both_fmus(fmu_dir):
     for model in ("RailCart", "MotorCharacteristic"):
         r = check.check(fmu_dir / f"{model}.fmu", hosts=("python",))
@@ -51,6 +52,7 @@ def test_this_interpreter_is_ready_for_both_fmus(fmu_dir):
         assert f"binaries/linux64/{model}_pythonfmu.so loads" in ok and "a two-step run with fmpy" in ok
 
 
+@pytest.mark.slow  # creates a venv
 def test_a_python_without_numpy_is_named(fmu_dir, bare_python):
     r = check.check(fmu_dir / "RailCart.fmu", python=bare_python, hosts=("python",))
     assert not r.ok and not r.ready("Python host")
@@ -63,6 +65,7 @@ def test_a_python_without_numpy_is_named(fmu_dir, bare_python):
     assert "no trial run" not in r.text() and "two-step run" not in r.text()  # not tried without numpy
 
 
+@pytest.mark.slow  # probes in other processes
 def test_command_exit_status_and_message(fmu_dir, bare_python, capsys):
     fmu = str(fmu_dir / "MotorCharacteristic.fmu")
     assert cli.main(["check-fmu", fmu, "--python", bare_python, "--host", "python"]) == 1
@@ -73,6 +76,7 @@ def test_command_exit_status_and_message(fmu_dir, bare_python, capsys):
     assert "MotorCharacteristic.fmu: Python host ready" in capsys.readouterr().out
 
 
+@pytest.mark.slow  # probes the FMU in other processes
 def test_the_documentation_says_where_the_fmu_runs(fmu_dir):
     for model in ("RailCart", "MotorCharacteristic"):
         with zipfile.ZipFile(fmu_dir / f"{model}.fmu") as z:
@@ -93,6 +97,7 @@ def test_the_documentation_says_where_the_fmu_runs(fmu_dir):
         assert (old["python"], old["libpython"]) == (t["python"], t["libpython"])
 
 
+@pytest.mark.slow  # probes in other processes
 def test_a_broken_compiled_library_is_reported(fmu_dir, tmp_path, bare_python):
     """The cart's compiled stepper replaced by garbage: a warning (the FMU falls back), and scipy,
     its fallback, becomes a requirement where it is missing."""
@@ -163,6 +168,7 @@ def _stdlib_only_home(folder: Path) -> Path:
     return folder
 
 
+@pytest.mark.slow  # probes in other processes
 @pytest.mark.parametrize("setup", ["registered", "home without numpy", "nothing registered"])
 def test_native_verdict_agrees_with_a_native_host(setup, native_host, fmu_dir, tmp_path, monkeypatch):
     config = tmp_path / "config"

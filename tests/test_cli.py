@@ -218,6 +218,7 @@ def test_subcommand_help_still_shows_the_default_step(capsys):
     assert f"else {DEFAULT_STEP:g})" in " ".join(capsys.readouterr().out.split())
 
 
+@pytest.mark.slow  # 2000 signals
 def test_find_peaks_finds_the_peaks_scipy_finds():
     from scipy.signal import find_peaks as scipy_find_peaks
 
@@ -285,6 +286,7 @@ def test_a_broken_or_foreign_cache_is_not_used(cache, monkeypatch):
     assert json.loads(entry.read_text())["gauss_seidel"] == 1.0  # untouched
 
 
+@pytest.mark.slow  # a new process
 def test_with_a_cached_limit_a_new_process_does_not_import_scipy(cache):
     env = {"RAILCART_CACHE_DIR": str(cache.parent)}
     code = ("from railcart.cosim.master import check_step\nfrom railcart.cosim.scenario import load\n"

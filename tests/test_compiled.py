@@ -47,6 +47,7 @@ def test_generated_c_file_is_up_to_date():
     assert d.c_source_path().read_text() == d.generate_c()
 
 
+@pytest.mark.slow  # sympy
 def test_mass_matrix_couples_only_q4_to_q6():
     """stepper.c solves the driveline rows by division: A must be diagonal on q1..q3."""
     for form in (d.matrix_form(), d.small_angle_form()):
@@ -90,6 +91,7 @@ def test_compiled_functions_equal_generated_py_at_random_states(tag):
         np.testing.assert_allclose(S, gen.payload(qv, vv, av, tuple(pt)), rtol=1e-13, atol=1e-12)
 
 
+@pytest.mark.slow  # sympy
 @pytest.mark.parametrize("tag", ["nonlinear", "small_angle"])
 def test_generated_jacobian_equals_the_derivation(tag):
     """d(f - A a)/dq and d(f - A a)/dv printed in C against sympy's derivatives, evaluated."""
@@ -482,6 +484,7 @@ def test_layout_header_is_generated_from_railcart_physics_layout():
     assert layout.HEADER.read_text() == layout.header()
 
 
+@pytest.mark.slow  # compiles a library
 def test_a_library_with_another_field_order_is_refused(tmp_path):
     """Same lengths, two fields swapped: the load refuses it, naming the first difference."""
     import shutil

@@ -122,7 +122,7 @@ def test_generated_file_is_up_to_date():
     assert Path(gen.__file__).read_text() == d.generate_python()
 
 
-@pytest.mark.parametrize("points", [3, pytest.param(20, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("points", [1, pytest.param(20, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("small_angle", [False, True])
 def test_generated_code_equals_derivation_at_random_states(small_angle, points):
     form = d.small_angle_form() if small_angle else d.matrix_form()
@@ -130,7 +130,7 @@ def test_generated_code_equals_derivation_at_random_states(small_angle, points):
     mass = gen.mass_small_angle if small_angle else gen.mass_nonlinear
     forces = gen.forces_small_angle if small_angle else gen.forces_nonlinear
     rng = random.Random(1)
-    for _ in range(points):  # sympy's substitution is slow: 3 in the fast loop, 20 in the full suite
+    for _ in range(points):  # sympy's substitution is slow: 1 in the fast loop, 20 in the full suite
         p, qv, vv, av, m1v, m2v = random_point(rng)
         subs = {P[n]: p[n] for n in PARAM_NAMES}
         subs.update({ddq[i]: av[i] for i in range(6)})

@@ -44,6 +44,8 @@ def motor_fmu(fmu_dir) -> Path:
 # -- 1. every legal resource location works, anything else is NULL with a reason --------------------
 
 GOOD = ["file3", "file1", "localhost", "upper", "raw_utf8", "trailing", "plain", "every_byte"]
+#: the forms of the fast loop (a subprocess each); every form runs in the full suite
+FAST_FORMS = {"file3", "file1", "missing", "otherhost"}
 BAD = {
     "top": "it looks like the FMU's top folder",
     "missing": "No such file or directory",
@@ -59,7 +61,8 @@ BAD = {
 }
 
 
-@pytest.mark.parametrize("form", GOOD)
+@pytest.mark.parametrize("form", [f if f in FAST_FORMS else pytest.param(f, marks=pytest.mark.slow)
+                                  for f in GOOD])
 def test_every_legal_resource_location_instantiates(railcart_fmu, tmp_path, form):
     """fmpy writes percent-encoded UTF-8 (file:///tmp/x_%C3%BC); RFC 8089 allows file:/p and
     file://localhost/p; some hosts pass a plain path. The folder name has a non-ASCII letter,
@@ -70,7 +73,8 @@ def test_every_legal_resource_location_instantiates(railcart_fmu, tmp_path, form
     assert "INSTANTIATED" in res.stdout and "STEPPED" in res.stdout and "ALIVE" in res.stdout, res.stdout
 
 
-@pytest.mark.parametrize("form", sorted(BAD))
+@pytest.mark.parametrize("form", [f if f in FAST_FORMS else pytest.param(f, marks=pytest.mark.slow)
+                                  for f in sorted(BAD)])
 def test_an_unusable_resource_location_is_null_with_a_reason(railcart_fmu, tmp_path, form):
     res = run_py(NATIVE / "uri_probe.py", railcart_fmu, tmp_path / "fmu_ü", form)
     assert res.returncode == 0, res.stdout + res.stderr  # no signal: the host lives
@@ -79,6 +83,7 @@ def test_an_unusable_resource_location_is_null_with_a_reason(railcart_fmu, tmp_p
     assert logs and "unusable fmuResourceLocation" in logs[0] and BAD[form] in logs[0], res.stdout
 
 
+@pytest.mark.slow  # runs in other processes
 def test_resources_of_another_fmu_or_a_changed_entry_script_are_refused(railcart_fmu, motor_fmu, tmp_path):
     with zipfile.ZipFile(motor_fmu) as z:
         z.extractall(tmp_path / "motor")
@@ -98,11 +103,13 @@ def test_resources_of_another_fmu_or_a_changed_entry_script_are_refused(railcart
     assert "FOREIGN CODE RAN" not in res.stdout
 
 
+@pytest.mark.slow  # runs in other processes
 def test_a_folder_name_pythonfmu_would_misread_is_refused_not_crashed(railcart_fmu, tmp_path):
     res = run_py(NATIVE / "uri_probe.py", railcart_fmu, tmp_path / "a%20b", "file3")
     assert res.returncode == 0 and "NULL" in res.stdout and "'%20'" in res.stdout, res.stdout
 
 
+@pytest.mark.slow  # runs in other processes
 def test_non_ascii_tmpdir_in_fmpy_and_the_master(fmu_dir, tmp_path):
     """`TMPDIR=/tmp/x_ü railcart simulate ...` and fmpy died with SIGSEGV before."""
     tmp = tmp_path / "x_ü tmp"
@@ -447,6 +454,7 @@ def test_state_and_reset_round_trip_across_the_hot_path(cart):
     assert log.text(ERROR) == ""
 
 
+@pytest.mark.slow  # runs in other processes
 def test_fmpy_extracts_a_fresh_copy_each_time_without_a_compiler_on_path(fmu_dir, tmp_path):
     """A host machine without gcc: the FMU brings its compiled libraries (beside the sources)."""
     env = {"PATH": "/nonexistent", "HOME": str(tmp_path), "TMPDIR": tempfile.gettempdir()}

@@ -326,7 +326,7 @@ def old_run(scenario, step=None, algorithm=None, stop_time=None, fmu_dir=None, o
 
 
 # ---- the two streams ---------------------------------------------------------------------------------
-@pytest.fixture(autouse=True, params=["c", "python"])
+@pytest.fixture(autouse=True, params=["c", pytest.param("python", marks=pytest.mark.slow)])
 def stream(request, monkeypatch):
     """Every test of this file with the stretches in C and in Python (the stream the master uses)."""
     monkeypatch.setenv("RAILCART_STREAM", request.param)
@@ -379,9 +379,23 @@ def early_events(sc):
 INTERVALS = {"every step": None, "1 ms": 1e-3, "10 ms": 1e-2}
 
 
-@pytest.mark.parametrize("interval", list(INTERVALS))
-@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-@pytest.mark.parametrize("name", ["paper_start_lifting", "full_cycle", "full_cycle, early events"])
+def _matrix(axes: dict, fast: set) -> list:
+    """Every combination of the axes' values as pytest params (ids joined by '-'); the
+    combinations not in fast are marked slow: the fast loop runs a diagonal, the full suite all."""
+    import itertools
+
+    out = []
+    for combo in itertools.product(*axes.values()):
+        marks = () if combo in fast else (pytest.mark.slow,)
+        out.append(pytest.param(*combo, marks=marks, id="-".join(combo)))
+    return out
+
+
+@pytest.mark.parametrize("name, algorithm, interval", _matrix(
+    {"name": ["paper_start_lifting", "full_cycle", "full_cycle, early events"],
+     "algorithm": ["gauss-seidel", "jacobi"], "interval": list(INTERVALS)},
+    fast={("paper_start_lifting", "gauss-seidel", "every step"), ("full_cycle", "jacobi", "10 ms"),
+          ("full_cycle, early events", "gauss-seidel", "10 ms")}))
 def test_same_rows_as_the_old_master(fmu_dir, streamed, stream, name, algorithm, interval):
     sc = load(name.split(",")[0])
     if "events" in name:
@@ -611,9 +625,11 @@ def w_waits(sc):
         Entry("turning", Action(travel_brake=2.0), when=Condition("travel.w", ">", -1e3), after="moved")))
 
 
-@pytest.mark.parametrize("interval", ["every step", "10 ms"])
-@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
-@pytest.mark.parametrize("case", ["many sources", "torque source", "rope runs out", "w waits"])
+@pytest.mark.parametrize("case, algorithm, interval", _matrix(
+    {"case": ["many sources", "torque source", "rope runs out", "w waits"],
+     "algorithm": ["gauss-seidel", "jacobi"], "interval": ["every step", "10 ms"]},
+    fast={("many sources", "gauss-seidel", "every step"), ("torque source", "jacobi", "10 ms"),
+          ("rope runs out", "gauss-seidel", "10 ms"), ("w waits", "jacobi", "every step")}))
 def test_the_stream_gives_the_old_rows(fmu_dir, streamed, stream, case, algorithm, interval):
     if case == "w waits":
         sc = w_waits(load("paper_start_lifting")).replace(output_interval=INTERVALS[interval])

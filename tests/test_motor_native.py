@@ -99,7 +99,7 @@ def _native_rows(nm: mn.NativeMotor, ws, direction) -> np.ndarray:
 
 # ---- equality with the Python formulas ---------------------------------------------------
 @pytest.mark.parametrize("name", sorted(DRIVES))
-@pytest.mark.parametrize("direction", [1, -1, 0])
+@pytest.mark.parametrize("direction", [1, *(pytest.param(d, marks=pytest.mark.slow) for d in (-1, 0))])
 def test_equals_python_over_the_whole_speed_range(name, direction):
     d = DRIVES[name]
     nm = mn.NativeMotor(d)

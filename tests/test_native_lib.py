@@ -149,6 +149,7 @@ def test_temp_folder_symlink_planted_by_another_user_is_refused(env, caplog):
     _refused(caplog, env.fallback, f"is a symlink owned by uid {OTHER_UID}")
 
 
+@pytest.mark.slow  # compiles a library
 def test_missing_cache_folder_is_created_private_whatever_the_umask(env):
     env.use_compiler()
     old = os.umask(0)
@@ -163,6 +164,7 @@ def test_missing_cache_folder_is_created_private_whatever_the_umask(env):
     assert lib.railcart_path == str(so)
 
 
+@pytest.mark.slow  # compiles a library
 def test_refused_cache_folder_falls_back_to_a_private_temp_folder(env, caplog):
     env.use_compiler()
     env.cache.mkdir()
@@ -175,6 +177,7 @@ def test_refused_cache_folder_falls_back_to_a_private_temp_folder(env, caplog):
     _refused(caplog, env.cache, "writable by group and others")
 
 
+@pytest.mark.slow  # compiles a library
 def test_good_private_cache_folder_is_used(env, caplog):
     env.cache.mkdir(mode=0o700)
     so = compiled.compile_library(env.cache, cc="gcc")
@@ -328,6 +331,7 @@ def test_failed_compile_leaves_the_old_library_and_no_partial_file(tmp_path):
     assert _leftovers(out) == [] and [p.name for p in out.iterdir()] == [good.name]
 
 
+@pytest.mark.slow  # compiles a library
 def test_concurrent_compiles_into_one_folder_all_succeed(tmp_path):
     lib = _motor_library(tmp_path)
     out = tmp_path / "out"

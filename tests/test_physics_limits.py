@@ -114,6 +114,7 @@ def _corner(rng: random.Random) -> dict[str, float]:
     return v
 
 
+@pytest.mark.slow  # many model points
 @needs_compiled
 def test_corners_of_the_ranges_keep_model_energies_and_stepper_finite():
     """Every parameter at one end of its range: the model, its energies, the outputs and a

@@ -346,6 +346,7 @@ def test_a_failing_run_is_recorded_not_raised(fmu_dir):
     assert ok["status"] == "ok" and math.isfinite(ok["peak_coupling"])
 
 
+@pytest.mark.slow  # a Saltelli sample
 # ---- analysis and plots (no runs) --------------------------------------------------------------
 def test_sobol_indices_rank_the_parameters_of_a_known_function(tmp_path):
     import pandas as pd

@@ -327,6 +327,7 @@ def test_plot_writes_one_axis_per_unit(run, tmp_path):
     assert code == 1 and "no such result file" in err
 
 
+@pytest.mark.slow  # renders images
 def test_plot_reads_fmpys_csv(tmp_path):
     """fmpy's own writer (quoted names, no units, True/False): the cart's units are known."""
     from fmpy.util import write_csv
@@ -364,6 +365,7 @@ def _blob(frame: np.ndarray, rgb: np.ndarray) -> tuple[float, float, float, floa
     return rows.mean(), cols.mean(), rows.max() - rows.min() + 1, cols.max() - cols.min() + 1
 
 
+@pytest.mark.slow  # renders a film
 def test_animate_draws_the_payload_to_scale(run, tmp_path):
     """The film's frames: the payload block where the FMU says the payload is (x_payload, y_payload
     below the suspension point), at one scale for both directions, and the GIF shows it there."""
@@ -405,6 +407,7 @@ def test_animate_draws_the_payload_to_scale(run, tmp_path):
         assert crow < row and abs(ccol - ax.transData.transform((res["q[4]"][i], 0))[0]) < 2
 
 
+@pytest.mark.slow  # renders images
 def test_animate_writes_mp4_where_ffmpeg_is_found(run, tmp_path, monkeypatch):
     job, out, _ = run
     if animation.ffmpeg() is None:
