@@ -84,7 +84,7 @@ def build_fmus(dest: Path) -> dict[str, Path]:
     return out
 
 
-class Instance:
+class SteppedFMU:
     def __init__(self, fmu: Path, start_int: dict | None = None):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
@@ -110,7 +110,7 @@ class Instance:
 
 
 def bench_floor(fmu: Path, n: int) -> float:
-    x = Instance(fmu)
+    x = SteppedFMU(fmu)
     s, u, outs = x.slave, [x.vr["u"]], [x.vr["x"], x.vr["y"]]
     t0 = time.perf_counter()
     for i in range(n):
@@ -123,7 +123,7 @@ def bench_floor(fmu: Path, n: int) -> float:
 
 
 def bench_railcart_fmu(fmu: Path, solver: int, h: float, t_end: float) -> float:
-    x = Instance(fmu, {"solver": solver})
+    x = SteppedFMU(fmu, {"solver": solver})
     s = x.slave
     ins = [x.vr["M1"], x.vr["M2"]]
     outs = [x.vr["dq[1]"], x.vr["v_cart"], x.vr["M_coupling"]]

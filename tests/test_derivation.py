@@ -129,8 +129,9 @@ def test_generated_code_equals_derivation_at_random_states(small_angle, points):
     f = d.accelerations_free(form)
     mass = gen.mass_small_angle if small_angle else gen.mass_nonlinear
     forces = gen.forces_small_angle if small_angle else gen.forces_nonlinear
+    rope_tension = d.rope_tension()
     rng = random.Random(1)
-    for _ in range(points):  # sympy's substitution is slow: 1 in the fast loop, 20 in the full suite
+    for _ in range(points):  # 1 in the fast loop, 20 in the full suite (xreplace: subs is 10x slower)
         p, qv, vv, av, m1v, m2v = random_point(rng)
         subs = {P[n]: p[n] for n in PARAM_NAMES}
         subs.update({ddq[i]: av[i] for i in range(6)})
@@ -142,15 +143,15 @@ def test_generated_code_equals_derivation_at_random_states(small_angle, points):
         mass(qv, ptuple, A)
         fv = np.zeros(6)
         forces(qv, vv, m1v, m2v, ptuple, fv)
-        A_ref = np.array(form.A.subs(subs).evalf(), float)
-        f_ref = np.array(f.subs(subs).evalf(), float).ravel()
+        A_ref = np.array(form.A.xreplace(subs).evalf(), float)
+        f_ref = np.array(f.xreplace(subs).evalf(), float).ravel()
         np.testing.assert_allclose(A, A_ref, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(fv, f_ref, rtol=1e-12, atol=1e-9)
         if not small_angle:
             T, U_el, U_gr = gen.energies(qv, vv, ptuple)
-            assert T == pytest.approx(float(d.T.subs(subs)), rel=1e-12)
-            assert U_el == pytest.approx(float(d.U_elastic.subs(subs)), rel=1e-12)
-            assert U_gr == pytest.approx(float(d.U_gravity.subs(subs)), rel=1e-12)
-            assert gen.loss_power(vv, ptuple) == pytest.approx(float((2 * d.Phi).subs(subs)), rel=1e-12)
+            assert T == pytest.approx(float(d.T.xreplace(subs)), rel=1e-12)
+            assert U_el == pytest.approx(float(d.U_elastic.xreplace(subs)), rel=1e-12)
+            assert U_gr == pytest.approx(float(d.U_gravity.xreplace(subs)), rel=1e-12)
+            assert gen.loss_power(vv, ptuple) == pytest.approx(float((2 * d.Phi).xreplace(subs)), rel=1e-12)
             S, x, y = gen.payload(qv, vv, av, ptuple)
-            assert S == pytest.approx(float(d.rope_tension().subs(subs)), rel=1e-12)
+            assert S == pytest.approx(float(rope_tension.xreplace(subs)), rel=1e-12)

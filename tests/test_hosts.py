@@ -23,6 +23,7 @@ its tests with what to install: never a skip.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import importlib.util
 import json
@@ -196,6 +197,13 @@ def debian_python(request) -> Path:
     if not DEBIAN_PYTHON.is_file():
         pytest.fail(f"{DEBIAN_PYTHON} not found: apt-get install -y python3.11 python3.11-venv")
     venv = Path(request.config.cache.mkdir("railcart-debian-python311-venv"))
+    # pytest -n: one worker creates the venv, the others wait for it
+    with open(venv.with_name(venv.name + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        return _debian_venv(venv)
+
+
+def _debian_venv(venv: Path) -> Path:
     py = venv / "bin" / "python"
     probe = "import fmpy, numpy, scipy, lxml; print(fmpy.__version__)"
     if py.exists() and subprocess.run([str(py), "-c", probe], capture_output=True).returncode == 0:

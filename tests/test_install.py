@@ -1,6 +1,6 @@
 """A normal install: a wheel of the checkout in a fresh venv runs from another directory.
 
-Slow (a fresh venv gets every dependency, about 1.5 min with pip's cache): ``-m "not slow"``
+Slow (a fresh venv gets every dependency, about 1 min with pip's cache): ``-m "not slow"``
 leaves it out, CI runs it. The venv sees nothing of the checkout (no PYTHONPATH) and its
 ``railcart build`` registers its Python in a runtime file of the test's own.
 """
@@ -44,7 +44,9 @@ def test_wheel_in_a_fresh_venv_builds_runs_and_finds_the_scenarios(tmp_path):
     wheel = next((tmp_path / "wheels").glob("railcart-*.whl"))
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", venv], tmp_path, env)
-    _run([venv / "bin" / "python", "-m", "pip", "install", wheel], tmp_path, env)
+    # --no-compile: pip's byte-compiling of every dependency is half the install's time; the
+    # modules a run imports are compiled when first imported, as after any install
+    _run([venv / "bin" / "python", "-m", "pip", "install", "--no-compile", wheel], tmp_path, env)
     bin_ = venv / "bin"
     env["PATH"] = f"{bin_}{os.pathsep}{env.get('PATH', '')}"
 

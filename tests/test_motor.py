@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import re
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -223,11 +221,6 @@ def test_hoist_preset_against_the_static_drum_torque():
 # ---- the FMU ------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def motor_fmu(fmu_dir) -> Path:
-    # The in-process build leaves the vendored railcart_<tag> package of its last model in
-    # sys.modules, pointing at the deleted staging folder; an FMU instantiated later in this
-    # process then cannot import railcart_<tag>.physics.motor. Drop it (builder fix requested).
-    for name in [m for m in sys.modules if re.match(r"railcart_[0-9a-f]+(\.|$)", m)]:
-        del sys.modules[name]
     return fmu_dir / "MotorCharacteristic.fmu"
 
 

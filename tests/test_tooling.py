@@ -151,7 +151,8 @@ def run(fmu_dir, tmp_path_factory):
 def test_set_values_reach_the_fmus(run):
     job, _, _ = run
     res = job.results["paper_start_lifting"]
-    assert res.ok and res.t_end == pytest.approx(RUN_STOP)
+    assert res.ok, res.message
+    assert res.t_end == pytest.approx(RUN_STOP)
     assert res["q[6]"][0] == 0.02 and res["rope_length"][0] == pytest.approx(5.5, abs=1e-12)
     # at the start (driveline unstrained, payload at rest): U = -m2 g l cos q6 (Eq. 5) with the set m2
     m2, g, l, q6 = 5000.0, D["g"], 5.5, 0.02

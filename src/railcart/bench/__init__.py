@@ -4,7 +4,7 @@ the compiled stepper alone, libcosim and the monolithic baseline.
 ``railcart bench`` / ``python benchmarks/bench.py`` (``--quick``: the smoke test). Modules:
 
     harness   what the measurements stand on: the FMUs, fmpy and ctypes harnesses, the recorded
-              inputs, timing rows (Row), load, memory probes
+              inputs, timing rows (Measurement), load, memory probes
     hosts     measurements in other processes: RailCart.fmu from a C host against the stepper
               from C (benchmarks/native/*.c), the cart system in libcosim under its settings
     measure   the measurements and one run of them all (measure), the children's entry
@@ -17,9 +17,10 @@ error is ``railcart.cosim.reference``. Results of full runs: benchmarks/RESULTS.
 """
 
 from .cli import main
-from .harness import RawSlave, Row, floor_script, held_inputs, prepare_fmus, recorded_inputs
-from .measure import GRID, SIGNALS, Config, bench_c_stepper, errors, measure
+from .harness import Measurement, RawSlave, floor_script, held_inputs, prepare_fmus, recorded_inputs
+from .measure import ACCURACY_SIGNALS, GRID, Config, bench_c_stepper, errors, measure
 from .report import Report, table
 
-__all__ = ["GRID", "SIGNALS", "Config", "RawSlave", "Report", "Row", "bench_c_stepper", "errors",
-           "floor_script", "held_inputs", "main", "measure", "prepare_fmus", "recorded_inputs", "table"]
+__all__ = ["ACCURACY_SIGNALS", "GRID", "Config", "Measurement", "RawSlave", "Report", "bench_c_stepper",
+           "errors", "floor_script", "held_inputs", "main", "measure", "prepare_fmus", "recorded_inputs",
+           "table"]

@@ -27,7 +27,7 @@ RTOL = 1e-6  # the FMU's default tolerance and the baseline's
 
 
 @dataclass
-class Row:
+class Measurement:
     """One measurement: a line of the table."""
 
     name: str
@@ -70,7 +70,7 @@ class Row:
                 "rtf_loop": self.rtf_loop}
 
     @classmethod
-    def from_json(cls, d: dict) -> Row:
+    def from_json(cls, d: dict) -> Measurement:
         return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
@@ -85,7 +85,7 @@ def load_average() -> str:
     return "load average {:.2f}, {:.2f}, {:.2f}".format(*os.getloadavg())
 
 
-def best(rows: list[Row]) -> Row:
+def best(rows: list[Measurement]) -> Measurement:
     """The round with the least CPU time (the least disturbed by other processes)."""
     return min(rows, key=lambda r: r.cpu)
 

@@ -40,9 +40,9 @@ from .harness import (
     SCENARIO,
     CtypesSlave,
     LoopClock,
+    Measurement,
     Progress,
     RawSlave,
-    Row,
     best,
     held_inputs,
     load_average,
@@ -61,7 +61,7 @@ BASE_METHOD = "LSODA"
 LOOSE_RTOLS = (1e-4, 1e-3)  # the baseline also at these, for the comparison at equal accuracy
 GRID = 0.01  # s: the grid on which results are compared
 #: compared signals (cart outputs)
-SIGNALS = ("q[4]", "v_cart", "dq[1]", "q[6]", "rope_length", "M_coupling")
+ACCURACY_SIGNALS = ("q[4]", "v_cart", "dq[1]", "q[6]", "rope_length", "M_coupling")
 STUDY_RUNS, STUDY_WORKERS = 16, (1, 2)
 #: the stream comparison (key setting "streams"): (step s, output interval s or None) measured
 STREAM_CASES = ((1e-3, None), (1e-3, 1e-2), (1e-2, None))
@@ -98,12 +98,12 @@ class Config:
         return cls()
 
 
-def _row(name: str, steps: int, wall: float, cpu: float, sim: float | None = None, **kw) -> Row:
-    return Row(name, steps, wall, cpu, sim, load=kw.pop("load", load_average()), **kw)
+def _row(name: str, steps: int, wall: float, cpu: float, sim: float | None = None, **kw) -> Measurement:
+    return Measurement(name, steps, wall, cpu, sim, load=kw.pop("load", load_average()), **kw)
 
 
 # ---- 1. the step --------------------------------------------------------------------------------
-def bench_floor(fmu: Path, n: int, h: float = 1e-3) -> tuple[Row, Row]:
+def bench_floor(fmu: Path, n: int, h: float = 1e-3) -> tuple[Measurement, Measurement]:
     """Floor.fmu through fmpy: set 1 input, doStep, get 2 outputs; and doStep alone."""
     load = load_average()
     x = RawSlave(fmu, tolerance=None)
@@ -131,7 +131,8 @@ def bench_floor(fmu: Path, n: int, h: float = 1e-3) -> tuple[Row, Row]:
             _row("floor: doStep alone (fmpy)", n, w2, c2, n * h, load=load))
 
 
-def bench_railcart(fmu: Path, cart_values: dict, inputs: list[list[float]], h: float) -> tuple[Row, list]:
+def bench_railcart(fmu: Path, cart_values: dict, inputs: list[list[float]],
+                   h: float) -> tuple[Measurement, list]:
     """RailCart.fmu alone through fmpy's FMU2Slave: set 4 inputs, doStep, get dq[1] and dq[5]."""
     load = load_average()
     x = RawSlave(fmu, cart_values)
@@ -158,25 +159,37 @@ def bench_railcart(fmu: Path, cart_values: dict, inputs: list[list[float]], h: f
 
 
 def bench_railcart_ctypes(fmu: Path, cart_values: dict, inputs: list[list[float]], h: float
-                          ) -> tuple[Row, list[float]]:
-    """RailCart.fmu alone through raw ctypes calls from Python: the inputs of all steps in one
-    prebuilt array, per step fmi2SetReal (4), fmi2DoStep, fmi2GetReal (dq[1], v_cart) with int
-    addresses: what Python cannot go below. Returns the row and the last dq[1], v_cart."""
+                          ) -> tuple[Measurement, list[float]]:
+    """RailCart.fmu alone through raw ctypes calls from Python: per step fmi2SetReal (4),
+    fmi2DoStep, fmi2GetReal (dq[1], v_cart), what Python cannot go below: the FMU's function
+    pointers without argtypes (ctypes converts nothing), every argument a ctypes object made
+    before the loop (the component, the value references, each step's row of one input table and
+    its time). Returns the row and the last dq[1], v_cart."""
+    from ctypes import CFUNCTYPE, c_double, c_int, c_size_t, c_void_p, cast
+
     load = load_average()
     n = len(inputs)
     x = CtypesSlave(fmu, cart_values, inputs=dict(zip(INPUT_NAMES, inputs[0])))
     inst = x.inst
     vr_in, vr_out = inst.vr_array(list(INPUT_NAMES)), inst.vr_array(["dq[1]", "v_cart"])
-    table = (ctypes.c_double * (4 * n))(*[v for row in inputs for v in row])
-    y = (ctypes.c_double * 2)()
-    set_real, do_step, get_real = inst.raw("fmi2SetReal"), inst.raw("fmi2DoStep"), inst.raw("fmi2GetReal")
-    comp = inst.component
-    a_in, a_out, a_u, a_y = (ctypes.addressof(a) for a in (vr_in, vr_out, table, y))
+    table = (c_double * (4 * n))(*[v for row in inputs for v in row])
+    y = (c_double * 2)()
+
+    def untyped(function: str):
+        fn = cast(inst.raw(function), CFUNCTYPE(c_int))
+        fn.argtypes = None
+        return fn
+
+    set_real, do_step, get_real = (untyped(f) for f in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"))
+    comp, four, two, yes, h_ = c_void_p(inst.component), c_size_t(4), c_size_t(2), c_int(1), c_double(h)
+    a_in, a_out, a_y = (c_void_p(ctypes.addressof(a)) for a in (vr_in, vr_out, y))
+    rows = [c_void_p(ctypes.addressof(table) + 32 * i) for i in range(n)]
+    times = [c_double(i * h) for i in range(n)]
 
     def loop():
         for i in range(n):
-            if set_real(comp, a_in, 4, a_u + 32 * i) > 1 or do_step(comp, i * h, h, 1) > 1 \
-                    or get_real(comp, a_out, 2, a_y) > 1:
+            if set_real(comp, a_in, four, rows[i]) > 1 or do_step(comp, times[i], h_, yes) > 1 \
+                    or get_real(comp, a_out, two, a_y) > 1:
                 raise RuntimeError(f"RailCart.fmu (ctypes): an FMI call failed at step {i}: "
                                    + "; ".join(str(r) for r in x.log[-3:]))
 
@@ -188,7 +201,7 @@ def bench_railcart_ctypes(fmu: Path, cart_values: dict, inputs: list[list[float]
                 n, wall, cpu, n * h, load=load), [y[0], y[1]]
 
 
-def bench_c_stepper(cart_values: dict, inputs: list[list[float]], h: float) -> tuple[Row, dict]:
+def bench_c_stepper(cart_values: dict, inputs: list[list[float]], h: float) -> tuple[Measurement, dict]:
     """The C stepper on the same inputs, in-process: the FMU's hot path minus FMI and Python layers."""
     from railcart.physics import compiled
     from railcart.physics.cart import Cart, Inputs
@@ -217,7 +230,7 @@ def bench_c_stepper(cart_values: dict, inputs: list[list[float]], h: float) -> t
 
 
 def c_host_rows(res: dict, h: float, steps: int, path: str = K.HOT, setting: str | None = None
-                ) -> dict[str, Row]:
+                ) -> dict[str, Measurement]:
     """Rows of a CHosts.measure result."""
     out = {}
     for which, kind, name in (
@@ -229,7 +242,7 @@ def c_host_rows(res: dict, h: float, steps: int, path: str = K.HOT, setting: str
         wall, cpu = r["us"] * steps * 1e-6, r["cpu_us"] * steps * 1e-6
         key = K.key(kind, h, path if which == "fmu" else None, setting)
         label = name.format(f"{h * 1e3:g}") + (", Python path" if which == "fmu" and path == K.PYTHON else "")
-        out[key] = Row(label, steps, wall, cpu, steps * h, load=r["load"],
+        out[key] = Measurement(label, steps, wall, cpu, steps * h, load=r["load"],
                        note=f"best of the rounds; final dq[1], v_cart {r['final'][0]:.9g}, "
                             f"{r['final'][1]:.9g}")
     return out
@@ -308,7 +321,7 @@ def _bare_system(fmu_dir: Path, t_end: float, log: list, opened: list):
     return setup
 
 
-def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) -> Row:
+def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) -> Measurement:
     """A step's FMI calls alone, on the three FMUs of the paper's case set up as the master sets
     them up, in a bare loop of raw calls (int addresses, statuses checked): cart get dq[1], dq[5],
     rope_length; per motor set w, get M; cart set M1, M2; 3 doSteps; the hoist stop at
@@ -354,7 +367,7 @@ def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) ->
                      "µs per step")
 
 
-def bench_fmi_calls_c(fmu_dir: Path, h: float, t_end: float) -> Row | str:
+def bench_fmi_calls_c(fmu_dir: Path, h: float, t_end: float) -> Measurement | str:
     """The same FMI calls as bench_fmi_calls in a C loop (railcart.cosim.cstream's library, one ctypes
     call for the whole run; the hoist stop at rope_length <= 5 m made from Python when the loop
     returns for it): what a master in C costs on these FMUs, the bare C host. A str: why not
@@ -429,7 +442,7 @@ def warm_up(fmu_dir: Path) -> None:
 
 
 def bench_libcosim(fmu_dir: Path, folder: Path, h: float, t_end: float, setting: str,
-                   stop_at: float | None, env: dict | None = None) -> tuple[Row, dict]:
+                   stop_at: float | None, env: dict | None = None) -> tuple[Measurement, dict]:
     """The paper's case in libcosim (hosts.libcosim_child) in a fresh process, under a setting."""
     env = dict(env or {})
     if setting == "no worker":
@@ -485,7 +498,7 @@ def errors(run: dict, ref: dict, grid: float = GRID) -> dict[str, float]:
     rows = np.flatnonzero(on)[keep]
     idx = idx[keep]
     out = {}
-    for name in SIGNALS:
+    for name in ACCURACY_SIGNALS:
         a = np.asarray(run[name])[rows]
         b = np.asarray(ref[name])[idx]
         scale = float(np.nanmax(np.abs(ref[name]))) or 1.0
@@ -494,7 +507,7 @@ def errors(run: dict, ref: dict, grid: float = GRID) -> dict[str, float]:
     return out
 
 
-def bench_reference(t_end: float, rtol: float, method: str, label: str) -> tuple[Row, object]:
+def bench_reference(t_end: float, rtol: float, method: str, label: str) -> tuple[Measurement, object]:
     """railcart.cosim.reference timed: the monolithic run on the GRID, conditions located."""
     from railcart.cosim import load
     from railcart.cosim.reference import reference
@@ -634,7 +647,7 @@ def _the_step(rep: Report, cfg: Config, fmus: dict, cart_values: dict, ins: dict
              f"stepper (ctypes) ({T:g} s at 1 ms and 10 ms), {cfg.repeats} interleaved round(s), the "
              "least disturbed kept")
     first = load_average()
-    rounds: dict[str, list[Row]] = {}
+    rounds: dict[str, list[Measurement]] = {}
     stats = {}
     for k in range(cfg.repeats):
         full, alone = bench_floor(fmus["Floor"], cfg.floor_steps)
@@ -733,7 +746,7 @@ def _the_streams(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress) -> Non
     if why:
         rep.notes.append(f"C stream not measured: {why}")
     streams = STREAMS if not why else ("python",)
-    rounds: dict[str, list[Row]] = {}
+    rounds: dict[str, list[Measurement]] = {}
     tables: dict[str, object] = {}
     for _ in range(cfg.repeats):
         for h, interval in STREAM_CASES:
@@ -744,7 +757,7 @@ def _the_streams(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress) -> Non
         for h in K.STEPS:
             if not why:
                 bare = bench_fmi_calls_c(cosim_dir, h, T)
-                if isinstance(bare, Row):
+                if isinstance(bare, Measurement):
                     rounds.setdefault(bare_c_key(h), []).append(bare)
     for key, rows in rounds.items():
         rep.add(key, best(rows))
@@ -769,13 +782,13 @@ def _the_paths(rep: Report, cfg: Config, fmus: dict, cosim_dir: Path, cols: dict
     spec = {"kind": "paths", "fmus": {k: str(v) for k, v in fmus.items()}, "cosim_dir": str(cosim_dir),
             "inputs": {k: np.asarray(v).tolist() for k, v in cols.items()}, "t_sim": t,
             "steps": list(K.STEPS)}
-    rounds: dict[str, list[Row]] = {}
+    rounds: dict[str, list[Measurement]] = {}
     for _ in range(max(1, min(cfg.repeats, 2))):  # alternating, the least disturbed kept
         for path in K.PATHS:
             env = {"RAILCART_HOT_PATH": "1" if path == K.HOT else "0"}
             res = hosts.run_child({**spec, "path": path}, env=env)
             for key, row in res["rows"].items():
-                rounds.setdefault(key, []).append(Row.from_json(row))
+                rounds.setdefault(key, []).append(Measurement.from_json(row))
             rep.finals.update(res["finals"])
     for key, rows in rounds.items():
         rep.add(key, best(rows))

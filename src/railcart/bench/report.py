@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import keys as K
-from .harness import RTOL, Row
+from .harness import RTOL, Measurement
 
 # targets of issue 5 (the 2-core machine)
 TARGET_RAILCART_OVER_FLOOR = 3.0  # at most, at 1 ms
@@ -30,7 +30,7 @@ TARGET_COSIM_OVER_STEPPER = 4.0  # co-simulation step / C stepper alone at 1 ms:
 
 @dataclass
 class Report:
-    rows: dict[str, Row] = field(default_factory=dict)
+    rows: dict[str, Measurement] = field(default_factory=dict)
     errors: dict[str, dict[str, float]] = field(default_factory=dict)  # row key -> signal -> error
     memory: dict[str, dict] = field(default_factory=dict)
     info: dict[str, str] = field(default_factory=dict)
@@ -43,12 +43,12 @@ class Report:
     notes: list[str] = field(default_factory=list)
     loads: dict[str, tuple[str, str]] = field(default_factory=dict)  # table -> load before, after
 
-    def add(self, key: str, row: Row) -> Row:
+    def add(self, key: str, row: Measurement) -> Measurement:
         self.rows[key] = row
         return row
 
     def get(self, kind: str, h: float | None = None, path: str | None = None,
-            setting: str | None = None) -> Row | None:
+            setting: str | None = None) -> Measurement | None:
         return self.rows.get(K.key(kind, h, path, setting))
 
     def targets(self) -> dict[str, list[tuple[str, str, str]]]:
@@ -70,13 +70,13 @@ def _verdict(ok: bool | None, by: str) -> str:
     return "met" if ok else f"MISSED ({by})"
 
 
-def _ratio(a: Row | None, b: Row | None, cpu: bool = False) -> float:
+def _ratio(a: Measurement | None, b: Measurement | None, cpu: bool = False) -> float:
     if a is None or b is None:
         return math.nan
     return (a.us_step_cpu / b.us_step_cpu) if cpu else (a.us_step / b.us_step)
 
 
-def equal_accuracy_baseline(rep: Report, h: float = 1e-2) -> tuple[float, Row]:
+def equal_accuracy_baseline(rep: Report, h: float = 1e-2) -> tuple[float, Measurement]:
     """The cheapest baseline whose max error is at most the co-simulation's at step h."""
     target = rep.errors[K.key(K.COSIM, h, K.HOT)]["max"]
     rtols = sorted({float(k.split()[-1]) for k in rep.rows if k.startswith(K.BASELINE + " rtol")})
@@ -150,7 +150,7 @@ def verdicts_issue9(rep: Report) -> list[tuple[str, str, str]]:
     sp1 = rep.get(K.STEPPER_CTYPES, 1e-3)
     fc1, ft1 = rep.get(K.FMU_C, 1e-3, K.HOT), rep.get(K.FMU_CTYPES, 1e-3, K.HOT)
 
-    def cost(row: Row | None, target: float, extra: str = "") -> tuple[str, str]:
+    def cost(row: Measurement | None, target: float, extra: str = "") -> tuple[str, str]:
         x = _ratio(row, sc1, True)
         if math.isnan(x):
             return "-", _verdict(None, "")
@@ -208,7 +208,7 @@ ROW_HEADER = ["| measurement | steps | wall s | CPU/wall | µs per comm. step | 
               "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
 
 
-def _line(row: Row) -> str:
+def _line(row: Measurement) -> str:
     load = row.load.split()[2].rstrip(",") if row.load.startswith("load average") else "-"
     return (f"| {row.name} | {row.steps or '-'} | {row.wall:.3f} | {row.cpu / row.wall:.2f} | "
             f"{_f(row.us_step, '.2f')} | {_f(row.us_step_cpu, '.2f')} | {_f(row.us_dostep, '.2f')} | "
@@ -232,12 +232,13 @@ def table(rep: Report) -> str:
         lines += ["", "Notes:", *notes, *[f"- {n}" for n in rep.notes]]
     lines += ["", f"Accuracy: max |x - x_ref| / max |x_ref| on the 10 ms grid against the tight reference "
                   f"({rep.rows[K.REFERENCE].name.split(': ', 1)[-1]}):", ""]
-    from .measure import SIGNALS
+    from .measure import ACCURACY_SIGNALS
 
-    lines += ["| run | " + " | ".join(SIGNALS) + " | max |", "|---|" + "---:|" * (len(SIGNALS) + 1)]
+    lines += ["| run | " + " | ".join(ACCURACY_SIGNALS) + " | max |",
+              "|---|" + "---:|" * (len(ACCURACY_SIGNALS) + 1)]
     for key, err in rep.errors.items():
         name = rep.rows[key].name if key in rep.rows else key
-        lines.append(f"| {name} | " + " | ".join(f"{err[s]:.1e}" for s in (*SIGNALS, "max")) + " |")
+        lines.append(f"| {name} | " + " | ".join(f"{err[s]:.1e}" for s in (*ACCURACY_SIGNALS, "max")) + " |")
     lines += ["", "Memory and cost per simulated second (co-simulation at 10 ms, each in a fresh process; "
                   "peak RSS: VmHWM of /proc/self/status):", "",
               "| run | simulated s | rows x columns | table MB | RSS before the run MB | RSS at the first / "
@@ -325,13 +326,13 @@ def streams_table(rep: Report) -> list[str]:
              "stepper (CPU) | load (1 min) Python / C |",
              "|---|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|"]
 
-    def us(r: Row | None) -> str:
+    def us(r: Measurement | None) -> str:
         return "-" if r is None else f"{r.us_step:.2f} ({r.us_step_cpu:.2f})"
 
-    def rtf(r: Row | None) -> str:
+    def rtf(r: Measurement | None) -> str:
         return "-" if r is None else f"{r.rtf_loop:.1f} ({r.rtf:.1f})"
 
-    def load(r: Row | None) -> str:
+    def load(r: Measurement | None) -> str:
         return r.load.split()[2].rstrip(",") if r is not None and r.load.startswith("load average") else "-"
 
     for h, interval in STREAM_CASES:
