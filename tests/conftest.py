@@ -27,6 +27,11 @@ from fmpy.logging import addLoggerProxy
 from railcart.fmi import builder
 from railcart.runtime.status import DISCARD, ERROR, FATAL, OK, WARNING  # noqa: F401 (for the tests)
 
+#: the suite starts hundreds of Python processes on this checkout's modules: let them keep their
+#: bytecode (a machine may set PYTHONDONTWRITEBYTECODE; each process then compiled every module anew)
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+
 HERE = Path(__file__).resolve().parent
 CROSSCHECK = HERE.parent / "crosscheck"
 if str(CROSSCHECK) not in sys.path:  # the host scripts' modules (host_files), as the scripts see them
@@ -38,6 +43,11 @@ os.environ["XDG_CONFIG_HOME"] = str(RUNTIME_CONFIG)
 #: what a native host may see: nothing of ours (no PYTHONPATH, PYTHONHOME, LD_*), only where the user's
 #: configuration is
 CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8", "XDG_CONFIG_HOME": str(RUNTIME_CONFIG)}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests marked ``first`` run first (a stable sort: the others keep their order)."""
+    items.sort(key=lambda item: item.get_closest_marker("first") is None)
 
 
 @pytest.fixture(scope="session")

@@ -33,6 +33,7 @@ def _files(folder: Path) -> set[str]:
 
 
 @pytest.mark.slow
+@pytest.mark.first
 def test_wheel_in_a_fresh_venv_builds_runs_and_finds_the_scenarios(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
     env.update(XDG_CONFIG_HOME=str(tmp_path / "config"), RAILCART_CACHE_DIR=str(tmp_path / "cache"),

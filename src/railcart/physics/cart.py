@@ -85,7 +85,8 @@ class Cart:
             self._mass, self._forces = gen.mass_nonlinear, gen.forces_nonlinear
         self._A = np.zeros((6, 6))
         self._f = np.zeros(6)
-        self._index_cache: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+        #: per friction-mode pattern: free and stuck coordinates, and the free block's np.ix_
+        self._index_cache: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray, tuple]] = {}
 
     # ---- coordinates --------------------------------------------------------
     def q_of(self, y) -> np.ndarray:
@@ -108,13 +109,14 @@ class Cart:
         return (u.M1st, self.W, u.M2st)
 
     # ---- dynamics -----------------------------------------------------------
-    def _indices(self, modes) -> tuple[np.ndarray, np.ndarray]:
-        key = tuple(int(m == STUCK) for m in modes)
-        if key not in self._index_cache:
+    def _indices(self, modes) -> tuple[np.ndarray, np.ndarray, tuple]:
+        key = (modes[0] == STUCK, modes[1] == STUCK, modes[2] == STUCK)
+        found = self._index_cache.get(key)
+        if found is None:
             stuck = [FRICTION_COORDS[k] for k in range(3) if key[k]]
-            free = [i for i in range(6) if i not in stuck]
-            self._index_cache[key] = (np.array(free), np.array(stuck, dtype=int))
-        return self._index_cache[key]
+            free = np.array([i for i in range(6) if i not in stuck])
+            found = self._index_cache[key] = (free, np.array(stuck, dtype=int), np.ix_(free, free))
+        return found
 
     def dynamics(self, y, u: Inputs, modes) -> tuple[np.ndarray, list[float]]:
         """Accelerations q'' and the friction forces of the three elements."""
@@ -129,12 +131,12 @@ class Cart:
             if modes[k] != STUCK:
                 F[k] = -lim[k] * modes[k]
                 f[FRICTION_COORDS[k]] += F[k]
-        free, stuck = self._indices(modes)
+        free, stuck, block = self._indices(modes)
         a = np.zeros(6)
         if len(stuck) == 0:
             a[:] = np.linalg.solve(A, f)
         else:
-            a[free] = np.linalg.solve(A[np.ix_(free, free)], f[free])
+            a[free] = np.linalg.solve(A[block], f[free])
             lam = A[stuck] @ a - f[stuck]
             j = 0
             for k in range(3):

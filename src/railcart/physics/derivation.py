@@ -142,6 +142,7 @@ def accelerations_free(form: MatrixForm) -> sp.Matrix:
     return f.subs({F1: 0, F4: 0, F5: 0})
 
 
+@functools.cache
 def rope_tension() -> sp.Expr:
     """Rope force S (N) from Newton's law for the payload: m2 a = S e - m2 g y."""
     N, pos, vel, acc = payload_kinematics()
