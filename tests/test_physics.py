@@ -79,6 +79,8 @@ def test_negligible_inertias_reproduce_the_classical_2dof_model(solver):
     assert np.max(np.abs(out["v_cart"] - v_ref)) < 0.005 * np.max(v_ref)
     phi = np.radians(out["swing_deg"])
     assert np.max(np.abs(phi - phi_ref)) < 0.01 * np.max(np.abs(phi_ref))
+    if solver != "compiled":
+        return  # the integrator is checked above; the model's claim below needs one of them
     # the real inertias change the motion noticeably (Fig. 8 and 9 of the paper)
     real = simulate(20.0, 0.02, Inputs(M1=F * D["r"], M2=0.0, M2st=1e6), values={"b6": 0.0},
                     solver=solver)

@@ -243,8 +243,8 @@ def c_host_rows(res: dict, h: float, steps: int, path: str = K.HOT, setting: str
         key = K.key(kind, h, path if which == "fmu" else None, setting)
         label = name.format(f"{h * 1e3:g}") + (", Python path" if which == "fmu" and path == K.PYTHON else "")
         out[key] = Measurement(label, steps, wall, cpu, steps * h, load=r["load"],
-                       note=f"best of the rounds; final dq[1], v_cart {r['final'][0]:.9g}, "
-                            f"{r['final'][1]:.9g}")
+                               note=f"best of the rounds; final dq[1], v_cart {r['final'][0]:.9g}, "
+                                    f"{r['final'][1]:.9g}")
     return out
 
 
