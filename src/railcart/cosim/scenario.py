@@ -296,29 +296,35 @@ def scenario_folder() -> Path:
 def load(path: str | Path) -> Scenario:
     """Read and check a scenario file (a path or a shipped scenario's name)."""
     path = find(path)
+    return parse(read_toml(path), path)
+
+
+def loads(text: str, name: str = "<string>") -> Scenario:
+    return parse(toml_table(text, name), Path(name))
+
+
+def read_toml(path: Path, error: type[Exception] = ScenarioError) -> dict:
+    """The table of a TOML file (scenario or study); what cannot be read, is not UTF-8 or not
+    TOML raises error naming the file (and the byte and line of a bad byte)."""
     try:
         raw = path.read_bytes()
     except OSError as exc:
-        raise ScenarioError(f"{path}: cannot be read: {exc.strerror or exc}") from None
+        raise error(f"{path}: cannot be read: {exc.strerror or exc}") from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = raw[:exc.start].count(b"\n") + 1
-        raise ScenarioError(f"{path}: not UTF-8 text (TOML files are UTF-8): byte {exc.start} "
-                            f"(line {line}) is {raw[exc.start:exc.start + 1]!r}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-    return parse(data, path)
+        raise error(f"{path}: not UTF-8 text (TOML files are UTF-8): byte {exc.start} "
+                    f"(line {line}) is {raw[exc.start:exc.start + 1]!r}") from None
+    return toml_table(text, str(path), error)
 
 
-def loads(text: str, name: str = "<string>") -> Scenario:
+def toml_table(text: str, name: str, error: type[Exception] = ScenarioError) -> dict:
+    """The table of TOML text; invalid TOML raises error naming name."""
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{name}: not valid TOML: {exc}") from None
-    return parse(data, Path(name))
+        raise error(f"{name}: not valid TOML: {exc}") from None
 
 
 class _Reader:

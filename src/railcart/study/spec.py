@@ -19,7 +19,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -366,25 +365,11 @@ def find(name_or_path: str | Path) -> Path:
 def load(path: str | Path) -> Study:
     """Read and check a study file (a path or a shipped study's name)."""
     path = find(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise StudyError(f"{path}: cannot be read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise StudyError(f"{path}: not UTF-8 text (TOML files are UTF-8): byte {exc.start}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"{path}: not valid TOML: {exc}") from None
-    return parse(data, path)
+    return parse(scn.read_toml(path, StudyError), path)
 
 
 def loads(text: str, name: str = "<string>") -> Study:
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"{name}: not valid TOML: {exc}") from None
-    return parse(data, Path(name))
+    return parse(scn.toml_table(text, name, StudyError), Path(name))
 
 
 def _is_dist(value: Any) -> bool:
@@ -428,9 +413,9 @@ def parse(data: dict, path: Path) -> Study:
     except ScenarioError as exc:
         raise rd.fail("scenario", ref, str(exc)) from None
     try:
-        base_data = tomllib.loads(base_path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise rd.fail("scenario", ref, f"{base_path} cannot be read as TOML: {exc}") from None
+        base_data = scn.read_toml(base_path)
+    except ScenarioError as exc:
+        raise rd.fail("scenario", ref, str(exc)) from None
     changes = data.get("base", {})
     if not isinstance(changes, dict):
         raise rd.fail("base", changes, "must be a table ([base]) in the scenario file's format")
