@@ -730,14 +730,7 @@ class Master:
                 n += 1
                 k += 1
         except BaseException as exc:
-            self.t = t
-            self.steps += n
-            if stepping:  # the exchange at t is done: its values as the attributes, the row if not recorded
-                self._stream_sync(P, rec, recorded, rows)
-                if isinstance(exc, FMUCallError) and not rec:
-                    rows.append(self.last_row())
-            elif n:
-                self._stream_sync(P, None, recorded, rows)
+            self._stream_stopped(exc, t, n, stepping, P, rec, recorded, rows)
             raise
         self.t = t
         self.steps += n
@@ -825,14 +818,7 @@ class Master:
                     hit = reason == cstream.HIT
                     break
         except BaseException as exc:
-            self.t = k * h
-            self.steps += n
-            if stepping:  # the exchange at t is done: its values as the attributes, the row if not recorded
-                self._stream_sync(P, rec, recorded, rows)
-                if isinstance(exc, FMUCallError) and not rec:
-                    rows.append(self.last_row())
-            elif n:
-                self._stream_sync(P, None, recorded, rows)
+            self._stream_stopped(exc, k * h, n, stepping, P, rec, recorded, rows)
             raise
         self.t = t = k * h
         self.steps += n
@@ -847,6 +833,20 @@ class Master:
         else:
             cart_vals, lean = None, [arr[j] for arr, j in P.lean_where]
         return k, self._exchanged(cart_vals, lean, rec), n
+
+    def _stream_stopped(self, exc: BaseException, t: float, n: int, stepping: bool, P, rec, recorded,
+                        rows) -> None:
+        """A stream (Python or C) left by exc at time t after n steps: the master's time and step
+        count as far as done; when stepping, the exchange at t is done: its values as the
+        attributes, and its row if it was not recorded (a failed FMI call)."""
+        self.t = t
+        self.steps += n
+        if stepping:
+            self._stream_sync(P, rec, recorded, rows)
+            if isinstance(exc, FMUCallError) and not rec:
+                rows.append(self.last_row())
+        elif n:
+            self._stream_sync(P, None, recorded, rows)
 
     def _stream_sync(self, P, rec: bool | None, recorded: bool, rows: Rows) -> None:
         """The arrays into the attributes after stream(): the cart inputs and the motor outputs as
