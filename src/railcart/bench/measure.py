@@ -321,6 +321,18 @@ def _bare_system(fmu_dir: Path, t_end: float, log: list, opened: list):
     return setup
 
 
+def _setup_and_go(setup, go, opened: list) -> tuple[int, float, float, float, float]:
+    """setup() and go(its result), each timed; the instances in opened closed after. Returns
+    go's step count, its wall and CPU time, and the setup's wall and CPU time (s)."""
+    try:
+        made, w0, c0 = timed(setup)
+        n, wall, cpu = timed(lambda: go(made))
+    finally:
+        for inst in opened:
+            inst.close()
+    return n, wall, cpu, w0, c0
+
+
 def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) -> Measurement:
     """A step's FMI calls alone, on the three FMUs of the paper's case set up as the master sets
     them up, in a bare loop of raw calls (int addresses, statuses checked): cart get dq[1], dq[5],
@@ -354,12 +366,7 @@ def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) ->
                                    + "; ".join(str(r) for r in log[-3:]))
         return n
 
-    try:
-        made, w0, c0 = timed(setup)
-        n, wall, cpu = timed(lambda: go(made))
-    finally:
-        for inst in opened:
-            inst.close()
+    n, wall, cpu, w0, c0 = _setup_and_go(setup, go, opened)
     label = f"FMI calls alone (the 9 of a step, raw ctypes, same 3 FMUs), h = {h * 1e3:g} ms" + \
         (", Python path" if path == K.PYTHON else "")
     return _row(label, n, w0 + wall, c0 + cpu, t_end, fmus=3, setup_wall=w0, setup_cpu=c0, load=load_,
@@ -421,12 +428,7 @@ def bench_fmi_calls_c(fmu_dir: Path, h: float, t_end: float) -> Measurement | st
                                    + "; ".join(str(r) for r in log[-3:]))
             return k
 
-    try:
-        made, w0, c0 = timed(setup)
-        n, wall, cpu = timed(lambda: go(made))
-    finally:
-        for inst in opened:
-            inst.close()
+    n, wall, cpu, w0, c0 = _setup_and_go(setup, go, opened)
     return _row(f"bare C host: the FMI calls alone in a C loop (cosim.cstream, same 3 FMUs), "
                 f"h = {h * 1e3:g} ms", n, w0 + wall, c0 + cpu, t_end, fmus=3, setup_wall=w0, setup_cpu=c0,
                 load=load_,
