@@ -732,19 +732,7 @@ class Master:
         except BaseException as exc:
             self._stream_stopped(exc, t, n, stepping, P, rec, recorded, rows)
             raise
-        self.t = t
-        self.steps += n
-        if bar is not None:
-            bar.update(min(t, t_end) - bar.n)
-        if n:  # the values of the last exchange (at t - h) as the attributes
-            self._stream_sync(P, None if hit else rec, recorded, rows)
-        if not hit:
-            return k, None, n
-        if rec:
-            cart_vals, lean = sv[1:1 + len(self.cart_outputs)].tolist(), None
-        else:
-            cart_vals, lean = None, [arr[j] for arr, j in P.lean_where]
-        return k, self._exchanged(cart_vals, lean, rec, result), n
+        return self._stream_ended(k, t, n, hit, bar, t_end, P, rec, recorded, rows, result)
 
     def _c_runner(self, P, every: int, t_end: float):
         """The C stream's programs for plan P (cstream.Runner): the ops of Python's loop in stream(),
@@ -820,7 +808,15 @@ class Master:
         except BaseException as exc:
             self._stream_stopped(exc, k * h, n, stepping, P, rec, recorded, rows)
             raise
-        self.t = t = k * h
+        return self._stream_ended(k, k * h, n, hit, bar, t_end, P, rec, recorded, rows)
+
+    def _stream_ended(self, k: int, t: float, n: int, hit: bool, bar, t_end: float, P, rec, recorded,
+                      rows, result=_CALL) -> tuple[int, list | None, int]:
+        """A stream (Python or C) ended at step k, time t, after n steps: time, step count and
+        progress bar brought up; the last exchange's values as the attributes; when a condition
+        holds (hit), the exchange at t made with what the stream read (result: the override's, if
+        it was called). Returns (k, that exchange or None, n)."""
+        self.t = t
         self.steps += n
         if bar is not None:
             bar.update(min(t, t_end) - bar.n)
@@ -832,7 +828,7 @@ class Master:
             cart_vals, lean = self._state_np[1:1 + len(self.cart_outputs)].tolist(), None
         else:
             cart_vals, lean = None, [arr[j] for arr, j in P.lean_where]
-        return k, self._exchanged(cart_vals, lean, rec), n
+        return k, self._exchanged(cart_vals, lean, rec, result), n
 
     def _stream_stopped(self, exc: BaseException, t: float, n: int, stepping: bool, P, rec, recorded,
                         rows) -> None:
