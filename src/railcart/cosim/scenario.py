@@ -275,15 +275,21 @@ class Scenario:
 # ---- reading ----------------------------------------------------------------------------
 def find(name_or_path: str | Path) -> Path:
     """A scenario file by path, or by name in the shipped scenarios (``scenario_folder()``)."""
+    return find_toml(name_or_path, scenario_folder(), "scenario", "scenarios")
+
+
+def find_toml(name_or_path: str | Path, folder: Path, kind: str, kinds: str,
+              error: type[Exception] = ScenarioError) -> Path:
+    """A TOML file by path, or by name (with or without .toml) in folder; else error naming the
+    shipped files of that kind (kind and its plural kinds: scenario/scenarios, study/studies)."""
     p = Path(name_or_path)
     if p.is_file():
         return p
-    folder = scenario_folder()
     for cand in (folder / p.name, folder / f"{p.name}.toml"):
         if cand.is_file():
             return cand
     known = ", ".join(sorted(f.stem for f in folder.glob("*.toml"))) if folder.is_dir() else "none"
-    raise ScenarioError(f"{name_or_path}: no such scenario file (shipped scenarios: {known})")
+    raise error(f"{name_or_path}: no such {kind} file (shipped {kinds}: {known})")
 
 
 def scenario_folder() -> Path:

@@ -351,15 +351,7 @@ def study_folder() -> Path:
 
 def find(name_or_path: str | Path) -> Path:
     """A study file by path, or by name in examples/studies/ of the checkout."""
-    p = Path(name_or_path)
-    if p.is_file():
-        return p
-    folder = study_folder()
-    for cand in (folder / p.name, folder / f"{p.name}.toml"):
-        if cand.is_file():
-            return cand
-    known = ", ".join(sorted(f.stem for f in folder.glob("*.toml"))) if folder.is_dir() else "none"
-    raise StudyError(f"{name_or_path}: no such study file (shipped studies: {known})")
+    return scn.find_toml(name_or_path, study_folder(), "study", "studies", StudyError)
 
 
 def load(path: str | Path) -> Study:
