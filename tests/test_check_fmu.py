@@ -17,7 +17,7 @@ import pytest
 from fmpy import read_model_description
 
 from railcart import cli
-from railcart.fmi import check, docs, shim
+from railcart.fmi import check, ctable, docs
 from railcart.runtime import register_python
 
 HERE = Path(__file__).resolve().parent
@@ -141,8 +141,8 @@ def native_host(tmp_path_factory) -> Path:
     if shutil.which("gcc") is None:
         pytest.fail("gcc is needed to compile the native test host: apt-get install -y gcc")
     exe = tmp_path_factory.mktemp("host") / "host"
-    subprocess.run(["gcc", "-O2", "-o", str(exe), str(HERE / "native" / "host.c"), f"-I{shim.fmi_headers()}",
-                    "-ldl"], check=True, capture_output=True)
+    subprocess.run(["gcc", "-O2", "-o", str(exe), str(HERE / "native" / "host.c"),
+                    f"-I{ctable.fmi_headers()}", "-ldl"], check=True, capture_output=True)
     return exe
 
 

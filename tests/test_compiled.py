@@ -493,11 +493,12 @@ def test_a_library_with_another_field_order_is_refused(tmp_path):
 
     src = tmp_path / "cart_c"
     shutil.copytree(compiled.SOURCE_DIR, src, ignore=shutil.ignore_patterns("*.so"))
+    shutil.copy(compiled.SOURCE_DIR.parent / "pyrepr.h", tmp_path)
     text = (src / "layout.h").read_text()
     swapped = text.replace("W,l_min,", "l_min,W,")
     assert swapped != text
     (src / "layout.h").write_text(swapped)
-    lib = compiled.native.Library("railcart_cart", src, compiled.SOURCES, compile=("stepper.c",))
+    lib = compiled.native.Library("railcart_cart", src, compiled.SOURCES, compile=("cart.c",))
     so = lib.compile_into(tmp_path / "out")
     with pytest.raises(RuntimeError, match="layout differs from railcart.physics.layout: .*W,l_min"):
         compiled._configure(ctypes.CDLL(str(so)))

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from conftest import ERROR, HERE, Fmu, Log, status_of
 
-from railcart.fmi import shim
+from railcart.fmi import ctable
 from railcart.runtime import plan
 from railcart.runtime.status import Status
 
@@ -342,7 +342,7 @@ def _serialized(cart):
 def _reframe(payload: bytes, phase: int = 2) -> bytes:
     """A serialized state with a valid header and checksum around payload (as wrapper.c writes)."""
     head = bytes([phase, 0, 0, 0]) + len(payload).to_bytes(8, "little")
-    return b"RCS2" + head + shim.fnv1a64(head + payload).to_bytes(8, "little") + payload
+    return b"RCS2" + head + ctable.fnv1a64(head + payload).to_bytes(8, "little") + payload
 
 
 @pytest.mark.parametrize("damage", ["bit flip", "truncated", "extended", "old format", "header"])
@@ -476,6 +476,6 @@ def test_status_values_are_fmi2s(tmp_path):
     head = '#include <stdio.h>\n#include "fmi2Functions.h"\n'
     src.write_text(f"{head}int main(void) {{\n{body}    return 0;\n}}\n")
     exe = tmp_path / "status"
-    subprocess.run(["gcc", "-o", str(exe), str(src), f"-I{shim.fmi_headers()}"], check=True)
+    subprocess.run(["gcc", "-o", str(exe), str(src), f"-I{ctable.fmi_headers()}"], check=True)
     got = [int(x) for x in subprocess.run([str(exe)], capture_output=True, text=True).stdout.split()]
     assert got == [int(Status[n]) for n in names]

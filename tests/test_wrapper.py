@@ -34,7 +34,7 @@ from conftest import (
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 
-from railcart.fmi import builder, shim
+from railcart.fmi import builder, ctable, shim
 from railcart.runtime import register_python
 
 H = 0.01  # communication step, s
@@ -78,8 +78,8 @@ def test_fmu_contains_wrapper_and_pythonfmu_binary(railcart_fmu):
 
 
 def test_set_rules_follow_fmi2():
-    rule = shim.settable
-    I, N, S = shim.SET_INSTANTIATED, shim.SET_INIT, shim.SET_STEP
+    rule = ctable.settable
+    I, N, S = ctable.SET_INSTANTIATED, ctable.SET_INIT, ctable.SET_STEP
     assert rule("parameter", "fixed", "exact") == I | N
     assert rule("parameter", "tunable", "exact") == I | N | S
     assert rule("input", "continuous", None) == I | N | S
@@ -87,9 +87,9 @@ def test_set_rules_follow_fmi2():
     assert rule("output", "continuous", "approx") == I
     assert rule("output", "continuous", "calculated") == 0
     assert rule("local", "discrete", "calculated") == 0
-    assert shim.default_initial("parameter", "fixed") == "exact"
-    assert shim.default_initial("output", "continuous") == "calculated"
-    assert shim.default_initial("input", "continuous") is None
+    assert ctable.default_initial("parameter", "fixed") == "exact"
+    assert ctable.default_initial("output", "continuous") == "calculated"
+    assert ctable.default_initial("input", "continuous") is None
 
 
 def test_without_gcc_pythonfmu_binary_is_kept_with_a_warning(tmp_path):
@@ -327,7 +327,7 @@ def native_host(tmp_path_factory) -> Path:
         pytest.fail("gcc is needed to compile the native test host: apt-get install -y gcc")
     exe = tmp_path_factory.mktemp("host") / "host"
     subprocess.run(["gcc", "-O2", "-Wall", "-o", str(exe), str(HERE / "native" / "host.c"),
-                    f"-I{shim.fmi_headers()}", "-ldl"], check=True, capture_output=True)
+                    f"-I{ctable.fmi_headers()}", "-ldl"], check=True, capture_output=True)
     return exe
 
 

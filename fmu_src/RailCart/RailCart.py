@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from railcart.physics import compiled
+from railcart.physics import compiled, layout
 from railcart.physics import parameters as par
 from railcart.physics.cart import N_STATE, OUTPUTS, Cart, Inputs
 from railcart.physics.integrate import CartState, Stepper
@@ -75,6 +75,15 @@ class RailCart(Slave):
     NOTES = {p.name: p.why for p in par.ALL}
     DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 20.0, "stepSize": 0.01, "tolerance": 1e-6}
     description = "Rail-guided cart with rope-suspended payload (6-DOF Lagrangian model)"
+    #: the standalone FMU (model.c beside this file): texts its config.h carries
+    STANDALONE_DEFINES = {"RC_SOLVER_CHOICES": ", ".join(f"{k} ({n})" for k, n in par.SOLVERS.items())}
+
+    @classmethod
+    def standalone_tables(cls) -> dict[str, tuple[str, ...]]:
+        """Value references in the order of the C core's arrays (model.c reads them)."""
+        return {"rc_values_vr": layout.VALUES.names, "rc_in_vr": cls.NATIVE_INPUTS,
+                "rc_out_vr": cls.NATIVE_OUTPUTS, "rc_q_vr": tuple(f"q[{i}]" for i in range(1, 7)),
+                "rc_dq_vr": tuple(f"dq[{i}]" for i in range(1, 7))}
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -106,8 +115,6 @@ class RailCart(Slave):
             return problems
         tol = self.tolerance if self.tolerance is not None else float(self["default_tolerance"])
         self.cart = Cart(values, small_angle=bool(self["small_angle"]))
-        state = CartState.start(self.cart, q0, dq0, self.inputs(), t=self.start_time)
-        self.E0 = sum(self.cart.energy(state.y))
         self._drop_native()
         self.fast = self.stepper = self.state = None
         if solver == 0:
@@ -116,11 +123,13 @@ class RailCart(Slave):
             except RuntimeError as exc:
                 self._log(WARNING, f"solver = 0: {exc}; using solver = 1 (scipy Radau) instead")
                 solver = 1
-        if self.fast is not None:
-            self.fast.load_state(state, self.E0)
-            self.fast.set_inputs(self.inputs())
+        if self.fast is not None:  # the start state of the C core (cart_c/setup.c), as standalone
+            self.fast.start(q0, dq0, self.inputs(), t=self.start_time)
+            self.E0 = float(self.fast.state[compiled.S_E0])
             self.fast.compute_outputs()
         else:
+            state = CartState.start(self.cart, q0, dq0, self.inputs(), t=self.start_time)
+            self.E0 = sum(self.cart.energy(state.y))
             self.stepper = Stepper(self.cart, SOLVER_NAMES[solver], rtol=tol, rk4_dt=float(self["rk4_dt"]))
             self.state = state
         return []

@@ -37,8 +37,8 @@ from .units import UNITS
 PACKAGE_DIR = paths.PACKAGE_DIR  # src/railcart of the checkout, or the installed package
 #: files a bundled module needs besides its own source (relative to PACKAGE_DIR)
 DATA_FILES = {
-    "physics/compiled.py": ("physics/cart_c/stepper.c", "physics/cart_c/generated.c",
-                            "physics/cart_c/layout.h"),
+    "physics/compiled.py": tuple(f"physics/cart_c/{n}" for n in (
+        "cart.c", "stepper.c", "setup.c", "generated.c", "layout.h", "checks.h")) + ("physics/pyrepr.h",),
     "physics/motor_native.py": ("physics/motor_c/motor.c",),
     "runtime/slave.py": ("runtime/plan.h",),
 }

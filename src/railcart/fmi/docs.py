@@ -104,13 +104,17 @@ railcart check-fmu {fmu} --python ~/railcart-fmu/bin/python
 </pre>"""
 
 
-def model_html(spec, cls, target_info: dict[str, str] | None = None) -> str:
-    """The whole page; target_info: ``target(spec.name)`` unless given."""
+def model_html(spec, cls, target_info: dict[str, str] | None = None, where: str | None = None) -> str:
+    """The whole page; target_info: ``target(spec.name)`` unless given; where: the section "Where
+    this FMU runs" of another build (the standalone FMU's, without the pythonfmu meta data)."""
     readme = spec.folder / "readme.md"
     body = _markdown(readme.read_text()) if readme.exists() else ""
-    t = target_info or target(spec.name)
-    meta = "".join(f"<meta name='railcart:{k}' content='{html.escape(t[k], quote=True)}'>"
-                   for k in TARGET_KEYS)
+    meta = ""
+    if where is None:
+        t = target_info or target(spec.name)
+        meta = "".join(f"<meta name='railcart:{k}' content='{html.escape(t[k], quote=True)}'>"
+                       for k in TARGET_KEYS)
+        where = target_html(spec.name, t)
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'>{meta}<title>{spec.name}</title>"
-            f"<style>{_CSS}</style></head><body>{body}{target_html(spec.name, t)}"
+            f"<style>{_CSS}</style></head><body>{body}{where}"
             f"<h2>Interface of {spec.name}.fmu</h2>{interface_table(cls)}</body></html>")

@@ -72,6 +72,9 @@
 #endif
 #include RC_CONFIG_HEADER
 
+#define RC_INST rc_inst
+#include "fmi2_common.c"
+
 /* Expected from the configuration header:
  *   RC_MODEL_IDENTIFIER, RC_INNER_LIBRARY, RC_LIBPYTHON_SONAME, RC_PYTHON_VERSION ("3.11"),
  *   RC_BUILD_PYTHON ("CPython 3.11.7"), RC_GUID, RC_ENTRY_MODULE (pythonfmu's slavemodule.txt),
@@ -159,17 +162,6 @@ static void rc_register_at_exit(void)
     }
     pthread_mutex_unlock(&rc_load_lock);
 }
-
-/* FNV-1a, 64 bit: checksum of serialized states, integrity of the entry script. */
-static uint64_t rc_fnv1a(uint64_t h, const unsigned char *p, size_t n)
-{
-    for (size_t i = 0; i < n; i++) {
-        h ^= p[i];
-        h *= 0x100000001b3ull;
-    }
-    return h;
-}
-#define RC_FNV_START 0xcbf29ce484222325ull
 
 /* ------------------------------------------------------------------------- */
 /* trust: may code loaded from a path have been put there by another user?    */
@@ -269,33 +261,6 @@ static int rc_runtime_value(const char *file, const char *key, char *out, size_t
 /* ------------------------------------------------------------------------- */
 /* instances                                                                  */
 
-enum { PH_INSTANTIATED, PH_INIT, PH_STEP, PH_STEP_FAILED, PH_TERMINATED, PH_ERROR, PH_DEAD, PH_COUNT };
-static const char *const rc_phase_name[PH_COUNT] = {
-    "instantiated", "initialization mode", "step mode", "step failed (after fmi2Discard)",
-    "terminated", "error", "fatal"};
-#define B(p) (1u << (p))
-#define LIVE (B(PH_INSTANTIATED) | B(PH_INIT) | B(PH_STEP) | B(PH_STEP_FAILED) | B(PH_TERMINATED) | B(PH_ERROR))
-#define SETTABLE (B(PH_INSTANTIATED) | B(PH_INIT) | B(PH_STEP))
-
-/* The FMI 2.0 co-simulation state machine: in which states each function may be called. */
-enum {
-    FN_SET_DEBUG_LOGGING, FN_SETUP_EXPERIMENT, FN_ENTER_INIT, FN_EXIT_INIT, FN_TERMINATE, FN_RESET,
-    FN_GET, FN_SET, FN_DO_STEP, FN_CANCEL_STEP, FN_STATE, FN_COUNT
-};
-static const unsigned rc_allowed[FN_COUNT] = {
-    [FN_SET_DEBUG_LOGGING] = LIVE,
-    [FN_SETUP_EXPERIMENT] = B(PH_INSTANTIATED),
-    [FN_ENTER_INIT] = B(PH_INSTANTIATED),
-    [FN_EXIT_INIT] = B(PH_INIT),
-    [FN_TERMINATE] = B(PH_STEP) | B(PH_STEP_FAILED),
-    [FN_RESET] = LIVE,
-    [FN_GET] = LIVE,
-    [FN_SET] = SETTABLE,
-    [FN_DO_STEP] = B(PH_STEP),
-    [FN_CANCEL_STEP] = LIVE,
-    [FN_STATE] = LIVE,
-};
-
 /* a pythonfmu component and what must live as long as it */
 typedef struct {
     fmi2Component c;
@@ -304,98 +269,18 @@ typedef struct {
 } rc_inner;
 
 typedef struct {
+    RC_BASE_FIELDS
     rc_inner *in;
-    int phase;
-    fmi2CallbackFunctions host; /* copy of the host's callbacks */
-    char *name;
-    int logging_on;
-    size_t ncat;
-    char **cat;
     rc_plan *plan;               /* the slave's plan (NULL: not known yet / none) */
     unsigned char slot_in[RC_NVR];  /* 1 + index in plan->in, 0: not a native input */
     unsigned char slot_out[RC_NVR]; /* 1 + index in plan->out, 0: not a native output */
 } rc_inst;
-
-#define RC_STATE_MAGIC 0x52437374u /* "RCst" */
-#define RC_SER_HEADER 24           /* "RCS2", phase, 3 x 0, payload length (u64 LE), FNV-1a 64 (LE) */
 
 typedef struct {
     unsigned magic;
     int phase;
     fmi2FMUstate inner;
 } rc_state;
-
-static const char *rc_default_category(fmi2Status s)
-{
-    switch (s) {
-    case fmi2Warning: return "logStatusWarning";
-    case fmi2Discard: return "logStatusDiscard";
-    case fmi2Error: return "logStatusError";
-    case fmi2Fatal: return "logStatusFatal";
-    case fmi2Pending: return "logStatusPending";
-    default: return "logAll";
-    }
-}
-
-/* Pass text to a host logger as a format string that prints it verbatim. */
-static void rc_emit_to(const fmi2CallbackFunctions *cb, const char *name, fmi2Status s, const char *category,
-                       const char *text)
-{
-    if (cb == NULL || cb->logger == NULL || text == NULL) return;
-    if (category == NULL || category[0] == '\0') category = rc_default_category(s);
-    size_t n = strlen(text), pct = 0;
-    for (size_t i = 0; i < n; i++) pct += text[i] == '%';
-    if (pct == 0) {
-        cb->logger(cb->componentEnvironment, name ? name : "", s, category, text);
-        return;
-    }
-    char *buf = malloc(n + pct + 1);
-    if (buf == NULL) return;
-    char *o = buf;
-    for (size_t i = 0; i < n; i++) {
-        *o++ = text[i];
-        if (text[i] == '%') *o++ = '%';
-    }
-    *o = '\0';
-    cb->logger(cb->componentEnvironment, name ? name : "", s, category, buf);
-    free(buf);
-}
-
-static int rc_wants(const rc_inst *I, const char *category)
-{
-    if (!I->logging_on) return 0;
-    if (I->ncat == 0) return 1;
-    for (size_t i = 0; i < I->ncat; i++) {
-        if (strcmp(I->cat[i], "logAll") == 0) return 1;
-        if (category != NULL && strcmp(I->cat[i], category) == 0) return 1;
-    }
-    return 0;
-}
-
-static void rc_vlog(const fmi2CallbackFunctions *cb, const char *name, fmi2Status s, const char *fmt, va_list ap)
-{
-    char buf[8192];
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    rc_emit_to(cb, name, s, NULL, buf);
-}
-
-/* A message of the wrapper itself (printf format). Status >= warning always shown. */
-static void rc_log(rc_inst *I, fmi2Status s, const char *fmt, ...)
-{
-    if (s < fmi2Warning && !rc_wants(I, rc_default_category(s))) return;
-    va_list ap;
-    va_start(ap, fmt);
-    rc_vlog(&I->host, I->name, s, fmt, ap);
-    va_end(ap);
-}
-
-static void rc_log_cb(const fmi2CallbackFunctions *cb, const char *name, fmi2Status s, const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    rc_vlog(cb, name, s, fmt, ap);
-    va_end(ap);
-}
 
 /* Logger given to pythonfmu. pythonfmu passes each message as the format with
  * no arguments, and railcart's slave escapes '%' as "%%": undo only that, never
@@ -418,11 +303,6 @@ static void rc_inner_logger(fmi2ComponentEnvironment env, fmi2String instanceNam
     *o = '\0';
     rc_emit_to(&I->host, I->name, status, category, text);
     free(text);
-}
-
-static void rc_to_error(rc_inst *I)
-{
-    if (I->phase != PH_DEAD) I->phase = PH_ERROR;
 }
 
 /* Bookkeeping of a returned status: error -> error state, fatal -> dead. */
@@ -450,94 +330,6 @@ static fmi2Status rc_python_status(rc_inst *I, const char *fn)
     if (v >= fmi2OK && v <= fmi2Error) return (fmi2Status)v;
     rc_log(I, fmi2Error, "%s: the model reported the unknown status %d", fn, (int)v);
     return fmi2Error;
-}
-
-static int rc_check(rc_inst *I, const char *fn, int which)
-{
-    if (I == NULL) return 0;
-    if (I->phase == PH_DEAD) {
-        rc_log(I, fmi2Error, "%s: refused: the instance had a fatal error; only fmi2FreeInstance is allowed", fn);
-        return 0;
-    }
-    if (!(rc_allowed[which] & B(I->phase))) {
-        rc_log(I, fmi2Error, "%s: not allowed in state '%s' (FMI 2.0 co-simulation state machine)", fn,
-               rc_phase_name[I->phase]);
-        rc_to_error(I);
-        return 0;
-    }
-    return 1;
-}
-
-#define ENTER(fn, which)                                    \
-    rc_inst *I = (rc_inst *)c;                              \
-    if (!rc_check(I, fn, which)) return fmi2Error
-
-static const char *rc_type_name(unsigned char t)
-{
-    switch (t) {
-    case 'R': return "Real";
-    case 'I': return "Integer";
-    case 'B': return "Boolean";
-    case 'S': return "String";
-    default: return "unknown";
-    }
-}
-
-static int rc_bad_vr(rc_inst *I, const char *fn, fmi2ValueReference v, unsigned char type)
-{
-    if (v >= RC_NVR || rc_var_type[v] == 0) {
-        rc_log(I, fmi2Error, "%s: unknown value reference %u", fn, (unsigned)v);
-    } else {
-        rc_log(I, fmi2Error, "%s: %s (value reference %u) is a %s variable, not %s", fn, rc_var_name[v],
-               (unsigned)v, rc_type_name(rc_var_type[v]), rc_type_name(type));
-    }
-    rc_to_error(I);
-    return 0;
-}
-
-static int rc_check_get(rc_inst *I, const char *fn, const fmi2ValueReference vr[], size_t nvr, unsigned char type)
-{
-    if (nvr > 0 && vr == NULL) {
-        rc_log(I, fmi2Error, "%s: vr is NULL", fn);
-        rc_to_error(I);
-        return 0;
-    }
-    for (size_t i = 0; i < nvr; i++) {
-        const fmi2ValueReference v = vr[i];
-        if (v >= RC_NVR || rc_var_type[v] != type) return rc_bad_vr(I, fn, v, type);
-    }
-    return 1;
-}
-
-static int rc_check_set(rc_inst *I, const char *fn, const fmi2ValueReference vr[], size_t nvr, unsigned char type)
-{
-    const unsigned char mask = (unsigned char)B(I->phase); /* phase is one of SETTABLE here */
-    if (nvr > 0 && vr == NULL) {
-        rc_log(I, fmi2Error, "%s: vr is NULL", fn);
-        rc_to_error(I);
-        return 0;
-    }
-    for (size_t i = 0; i < nvr; i++) {
-        const fmi2ValueReference v = vr[i];
-        if (v >= RC_NVR || rc_var_type[v] != type) return rc_bad_vr(I, fn, v, type);
-        if (!(rc_var_set[v] & mask)) {
-            const char *rule;
-            if (rc_var_set[v] == 0)
-                rule = "it can never be set (calculated outputs and locals are computed by the FMU)";
-            else if (I->phase == PH_STEP)
-                rule = "after fmi2ExitInitializationMode only inputs and tunable parameters can be set";
-            else if (I->phase == PH_INIT)
-                rule = "in initialization mode only inputs and variables with initial=\"exact\" can be set";
-            else
-                rule = "before initialization only inputs and variables with initial=\"exact\" or \"approx\" "
-                       "can be set";
-            rc_log(I, fmi2Error, "%s: cannot set %s (%s) in state '%s': %s", fn, rc_var_name[v], rc_var_kind[v],
-                   rc_phase_name[I->phase], rule);
-            rc_to_error(I);
-            return 0;
-        }
-    }
-    return 1;
 }
 
 /* ------------------------------------------------------------------------- */
@@ -698,24 +490,6 @@ static int rc_hex(int c)
     if (c >= 'a' && c <= 'f') return c - 'a' + 10;
     if (c >= 'A' && c <= 'F') return c - 'A' + 10;
     return -1;
-}
-
-static int rc_valid_utf8(const unsigned char *s)
-{
-    while (*s) {
-        int n = *s < 0x80 ? 0 : (*s >> 5) == 6 ? 1 : (*s >> 4) == 14 ? 2 : (*s >> 3) == 30 ? 3 : -1;
-        if (n < 0) return 0;
-        unsigned cp = n == 0 ? *s : n == 1 ? (*s & 0x1f) : n == 2 ? (*s & 0x0f) : (*s & 0x07);
-        s++;
-        for (int i = 0; i < n; i++, s++) {
-            if ((*s & 0xc0) != 0x80) return 0;
-            cp = (cp << 6) | (*s & 0x3f);
-        }
-        if ((n == 1 && cp < 0x80) || (n == 2 && cp < 0x800) || (n == 3 && (cp < 0x10000 || cp > 0x10ffff))
-            || (cp >= 0xd800 && cp <= 0xdfff))
-            return 0; /* overlong, surrogate or out of range */
-    }
-    return 1;
 }
 
 /* The local folder an fmuResourceLocation names (RFC 8089 file URI or an absolute path).
@@ -1059,27 +833,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
                                const fmi2String categories[])
 {
     ENTER("fmi2SetDebugLogging", FN_SET_DEBUG_LOGGING);
-    char **cat = NULL;
-    size_t n = 0;
-    if (loggingOn && nCategories > 0) {
-        if (categories == NULL) {
-            rc_log(I, fmi2Error, "fmi2SetDebugLogging: categories is NULL");
-            rc_to_error(I);
-            return fmi2Error;
-        }
-        cat = calloc(nCategories, sizeof *cat);
-        if (cat == NULL) return fmi2Error;
-        for (; n < nCategories; n++) {
-            cat[n] = strdup(categories[n] ? categories[n] : "");
-            if (cat[n] == NULL) break;
-        }
-    }
-    for (size_t i = 0; i < I->ncat; i++) free(I->cat[i]);
-    free(I->cat);
-    I->cat = cat;
-    I->ncat = n;
-    I->logging_on = loggingOn ? 1 : 0;
-    return fmi2OK;
+    return rc_set_debug_logging(I, loggingOn, nCategories, categories);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
@@ -1481,25 +1235,6 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
     return s;
 }
 
-static void rc_put_u64(fmi2Byte *p, uint64_t v)
-{
-    for (int i = 0; i < 8; i++) p[i] = (fmi2Byte)(v >> (8 * i));
-}
-
-static uint64_t rc_get_u64(const fmi2Byte *p)
-{
-    uint64_t v = 0;
-    for (int i = 0; i < 8; i++) v |= (uint64_t)(unsigned char)p[i] << (8 * i);
-    return v;
-}
-
-/* checksum of a serialized state: its phase and length fields, then the payload */
-static uint64_t rc_state_sum(const fmi2Byte *bytes, size_t payload)
-{
-    uint64_t h = rc_fnv1a(RC_FNV_START, (const unsigned char *)bytes + 4, 12);
-    return rc_fnv1a(h, (const unsigned char *)bytes + RC_SER_HEADER, payload);
-}
-
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
 {
     static const char fn[] = "fmi2SerializeFMUstate";
@@ -1514,13 +1249,9 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
         rc_to_error(I);
         return fmi2Error;
     }
-    memcpy(serializedState, "RCS2", 4);
-    serializedState[4] = (fmi2Byte)st->phase;
-    serializedState[5] = serializedState[6] = serializedState[7] = 0;
-    rc_put_u64(serializedState + 8, (uint64_t)n);
     s = F.SerializeFMUstate(I->in->c, st->inner, serializedState + RC_SER_HEADER, n);
     if (s > fmi2Warning) return rc_done(I, fn, s);
-    rc_put_u64(serializedState + 16, rc_state_sum(serializedState, n));
+    rc_serial_frame(serializedState, st->phase, n);
     return s;
 }
 
@@ -1529,17 +1260,8 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 {
     static const char fn[] = "fmi2DeSerializeFMUstate";
     ENTER(fn, FN_STATE);
-    const char *why = NULL;
-    if (serializedState == NULL || FMUstate == NULL) why = "serializedState or FMUstate is NULL";
-    else if (size < RC_SER_HEADER || memcmp(serializedState, "RCS", 3) != 0) why = "no state header";
-    else if (serializedState[3] != '2') why = "written by another version of this FMU's format";
-    else if ((unsigned char)serializedState[4] >= PH_DEAD || serializedState[5] || serializedState[6]
-             || serializedState[7])
-        why = "the header is damaged";
-    else if (rc_get_u64(serializedState + 8) != (uint64_t)(size - RC_SER_HEADER))
-        why = "its length does not match (truncated or extended)";
-    else if (rc_get_u64(serializedState + 16) != rc_state_sum(serializedState, size - RC_SER_HEADER))
-        why = "checksum mismatch: the bytes were changed";
+    const char *why = serializedState == NULL || FMUstate == NULL ? "serializedState or FMUstate is NULL"
+                                                                  : rc_serial_problem(serializedState, size);
     if (why != NULL) {
         rc_log(I, fmi2Error, "%s: the %zu bytes are not an intact serialized state of this FMU (%s); nothing "
                "was changed", fn, serializedState ? size : (size_t)0, why);

@@ -27,12 +27,12 @@ import numpy as np
 
 from . import layout, native
 from .cart import I_V, N_STATE, STUCK, Cart, Inputs
-from .integrate import CartState, StepResult, nominal_scales
+from .integrate import CartState, StepResult
 
 log = logging.getLogger("railcart")
 
 SOURCE_DIR = Path(__file__).with_name("cart_c")
-SOURCES = ("stepper.c", "generated.c", "layout.h")
+SOURCES = ("cart.c", "stepper.c", "setup.c", "generated.c", "layout.h", "checks.h", "../pyrepr.h")
 CFLAGS = native.CFLAGS
 
 # the arrays' layouts (railcart.physics.layout, whose header stepper.c includes; the library's
@@ -49,7 +49,7 @@ _reason: str | None = None
 
 def library() -> native.Library:
     """The stepper's native library (stepper.c includes generated.c)."""
-    return native.Library("railcart_cart", SOURCE_DIR, SOURCES, compile=("stepper.c",), cflags=CFLAGS)
+    return native.Library("railcart_cart", SOURCE_DIR, SOURCES, compile=("cart.c",), cflags=CFLAGS)
 
 
 def source_hash() -> str:
@@ -126,6 +126,15 @@ def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
     lib.rc_loss_power.restype = ctypes.c_double
     lib.rc_payload.argtypes = [dp, dp, dp, dp, dp]
     lib.rc_payload.restype = None
+    lib.rc_cart_config.argtypes = [dp, ctypes.c_int, ctypes.c_double, dp]
+    lib.rc_cart_config.restype = None
+    lib.rc_start.argtypes = [vp, dp, dp, ctypes.c_double]
+    lib.rc_start.restype = ctypes.c_int
+    for name in ("rc_cart_problems",):
+        getattr(lib, name).argtypes = [dp, ctypes.c_char_p, ctypes.c_size_t]
+        getattr(lib, name).restype = ctypes.c_int
+    lib.rc_cart_start_problems.argtypes = [dp, dp, dp, ctypes.c_char_p, ctypes.c_size_t]
+    lib.rc_cart_start_problems.restype = ctypes.c_int
     lib.rc_layout_names.argtypes = []
     lib.rc_layout_names.restype = ctypes.c_char_p
     names = lib.rc_layout_names().decode()
@@ -160,16 +169,40 @@ def unavailable_reason() -> str | None:
     return _reason
 
 
-def config_array(cart: Cart, rtol: float) -> np.ndarray:
-    """The configuration array of rc_new: parameters, tolerances (stepper.c layout)."""
-    v, c = cart.values, layout.CFG
+def setup_values(values: dict[str, float]) -> np.ndarray:
+    """The cart's setup values in the order of the V_ layout (every real parameter)."""
+    return np.array([float(values[n]) for n in layout.VALUES.names])
+
+
+def config_array(cart: Cart, rtol: float, lib: ctypes.CDLL | None = None) -> np.ndarray:
+    """The configuration array of rc_new: parameters, tolerances (stepper.c layout), made by
+    the C core (cart_c/setup.c rc_cart_config, as the standalone FMU makes it)."""
+    lib = lib or load()
+    if lib is None:
+        raise RuntimeError(_reason or "compiled stepper unavailable")
+    v = setup_values({**cart.values, "W": cart.W, "l_min": cart.l_min, "l_max": cart.l_max,
+                      **{p: 0.0 for p in ("rk4_dt", "default_tolerance")}})
     cfg = np.zeros(C_LEN)
-    cfg[c.slice("p")] = cart.p
-    for name, value in (("W", cart.W), ("l_min", cart.l_min), ("l_max", cart.l_max), ("i1", v["i1"]),
-                        ("i2", v["i2"]), ("small_angle", float(cart.small_angle)), ("rtol", rtol)):
-        cfg[c.offset(name)] = value
-    cfg[c.slice("atol")] = rtol * nominal_scales(v)
+    dp = ctypes.POINTER(ctypes.c_double)
+    lib.rc_cart_config(v.ctypes.data_as(dp), int(bool(cart.small_angle)), float(rtol), cfg.ctypes.data_as(dp))
     return cfg
+
+
+def _problems(fn, *arrays) -> list[str]:
+    buf = ctypes.create_string_buffer(16384)
+    dp = ctypes.POINTER(ctypes.c_double)
+    fn(*[np.ascontiguousarray(a, float).ctypes.data_as(dp) for a in arrays], buf, len(buf))
+    return [line for line in buf.value.decode().split("\n") if line]
+
+
+def problems(values: dict[str, float]) -> list[str]:
+    """parameters.problems as the C core finds them (every V_ name must be in values)."""
+    return _problems(load().rc_cart_problems, setup_values(values))
+
+
+def start_problems(values: dict[str, float], q0, dq0) -> list[str]:
+    """parameters.start_problems as the C core finds them."""
+    return _problems(load().rc_cart_start_problems, setup_values(values), q0, dq0)
 
 
 class CompiledStepper:
@@ -189,7 +222,7 @@ class CompiledStepper:
         self.lib = lib
         self.cart = cart
         self.rtol = float(rtol)
-        self.cfg = config_array(cart, self.rtol)
+        self.cfg = config_array(cart, self.rtol, lib)
         self.state = np.zeros(S_LEN)
         self.u = np.zeros(U_LEN)
         self.out = np.zeros(N_OUT)
@@ -209,6 +242,16 @@ class CompiledStepper:
             self._handle = None
 
     # -- state ------------------------------------------------------------------
+    def start(self, q0, dq0, u: Inputs, t: float = 0.0) -> None:
+        """integrate.CartState.start and E0 = T + U in C (cart_c/setup.c rc_start): the start
+        state of both FMU builds."""
+        self.set_inputs(u)
+        q0 = np.ascontiguousarray(q0, float)
+        dq0 = np.ascontiguousarray(dq0, float)
+        dp = ctypes.POINTER(ctypes.c_double)
+        if self.lib.rc_start(self.handle, q0.ctypes.data_as(dp), dq0.ctypes.data_as(dp), float(t)) != 0:
+            raise RuntimeError("the friction modes of the start state cannot be resolved")
+
     def load_state(self, st: CartState, E0: float | None = None) -> None:
         s = self.state
         s[S_T] = st.t

@@ -44,7 +44,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#ifndef RC_API
 #define RC_API __attribute__((visibility("default")))
+#endif
 #include "generated.c"
 
 #define N_STATE 15

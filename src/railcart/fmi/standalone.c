@@ -1,0 +1,969 @@
+/*
+ * The FMI 2.0 co-simulation adapter of railcart's standalone FMUs: no Python, no numpy, no
+ * file outside the FMU, nothing but the C runtime and libm.
+ *
+ * One translation unit per model: built by railcart.fmi.standalone with
+ *   -DRC_CONFIG_HEADER="config.h"   generated: model identifier, GUID, the variable table of
+ *                                   fmi2_common.c, start values, declared ranges as Python
+ *                                   prints them (the Python slave's messages)
+ *   -DRC_MODEL_SOURCE="model.c"     fmu_src/<Model>/model.c: the model's physics calls (hooks
+ *                                   below), which includes the model's C core from physics/
+ * What lives here is what railcart.runtime.slave.Slave does for every model, with its messages:
+ * values by value reference, fmi2SetupExperiment's checks, the inputs checked at
+ * fmi2ExitInitializationMode and before each fmi2DoStep, the step's bookkeeping, and the FMU
+ * state (get, set, free, serialize) with restored values checked before anything changes.
+ * The state machine, logging, reference checks and the serialized frame are fmi2_common.c's,
+ * shared with the pythonfmu envelope (wrapper.c).
+ *
+ * The model hooks (static functions of RC_MODEL_SOURCE):
+ *   model_setup(I, M)            exitInitializationMode / a restored state with other parameters:
+ *                                check everything (log each problem, return their number) and
+ *                                build; on success the outputs are in I->v
+ *   model_step(I, M, t, h)       advance; fmi2OK (outputs written), fmi2Discard or fmi2Error
+ *                                (logged by the model)
+ *   model_changed(I, M)          after an input was set (direct feedthrough; may be empty)
+ *   model_preview(I, M)          before fmi2GetReal of outputs outside step mode (may be empty)
+ *   model_free(M)                release what setup built (the struct rc_model itself is the
+ *                                adapter's: calloc'ed, zero before the first setup)
+ *   MODEL_STATE_LEN, model_save(M, buf), model_check(I, M, buf, why, n), model_load(I, M, buf)
+ *                                the model's part of an FMU state, as doubles
+ */
+#ifndef RC_CONFIG_HEADER
+#error "build with -DRC_CONFIG_HEADER=\"...\" (see railcart.fmi.standalone)"
+#endif
+#ifndef RC_MODEL_SOURCE
+#error "build with -DRC_MODEL_SOURCE=\"...\" (see railcart.fmi.standalone)"
+#endif
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include RC_CONFIG_HEADER
+#include "pyrepr.h"
+
+typedef struct rc_sa rc_sa;
+typedef struct rc_model rc_model; /* the model's own, defined by RC_MODEL_SOURCE */
+#define RC_INST rc_sa
+#include "fmi2_common.c"
+
+#define RC_STATUS_VR 0u     /* the hidden Integer _status: the status of the last call */
+#define RC_SA_MAGIC 0x52437361u /* "RCsa": an FMU state of a standalone FMU */
+#define RC_SA_FORMAT 1u
+
+/* A message of the model to the host: as Slave._log (status >= warning always, else when the
+   category was switched on). Raises the status of the call. */
+
+struct rc_sa {
+    RC_BASE_FIELDS
+    double v[RC_NVR];         /* Real, Integer and Boolean values by value reference */
+    char *s[RC_NVR];          /* String values (owned) */
+    int status;               /* of the last call, as the slave's _status */
+    int initialized;
+    int tolerance_defined;
+    double tolerance, start_time, time;
+    double setup_v[RC_NVR];   /* the parameters the model was set up with */
+    char *setup_s[RC_NVR];
+    char *collect;            /* non-NULL: rc_say appends messages here ("; " between) */
+    size_t collect_n;
+    rc_model *m;              /* model_new's */
+};
+
+static const char *rc_category_of(fmi2Status s)
+{
+    switch (s) {
+    case fmi2OK: return "logAll";
+    case fmi2Warning: return "logStatusWarning";
+    case fmi2Discard: return "logStatusDiscard";
+    default: return "logStatusError";
+    }
+}
+
+static void rc_say(rc_sa *I, fmi2Status s, const char *category, const char *fmt, ...)
+{
+    if ((int)s > I->status) I->status = (int)s;
+    if (category == NULL) category = rc_category_of(s);
+    char buf[8192];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    if (I->collect != NULL) {
+        if (s >= fmi2Error) {
+            size_t used = strlen(I->collect);
+            snprintf(I->collect + used, I->collect_n - used, "%s%s", used ? "; " : "", buf);
+        }
+        return;
+    }
+    if (s < fmi2Warning && !rc_wants(I, category)) return;
+    rc_emit_to(&I->host, I->name, s, category, buf);
+}
+
+static void rc_say_lines(rc_sa *I, fmi2Status s, const char *text)
+{
+    const char *p = text;
+    while (p && *p) {
+        const char *e = strchr(p, '\n');
+        size_t n = e ? (size_t)(e - p) : strlen(p);
+        if (n) rc_say(I, s, NULL, "%.*s", (int)n, p);
+        p = e ? e + 1 : NULL;
+    }
+}
+
+/* A message of the model to the host (see above); the model's hooks (see the top) */
+#include RC_MODEL_SOURCE
+
+typedef struct {
+    unsigned magic;
+    int phase, status, initialized, tolerance_defined;
+    double tolerance, start_time, time;
+    double v[RC_NVR], setup_v[RC_NVR];
+    char *s[RC_NVR], *setup_s[RC_NVR];
+    double model[MODEL_STATE_LEN > 0 ? MODEL_STATE_LEN : 1];
+} rc_sa_state;
+
+static char *rc_strdup(const char *s)
+{
+    size_t n = strlen(s) + 1;
+    char *o = malloc(n);
+    if (o) memcpy(o, s, n);
+    return o;
+}
+
+static void rc_free_strings(char **s)
+{
+    for (unsigned k = 0; k < RC_NVR; k++) {
+        free(s[k]);
+        s[k] = NULL;
+    }
+}
+
+static int rc_copy_strings(char **dst, char *const *src)
+{
+    for (unsigned k = 0; k < RC_NVR; k++) {
+        dst[k] = NULL;
+        if (src[k] != NULL && (dst[k] = rc_strdup(src[k])) == NULL) {
+            rc_free_strings(dst);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* the values of a new instance (also after fmi2Reset) */
+static int rc_start_values(rc_sa *I)
+{
+    memcpy(I->v, rc_var_start, sizeof I->v);
+    rc_free_strings(I->s);
+    for (unsigned k = 0; k < RC_NVR; k++)
+        if (rc_var_type[k] == 'S' && (I->s[k] = rc_strdup(rc_var_start_s[k] ? rc_var_start_s[k] : "")) == NULL)
+            return -1;
+    I->status = fmi2OK;
+    I->initialized = 0;
+    I->tolerance_defined = 0;
+    I->tolerance = 0.0;
+    I->start_time = I->time = 0.0;
+    return 0;
+}
+
+static void rc_free_sa(rc_sa *I)
+{
+    if (I == NULL) return;
+    if (I->m != NULL) {
+        model_free(I->m);
+        free(I->m);
+    }
+    rc_free_strings(I->s);
+    rc_free_strings(I->setup_s);
+    rc_base_free(I);
+    free(I);
+}
+
+/* Var.range_problem: what NAME = repr(x)[ UNIT] ... (NULL-safe buffer); 1 if a problem */
+static int rc_range_problem(unsigned vr, double x, const char *what, char *out, size_t n)
+{
+    char a[RC_REPR_LEN];
+    const char *unit = rc_var_unit[vr];
+    if (!isfinite(x)) {
+        /* f"{what} {name} = {x!r} {unit or ''} is not finite".replace("  ", " ") */
+        snprintf(out, n, "%s %s = %s %s%sis not finite", what, rc_var_name[vr], rc_repr(x, a), unit,
+                 unit[0] ? " " : "");
+        return 1;
+    }
+    const char *sp = unit[0] ? " " : "";
+    if (x < rc_var_min[vr]) {
+        snprintf(out, n, "%s %s = %s%s%s is below its minimum %s%s%s", what, rc_var_name[vr], rc_repr(x, a), sp,
+                 unit, rc_var_min_text[vr], sp, unit);
+        return 1;
+    }
+    if (x > rc_var_max[vr]) {
+        snprintf(out, n, "%s %s = %s%s%s is above its maximum %s%s%s", what, rc_var_name[vr], rc_repr(x, a), sp,
+                 unit, rc_var_max_text[vr], sp, unit);
+        return 1;
+    }
+    return 0;
+}
+
+static int rc_is_input(unsigned vr) { return strncmp(rc_var_kind[vr], "input,", 6) == 0; }
+
+static int rc_is_parameter(unsigned vr) { return strncmp(rc_var_kind[vr], "parameter,", 10) == 0; }
+
+/* ------------------------------------------------------------------------- */
+/* FMI 2.0 functions                                                          */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    (void)fmuResourceLocation, (void)visible; /* the FMU reads no file: any location will do */
+    if (functions == NULL) return NULL;
+    const char *name = instanceName ? instanceName : "";
+    if (fmuType != fmi2CoSimulation) {
+        rc_log_cb(functions, name, fmi2Error, "fmi2Instantiate: " RC_MODEL_IDENTIFIER
+                  " supports co-simulation only (fmuType = %d)", (int)fmuType);
+        return NULL;
+    }
+    if (fmuGUID == NULL || strcmp(fmuGUID, RC_GUID) != 0) {
+        rc_log_cb(functions, name, fmi2Error, "fmi2Instantiate: GUID '%.200s' does not match the FMU's '%s'",
+                  fmuGUID ? fmuGUID : "(null)", RC_GUID);
+        return NULL;
+    }
+    rc_sa *I = calloc(1, sizeof *I);
+    if (I == NULL) return NULL;
+    I->name = rc_strdup(name);
+    I->host = *functions;
+    I->logging_on = loggingOn ? 1 : 0;
+    I->phase = PH_INSTANTIATED;
+    I->m = calloc(1, sizeof *I->m);
+    if (I->name == NULL || I->m == NULL || rc_start_values(I) != 0) {
+        rc_free_sa(I);
+        return NULL;
+    }
+    return I;
+}
+
+void fmi2FreeInstance(fmi2Component c) { rc_free_sa((rc_sa *)c); }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    ENTER("fmi2SetDebugLogging", FN_SET_DEBUG_LOGGING);
+    return rc_set_debug_logging(I, loggingOn, nCategories, categories);
+}
+
+/* the end of a call: the status the model reported; fmi2Error puts the instance in error state */
+static fmi2Status rc_end(rc_sa *I)
+{
+    if (I->status >= fmi2Error) {
+        rc_to_error(I);
+        return fmi2Error;
+    }
+    return I->status == fmi2Warning ? fmi2Warning : fmi2OK;
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    (void)stopTimeDefined, (void)stopTime;
+    ENTER("fmi2SetupExperiment", FN_SETUP_EXPERIMENT);
+    I->status = fmi2OK;
+    char a[RC_REPR_LEN];
+    if (toleranceDefined && !(isfinite(tolerance) && 0 < tolerance && tolerance < 1)) {
+        rc_say(I, fmi2Error, NULL, "fmi2SetupExperiment: tolerance = %s must lie in (0, 1)", rc_repr(tolerance, a));
+    } else if (!isfinite(startTime)) {
+        rc_say(I, fmi2Error, NULL, "fmi2SetupExperiment: start time = %s is not finite", rc_repr(startTime, a));
+    } else {
+        I->tolerance_defined = toleranceDefined ? 1 : 0;
+        I->tolerance = toleranceDefined ? tolerance : 0.0;
+        I->start_time = I->time = startTime;
+    }
+    return rc_end(I);
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    ENTER("fmi2EnterInitializationMode", FN_ENTER_INIT);
+    I->phase = PH_INIT;
+    return fmi2OK;
+}
+
+/* every input that is not finite or outside its declared range (Slave.input_problems) */
+static int rc_input_problems(rc_sa *I)
+{
+    int count = 0;
+    char msg[1024];
+    for (unsigned vr = 1; vr < RC_NVR; vr++) {
+        if (!rc_is_input(vr) || (rc_var_type[vr] != 'R' && rc_var_type[vr] != 'I')) continue;
+        if (rc_range_problem(vr, I->v[vr], "input", msg, sizeof msg)) {
+            rc_say(I, fmi2Error, NULL, "%s", msg);
+            count++;
+        }
+    }
+    return count;
+}
+
+static void rc_keep_setup(rc_sa *I)
+{
+    memcpy(I->setup_v, I->v, sizeof I->v);
+    rc_free_strings(I->setup_s);
+    rc_copy_strings(I->setup_s, I->s);
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    ENTER("fmi2ExitInitializationMode", FN_EXIT_INIT);
+    I->status = fmi2OK;
+    if (rc_input_problems(I) == 0 && model_setup(I, I->m) == 0) {
+        I->initialized = 1;
+        rc_keep_setup(I);
+        I->phase = PH_STEP;
+    }
+    return rc_end(I);
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    ENTER("fmi2Terminate", FN_TERMINATE);
+    I->phase = PH_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    ENTER("fmi2Reset", FN_RESET);
+    model_free(I->m);
+    memset(I->m, 0, sizeof *I->m);
+    rc_free_strings(I->setup_s);
+    if (rc_start_values(I) != 0) {
+        rc_log(I, fmi2Error, "fmi2Reset: out of memory");
+        rc_to_error(I);
+        return fmi2Error;
+    }
+    I->phase = PH_INSTANTIATED;
+    return fmi2OK;
+}
+
+/* -- values ------------------------------------------------------------------ */
+
+#define RC_VALUE_ARRAY(fn)                               \
+    if (nvr > 0 && value == NULL) {                      \
+        rc_log(I, fmi2Error, "%s: value is NULL", fn);   \
+        rc_to_error(I);                                  \
+        return fmi2Error;                                \
+    }
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    static const char fn[] = "fmi2GetReal";
+    ENTER(fn, FN_GET);
+    if (!rc_check_get(I, fn, vr, nvr, 'R')) return fmi2Error;
+    RC_VALUE_ARRAY(fn)
+    if (!I->initialized) model_preview(I, I->m);
+    for (size_t i = 0; i < nvr; i++) value[i] = I->v[vr[i]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+{
+    static const char fn[] = "fmi2GetInteger";
+    ENTER(fn, FN_GET);
+    if (!rc_check_get(I, fn, vr, nvr, 'I')) return fmi2Error;
+    RC_VALUE_ARRAY(fn)
+    for (size_t i = 0; i < nvr; i++) value[i] = vr[i] == RC_STATUS_VR ? I->status : (fmi2Integer)I->v[vr[i]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+{
+    static const char fn[] = "fmi2GetBoolean";
+    ENTER(fn, FN_GET);
+    if (!rc_check_get(I, fn, vr, nvr, 'B')) return fmi2Error;
+    RC_VALUE_ARRAY(fn)
+    for (size_t i = 0; i < nvr; i++) value[i] = I->v[vr[i]] != 0.0 ? fmi2True : fmi2False;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    static const char fn[] = "fmi2GetString";
+    ENTER(fn, FN_GET);
+    if (!rc_check_get(I, fn, vr, nvr, 'S')) return fmi2Error;
+    RC_VALUE_ARRAY(fn)
+    for (size_t i = 0; i < nvr; i++) value[i] = I->s[vr[i]] ? I->s[vr[i]] : "";
+    return fmi2OK;
+}
+
+/* after values were set: the model's direct feedthrough (in step mode) */
+static fmi2Status rc_after_set(rc_sa *I)
+{
+    I->status = fmi2OK;
+    if (I->initialized) model_changed(I, I->m);
+    return I->status >= fmi2Warning ? fmi2Warning : fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{
+    static const char fn[] = "fmi2SetReal";
+    ENTER(fn, FN_SET);
+    if (!rc_check_set(I, fn, vr, nvr, 'R')) return fmi2Error;
+    RC_VALUE_ARRAY(fn)
+    for (size_t i = 0; i < nvr; i++) I->v[vr[i]] = value[i];
+    return rc_after_set(I);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
+{
+    static const char fn[] = "fmi2SetInteger";
+    ENTER(fn, FN_SET);
+    if (!rc_check_set(I, fn, vr, nvr, 'I')) return fmi2Error;
+    RC_VALUE_ARRAY(fn)
+    for (size_t i = 0; i < nvr; i++) I->v[vr[i]] = (double)value[i];
+    return rc_after_set(I);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
+{
+    static const char fn[] = "fmi2SetBoolean";
+    ENTER(fn, FN_SET);
+    if (!rc_check_set(I, fn, vr, nvr, 'B')) return fmi2Error;
+    RC_VALUE_ARRAY(fn)
+    for (size_t i = 0; i < nvr; i++) I->v[vr[i]] = value[i] ? 1.0 : 0.0;
+    return rc_after_set(I);
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+{
+    static const char fn[] = "fmi2SetString";
+    ENTER(fn, FN_SET);
+    if (!rc_check_set(I, fn, vr, nvr, 'S')) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) {
+        if (value == NULL || value[i] == NULL) {
+            rc_log(I, fmi2Error, "%s: NULL string for %s", fn, rc_var_name[vr[i]]);
+            rc_to_error(I);
+            return fmi2Error;
+        }
+        if (!rc_valid_utf8((const unsigned char *)value[i])) {
+            rc_log(I, fmi2Error, "%s: the value of %s is not valid UTF-8", fn, rc_var_name[vr[i]]);
+            rc_to_error(I);
+            return fmi2Error;
+        }
+    }
+    for (size_t i = 0; i < nvr; i++) {
+        char *copy = rc_strdup(value[i]);
+        if (copy == NULL) return fmi2Error;
+        free(I->s[vr[i]]);
+        I->s[vr[i]] = copy;
+    }
+    return rc_after_set(I);
+}
+
+/* -- stepping ----------------------------------------------------------------- */
+
+/* Slave.do_step's checks before the model steps; 0 if the step may go on */
+static int rc_step_problem(rc_sa *I, double t, double h)
+{
+    char a[RC_REPR_LEN], b[RC_REPR_LEN], msg[4096];
+    if (!isfinite(t)) {
+        rc_say(I, fmi2Error, NULL, "fmi2DoStep: current time = %s s is not finite", rc_repr(t, a));
+        return 1;
+    }
+    if (t + h == t) {
+        rc_say(I, fmi2Error, NULL, "fmi2DoStep: communication step size = %s s is below the time resolution at "
+               "t = %s s (t + h == t in double precision)", rc_repr(h, a), rc_repr(t, b));
+        return 1;
+    }
+    msg[0] = '\0';
+    for (unsigned vr = 1; vr < RC_NVR; vr++) {
+        if (!rc_is_input(vr) || rc_var_type[vr] != 'R' || isfinite(I->v[vr])) continue;
+        size_t used = strlen(msg);
+        snprintf(msg + used, sizeof msg - used, "%s%s = %s", used ? ", " : "", rc_var_name[vr], rc_repr(I->v[vr], a));
+    }
+    if (msg[0]) {
+        rc_say(I, fmi2Error, NULL, "fmi2DoStep: non-finite input: %s", msg);
+        return 1;
+    }
+    for (unsigned vr = 1; vr < RC_NVR; vr++) {
+        if (!rc_is_input(vr) || !(rc_var_type[vr] == 'R' || rc_var_type[vr] == 'I')) continue;
+        if (isinf(rc_var_min[vr]) && isinf(rc_var_max[vr])) continue;
+        if (rc_range_problem(vr, I->v[vr], "input", msg, sizeof msg)) {
+            rc_say(I, fmi2Error, NULL, "fmi2DoStep: %s", msg);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    static const char fn[] = "fmi2DoStep";
+    (void)noSetFMUStatePriorToCurrentPoint;
+    ENTER(fn, FN_DO_STEP);
+    const double t = currentCommunicationPoint, h = communicationStepSize;
+    if (!(h > 0.0) || !isfinite(h)) {
+        rc_log(I, fmi2Error, "%s: communicationStepSize = %g s must be positive and finite", fn, h);
+        rc_to_error(I);
+        return fmi2Error;
+    }
+    I->status = fmi2OK;
+    if (rc_step_problem(I, t, h)) return rc_end(I);
+    const fmi2Status s = model_step(I, I->m, t, h);
+    if (s == fmi2OK || s == fmi2Warning) {
+        I->time = t + h;
+        return s;
+    }
+    if (s == fmi2Discard) {
+        I->phase = PH_STEP_FAILED;
+        return fmi2Discard;
+    }
+    rc_to_error(I);
+    return fmi2Error;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    ENTER("fmi2CancelStep", FN_CANCEL_STEP);
+    rc_log(I, fmi2Error, "fmi2CancelStep: not supported: fmi2DoStep always completes before it returns");
+    rc_to_error(I);
+    return fmi2Error;
+}
+
+/* -- status inquiries ----------------------------------------------------------- */
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    (void)s;
+    if (c == NULL || value == NULL) return fmi2Error;
+    *value = fmi2OK; /* doStep never runs asynchronously */
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    rc_sa *I = (rc_sa *)c;
+    if (I == NULL || value == NULL) return fmi2Error;
+    if (s == fmi2LastSuccessfulTime) {
+        *value = I->time;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)s, (void)value;
+    return c == NULL ? fmi2Error : fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    if (c == NULL || value == NULL) return fmi2Error;
+    if (s == fmi2Terminated) {
+        *value = fmi2False;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)s, (void)value;
+    return c == NULL ? fmi2Error : fmi2Discard;
+}
+
+/* -- FMU state ------------------------------------------------------------------- */
+
+static void rc_state_release(rc_sa_state *st)
+{
+    rc_free_strings(st->s);
+    rc_free_strings(st->setup_s);
+}
+
+static rc_sa_state *rc_as_state(rc_sa *I, const char *fn, fmi2FMUstate p)
+{
+    rc_sa_state *st = (rc_sa_state *)p;
+    if (st == NULL || st->magic != RC_SA_MAGIC) {
+        rc_log(I, fmi2Error, "%s: not an FMU state of this FMU", fn);
+        rc_to_error(I);
+        return NULL;
+    }
+    return st;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    static const char fn[] = "fmi2GetFMUstate";
+    ENTER(fn, FN_STATE);
+    if (FMUstate == NULL) {
+        rc_log(I, fmi2Error, "%s: FMUstate is NULL", fn);
+        rc_to_error(I);
+        return fmi2Error;
+    }
+    rc_sa_state *st = (rc_sa_state *)*FMUstate;
+    if (st != NULL && st->magic == RC_SA_MAGIC) { /* overwrite a state given back by the master */
+        rc_state_release(st);
+    } else {
+        st = calloc(1, sizeof *st);
+        if (st == NULL) return fmi2Error;
+        st->magic = RC_SA_MAGIC;
+        *FMUstate = st;
+    }
+    st->phase = I->phase;
+    st->status = I->status;
+    st->initialized = I->initialized;
+    st->tolerance_defined = I->tolerance_defined;
+    st->tolerance = I->tolerance;
+    st->start_time = I->start_time;
+    st->time = I->time;
+    memcpy(st->v, I->v, sizeof st->v);
+    memcpy(st->setup_v, I->setup_v, sizeof st->setup_v);
+    if (rc_copy_strings(st->s, I->s) != 0 || rc_copy_strings(st->setup_s, I->setup_s) != 0) return fmi2Error;
+    memset(st->model, 0, sizeof st->model);
+    if (I->initialized) model_save(I->m, st->model);
+    return fmi2OK;
+}
+
+static int rc_params_differ(const rc_sa_state *st, const rc_sa *I)
+{
+    for (unsigned vr = 1; vr < RC_NVR; vr++) {
+        if (!rc_is_parameter(vr)) continue;
+        if (rc_var_type[vr] == 'S') {
+            if (strcmp(st->s[vr] ? st->s[vr] : "", I->setup_s[vr] ? I->setup_s[vr] : "") != 0) return 1;
+        } else if (st->v[vr] != I->setup_v[vr]) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* Slave._check_state: why a state cannot be restored (NULL: it can) */
+static const char *rc_state_problem(rc_sa *I, const rc_sa_state *st, char *why, size_t n)
+{
+    why[0] = '\0';
+    for (unsigned vr = 1; vr < RC_NVR; vr++) {
+        if (rc_var_type[vr] == 0 || rc_var_type[vr] == 'S' || isfinite(st->v[vr])) continue;
+        size_t used = strlen(why);
+        snprintf(why + used, n - used, "%s%s", used ? ", " : "non-finite saved values: ", rc_var_name[vr]);
+    }
+    if (why[0]) return why;
+    char a[RC_REPR_LEN];
+    if (!isfinite(st->time)) {
+        snprintf(why, n, "saved time = %s is not a finite number", rc_repr(st->time, a));
+        return why;
+    }
+    if (!isfinite(st->start_time)) {
+        snprintf(why, n, "saved start_time = %s is not a finite number", rc_repr(st->start_time, a));
+        return why;
+    }
+    if (st->tolerance_defined && !(0 < st->tolerance && st->tolerance < 1)) {
+        snprintf(why, n, "saved tolerance = %s is not in (0, 1)", rc_repr(st->tolerance, a));
+        return why;
+    }
+    if (st->initialized && model_check(I, I->m, st->model, st->v, why, n) != 0) return why;
+    return NULL;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
+    static const char fn[] = "fmi2SetFMUstate";
+    ENTER(fn, FN_STATE);
+    rc_sa_state *st = rc_as_state(I, fn, FMUstate);
+    if (st == NULL) return fmi2Error;
+    char why[4096];
+    I->status = fmi2OK;
+    const char *problem = rc_state_problem(I, st, why, sizeof why);
+    if (problem == NULL && st->initialized && (!I->initialized || rc_params_differ(st, I))) {
+        /* the model of the saved parameters: set up a copy, keep ours until it works */
+        rc_sa *trial = calloc(1, sizeof *trial);
+        if (trial == NULL) return fmi2Error;
+        *(rc_base *)trial = *(rc_base *)I; /* logs through the same host */
+        memcpy(trial->v, st->v, sizeof trial->v);
+        trial->tolerance_defined = st->tolerance_defined;
+        trial->tolerance = st->tolerance;
+        trial->start_time = st->start_time;
+        trial->m = calloc(1, sizeof *trial->m);
+        int ok = trial->m != NULL && rc_copy_strings(trial->s, st->s) == 0;
+        char list[4096] = "";
+        if (ok) {
+            trial->collect = list; /* the problems go into one message below */
+            trial->collect_n = sizeof list;
+            ok = model_setup(trial, trial->m) == 0;
+        }
+        rc_free_strings(trial->s);
+        if (ok) {
+            model_free(I->m);
+            free(I->m);
+            I->m = trial->m;
+        } else {
+            if (trial->m != NULL) model_free(trial->m);
+            free(trial->m);
+            snprintf(why, sizeof why, "%s", list[0] ? list : "the saved parameters are refused");
+            problem = why;
+        }
+        free(trial);
+    }
+    if (problem != NULL) {
+        rc_say(I, fmi2Error, NULL, "fmi2SetFMUstate: cannot restore the state: %s; the instance is unchanged",
+               problem);
+        return fmi2Error; /* the instance is as it was: not in error state (wrapper.c does the same) */
+    }
+    memcpy(I->v, st->v, sizeof I->v);
+    memcpy(I->setup_v, st->initialized ? st->v : I->setup_v, sizeof I->setup_v);
+    rc_free_strings(I->s);
+    rc_copy_strings(I->s, st->s);
+    if (st->initialized) {
+        rc_free_strings(I->setup_s);
+        rc_copy_strings(I->setup_s, st->s);
+    }
+    I->initialized = st->initialized;
+    I->tolerance_defined = st->tolerance_defined;
+    I->tolerance = st->tolerance;
+    I->start_time = st->start_time;
+    I->time = st->time;
+    I->status = st->status;
+    if (st->initialized) model_load(I, I->m, st->model);
+    I->phase = st->phase;
+    I->status = fmi2OK;
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    static const char fn[] = "fmi2FreeFMUstate";
+    ENTER(fn, FN_STATE);
+    if (FMUstate == NULL || *FMUstate == NULL) return fmi2OK;
+    rc_sa_state *st = rc_as_state(I, fn, *FMUstate);
+    if (st == NULL) return fmi2Error;
+    rc_state_release(st);
+    st->magic = 0;
+    free(st);
+    *FMUstate = NULL;
+    return fmi2OK;
+}
+
+/* The payload of a serialized state: little-endian, fixed layout.
+ *   u32 RC_SA_FORMAT, u32 RC_NVR, u32 MODEL_STATE_LEN, i32 status, initialized, tolerance_defined,
+ *   f64 tolerance, start_time, time, f64 v[RC_NVR], setup_v[RC_NVR], model[MODEL_STATE_LEN],
+ *   then for each String variable (vr ascending): u32 length + bytes of s, then of setup_s. */
+typedef struct {
+    fmi2Byte *p;
+    size_t n, at;
+} rc_buf;
+
+static void rc_put(rc_buf *b, const void *x, size_t k)
+{
+    if (b->p != NULL && b->at + k <= b->n) memcpy(b->p + b->at, x, k);
+    b->at += k;
+}
+
+static void rc_put_u32(rc_buf *b, uint32_t v)
+{
+    unsigned char x[4] = {(unsigned char)v, (unsigned char)(v >> 8), (unsigned char)(v >> 16),
+                          (unsigned char)(v >> 24)};
+    rc_put(b, x, 4);
+}
+
+static void rc_put_f64(rc_buf *b, double d)
+{
+    uint64_t u;
+    memcpy(&u, &d, 8);
+    fmi2Byte x[8];
+    rc_put_u64(x, u);
+    rc_put(b, x, 8);
+}
+
+static void rc_put_str(rc_buf *b, const char *s)
+{
+    const size_t k = s ? strlen(s) : 0;
+    rc_put_u32(b, (uint32_t)k);
+    rc_put(b, s ? s : "", k);
+}
+
+static size_t rc_write_payload(const rc_sa_state *st, fmi2Byte *p, size_t n)
+{
+    rc_buf b = {p, n, 0};
+    rc_put_u32(&b, RC_SA_FORMAT);
+    rc_put_u32(&b, RC_NVR);
+    rc_put_u32(&b, MODEL_STATE_LEN);
+    rc_put_u32(&b, (uint32_t)st->status);
+    rc_put_u32(&b, (uint32_t)st->initialized);
+    rc_put_u32(&b, (uint32_t)st->tolerance_defined);
+    rc_put_f64(&b, st->tolerance);
+    rc_put_f64(&b, st->start_time);
+    rc_put_f64(&b, st->time);
+    for (unsigned k = 0; k < RC_NVR; k++) rc_put_f64(&b, st->v[k]);
+    for (unsigned k = 0; k < RC_NVR; k++) rc_put_f64(&b, st->setup_v[k]);
+    for (unsigned k = 0; k < MODEL_STATE_LEN; k++) rc_put_f64(&b, st->model[k]);
+    for (unsigned k = 0; k < RC_NVR; k++)
+        if (rc_var_type[k] == 'S') {
+            rc_put_str(&b, st->s[k]);
+            rc_put_str(&b, st->setup_s[k]);
+        }
+    return b.at;
+}
+
+typedef struct {
+    const fmi2Byte *p;
+    size_t n, at;
+    int bad;
+} rc_rd;
+
+static uint32_t rc_get_u32(rc_rd *r)
+{
+    if (r->at + 4 > r->n) {
+        r->bad = 1;
+        return 0;
+    }
+    const unsigned char *x = (const unsigned char *)r->p + r->at;
+    r->at += 4;
+    return (uint32_t)x[0] | (uint32_t)x[1] << 8 | (uint32_t)x[2] << 16 | (uint32_t)x[3] << 24;
+}
+
+static double rc_get_f64(rc_rd *r)
+{
+    if (r->at + 8 > r->n) {
+        r->bad = 1;
+        return 0.0;
+    }
+    uint64_t u = rc_get_u64(r->p + r->at);
+    r->at += 8;
+    double d;
+    memcpy(&d, &u, 8);
+    return d;
+}
+
+static char *rc_get_str(rc_rd *r)
+{
+    const uint32_t k = rc_get_u32(r);
+    if (r->bad || k > r->n - r->at) {
+        r->bad = 1;
+        return NULL;
+    }
+    char *s = malloc((size_t)k + 1);
+    if (s == NULL) {
+        r->bad = 1;
+        return NULL;
+    }
+    memcpy(s, r->p + r->at, k);
+    s[k] = '\0';
+    r->at += k;
+    if (strlen(s) != k || !rc_valid_utf8((const unsigned char *)s)) r->bad = 1;
+    return s;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+{
+    static const char fn[] = "fmi2SerializedFMUstateSize";
+    ENTER(fn, FN_STATE);
+    rc_sa_state *st = rc_as_state(I, fn, FMUstate);
+    if (st == NULL || size == NULL) return fmi2Error;
+    *size = RC_SER_HEADER + rc_write_payload(st, NULL, 0);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
+{
+    static const char fn[] = "fmi2SerializeFMUstate";
+    ENTER(fn, FN_STATE);
+    rc_sa_state *st = rc_as_state(I, fn, FMUstate);
+    if (st == NULL || serializedState == NULL) return fmi2Error;
+    const size_t n = rc_write_payload(st, NULL, 0);
+    if (size < n + RC_SER_HEADER) {
+        rc_log(I, fmi2Error, "%s: buffer of %zu bytes is too small, %zu needed", fn, size, n + RC_SER_HEADER);
+        rc_to_error(I);
+        return fmi2Error;
+    }
+    rc_write_payload(st, serializedState + RC_SER_HEADER, n);
+    rc_serial_frame(serializedState, st->phase, n);
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate)
+{
+    static const char fn[] = "fmi2DeSerializeFMUstate";
+    ENTER(fn, FN_STATE);
+    const char *why = serializedState == NULL || FMUstate == NULL ? "serializedState or FMUstate is NULL"
+                                                                  : rc_serial_problem(serializedState, size);
+    rc_sa_state *st = NULL;
+    if (why == NULL) {
+        st = calloc(1, sizeof *st);
+        if (st == NULL) return fmi2Error;
+        st->magic = RC_SA_MAGIC;
+        st->phase = (unsigned char)serializedState[4];
+        rc_rd r = {serializedState + RC_SER_HEADER, size - RC_SER_HEADER, 0, 0};
+        if (rc_get_u32(&r) != RC_SA_FORMAT || rc_get_u32(&r) != RC_NVR || rc_get_u32(&r) != MODEL_STATE_LEN) {
+            why = "not a state of this FMU's variables";
+        } else {
+            st->status = (int)rc_get_u32(&r);
+            st->initialized = (int)rc_get_u32(&r);
+            st->tolerance_defined = (int)rc_get_u32(&r);
+            st->tolerance = rc_get_f64(&r);
+            st->start_time = rc_get_f64(&r);
+            st->time = rc_get_f64(&r);
+            for (unsigned k = 0; k < RC_NVR; k++) st->v[k] = rc_get_f64(&r);
+            for (unsigned k = 0; k < RC_NVR; k++) st->setup_v[k] = rc_get_f64(&r);
+            for (unsigned k = 0; k < MODEL_STATE_LEN; k++) st->model[k] = rc_get_f64(&r);
+            for (unsigned k = 0; k < RC_NVR && !r.bad; k++)
+                if (rc_var_type[k] == 'S') {
+                    st->s[k] = rc_get_str(&r);
+                    st->setup_s[k] = rc_get_str(&r);
+                }
+            if (r.bad || r.at != r.n) why = "its payload is malformed";
+            else if (st->status < fmi2OK || st->status > fmi2Error || (st->initialized & ~1)
+                     || (st->tolerance_defined & ~1))
+                why = "its flags are out of range";
+        }
+    }
+    if (why != NULL) {
+        if (st != NULL) {
+            rc_state_release(st);
+            free(st);
+        }
+        rc_log(I, fmi2Error, "%s: the %zu bytes are not an intact serialized state of this FMU (%s); nothing "
+               "was changed", fn, serializedState ? size : (size_t)0, why);
+        return fmi2Error;
+    }
+    *FMUstate = st;
+    return fmi2OK;
+}
+
+/* -- not supported ---------------------------------------------------------------- */
+
+static fmi2Status rc_unsupported(fmi2Component c, const char *fn, const char *why)
+{
+    ENTER(fn, FN_STATE);
+    rc_log(I, fmi2Error, "%s: not supported (%s)", fn, why);
+    rc_to_error(I);
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
+    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
+    return rc_unsupported(c, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative is false");
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr, (void)nvr, (void)order, (void)value;
+    return rc_unsupported(c, "fmi2SetRealInputDerivatives", "canInterpolateInputs is false");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr, (void)nvr, (void)order, (void)value;
+    return rc_unsupported(c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder is 0");
+}
