@@ -35,6 +35,8 @@ from .. import paths
 from .units import UNITS
 
 PACKAGE_DIR = paths.PACKAGE_DIR  # src/railcart of the checkout, or the installed package
+#: the standalone FMUs (no Python; railcart.fmi.standalone) go to <build>/standalone/
+STANDALONE_DIR = "standalone"
 #: files a bundled module needs besides its own source (relative to PACKAGE_DIR)
 DATA_FILES = {
     "physics/compiled.py": tuple(f"physics/cart_c/{n}" for n in (
@@ -364,13 +366,32 @@ def build_all(dest: Path | None = None, log=print, register: bool = True) -> lis
     dest = Path(dest) if dest else paths.build_dir()
     from . import ssp  # the cart system as build/RailCartSystem.ssp (railcart.fmi.ssp)
 
-    fmus = ssp.add_to_build([build_model(spec, dest, log=log) for spec in models()], dest, log=log)
+    specs = models()
+    fmus = ssp.add_to_build([build_model(spec, dest, log=log) for spec in specs], dest, log=log)
+    build_standalone(specs, fmus, dest / STANDALONE_DIR, log=log)
     if register:
         from ..runtime import register_python
 
         path, note = register_python.register()
         log(f"registered this Python for railcart FMUs in native hosts: {path}{note}")
     return fmus
+
+
+def build_standalone(specs: list[ModelSpec], fmus: list[Path], dest: Path, log=print) -> list[Path]:
+    """The standalone FMUs (railcart.fmi.standalone) of the pythonfmu FMUs just built, and their SSP,
+    into dest; said once and in the last line when they cannot be built (no C compiler)."""
+    from . import ssp, standalone
+
+    by_name = {Path(f).stem: Path(f) for f in fmus}
+    out = []
+    if not standalone.BY_FOLDER["linux64"].available():
+        log(f"no standalone FMUs: {standalone.BY_FOLDER['linux64'].cc} is missing (apt-get install gcc)")
+        return out
+    for spec in specs:
+        fmu = standalone.build(spec, by_name[spec.name], dest, _load_class(spec.script, spec.name), log=log)
+        if fmu is not None:
+            out.append(fmu)
+    return ssp.add_to_build(out, dest, log=log)
 
 
 def clean(dest: Path) -> None:
