@@ -280,7 +280,8 @@ REFUSALS = {
     "t inf": lambda c: (c.init(), c.call("doStep", math.inf, 0.01)),
     "below resolution": lambda c: (c.init(), c.call("doStep", 0.0, 1e-300)),
     "time mismatch": lambda c: (c.init(), c.call("doStep", 0.0, 0.01), c.call("doStep", 5.0, 0.01)),
-    "rope wound up": lambda c: (c.init(M2=80000.0, L=1.2), *[c.call("doStep", k * 0.1, 0.1) for k in range(12)]),
+    "rope wound up": lambda c: (c.init(M2=80000.0, L=1.2),
+                                *[c.call("doStep", k * 0.1, 0.1) for k in range(12)]),
     # call order
     "doStep before init": lambda c: c.call("doStep", 0.0, 0.01),
     "exit init twice": lambda c: (c.init(), c.call("exitInitializationMode")),
@@ -308,6 +309,6 @@ def test_solvers_1_to_4_are_refused_naming_the_pythonfmu_fmu(fmu_dir):
     for solver in (1, 2, 3, 4):
         trace, msgs = _trial(both(fmu_dir, "RailCart")[1], lambda c, k=solver: c.init(solver=k))
         assert trace[-1] == ("exitInitializationMode", 3)
-        assert msgs == [f"parameter solver = {solver}: this standalone RailCart.fmu has solver 0 (RODAS4 in C) "
-                        "only; solvers 1-4 (scipy) are in the pythonfmu build of RailCart.fmu (railcart build "
-                        "writes it to build/RailCart.fmu)"]
+        assert msgs == [f"parameter solver = {solver}: this standalone RailCart.fmu has solver 0 (RODAS4 "
+                        "in C) only; solvers 1-4 (scipy) are in the pythonfmu build of RailCart.fmu "
+                        "(railcart build writes it to build/RailCart.fmu)"]

@@ -32,6 +32,9 @@ def add(sub) -> None:
     s.add_argument("--summary", metavar="FILE.json", help="also write the run's summary as JSON")
     s.add_argument("--plot", help="also write an overview PNG to this file")
     fmu_dir_option(s, built=False)
+    s.add_argument("--fmus", choices=("pythonfmu", "standalone"), default="pythonfmu",
+                   help="which build of the FMUs: the pythonfmu FMUs (default; all solvers) or the "
+                        "standalone FMUs in C (<fmu dir>/standalone/: no Python, solver 0)")
 
 
 def run(args) -> int:
@@ -40,5 +43,5 @@ def run(args) -> int:
     job = jobs.simulate(args.scenario, step=args.step, algorithm=args.algorithm, stop_time=args.stop_time,
                         output=args.output, plot=args.plot, fmu_dir=args.fmu_dir, settings=args.settings,
                         outputs=args.outputs, output_interval=args.output_interval, format=args.format,
-                        summary=args.summary)
+                        summary=args.summary, fmus=args.fmus)
     return 0 if job.ok else 1

@@ -456,18 +456,36 @@ def stale(fmu: Path, model: str) -> str | None:
     return None
 
 
+#: which build of the FMUs a run uses: the pythonfmu FMUs (build/) or the standalone ones in C
+#: (build/standalone/, railcart.fmi.standalone); ``railcart simulate --fmus``
+BUILDS = ("pythonfmu", "standalone")
+
+
+def folder_of(dest: Path, build: str = "pythonfmu") -> Path:
+    """Where the FMUs of a build are, under the build folder dest."""
+    from railcart.fmi import builder
+
+    if build not in BUILDS:
+        raise ValueError(f"fmus = {build!r}: choose one of {', '.join(BUILDS)}")
+    return dest / builder.STANDALONE_DIR if build == "standalone" else dest
+
+
 def ensure(dest: Path | None = None, log=print, stale_ok: bool = False,
-           rebuild: bool = False) -> dict[str, Path]:
-    """Paths of RailCart.fmu and MotorCharacteristic.fmu in dest, built when missing, out of date
-    (unless stale_ok) or rebuild is asked for."""
+           rebuild: bool = False, build: str = "pythonfmu") -> dict[str, Path]:
+    """Paths of RailCart.fmu and MotorCharacteristic.fmu of a build ("pythonfmu": in dest,
+    "standalone": in dest/standalone), built into dest when missing, out of date (unless
+    stale_ok) or rebuild is asked for."""
     from railcart.fmi import builder
 
     dest = Path(dest) if dest else default_dir()
-    paths = {m: dest / f"{m}.fmu" for m in MODELS}
+    paths = {m: folder_of(dest, build) / f"{m}.fmu" for m in MODELS}
     missing = [f"{p} does not exist" for p in paths.values() if not p.is_file()]
     old = [] if stale_ok else [r for m, p in paths.items() if (r := stale(p, m))]
     reasons = missing + old
     if rebuild or reasons:
         log(f"building the FMUs into {dest} ({reasons[0] if reasons else 'rebuild requested'})")
         builder.build_all(dest, log=log)
+        if build == "standalone" and not all(p.is_file() for p in paths.values()):
+            raise FileNotFoundError(f"no standalone FMUs in {paths['RailCart'].parent}: the build above "
+                                    "says why")
     return paths

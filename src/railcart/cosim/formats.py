@@ -88,12 +88,21 @@ def write_csv(res: Result, path: str | Path, columns=None, units: bool = True) -
     return path
 
 
+def _arrow_column(x):
+    """A float64 Arrow array over x's memory. (pa.array and pa.table on numpy import pandas,
+    0.3 to 0.6 s of a short run's start; Array.from_buffers does not.)"""
+    import pyarrow as pa
+
+    x = np.ascontiguousarray(x, dtype=float)
+    return pa.Array.from_buffers(pa.float64(), len(x), [None, pa.py_buffer(x)])
+
+
 def _write_csv(res: Result, path: Path, cols: list[str], units: bool = True) -> None:
     import pyarrow as pa
     from pyarrow import csv
 
     titles = [header(c, res.units.get(c, "")) if units else c for c in cols]
-    table = pa.table({t: np.ascontiguousarray(res[c], dtype=float) for t, c in zip(titles, cols)})
+    table = pa.Table.from_arrays([_arrow_column(res[c]) for c in cols], names=titles)
     csv.write_csv(table, path, csv.WriteOptions(quoting_style="needed"))
 
 
@@ -124,7 +133,7 @@ def _write_parquet(res: Result, path: Path, cols: list[str]) -> None:
 
     fields = [pa.field(c, pa.float64(), metadata={"unit": res.units.get(c, "")}) for c in cols]
     schema = pa.schema(fields, metadata={"railcart": json.dumps(info(res))})
-    table = pa.table([np.asarray(res[c], dtype=float) for c in cols], schema=schema)
+    table = pa.Table.from_arrays([_arrow_column(res[c]) for c in cols], schema=schema)
     pq.write_table(table, path)
 
 

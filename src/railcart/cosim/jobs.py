@@ -88,13 +88,14 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
              stop_time: float | None = None, output: str | Path | None = None, plot: str | Path | None = None,
              fmu_dir=None, progress=None, log=print, settings: Sequence[str] = (), outputs=None,
              output_interval: float | None = None, format: str | None = None,
-             summary: str | Path | None = None, check: bool = False) -> Job:
+             summary: str | Path | None = None, check: bool = False, fmus: str = "pythonfmu") -> Job:
     """One scenario: a result file (default out/<name>.csv), optional overview PNG and JSON summary.
 
     settings: ``--set`` items NAME=VALUE (``railcart.cosim.settings``); outputs: names or globs
     of the recorded columns; output_interval (s); format: csv, mat or parquet (default: from the
     output's extension). Everything is validated before the FMUs are loaded. check: raise
-    RunError (after writing the files) when the run failed.
+    RunError (after writing the files) when the run failed. fmus: which build of the FMUs,
+    "pythonfmu" or "standalone" (the FMUs in C, build/standalone/).
     """
     from . import settings as _settings
 
@@ -109,10 +110,10 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
     if plot:
         _check_image(Path(plot))
     job = Job(path.parent)
-    fmus = ensure(fmu_dir, log=log, stale_ok=True)
+    paths = ensure(fmu_dir, log=log, stale_ok=True, build=fmus)
     log(f"{sc.name}: {_headline(sc)}")
-    shown = _announce(sc, fmus, log)
-    res = run(sc, fmu_dir=fmu_dir, progress=progress)
+    shown = _announce(sc, paths, log)
+    res = run(sc, fmu_dir=fmu_dir, progress=progress, fmus=fmus)
     _finish(res, job, path, log, fmt, shown)
     s = None
     if len(res) > 1 and all(c in res for c in _SUMMARY_COLUMNS):

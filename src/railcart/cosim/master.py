@@ -898,7 +898,8 @@ class Master:
 def run(scenario: Scenario, step: float | None = None, algorithm: str | None = None,
         stop_time: float | None = None, output: str | Path | None = None, fmu_dir: str | Path | None = None,
         progress: bool | None = None, override: Override | None = None, build: bool = True,
-        check: bool = False, instances: Instances | None = None, stream: str | None = None) -> Result:
+        check: bool = False, instances: Instances | None = None, stream: str | None = None,
+        fmus: str = "pythonfmu") -> Result:
     """Run a scenario through the FMUs; returns the Result (also written as CSV to ``output``).
 
     step, algorithm, stop_time: override the scenario's. A failing FMU call ends the run
@@ -910,7 +911,8 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     instances: a pool (``fmus.Instances``) to take the FMU instances from and give them back
     to, reset, after the run (for many runs in one process); None: loaded and freed here.
     stream: how the plain stretches run, "c" or "python" (None: $RAILCART_STREAM, else "c"; see
-    Master); the same rows either way.
+    Master); the same rows either way. fmus: the build, "pythonfmu" (fmu_dir) or "standalone"
+    (fmu_dir/standalone: the FMUs in C, solver 0 only).
     """
     h = float(step if step is not None else scenario.step or DEFAULT_STEP)
     alg = normalize_algorithm(algorithm or scenario.algorithm)
@@ -920,7 +922,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     if not (math.isfinite(t_end) and t_end > 0):
         raise ValueError(f"stop_time = {t_end!r} s must be positive")
     check_grid(h, t_end, scenario.output_interval)
-    fmus = fmu_paths(fmu_dir, build)
+    fmus = fmu_paths(fmu_dir, build, fmus)
     interval = scenario.output_interval
     every = max(1, int(round(interval / h))) if interval else 1
     notes = check_step(scenario, h, alg)
@@ -997,13 +999,15 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     return res.raise_for_status() if check else res
 
 
-def fmu_paths(fmu_dir: str | Path | None = None, build: bool = True) -> dict[str, Path]:
-    """The FMUs in fmu_dir (default build/ of the checkout); built there when missing and build."""
-    from .fmus import MODELS, default_dir
+def fmu_paths(fmu_dir: str | Path | None = None, build: bool = True,
+              fmus: str = "pythonfmu") -> dict[str, Path]:
+    """The FMUs of a build (fmus) in fmu_dir (default build/ of the checkout); built there when
+    missing and build."""
+    from .fmus import MODELS, default_dir, folder_of
 
     if build:
-        return ensure(Path(fmu_dir) if fmu_dir else None, log=lambda *a: None, stale_ok=True)
-    folder = Path(fmu_dir) if fmu_dir else default_dir()
+        return ensure(Path(fmu_dir) if fmu_dir else None, log=lambda *a: None, stale_ok=True, build=fmus)
+    folder = folder_of(Path(fmu_dir) if fmu_dir else default_dir(), fmus)
     return {m: folder / f"{m}.fmu" for m in MODELS}
 
 
