@@ -143,17 +143,25 @@ def prepare_fmus(tmp: Path, fmu_dir: str | Path | None, log=print) -> dict[str, 
     from pythonfmu import FmuBuilder
 
     from railcart.cosim.fmus import default_dir, ensure, stale
+    from railcart.fmi.builder import STANDALONE_DIR
 
     src = Path(fmu_dir) if fmu_dir else default_dir()
     fresh = all((src / f"{m}.fmu").is_file() and (fmu_dir or stale(src / f"{m}.fmu", m) is None)
                 for m in MODELS)
     out: dict[str, Path] = {}
+    fresh = fresh and all((src / STANDALONE_DIR / f"{m}.fmu").is_file() for m in MODELS)
     if fresh:
+        (tmp / STANDALONE_DIR).mkdir(exist_ok=True)
         for m in MODELS:
             out[m] = Path(shutil.copy(src / f"{m}.fmu", tmp / f"{m}.fmu"))
-        log(f"      RailCart.fmu, MotorCharacteristic.fmu from {src} (up to date)")
+            out[f"standalone {m}"] = Path(shutil.copy(src / STANDALONE_DIR / f"{m}.fmu",
+                                                      tmp / STANDALONE_DIR / f"{m}.fmu"))
+        log(f"      RailCart.fmu, MotorCharacteristic.fmu and their standalone builds from {src} "
+            "(up to date)")
     else:
         out.update(ensure(tmp, log=lambda *a: None))
+        built = ensure(tmp, log=lambda *a: None, build="standalone")
+        out.update({f"standalone {m}": p for m, p in built.items()})
         log(f"      RailCart.fmu, MotorCharacteristic.fmu built into {tmp} ({src} missing or out of date)")
     floor_dir = tmp / "floor"
     floor_dir.mkdir(exist_ok=True)

@@ -50,8 +50,12 @@ def compile_c_hosts(folder: Path) -> tuple[Path, Path] | str:
 
 def _parse(text: str) -> dict:
     lines = dict(line.split(" ", 1) for line in text.splitlines() if " " in line)
-    return {"us": float(lines["US_PER_STEP"]), "cpu_us": float(lines.get("CPU_US_PER_STEP", "nan")),
-            "final": tuple(float(x) for x in lines["FINAL"].split())}
+    out = {"us": float(lines["US_PER_STEP"]), "cpu_us": float(lines.get("CPU_US_PER_STEP", "nan")),
+           "final": tuple(float(x) for x in lines["FINAL"].split())}
+    for key in ("INIT_US", "INIT_US_NEXT", "KB_PER_INSTANCE"):
+        if key in lines:
+            out[key.lower()] = float(lines[key])
+    return out
 
 
 class CHosts:

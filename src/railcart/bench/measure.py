@@ -22,10 +22,12 @@ before each measurement. What is measured (keys: ``railcart.bench.keys``):
 from __future__ import annotations
 
 import ctypes
+import math
 import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -242,6 +244,9 @@ def c_host_rows(res: dict, h: float, steps: int, path: str = K.HOT, setting: str
         wall, cpu = r["us"] * steps * 1e-6, r["cpu_us"] * steps * 1e-6
         key = K.key(kind, h, path if which == "fmu" else None, setting)
         label = name.format(f"{h * 1e3:g}") + (", Python path" if which == "fmu" and path == K.PYTHON else "")
+        if setting == "standalone":
+            label = label.replace("RailCart.fmu alone", "standalone RailCart.fmu").replace(
+                "C stepper alone", "C stepper alone (beside the standalone FMU)")
         out[key] = Measurement(label, steps, wall, cpu, steps * h, load=r["load"],
                                note=f"best of the rounds; final dq[1], v_cart {r['final'][0]:.9g}, "
                                     f"{r['final'][1]:.9g}")
@@ -606,7 +611,7 @@ def measure(cfg: Config, fmu_dir: str | Path | None = None, out=None) -> Report:
 
     out = out or sys.stdout
     rep = Report(info=machine_info())
-    pr = Progress(11, out)
+    pr = Progress(12, out)
     T = cfg.t_sim
     sc = load(SCENARIO)
     cart_values = sc.cart_values()
@@ -627,6 +632,7 @@ def measure(cfg: Config, fmu_dir: str | Path | None = None, out=None) -> Report:
         pr.done(source)
 
         _the_step(rep, cfg, fmus, cart_values, ins, pr, tmp)
+        _the_standalone(rep, cfg, fmus, cart_values, ins, pr, tmp)
         _the_cosimulation(rep, cfg, cosim_dir, pr, tmp)
         _the_streams(rep, cfg, cosim_dir, pr)
         _the_paths(rep, cfg, fmus, cosim_dir, cols, ins, cart_values, pr, tmp)
@@ -688,6 +694,71 @@ def _the_step(rep: Report, cfg: Config, fmus: dict, cart_values: dict, ins: dict
         pr.done(", ".join(f"{h * 1e3:g} ms: same final state {rep.identical[K.key(K.FMU_C, h, K.HOT)]}"
                           for h in K.STEPS))
     rep.loads["step"] = (first, load_average())
+
+
+#: initialized instances a C host adds for the memory per instance
+INSTANCES = 200
+
+
+def fresh_run_seconds(fmu_dir: Path, build: str, repeats: int = 3) -> float:
+    """Wall time of a fresh `railcart simulate paper_start_lifting --stop-time 0.01` process on the
+    FMUs of a build in fmu_dir (best of repeats)."""
+    out = Path(tempfile.mkdtemp(prefix="railcart_fresh_")) / "run.csv"
+    cmd = [sys.executable, "-m", "railcart.cli", "simulate", SCENARIO, "--stop-time", "0.01", "--fmus", build,
+           "--fmu-dir", str(fmu_dir), "-o", str(out)]
+    best_wall = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+        wall = time.perf_counter() - t0
+        if res.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed: {res.stderr[-1000:]}")
+        best_wall = min(best_wall, wall)
+    return best_wall
+
+
+def _the_standalone(rep: Report, cfg: Config, fmus: dict, cart_values: dict, ins: dict, pr: Progress,
+                    tmp: Path) -> None:
+    """The standalone FMUs (issue 16): set-up time, a step from a C host beside the C stepper,
+    memory per instance, a fresh short run; the pythonfmu FMU's figures beside them."""
+    pr.start(f"the standalone RailCart.fmu from a C host beside the C stepper ({cfg.t_sim:g} s at 1 and "
+             f"10 ms), set-up time, memory of {INSTANCES} instances; a fresh short run on each build")
+    first = load_average()
+    env = {"RC_BENCH_INSTANCES": str(INSTANCES)}
+    for build, fmu in (("standalone", fmus.get("standalone RailCart")), ("pythonfmu", fmus["RailCart"])):
+        if fmu is None:
+            rep.notes.append("standalone FMUs not measured: not built (no C compiler?)")
+            continue
+        c = hosts.CHosts(fmu, tmp / f"c_hosts_{build}")
+        if c.problem:
+            rep.notes.append(f"{build} from C not measured: {c.problem}")
+            continue
+        setting = "standalone" if build == "standalone" else None
+        for h in K.STEPS:
+            if build == "pythonfmu" and h != K.STEPS[0]:
+                continue  # its step is measured above; here only its set-up and memory
+            res = c.measure(cart_values, h, ins[h], len(ins[h]), repeats=cfg.repeats,
+                            env=env if h == K.STEPS[0] else None, stepper=build == "standalone")
+            if build == "standalone":
+                rows = c_host_rows(res, h, len(ins[h]), path=None, setting=setting)
+                rep.rows.update(rows)
+                rep.identical[K.key(K.FMU_C, h, None, setting)] = res["identical"]
+            if h == K.STEPS[0]:
+                keys = ("init_us", "init_us_next", "kb_per_instance")
+                rep.standalone[build] = {k: res["fmu"][k] for k in keys if k in res["fmu"]}
+    cosim = tmp / "fresh"
+    (cosim / "standalone").mkdir(parents=True, exist_ok=True)
+    for m in ("RailCart", "MotorCharacteristic"):
+        shutil.copy(fmus[m], cosim / f"{m}.fmu")
+        if f"standalone {m}" in fmus:
+            shutil.copy(fmus[f"standalone {m}"], cosim / "standalone" / f"{m}.fmu")
+    for build in ("standalone", "pythonfmu"):
+        if build in rep.standalone or build == "pythonfmu":
+            rep.standalone.setdefault(build, {})["fresh_s"] = fresh_run_seconds(cosim, build)
+    rep.loads["standalone"] = (first, load_average())
+    sa = rep.standalone.get("standalone", {})
+    pr.done(f"set-up {sa.get('init_us', math.nan):.0f} µs, {sa.get('kb_per_instance', math.nan):.0f} kB per "
+            f"instance, fresh run {sa.get('fresh_s', math.nan):.2f} s")
 
 
 def _the_cosimulation(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress, tmp: Path) -> None:

@@ -26,6 +26,11 @@ TARGET_C_HOST = 1.5  # RailCart.fmu step from a C host / the C stepper alone, at
 TARGET_CTYPES = 2.0  # the same through ctypes from Python: at most
 TARGET_LIBCOSIM = 60.0  # x real time at 1 ms: at least
 TARGET_COSIM_OVER_STEPPER = 4.0  # co-simulation step / C stepper alone at 1 ms: at most
+# targets of issue 16 (the standalone FMUs)
+TARGET_INIT_MS = 1.0  # fmi2Instantiate to the end of fmi2ExitInitializationMode: at most
+TARGET_STANDALONE_STEP = 1.1  # a step from a C host / the C stepper alone: at most
+TARGET_KB_PER_INSTANCE = 200.0  # resident memory an initialized instance adds: at most
+TARGET_FRESH_RUN = 0.6  # s, a fresh `railcart simulate paper_start_lifting --stop-time 0.01`: at most
 
 
 @dataclass
@@ -42,6 +47,8 @@ class Report:
     study: dict = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     loads: dict[str, tuple[str, str]] = field(default_factory=dict)  # table -> load before, after
+    #: the standalone FMUs beside the pythonfmu ones: {"init_us", "kb_per_instance", "fresh_s"} per build
+    standalone: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def add(self, key: str, row: Measurement) -> Measurement:
         self.rows[key] = row
@@ -52,13 +59,15 @@ class Report:
         return self.rows.get(K.key(kind, h, path, setting))
 
     def targets(self) -> dict[str, list[tuple[str, str, str]]]:
-        return {"issue 5": verdicts_issue5(self), "issue 9": verdicts_issue9(self)}
+        return {"issue 5": verdicts_issue5(self), "issue 9": verdicts_issue9(self),
+                "issue 16": verdicts_issue16(self)}
 
     def to_json(self) -> dict:
         return {"info": self.info, "rows": {k: r.to_json() for k, r in self.rows.items()},
                 "errors": self.errors, "memory": self.memory, "round_ratios": self.round_ratios,
                 "identical": self.identical, "same_rows": self.same_rows, "finals": self.finals,
-                "study": self.study, "notes": self.notes, "loads": self.loads, "targets": self.targets()}
+                "study": self.study, "notes": self.notes, "loads": self.loads, "standalone": self.standalone,
+                "targets": self.targets()}
 
     def write_json(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_json(), indent=1, default=str))
@@ -198,6 +207,33 @@ def verdicts_issue9(rep: Report) -> list[tuple[str, str, str]]:
     return out
 
 
+def verdicts_issue16(rep: Report) -> list[tuple[str, str, str]]:
+    """The targets of issue 16: the standalone FMUs against the pythonfmu ones and the C stepper."""
+    sa, py = rep.standalone.get("standalone", {}), rep.standalone.get("pythonfmu", {})
+
+    def figure(key: str, scale: float, fmt: str, unit: str, target: float, what: str):
+        x = sa.get(key)
+        text = "-" if x is None else f"{x * scale:{fmt}} {unit}"
+        if key in py:
+            text += f" (pythonfmu FMU: {py[key] * scale:{fmt}} {unit})"
+        return what, text, _verdict(None if x is None else x * scale <= target, "over")
+
+    fc, st = rep.get(K.FMU_C, 1e-3, None, "standalone"), rep.get(K.STEPPER_C, 1e-3, None, "standalone")
+    ratio = _ratio(fc, st, True) if fc and st else math.nan
+    same = rep.identical.get(K.key(K.FMU_C, 1e-3, None, "standalone"))
+    return [
+        figure("init_us", 1e-3, ".3f", "ms", TARGET_INIT_MS, "standalone RailCart.fmu: fmi2Instantiate + "
+               f"initialization <= {TARGET_INIT_MS:g} ms (the first instance in a C host)"),
+        (f"a standalone step from a C host at 1 ms <= {TARGET_STANDALONE_STEP:g} x the C stepper alone",
+         f"{ratio:.3f} x (CPU); same end state: {same}",
+         _verdict(None if math.isnan(ratio) else ratio <= TARGET_STANDALONE_STEP, "over")),
+        figure("kb_per_instance", 1.0, ".1f", "kB", TARGET_KB_PER_INSTANCE,
+               f"memory per standalone instance <= {TARGET_KB_PER_INSTANCE:g} kB"),
+        figure("fresh_s", 1.0, ".2f", "s", TARGET_FRESH_RUN, "a fresh `railcart simulate paper_start_lifting "
+               f"--stop-time 0.01 --fmus standalone` <= {TARGET_FRESH_RUN:g} s wall"),
+    ]
+
+
 # ---- output -----------------------------------------------------------------------------------------
 def _f(x: float | None, fmt: str) -> str:
     return "-" if x is None or not math.isfinite(x) else format(x, fmt)
@@ -258,6 +294,9 @@ def table(rep: Report) -> str:
     lines += [f"| {a} | {b} | {c} |" for a, b, c in targets["issue 5"]]
     lines += ["", "Targets (issue 9):", "", "| target | measured | verdict |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in targets["issue 9"]]
+    lines += ["", "Targets (issue 16, the standalone FMUs; the pythonfmu FMU's figure in brackets):", "",
+              "| target | measured | verdict |", "|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in targets["issue 16"]]
     lines += ["", *streams_table(rep), "", *paths_table(rep), "", *libcosim_table(rep), "", *study_lines(rep)]
     return "\n".join(lines)
 
