@@ -72,11 +72,15 @@ def test_package_data_covers_the_sources_the_builder_reads():
               for p in data.get(package, [])]
         return any(re.fullmatch(r, rel) for r in rx)
 
+    from railcart.fmi import standalone
+
     needed = {f for files in builder.DATA_FILES.values() for f in files} | {"fmi/wrapper.c", "runtime/plan.h"}
+    needed |= {"fmi/standalone.c", "fmi/fmi2_common.c"} | {f"physics/{rel}" for rel in
+                                                           sum(standalone.CORES.values(), ())}
     for rel in sorted(needed):
         assert shipped("railcart", rel), rel
     for f in (ROOT / "fmu_src").glob("*/*"):
-        if f.is_file() and f.suffix in (".py", ".md"):
+        if f.is_file() and f.suffix in (".py", ".md", ".c"):
             assert shipped("railcart.fmu_src", f.relative_to(ROOT / "fmu_src").as_posix()), f
     for f in (ROOT / "examples").rglob("*"):
         if f.is_file() and "__pycache__" not in f.parts:
