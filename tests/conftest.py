@@ -63,6 +63,14 @@ def railcart_fmu(fmu_dir) -> Path:
     return fmu_dir / "RailCart.fmu"
 
 
+@pytest.fixture(scope="session")
+def fmi_hosts(tmp_path_factory):
+    """The portable FMI host on linux64, win64 (wine), aarch64-linux (qemu): tests/fmi_host.py."""
+    from fmi_host import Hosts
+
+    return Hosts.for_session(tmp_path_factory)
+
+
 # ---- hosts: present, or a failure that says what to install (never a skip) ----------------------
 def require_module(name: str, install: str) -> None:
     if importlib.util.find_spec(name) is None:
