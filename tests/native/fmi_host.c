@@ -243,9 +243,19 @@ static long peak_rss_kb(void)
     if (GetProcessMemoryInfo(GetCurrentProcess(), &pmc, sizeof pmc)) return (long)(pmc.PeakWorkingSetSize / 1024);
     return -1;
 #else
-    struct rusage ru;
-    if (getrusage(RUSAGE_SELF, &ru) == 0) return (long)ru.ru_maxrss;
-    return -1;
+    /* VmHWM, not getrusage: ru_maxrss keeps the high-water mark of the process before its exec
+       (a Python parent's, when started by subprocess) */
+    FILE *f = fopen("/proc/self/status", "r");
+    char line[256];
+    long kb = -1;
+    while (f != NULL && fgets(line, sizeof line, f) != NULL)
+        if (strncmp(line, "VmHWM:", 6) == 0) kb = strtol(line + 6, NULL, 10);
+    if (f != NULL) fclose(f);
+    if (kb < 0) {
+        struct rusage ru;
+        if (getrusage(RUSAGE_SELF, &ru) == 0) kb = (long)ru.ru_maxrss;
+    }
+    return kb;
 #endif
 }
 
