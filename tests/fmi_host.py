@@ -229,6 +229,24 @@ class Script:
                "Boolean": "get_boolean", "String": "get_string"}
         return [self.add(cmd[typ], *vrs) for typ, vrs in by_type.items()]
 
+    def initialize(self, tolerance: float | None = None, start: float = 0.0, stop: float | None = None,
+                   start_values: dict | None = None, inputs: Path | None = None, columns=()) -> int:
+        """Setup and initialization as fmpy.simulate_fmu does them (start values and the input
+        table's values at the start time set in initialization mode); the line of exit_init.
+        Then ``steps(n, h, outputs)`` with stop = start + n h gives simulate_fmu's rows."""
+        self.setup(tolerance, start, stop)
+        self.enter_init()
+        if start_values:
+            self.set(start_values)
+        if inputs is not None:
+            self.inputs(inputs, columns)
+            self.add("apply_inputs")
+        return self.exit_init()
+
+    def outputs(self) -> list[str]:
+        """The names of the model description's outputs, in its order."""
+        return [v.name for v in self.md.modelVariables if v.causality == "output"]
+
     def terminate(self) -> int:
         return self.add("terminate")
 

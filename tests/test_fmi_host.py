@@ -22,12 +22,14 @@ from conftest import CLEAN_ENV
 from fmi_host import (
     DISCARD,
     ERROR,
+    HOST_SOURCE,
     MISSING,
     NOINSTANCE,
     NULL,
     OK,
     PLATFORMS,
     USAGE,
+    Hosts,
     Script,
     parse,
 )
@@ -101,6 +103,14 @@ def table_reference(ccounter, tmp_path_factory):
     return csv, res
 
 
+@pytest.mark.parametrize("platform", PLATFORMS)
+def test_host_and_ccounter_compile_without_warnings(platform, tmp_path):
+    """-Wall -Wextra -Werror with each compiler: the one C file is portable as it stands."""
+    hosts = Hosts(tmp_path)  # no cache: compiled here
+    hosts.compile(platform, [HOST_SOURCE], "host", shared=False, flags=("-Werror",))
+    hosts.compile(platform, [CCOUNTER / "CCounter.c"], "lib", shared=True, flags=("-Werror",))
+
+
 def test_ccounter_is_a_valid_fmu_with_every_binary(ccounter, md):
     """The test FMU itself: fmpy validates it, and fmpy on linux64 gets the analytic result."""
     from fmi_host import TOOLCHAINS
@@ -154,12 +164,9 @@ def test_host_drives_ccounter(platform, fmi_hosts, ccounter, md, table_reference
     l_gone = s.get(["x"])[0]
     # -- instance 1: the input table, as fmpy.simulate_fmu applies it
     s.instantiate("table")
-    s.setup(start=0.0, stop=1.2)
-    s.enter_init()
-    s.set({"k": 0.5})
-    s.inputs(csv, ["u", "hold"])
-    s.add("apply_inputs")
-    s.exit_init()
+    l_debug = s.add("set_debug_logging", True, "logAll")
+    l_exit_table = s.initialize(start=0.0, stop=1.2, start_values={"k": 0.5}, inputs=csv,
+                                columns=["u", "hold"])
     l_table = s.steps(12, 0.1, ["x", "n", "hold", "u"])
     s.add("reset")
     l_reset = s.get(["x", "k"])[0]
@@ -220,6 +227,8 @@ def test_host_drives_ccounter(platform, fmi_hosts, ccounter, md, table_reference
         assert [r.values[j] for r in rows] == want, name
     assert {r.values[3] for r in rows} - {0.7, 1.5, -2.0, 4.0, 1.0}  # some inputs were interpolated
     assert res.call(l_reset).values == {1: 0.0, 2: 1.0}  # reset: the start values
+    assert res.call(l_debug).code == OK
+    assert [g.message for g in res.call(l_exit_table).logs] == ["CCounter counter: x = 0, k = 0.5"]
 
     for (_, lg), v in zip(l_reals, reals):
         got = res.call(lg).values[0]
@@ -267,6 +276,9 @@ def test_host_reports_failures_instead_of_crashing(platform, fmi_hosts, ccounter
     l_fixed = s.set({"k": 2.0})[0]
     l_discard = s.steps(3, 0.1, ["x", "n"])
     l_term = s.add("get_status", "terminated")
+    l_cancel = s.add("cancel_step")
+    l_echo = s.add("echo", "a b", "c")
+    l_time, l_mem = s.add("time"), s.add("memory")
     res = hosts.run(platform, lib, uri, md.guid, s, cwd=tmp_path)
     assert res.ended, res.transcript()
     assert res.call(l_vr).code == ERROR and "value reference 99" in res.call(l_vr).logs[0].message
@@ -276,6 +288,9 @@ def test_host_reports_failures_instead_of_crashing(platform, fmi_hosts, ccounter
     assert d.code == DISCARD and d.detail == "done=1" and [r.status for r in d.rows] == [DISCARD]
     assert d.rows[0].values == [0.0, 0] and d.logs[0].status == DISCARD
     assert res.call(l_term).info == {"terminated": 1}
+    assert res.call(l_cancel).code == ERROR and "fmi2Pending" in res.call(l_cancel).logs[0].message
+    assert res.call(l_echo).other == ['ECHO "a b" "c"'] and res.call(l_time).other[0].startswith("TIME ")
+    assert res.call(l_mem).code == OK and res.memory[0] > 0
 
     # a crash inside doStep: a CRASH line naming the script line, the lines before it complete
     s = Script(md)
@@ -341,11 +356,8 @@ def railcart_script(md, steps: int, outputs, state_at: int | None = None) -> tup
     the inputs applied in initialization mode and before every step."""
     s = Script(md)
     lines = {"instantiate": s.instantiate("railcart")}
-    s.setup(tolerance=1e-6, start=0.0, stop=steps * 0.01)
-    s.enter_init()
-    s.inputs(RECORDED, ["M1", "M2", "M1st", "M2st"])
-    s.add("apply_inputs")
-    s.exit_init()
+    s.initialize(tolerance=1e-6, start=0.0, stop=steps * 0.01, inputs=RECORDED,
+                 columns=["M1", "M2", "M1st", "M2st"])
     if state_at is None:
         lines["steps"] = s.steps(steps, 0.01, outputs)
     else:
@@ -381,7 +393,7 @@ def test_railcart_short_run_through_host_matches_fmpy_bit_for_bit(fmi_hosts, rai
     """100 steps of the recorded start with lifting, every output: the native host (no Python of
     its own: the FMU loads the session's registered Python) and fmpy give the same bits."""
     md = read_model_description(str(railcart_fmu))
-    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    outputs = Script(md).outputs()
     s, lines = railcart_script(md, 100, outputs)
     res = fmi_hosts.run_fmu("linux64", railcart_fmu, s, tmp_path, env=CLEAN_ENV).check()
     assert_same_as_fmpy(res.call(lines["steps"]).rows, fmpy_reference(railcart_fmu, 100, outputs), outputs)
@@ -393,7 +405,7 @@ def test_railcart_recorded_run_and_state_through_host(fmi_hosts, railcart_fmu, t
     """The whole recorded run (2000 steps), bit for bit with fmpy; from a state got at step 1000 the
     second half again (set_fmu_state, and through serialize/deserialize) gives the same bits."""
     md = read_model_description(str(railcart_fmu))
-    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    outputs = Script(md).outputs()
     ref = fmpy_reference(railcart_fmu, 2000, outputs)
     s, lines = railcart_script(md, 2000, outputs, state_at=1000)
     res = fmi_hosts.run_fmu("linux64", railcart_fmu, s, tmp_path, env=CLEAN_ENV).check()
