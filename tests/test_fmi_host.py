@@ -255,15 +255,16 @@ def test_host_reports_failures_instead_of_crashing(platform, fmi_hosts, ccounter
     l_null = s.instantiate()
     s.setup()
     l_no = s.steps(3, 0.1, ["x"])
-    s.lines += ["bogus 1", 'set_string 5 "unterminated', "set_real 1", "get_real x", "steps 2", "select 9"]
+    s.lines += ["bogus 1", 'set_string 5 "unterminated', "set_real 1", "get_real x", "steps 2", "select 9",
+                '"a b" 1']
     res = hosts.run(platform, lib, uri, "{not-the-guid}", s, cwd=tmp_path)
     assert res.ended and res.crash is None and res.returncode == 0, res.transcript()
     null = res.call(l_null)
     assert null.code == NULL and null.word == "null"
     assert null.logs[0].status == ERROR and "wrong GUID {not-the-guid}" in null.logs[0].message
     assert res.call(l_no).code == NOINSTANCE and res.call(l_no).rows == []
-    assert [c.code for c in res.calls[-6:]] == [USAGE] * 6, res.transcript()
-    assert res.calls[-6].detail == "unknown command"
+    assert [c.code for c in res.calls[-7:]] == [USAGE] * 7, res.transcript()
+    assert res.calls[-7].detail == res.calls[-1].detail == "unknown command"
 
     # errors of the FMU: reported with its message; a Discard stops steps after its row
     s = Script(md)
@@ -415,3 +416,16 @@ def test_railcart_recorded_run_and_state_through_host(fmi_hosts, railcart_fmu, t
     for again in ("again", "deserialized"):
         rows = res.call(lines[again]).rows
         assert [(r.t, r.values) for r in rows] == [(r.t, r.values) for r in second], again
+
+
+def test_a_missing_toolchain_skips_here_and_fails_in_ci(monkeypatch):
+    import fmi_host
+
+    real = shutil.which
+    monkeypatch.setattr(fmi_host.shutil, "which", lambda tool: None if tool == "wine" else real(tool))
+    monkeypatch.delenv("CI", raising=False)
+    with pytest.raises(pytest.skip.Exception, match="wine not found: apt-get install -y gcc-mingw-w64"):
+        fmi_host.require("win64")
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI must install every toolchain"):
+        fmi_host.require("win64")

@@ -647,6 +647,9 @@ static int table_load(const char *path, Token *tok, int n_spec, char *err, size_
 /* ---- commands ----------------------------------------------------------------------------- */
 static void status_line(int line, const char *cmd, int s, const char *detail)
 {
+    for (const char *c = cmd; *c; c++) /* a word, or '-' (the line's text is in its CMD line) */
+        if (!isalnum((unsigned char)*c) && *c != '_') cmd = "-";
+    if (!*cmd) cmd = "-";
     printf("STATUS %d %s %d %s", line, cmd, s, status_word(s));
     if (detail != NULL) {
         putchar(' ');
