@@ -65,7 +65,7 @@ def test_wheel_in_a_fresh_venv_builds_runs_and_finds_the_scenarios(tmp_path):
     assert where["build"] == str(run / "build"), where
     assert Path(where["full_cycle"]) == Path(where["scenarios"]) / "full_cycle.toml"
     # one copy in the repository, the same files in the package
-    models = {f for f in _files(ROOT / "fmu_src") if f.endswith((".py", ".md"))}
+    models = {f for f in _files(ROOT / "fmu_src") if f.endswith((".py", ".md", ".c"))}
     assert _files(Path(where["fmu_src"])) == models
     assert _files(Path(where["examples"])) == _files(ROOT / "examples")
 

@@ -312,3 +312,127 @@ def test_solvers_1_to_4_are_refused_naming_the_pythonfmu_fmu(fmu_dir):
         assert msgs == [f"parameter solver = {solver}: this standalone RailCart.fmu has solver 0 (RODAS4 "
                         "in C) only; solvers 1-4 (scipy) are in the pythonfmu build of RailCart.fmu "
                         "(railcart build writes it to build/RailCart.fmu)"]
+
+
+# ---- every platform: linux64 natively, win64 under wine, aarch64-linux under qemu --------------------
+
+PLATFORM_PARAMS = ["linux64", pytest.param("win64", marks=pytest.mark.slow), "aarch64-linux"]
+
+
+def _recorded_script(md, steps: int = 2000, state_at: int = 1000):
+    from test_fmi_host import railcart_script
+
+    s = __import__("fmi_host").Script(md)
+    outputs = s.outputs()
+    s, lines = railcart_script(md, steps, outputs, state_at=state_at)
+    return s, lines, outputs
+
+
+@pytest.mark.parametrize("platform", PLATFORM_PARAMS)
+def test_the_recorded_run_on_every_platform_with_nothing_of_python(fmi_hosts, fmu_dir, platform, tmp_path):
+    """2000 steps of the recorded paper case, a state got at step 1000, the second half again
+    after set and after serialize/deserialize: in a host with an empty environment (PATH only), no
+    Python mapped into the process; linux64 gives fmpy's numbers to the bit, win64 and ARM64 (other
+    compilers and libm) within 1e-12 of each signal's range."""
+    from fmpy import read_model_description
+    from test_fmi_host import fmpy_reference
+
+    _, sa = both(fmu_dir, "RailCart")
+    md = read_model_description(str(sa))
+    s, lines, outputs = _recorded_script(md)
+    res = fmi_hosts.run_fmu(platform, sa, s, tmp_path).check()
+    assert res.python == (False, None), res.python
+    ref = fmpy_reference(sa, 2000, outputs)
+    rows = res.call(lines["first"]).rows + res.call(lines["second"]).rows
+    assert [r.t for r in rows] == list(ref["time"][1:])
+    for j, name in enumerate(outputs):
+        got = np.array([r.values[j] for r in rows], dtype=float)
+        want = np.asarray(ref[name][1:], dtype=float)
+        if platform == "linux64":
+            assert np.array_equal(got, want), name
+        else:
+            scale = max(float(np.max(np.abs(want))), 1e-300)
+            assert np.max(np.abs(got - want)) <= 1e-12 * scale, (name, np.max(np.abs(got - want)) / scale)
+    second = [(r.t, r.values) for r in res.call(lines["second"]).rows]
+    for again in ("again", "deserialized"):
+        assert [(r.t, r.values) for r in res.call(lines[again]).rows] == second, again
+
+
+def _refusal_script(md):
+    """A few refusals of each kind, as one host script: parameters, an input, a step, call order."""
+    s = __import__("fmi_host").Script(md)
+    s.instantiate("refusals")
+    s.setup(0.5, 0.0)
+    s.enter_init()
+    s.set({"J1": -1.0, "m2": float("nan"), "q[6]": 1.6, "l_max": 0.5})
+    s.exit_init()
+    s.add("reset")
+    s.setup(None, 0.0)
+    s.enter_init()
+    s.set({"M1st": -1.0})
+    s.exit_init()
+    s.add("reset")
+    s.initialize(None, 0.0)
+    s.step(0.0, 1e-300)
+    s.add("reset")
+    s.initialize(None, 0.0)
+    s.set({"M1": float("inf")})
+    s.step(0.0, 0.01)
+    s.step(0.0, 0.01)
+    s.add("get_real", 99999)
+    s.free()
+    return s
+
+
+@pytest.mark.parametrize("platform", [p for p in PLATFORM_PARAMS if p != "linux64"])
+def test_refusals_read_the_same_on_every_platform(fmi_hosts, fmu_dir, platform, tmp_path):
+    """The messages print values as Python does on every C runtime (mingw's printf and strtod
+    included): the same statuses and messages as linux64, which test_every_refusal... compares
+    with the Python slave."""
+    from fmpy import read_model_description
+
+    _, sa = both(fmu_dir, "RailCart")
+    md = read_model_description(str(sa))
+    runs = {p: fmi_hosts.run_fmu(p, sa, _refusal_script(md), tmp_path / p) for p in ("linux64", platform)}
+    logs = {p: [(rec.status, rec.message) for rec in r.logs] for p, r in runs.items()}
+    statuses = {p: [(c.command, c.code) for c in r.calls] for p, r in runs.items()}
+    assert statuses["linux64"] == statuses[platform]
+    assert logs["linux64"] == logs[platform]
+    assert any("parameter J1 = -1.0 kg.m2" in m for _, m in logs[platform])
+
+
+@pytest.mark.parametrize("platform", PLATFORM_PARAMS)
+def test_sin_and_cos_of_the_core_are_the_same_doubles_on_every_platform(fmi_hosts, platform, tmp_path):
+    """rc_math.h against Python's math.sin/math.cos (glibc): within 1 ulp; the other platforms'
+    builds give linux64's bits (the step sequence of the error control depends on them)."""
+    import random
+    import subprocess
+
+    from fmi_host import require
+
+    rng = random.Random(16)
+    xs = [0.0, -0.0, 1e-300, 5e-324, 2 ** -28, 0.3, 0.78125, math.pi / 4, math.pi / 2, math.pi,
+          3 * math.pi / 4, 1e5, -1e5, 8e5]
+    xs += [rng.uniform(-1.6, 1.6) for _ in range(3000)] + [rng.uniform(-1e4, 1e4) for _ in range(500)]
+    xs += [k * math.pi / 2 + d for k in range(-20, 21) for d in (0.0, 1e-9, -1e-12)]
+    src = tmp_path / "in.txt"
+    src.write_text("".join(f"{x.hex()}\n" for x in xs))
+
+    def run(plat):
+        exe = fmi_hosts.compile(plat, [HERE / "native" / "rc_math_check.c"],
+                                "rc_math_check.exe" if plat == "win64" else "rc_math_check", shared=False,
+                                flags=(f"-I{compiled.SOURCE_DIR}", "-D__USE_MINGW_ANSI_STDIO=1"))
+        with open(src) as fin:
+            out = subprocess.run([*require(plat).runner, str(exe)], stdin=fin, capture_output=True, text=True,
+                                 env=fmi_hosts.environment(plat), timeout=300)
+        assert out.returncode == 0, out.stderr
+        return [tuple(float.fromhex(v) for v in line.split()) for line in out.stdout.splitlines()]
+
+    got = run(platform)
+    assert [g[0] for g in got] == xs
+    if platform != "linux64":
+        assert got == run("linux64")
+        return
+    for x, s, c in got:
+        for mine, ref in ((s, math.sin(x)), (c, math.cos(x))):
+            assert abs(mine - ref) <= math.ulp(ref), (x, mine, ref)

@@ -40,7 +40,8 @@ STANDALONE_DIR = "standalone"
 #: files a bundled module needs besides its own source (relative to PACKAGE_DIR)
 DATA_FILES = {
     "physics/compiled.py": tuple(f"physics/cart_c/{n}" for n in (
-        "cart.c", "stepper.c", "setup.c", "generated.c", "layout.h", "checks.h")) + ("physics/pyrepr.h",),
+        "cart.c", "stepper.c", "setup.c", "generated.c", "layout.h", "checks.h", "rc_math.h"))
+    + ("physics/pyrepr.h",),
     "physics/motor_native.py": ("physics/motor_c/motor.c",),
     "runtime/slave.py": ("runtime/plan.h",),
 }

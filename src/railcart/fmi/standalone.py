@@ -35,7 +35,7 @@ PHYSICS = paths.PACKAGE_DIR / "physics"
 #: C sources of each model's core besides fmu_src/<Model>/model.c (relative to railcart/physics)
 CORES = {
     "RailCart": ("cart_c/cart.c", "cart_c/stepper.c", "cart_c/setup.c", "cart_c/generated.c",
-                 "cart_c/layout.h", "cart_c/checks.h", "pyrepr.h"),
+                 "cart_c/layout.h", "cart_c/checks.h", "cart_c/rc_math.h", "pyrepr.h"),
     "MotorCharacteristic": ("motor_c/motor.c", "pyrepr.h"),
 }
 #: the same floating-point rules as the pythonfmu build's compiled libraries (native.CFLAGS)

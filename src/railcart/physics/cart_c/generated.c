@@ -4,10 +4,13 @@
  * expressions as generated.py. p is the parameter array in the order of
  * PARAM_NAMES: J1, J2, J3, J4, m1, m2, L, R, r, c1, c2, c3, b1, b2, b3, b6, g.
  * q, v, a are the coordinates, velocities and accelerations (SI units).
- * Matrices are 6x6, row-major.
+ * Matrices are 6x6, row-major. sin and cos are rc_sin and rc_cos (rc_math.h: the same doubles
+ * on every platform).
  */
 
 #include <math.h>
+
+#include "rc_math.h"
 
 #ifndef RC_API
 #define RC_API __attribute__((visibility("default")))
@@ -28,9 +31,9 @@ RC_API void rc_mass_nonlinear(const double *q, const double *p, double *A)
     const double q5 = q[4];
     const double q6 = q[5];
     for (int i = 0; i < 36; i++) A[i] = 0.0;
-    const double x0 = -R*m2*sin(q6);
+    const double x0 = -R*m2*rc_sin(q6);
     const double x1 = L - R*q5;
-    const double x2 = m2*x1*cos(q6);
+    const double x2 = m2*x1*rc_cos(q6);
     A[0] = J1;
     A[7] = J2;
     A[14] = J3;
@@ -75,8 +78,8 @@ RC_API void rc_forces_nonlinear(const double *q, const double *v, double M1, dou
     const double x1 = c1*q1;
     const double x2 = 1.0/r;
     const double x3 = (1.0/(r*r));
-    const double x4 = sin(q6);
-    const double x5 = R*cos(q6);
+    const double x4 = rc_sin(q6);
+    const double x5 = R*rc_cos(q6);
     const double x6 = 2*v5;
     const double x7 = m2*v6;
     const double x8 = g*m2;
@@ -123,10 +126,10 @@ RC_API void rc_model_nonlinear(const double *q, const double *v, double M1, doub
     const double v5 = v[4];
     const double v6 = v[5];
     for (int i = 0; i < 36; i++) A[i] = 0.0;
-    const double x0 = sin(q6);
+    const double x0 = rc_sin(q6);
     const double x1 = R*m2;
     const double x2 = -x0*x1;
-    const double x3 = cos(q6);
+    const double x3 = rc_cos(q6);
     const double x4 = L - R*q5;
     const double x5 = m2*x4;
     const double x6 = x3*x5;
@@ -182,10 +185,10 @@ RC_API void rc_jacobian_nonlinear(const double *q, const double *v, const double
     const double x1 = c3*x0;
     const double x2 = (1.0/(r*r));
     const double x3 = a6*m2;
-    const double x4 = cos(q6);
+    const double x4 = rc_cos(q6);
     const double x5 = R*x4;
     const double x6 = m2*(v6*v6);
-    const double x7 = sin(q6);
+    const double x7 = rc_sin(q6);
     const double x8 = R*x7;
     const double x9 = m2*x5;
     const double x10 = R*q5;
@@ -457,9 +460,9 @@ RC_API void rc_energies(const double *q, const double *v, const double *p, doubl
     const double v4 = v[3];
     const double v5 = v[4];
     const double v6 = v[5];
-    const double x0 = cos(q6);
+    const double x0 = rc_cos(q6);
     const double x1 = R*v5;
-    const double x2 = sin(q6);
+    const double x2 = rc_sin(q6);
     const double x3 = L - R*q5;
     const double x4 = v6*x3;
     const double x5 = (1.0/2.0)*m2;
@@ -528,9 +531,9 @@ RC_API void rc_payload(const double *q, const double *v, const double *a, const 
     const double v6 = v[5];
     const double a4 = a[3];
     const double a5 = a[4];
-    const double x0 = cos(q6);
+    const double x0 = rc_cos(q6);
     const double x1 = (v6*v6);
-    const double x2 = sin(q6);
+    const double x2 = rc_sin(q6);
     const double x3 = R*q5;
     const double x4 = L - x3;
     S[0] = m2*(L*x1 + R*a5 - a4*x2 + g*x0 - x1*x3);

@@ -788,7 +788,8 @@ static int segment(rc_t *m, cstate *cs, double t_end)
         }
         err = sqrt(err / N_STATE);
         if (!isfinite(err)) goto reject_step;
-        const double fac = fmax(1.0 / 6.0, fmin(5.0, pow(err, 0.25) / 0.9));
+        /* err^(1/4) as two square roots: correctly rounded on every platform (pow is not) */
+        const double fac = fmax(1.0 / 6.0, fmin(5.0, sqrt(sqrt(err)) / 0.9));
         double hnew = h / fac;
         if (err > 1.0) {
             m->n_rejected++;
