@@ -269,11 +269,12 @@ def test_permuted_python_layout_is_refused_at_load(monkeypatch, tmp_path):
 
 
 def test_permuted_c_layout_of_the_same_length_is_refused(tmp_path):
-    src = (mn.SOURCE_DIR / "motor.c").read_text()
+    folder = mn.copy_sources(tmp_path / "src")
+    src = (folder / "motor.h").read_text()
     assert src.count("X(M_k)") == 1 and src.count("X(s_k)") == 1
     permuted = src.replace("X(M_k)", "X(@)").replace("X(s_k)", "X(M_k)").replace("X(@)", "X(s_k)")
-    (tmp_path / "motor.c").write_text(permuted)
-    path = native.Library("railcart_motor", tmp_path, ("motor.c",)).compile_into(tmp_path)
+    (folder / "motor.h").write_text(permuted)
+    path = native.Library("railcart_motor", folder, mn.SOURCES, compile=mn.COMPILE).compile_into(tmp_path)
     raw = native.open_library(path)
     raw.rc_motor_layout.restype = ctypes.c_char_p
     names = raw.rc_motor_layout().decode().split(",")
@@ -291,7 +292,8 @@ def test_library_imports_nothing_of_python():
                          capture_output=True, text=True, check=True).stdout
     used = {line.split()[-1].split("@")[0] for line in out.splitlines() if line.split()[0] == "U"}
     assert used and not {s for s in used if s.startswith(("Py", "_Py"))}
-    assert used <= {"malloc", "free", "memcpy", "snprintf", "strtod", "floor"}, used
+    # no printf or strtod (their locale would change a message); pow: Python's lambda_k**2
+    assert used <= {"malloc", "free", "memcpy", "memset", "strlen", "floor", "pow"}, used
 
 
 HARNESS = r"""

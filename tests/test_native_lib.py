@@ -253,9 +253,7 @@ def test_refused_library_falls_back_to_the_scipy_reference_with_a_warning(env, p
 
 
 def test_motor_library_follows_the_same_rule(env, planted_so, monkeypatch, caplog):
-    src = env.source.parent / "motor_c"
-    src.mkdir()
-    shutil.copy(mn.SOURCE_DIR / "motor.c", src / "motor.c")
+    src = mn.copy_sources(env.source.parent)
     monkeypatch.setattr(mn, "SOURCE_DIR", src)
     monkeypatch.setattr(mn, "_lib", None)
     monkeypatch.setattr(mn, "_reason", None)
@@ -287,10 +285,8 @@ def test_problems_name_the_reason(tmp_path):
 
 # ---- atomic compiles ---------------------------------------------------------------------
 def _motor_library(tmp_path) -> native.Library:
-    src = tmp_path / "motor_src"
-    src.mkdir(exist_ok=True)
-    shutil.copy(mn.SOURCE_DIR / "motor.c", src / "motor.c")
-    return native.Library("railcart_motor", src, ("motor.c",))
+    src = mn.copy_sources(tmp_path / "motor_src")
+    return native.Library("railcart_motor", src, mn.SOURCES, compile=mn.COMPILE)
 
 
 def _leftovers(folder: Path) -> list[str]:
@@ -321,7 +317,7 @@ def test_failed_compile_leaves_the_old_library_and_no_partial_file(tmp_path):
     ino, data = os.stat(good).st_ino, good.read_bytes()
     with pytest.raises(RuntimeError, match="failed"):
         lib.compile_into(out, cc="false")
-    broken = native.Library("railcart_motor", lib.source_dir, ("motor.c",))
+    broken = native.Library("railcart_motor", lib.source_dir, mn.SOURCES, compile=mn.COMPILE)
     text = (lib.source_dir / "motor.c").read_text()
     (lib.source_dir / "motor.c").write_text(text + "\nthis is not C;\n")
     with pytest.raises(RuntimeError, match="error"):

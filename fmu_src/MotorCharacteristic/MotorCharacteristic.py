@@ -74,6 +74,8 @@ class MotorCharacteristic(Slave):
         return values
 
     def input_problem(self) -> str | None:
+        """Why the inputs cannot be evaluated (w not finite, a direction other than -1, 0, +1),
+        or None; in C: motor_c's rc_motor_input_problem."""
         w, d = float(self["w"]), int(self["direction"])
         if not math.isfinite(w):
             return f"input w = {w!r} rad/s is not finite"
@@ -93,8 +95,8 @@ class MotorCharacteristic(Slave):
         self._evaluated = None
         self._drop_native()
         self.compiled = None
-        if motor_native.available():
-            self.compiled = motor_native.NativeMotor(self.drive)
+        if motor_native.available():  # the configuration built in C, as a standalone FMU builds it
+            self.compiled = motor_native.NativeMotor.from_values(values, self.drive)
         else:
             self._log(OK, f"characteristic evaluated in Python: {motor_native.unavailable_reason()}")
         self._log(OK, f"{motor.CHARACTERISTICS[values['characteristic']]}: {motor.summary(self.drive)}")

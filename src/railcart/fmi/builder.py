@@ -39,7 +39,9 @@ PACKAGE_DIR = paths.PACKAGE_DIR  # src/railcart of the checkout, or the installe
 DATA_FILES = {
     "physics/compiled.py": ("physics/cart_c/stepper.c", "physics/cart_c/generated.c",
                             "physics/cart_c/layout.h"),
-    "physics/motor_native.py": ("physics/motor_c/motor.c",),
+    "physics/motor_native.py": ("physics/motor_c/motor.c", "physics/motor_c/setup.c",
+                                "physics/motor_c/motor.h", "physics/motor_c/params.h",
+                                "physics/motor_c/pyunicode.h", "fmi/c/pyrepr.h"),
     "runtime/slave.py": ("runtime/plan.h",),
 }
 #: always bundled: how the FMU's code enters the host (railcart.runtime.loader)

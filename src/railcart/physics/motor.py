@@ -349,6 +349,9 @@ DEFAULTS: dict[str, float | int | str] = {
     "table": TRAVEL_TABLE,
 }
 PARAMETER_NAMES = tuple(DEFAULTS)
+#: the real parameters each characteristic uses besides i and eta, in the order problems() checks them
+USED_PARAMETERS = {LINEAR: ("M_start", "n_0"), KLOSS: ("M_k", "s_k", "n_s"),
+                   KLOSS_NAMEPLATE: ("P_n", "n_n", "n_s", "lambda_k"), TABLE: ("n_s",)}
 
 
 def problems(values: dict) -> list[str]:
@@ -366,9 +369,7 @@ def problems(values: dict) -> list[str]:
             or int(c) not in CHARACTERISTICS:
         return [f"parameter characteristic = {c!r} must be one of {sorted(CHARACTERISTICS)}"]
     c = int(c)
-    used = {LINEAR: ("M_start", "n_0"), KLOSS: ("M_k", "s_k", "n_s"),
-            KLOSS_NAMEPLATE: ("P_n", "n_n", "n_s", "lambda_k"), TABLE: ("n_s",)}[c]
-    for name in (*used, "i", "eta"):
+    for name in (*USED_PARAMETERS[c], "i", "eta"):
         try:
             value = float(v[name])
         except (TypeError, ValueError):
