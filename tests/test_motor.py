@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from pathlib import Path
 
@@ -435,3 +436,25 @@ def test_efficiency_switch_is_continuous_and_exact_outside_its_band(preset):
     for n_end in (0.0, -motor.N_SMOOTH):
         lo, hi = (d.evaluate((n_end + s) * RPM / d.i, 1).M for s in (-eps, eps))
         assert hi == pytest.approx(lo, rel=1e-8), n_end
+
+
+def _motor_class():
+    path = Path(__file__).resolve().parents[1] / "fmu_src" / "MotorCharacteristic" / "MotorCharacteristic.py"
+    spec = importlib.util.spec_from_file_location("_MotorCharacteristic_inprocess", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.MotorCharacteristic
+
+
+def test_python_path_tells_minus_zero_from_zero():
+    """-0.0 == 0.0, but n_motor and P carry the zero's sign (as the C hot path gives them): a set of
+    -0.0 after 0.0 is evaluated, not taken for the same input."""
+    s = _motor_class()(instance_name="motor")
+    s.setup_experiment(0.0, None, None)
+    s.exit_initialization_mode()
+    names = [s.vr[n] for n in s.OUTPUTS]
+    for w in (0.0, -0.0, 0.0, -0.0):
+        s.set_real([s.vr["w"]], [w])
+        got, want = s.get_real(names), list(s.drive.evaluate_scalar(w, 1))
+        assert got == want and [math.copysign(1.0, x) for x in got] == [math.copysign(1.0, x) for x in want]
+    assert math.copysign(1.0, s.get_real([s.vr["n_motor"]])[0]) == -1.0

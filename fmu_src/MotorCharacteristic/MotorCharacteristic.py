@@ -65,7 +65,9 @@ class MotorCharacteristic(Slave):
         self._output_vrs = {self.vr[name] for name in self.OUTPUTS}
         self._out_list = [self.vr[name] for name in self.OUTPUTS]
         self._in_vrs = (self.vr["w"], self.vr["direction"])
-        self._evaluated = None  # (w, direction) the outputs were computed for, with self.drive
+        #: (w, sign of w, direction) the outputs were computed for, with self.drive (the sign: -0.0
+        #: == 0.0, but n_motor and P follow the sign of a zero w, as on the hot path)
+        self._evaluated = None
 
     def parameter_values(self) -> dict:
         values = {p.name: float(self[p.name]) for p in motor.REAL_PARAMETERS}
@@ -123,13 +125,14 @@ class MotorCharacteristic(Slave):
     def update_outputs(self):
         # called after every set and doStep: evaluate only when an input changed
         w, d = self.values.item(self._in_vrs[0]), int(self.values.item(self._in_vrs[1]))
-        if self._evaluated == (w, d):
+        key = (w, math.copysign(1.0, w), d)
+        if self._evaluated == key:
             return
         out = self.drive.evaluate(w, d)
         store = self.values
         for vr, value in zip(self._out_list, out):
             store[vr] = value
-        self._evaluated = (w, d)
+        self._evaluated = key
 
     # direct feedthrough: outputs follow an input as soon as it is set
     def _refresh(self):
