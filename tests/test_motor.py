@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import Run
+from conftest import HERE, Run
 from scipy.optimize import brentq, minimize_scalar
 
 from railcart.physics import motor
@@ -458,3 +462,114 @@ def test_python_path_tells_minus_zero_from_zero():
         got, want = s.get_real(names), list(s.drive.evaluate_scalar(w, 1))
         assert got == want and [math.copysign(1.0, x) for x in got] == [math.copysign(1.0, x) for x in want]
     assert math.copysign(1.0, s.get_real([s.vr["n_motor"]])[0]) == -1.0
+
+
+# ---- the declared range of w (issue 20, item 6: NaN with fmi2OK at w = +-1e308) ------------------
+W = motor.W_MAX
+INF = math.inf
+#: inside the range: its edges and next to them, zeros, the smallest magnitudes, every decade
+W_INSIDE = [0.0, -0.0, 5e-324, -5e-324, 1e-300, -1e-300, W, -W, math.nextafter(W, 0.0),
+            math.nextafter(-W, 0.0)] + [s * m * 10.0**k for k in range(-12, 7) for m in (1.0, 3.7)
+                                        for s in (1.0, -1.0)]
+#: outside: next to the edges, beyond them, the largest doubles, non-finite
+W_OUTSIDE = [math.nextafter(W, INF), math.nextafter(-W, -INF), 1.5e7, -1e8, 1e100, 1e308, -1e308,
+             1.7976931348623157e308, -1.7976931348623157e308, INF, -INF, math.nan]
+#: the largest outputs the parameter ranges allow (readme): the linear characteristic at its corner
+CORNERS = {
+    "linear-corner": {"characteristic": 1, "M_start": 1e9, "n_0": 1.0, "i": 1e4, "eta": 0.01},
+    "kloss-corner": {"characteristic": 2, "M_k": 1e9, "s_k": 1e-6, "n_s": 1.0, "i": 1e4, "eta": 0.01},
+    "nameplate-corner": {"characteristic": 3, "P_n": 1e8, "n_n": 1.0, "n_s": 1e5, "lambda_k": 100.0,
+                         "i": 0.01, "eta": 1.0},
+    "table-corner": {"characteristic": 4, "table": "-1e6:-1e9, 0:1e9, 1e6:-1e9", "n_s": 1.0, "i": 1e4,
+                     "eta": 0.01},
+}
+
+
+def _cases() -> dict[str, dict]:
+    out = {f"{name}-char{c}": preset.values_with(characteristic=c)
+           for name, preset in motor.PRESETS.items() for c in sorted(motor.CHARACTERISTICS)}
+    return {**out, **CORNERS}
+
+
+def _w_message(w: float) -> str:
+    if not math.isfinite(w):
+        return f"input w = {w!r} rad/s is not finite"
+    if w > W:
+        return f"input w = {w!r} rad/s is above its maximum {W!r} rad/s"
+    return f"input w = {w!r} rad/s is below its minimum {-W!r} rad/s"
+
+
+def test_every_output_is_finite_over_the_whole_range_of_w():
+    """Python's formulas (scalar and arrays) at every characteristic of every preset and at the
+    corners of the parameter ranges, both directions and off."""
+    for name, values in _cases().items():
+        d = motor.drive(values)
+        for direction in (1, -1, 0):
+            arrays = d.evaluate(np.array(W_INSIDE), direction)
+            assert all(np.all(np.isfinite(x)) for x in arrays), (name, direction)
+            for w in W_INSIDE:
+                assert all(math.isfinite(x) for x in d.evaluate_scalar(w, direction)), (name, w, direction)
+    d = motor.drive(CORNERS["linear-corner"])
+    assert abs(d.evaluate_scalar(W, 1).P) == pytest.approx(9.549e33, rel=1e-3)  # the readme's bound
+
+
+def test_the_fmu_declares_the_range_of_w(motor_fmu):
+    from fmpy import read_model_description
+
+    w = next(v for v in read_model_description(str(motor_fmu)).modelVariables if v.name == "w")
+    assert (float(w.min), float(w.max)) == (-W, W)
+
+
+def _sweep(motor_fmu, tmp_path, hot: bool) -> dict:
+    cases = [{"name": name, "start": values, "inside": W_INSIDE, "outside": W_OUTSIDE}
+             for name, values in _cases().items()]
+    (tmp_path / "cases.json").write_text(json.dumps(cases))
+    out = tmp_path / f"sweep_{int(hot)}.json"
+    env = {**os.environ, "RAILCART_HOT_PATH": "1" if hot else "0"}
+    res = subprocess.run([sys.executable, str(HERE / "native" / "sweep_motor.py"), str(motor_fmu), str(out),
+                          str(tmp_path / "cases.json")], capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stderr
+    return {r["name"]: r for r in json.loads(out.read_text())}
+
+
+def _value(x):
+    return float(x) if isinstance(x, str) else x  # the sweep writes non-finite numbers as their repr
+
+
+def test_w_over_its_range_and_beyond_on_both_paths(motor_fmu, tmp_path):
+    """Every characteristic of every preset and the corners of the parameter ranges, directions +1,
+    -1 and 0: inside the range every call is fmi2OK with finite outputs, the formulas' numbers, the
+    same bits on the native hot path (no Python entered) and on the Python path; outside it the
+    outputs keep the last valid input's and fmi2DoStep fails with fmi2Error, naming w and its value."""
+    hot, python = _sweep(motor_fmu, tmp_path, True), _sweep(motor_fmu, tmp_path, False)
+    for name, values in _cases().items():
+        d = motor.drive(values)
+        assert hot[name]["python_calls"] == 0 and python[name]["python_calls"] > 0, name
+        assert json.dumps(hot[name]["rows"]) == json.dumps(python[name]["rows"]), name  # bit for bit
+        for direction, w, set_d, set_w, after_set, step, after_step in hot[name]["rows"]:
+            want = list(d.evaluate_scalar(w, direction))
+            assert (set_d, set_w, step, after_set[0], after_step[0]) == (0, 0, 0, 0, 0), (name, w, direction)
+            assert after_set[1:] == want and after_step[1:] == want, (name, w, direction)
+            assert all(math.isfinite(x) for x in want)
+        for path in (hot, python):
+            for rec in path[name]["outside"]:
+                w = _value(rec["w"])
+                assert rec["step"] == 3, (name, w)  # fmi2Error
+                assert rec["after_set"] == rec["before"] == rec["after_step"], (name, w)
+                assert all(math.isfinite(x) for x in rec["before"][1:])
+                step_msg = (f"fmi2DoStep: {_w_message(w)}" if math.isfinite(w)  # the base slave's words:
+                            else f"fmi2DoStep: non-finite input: w = {w!r}")
+                assert step_msg in rec["messages"], (name, w, rec["messages"])
+                assert f"{_w_message(w)}: outputs not updated, the next fmi2DoStep fails" in rec["messages"]
+
+
+def test_a_start_value_of_w_outside_its_range_fails_initialization(motor_fmu):
+    from fmpy.fmi1 import FMICallException
+
+    s = Run(motor_fmu, initialize=False, logging_on=True, start={"w": 1e308})
+    try:
+        with pytest.raises(FMICallException):
+            s.slave.exitInitializationMode()
+        assert any(_w_message(1e308) in m for m in s.messages), s.messages
+    finally:
+        s.close()

@@ -181,6 +181,13 @@ def test_instances_are_independent_and_the_raw_handle_works():
     (1.0, NAN, "input direction = nan must be -1, 0 or +1"),
     (1.0, INF, "input direction = inf must be -1, 0 or +1"),
     (1.0, 1e300, "input direction = 1e+300 must be -1, 0 or +1"),
+    # outside the declared range of w (motor.W_MAX), which keeps every output finite
+    (1e308, 1, "input w = 1e+308 rad/s is above its maximum 10000000.0 rad/s"),
+    (-1e308, -1, "input w = -1e+308 rad/s is below its minimum -10000000.0 rad/s"),
+    (math.nextafter(1e7, INF), 0, "input w = 10000000.000000002 rad/s is above its maximum 10000000.0 rad/s"),
+    (-1.7976931348623157e308, 1, "input w = -1.7976931348623157e+308 rad/s is below its minimum "
+                                 "-10000000.0 rad/s"),
+    (NAN, 2, "input w = nan rad/s is not finite"),  # w first, as MotorCharacteristic.input_problem
 ])
 def test_invalid_inputs_are_refused_with_the_message_and_outputs_untouched(w, direction, message):
     d = DRIVES["travel_kloss-char3"]
@@ -350,3 +357,13 @@ def test_build_into_puts_the_named_library_in_the_folder(tmp_path):
     lib = mn.open_library(path)
     d = DRIVES["hoist_kloss-char3"]
     assert mn.NativeMotor(d, lib=lib).evaluate(0.9, 1) == d.evaluate_scalar(0.9, 1)
+
+
+def test_the_ends_of_the_range_of_w_are_evaluated():
+    for name in ("travel_kloss-char3", "hoist_linear-char1", "travel_table-char4"):
+        d = DRIVES[name]
+        nm = mn.NativeMotor(d)
+        for w in (motor.W_MAX, -motor.W_MAX):
+            for direction in (1, -1, 0):
+                got = nm.evaluate(w, direction)
+                assert got == d.evaluate_scalar(w, direction) and all(map(math.isfinite, got)), (name, w)

@@ -504,13 +504,15 @@ def _motor_class():
 
 def test_the_input_check_is_the_fmus():
     m = _motor_class()(instance_name="motor")
-    ws = [0.0, -0.0, 1.0, -1.0, 5e-324, 1.5e7, -1e8, 1e308, -1e308, 1.7976931348623157e308, INF, -INF,
-          NAN, 123.456]
+    W = motor.W_MAX
+    ws = [0.0, -0.0, 1.0, -1.0, 5e-324, W, -W, math.nextafter(W, INF), math.nextafter(-W, -INF), 1.5e7,
+          -1e8, 1e308, -1e308, 1.7976931348623157e308, INF, -INF, NAN, 123.456]
     seen = set()
     for w in ws:
         for d in (-1, 0, 1, 2, -2, 100, -2147483648):
             m["w"], m["direction"] = w, d
             want = m.input_problem()
             assert mn.input_problem(w, float(d)) == want, (w, d)
-            seen.add(None if want is None else next(k for k in ("not finite", "must be") if k in want))
-    assert seen == {None, "not finite", "must be"}
+            seen.add(None if want is None else next(k for k in ("not finite", "below", "above", "must be")
+                                                    if k in want))
+    assert seen == {None, "not finite", "below", "above", "must be"}

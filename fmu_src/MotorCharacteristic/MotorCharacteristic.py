@@ -24,6 +24,7 @@ def _interface():
         Var("table", "String", "parameter", "fixed", "exact", motor.TRAVEL_TABLE,
             description=motor.NON_REAL["table"][0]),
         Var("w", causality="input", variability="continuous", start=0.0, unit="rad/s",
+            min=-motor.W_MAX, max=motor.W_MAX,
             description="angular velocity of the driven shaft (travel: dq[1]; hoist: dq[5])"),
         Var("direction", "Integer", "input", "discrete", start=motor.DEFAULT_DIRECTION, min=-1, max=1,
             description="contactor state: +1 forward, -1 reverse (characteristic mirrored), 0 off"),
@@ -47,7 +48,9 @@ class MotorCharacteristic(Slave):
     NOTES = {
         **{p.name: p.why for p in motor.REAL_PARAMETERS},
         **{name: why for name, (_, why) in motor.NON_REAL.items()},
-        "w": "the master connects the driven coordinate's velocity, already reduced to that shaft",
+        "w": "the master connects the driven coordinate's velocity, already reduced to that shaft; "
+             "the range (motor.W_MAX) is ten times the fastest synchronous shaft speed the parameter "
+             "ranges admit, far beyond any real drive, and keeps every output finite",
         "direction": "a reversing contactor of a cage motor has exactly these three states; "
                      "start +1 so that the FMU alone shows the characteristic",
     }
@@ -76,11 +79,12 @@ class MotorCharacteristic(Slave):
         return values
 
     def input_problem(self) -> str | None:
-        """Why the inputs cannot be evaluated (w not finite, a direction other than -1, 0, +1),
-        or None; in C: motor_c's rc_motor_input_problem."""
+        """Why the inputs cannot be evaluated (w not finite or outside its declared range, a
+        direction other than -1, 0, +1), or None; in C: motor_c's rc_motor_input_problem."""
         w, d = float(self["w"]), int(self["direction"])
-        if not math.isfinite(w):
-            return f"input w = {w!r} rad/s is not finite"
+        problem = self.spec["w"].range_problem(w, "input")
+        if problem:
+            return problem
         if d not in motor.DIRECTIONS:
             return f"input direction = {d!r} must be -1, 0 or +1"
         return None

@@ -49,6 +49,15 @@ DIRECTIONS = (-1, 0, 1)
 N_SMOOTH = 10.0
 #: largest |speed| (rpm) and |torque| (N·m) of a table node (torques stay finite through the gear)
 TABLE_MAX_SPEED, TABLE_MAX_TORQUE = 1e6, 1e9
+#: largest |w| (rad/s) of the driven shaft: the declared range of the MotorCharacteristic FMU's
+#: input w. Ten times the fastest synchronous shaft speed the parameter ranges admit (n_s = 1e5 rpm
+#: through the step-up gear i = 0.01: 1.05e6 rad/s), so that every admissible drive is evaluated from
+#: plugging to generator braking far above synchronous speed; far beyond any real drive (1e7 rad/s is
+#: 7e9 rpm at the motor of the cart's i = 75). Inside it every output of every admissible drive stays
+#: below 1e34 (the linear characteristic grows with the speed: |P| <= 9.6e33 W at M_start = 1e9 N.m,
+#: n_0 = 1 rpm, i = 1e4, eta = 0.01); at w = 1e308 the speed i w/RPM overflowed to inf and the
+#: outputs became NaN (issue 20, item 6)
+W_MAX = 1e7
 
 
 # ---- the characteristics (motor side, forward field) -----------------------------

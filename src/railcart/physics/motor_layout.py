@@ -3,7 +3,7 @@
 ``motor_c/setup.c`` does in C what ``motor.problems`` and ``motor.drive`` do at the FMU's
 fmi2ExitInitializationMode (for a standalone FMU without Python); ``motor_c/motor.c`` checks the
 inputs. Both need the parameters' order, names, units and ranges, the characteristics' used
-parameters and the constants of ``motor.py``. ``python -m
+parameters, the constants of ``motor.py`` and the range of the input w. ``python -m
 railcart.physics.motor_layout`` writes them into ``motor_c/params.h`` (as ``layout.py`` writes
 ``cart_c/layout.h``), together with ``motor_c/pyunicode.h``: the tables of Python's Unicode
 database the table parser and ``repr`` of a str need (whitespace, decimal digits, printable
@@ -65,6 +65,7 @@ def signature() -> str:
                                     sorted(motor.USED_PARAMETERS.items())))
     parts.append(f"n_smooth={motor.N_SMOOTH!r};rpm={motor.RPM!r}")
     parts.append(f"table={motor.TABLE_MAX_SPEED!r},{motor.TABLE_MAX_TORQUE!r}")
+    parts.append(f"w={-motor.W_MAX!r},{motor.W_MAX!r}")
     return ";".join(parts)
 
 
@@ -115,7 +116,9 @@ def params_header() -> str:
               f"#define RC_MOTOR_TABLE_MAX_TORQUE {_c_double(motor.TABLE_MAX_TORQUE)} /* N.m */",
               "#define RC_MOTOR_TABLE_LIMITS_TEXT "
               + _c_string(f"|n| <= {motor.TABLE_MAX_SPEED:g} rpm, |M| <= {motor.TABLE_MAX_TORQUE:g} N.m"),
-              "",
+              "/* the declared range of the input w (rad/s), motor.W_MAX */",
+              f"#define RC_MOTOR_W_MIN {_c_double(-motor.W_MAX)}",
+              f"#define RC_MOTOR_W_MAX {_c_double(motor.W_MAX)}", "",
               f"#define RC_MOTOR_PARAMS_SIGNATURE {_c_string(signature())}", "", "#endif", ""]
     return "\n".join(lines)
 

@@ -16,8 +16,9 @@
  *   in[2]: w (rad/s), direction (-1, 0, +1 as double);
  *   out[5]: M (N.m at the driven shaft), M_motor (N.m), n_motor (rpm), slip (1), P (W).
  * rc_motor_update and rc_motor_step neither allocate nor touch Python; there is no
- * global mutable state (one handle per instance, any number of threads). Values in messages
- * as Python's repr shows them
+ * global mutable state (one handle per instance, any number of threads). They refuse an
+ * input w outside the declared range [RC_MOTOR_W_MIN, RC_MOTOR_W_MAX] (params.h, motor.W_MAX),
+ * inside which every output stays finite. Values in messages as Python's repr shows them
  * (pyrepr.h: no printf, so no locale).
  *
  * Build and API: motor.h (railcart.physics.motor_native compiles motor.c with setup.c).
@@ -188,12 +189,19 @@ RC_API int rc_motor_input_problem(double w, double direction, char *msg, size_t 
     const double d = direction;
     if (msg_len)
         msg[0] = '\0';
-    if (isfinite(w) && (d == 1.0 || d == -1.0 || d == 0.0))
+    if (isfinite(w) && w >= RC_MOTOR_W_MIN && w <= RC_MOTOR_W_MAX && (d == 1.0 || d == -1.0 || d == 0.0))
         return 0;
-    if (!isfinite(w)) {
+    if (!isfinite(w) || w < RC_MOTOR_W_MIN || w > RC_MOTOR_W_MAX) { /* Var.range_problem */
         rcm_put(msg, msg_len, &len, "input w = ");
         rcm_put_value(msg, msg_len, &len, w, 0);
-        rcm_put(msg, msg_len, &len, " rad/s is not finite");
+        if (!isfinite(w)) {
+            rcm_put(msg, msg_len, &len, " rad/s is not finite");
+        } else {
+            const int below = w < RC_MOTOR_W_MIN;
+            rcm_put(msg, msg_len, &len, below ? " rad/s is below its minimum " : " rad/s is above its maximum ");
+            rcm_put_value(msg, msg_len, &len, below ? RC_MOTOR_W_MIN : RC_MOTOR_W_MAX, 0);
+            rcm_put(msg, msg_len, &len, " rad/s");
+        }
         return 1;
     }
     rcm_put(msg, msg_len, &len, "input direction = ");

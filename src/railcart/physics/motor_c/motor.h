@@ -69,8 +69,8 @@ RC_API int rc_motor_update(rc_motor_t *m);
 /* fmi2DoStep: also t finite and h in (0, inf) */
 RC_API int rc_motor_step(rc_motor_t *m, double t, double h);
 /* MotorCharacteristic.input_problem: 0, or 1 with the message in msg (msg_len bytes, truncated,
- * NUL-terminated): "input w = nan rad/s is not finite", "input direction = 2 must be -1, 0 or +1"
- * (an FMI Integer's value) */
+ * NUL-terminated): "input w = 1e+308 rad/s is above its maximum 10000000.0 rad/s", "input w = nan
+ * rad/s is not finite", "input direction = 2 must be -1, 0 or +1" (an FMI Integer's value) */
 RC_API int rc_motor_input_problem(double w, double direction, char *msg, size_t msg_len);
 
 /* ---- setup.c ---------------------------------------------------------------------------- */

@@ -61,7 +61,10 @@ static const signed char rc_motor_used[5][5] = {
 #define RC_MOTOR_TABLE_MAX_SPEED 1000000.0 /* rpm */
 #define RC_MOTOR_TABLE_MAX_TORQUE 1000000000.0 /* N.m */
 #define RC_MOTOR_TABLE_LIMITS_TEXT "|n| <= 1e+06 rpm, |M| <= 1e+09 N.m"
+/* the declared range of the input w (rad/s), motor.W_MAX */
+#define RC_MOTOR_W_MIN (-10000000.0)
+#define RC_MOTOR_W_MAX 10000000.0
 
-#define RC_MOTOR_PARAMS_SIGNATURE "params=characteristic,P_n,n_n,n_s,lambda_k,M_k,s_k,M_start,n_0,i,eta;P_n=W(0.0 100000000.0];n_n=rpm[1.0 100000.0];n_s=rpm[1.0 100000.0];lambda_k=(1.0 100.0];M_k=N.m(0.0 1000000000.0];s_k=[1e-06 10.0];M_start=N.m(0.0 1000000000.0];n_0=rpm[1.0 100000.0];i=[0.01 10000.0];eta=[0.01 1.0];characteristics=1,2,3,4;used=1:M_start,n_0|2:M_k,s_k,n_s|3:P_n,n_n,n_s,lambda_k|4:n_s;n_smooth=10.0;rpm=0.10471975511965977;table=1000000.0,1000000000.0"
+#define RC_MOTOR_PARAMS_SIGNATURE "params=characteristic,P_n,n_n,n_s,lambda_k,M_k,s_k,M_start,n_0,i,eta;P_n=W(0.0 100000000.0];n_n=rpm[1.0 100000.0];n_s=rpm[1.0 100000.0];lambda_k=(1.0 100.0];M_k=N.m(0.0 1000000000.0];s_k=[1e-06 10.0];M_start=N.m(0.0 1000000000.0];n_0=rpm[1.0 100000.0];i=[0.01 10000.0];eta=[0.01 1.0];characteristics=1,2,3,4;used=1:M_start,n_0|2:M_k,s_k,n_s|3:P_n,n_n,n_s,lambda_k|4:n_s;n_smooth=10.0;rpm=0.10471975511965977;table=1000000.0,1000000000.0;w=-10000000.0,10000000.0"
 
 #endif
