@@ -11,7 +11,7 @@
  *
  * No global mutable state: one rc_motor_t per instance, any number of threads. Allocation: only
  * rc_motor_new (one block: the handle with its copy of the table); everything else works in
- * the caller's buffers and on the stack (rc_motor_configure: about 3 kB).
+ * the caller's buffers and on the stack (rc_motor_configure: about 4 kB).
  */
 #ifndef RAILCART_MOTOR_H
 #define RAILCART_MOTOR_H
@@ -83,6 +83,7 @@ RC_API const char *rc_motor_params_signature(void);
  *   n > 0: n problems, msg holds motor.problems' messages, separated by '\n';
  *   RC_MOTOR_CFG_SHORT: the parameters are valid but cfg_len < *cfg_used, the length needed;
  *   RC_MOTOR_USAGE: params, table or cfg_used NULL (the reason in msg).
+ * Unless it returns 0, cfg's contents are unspecified (the table may have been read into it).
  * msg (msg_len bytes, may be 0 with msg NULL) is always NUL-terminated, cut at a character
  * boundary when too short ("" for 0); rc_motor_msg_capacity(table) bytes always suffice, as
  * rc_motor_cfg_capacity(table) doubles of cfg do. No allocation. */

@@ -20,7 +20,7 @@
  * Messages only C can give: a table that is not valid UTF-8 (the FMI wrapper refuses such a
  * string when it is set), NULL arguments.
  *
- * No allocation, no global mutable state, no printf or strtod (no locale); about 3 kB of stack.
+ * No allocation, no global mutable state, no printf or strtod (no locale); about 4 kB of stack.
  * tests/test_motor_setup.py compares every message and every cfg with Python's.
  */
 
