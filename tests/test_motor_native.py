@@ -181,6 +181,13 @@ def test_instances_are_independent_and_the_raw_handle_works():
     (1.0, NAN, "input direction = nan must be -1, 0 or +1"),
     (1.0, INF, "input direction = inf must be -1, 0 or +1"),
     (1.0, 1e300, "input direction = 1e+300 must be -1, 0 or +1"),
+    # outside the declared range of w (motor.W_MAX), which keeps every output finite
+    (1e308, 1, "input w = 1e+308 rad/s is above its maximum 10000000.0 rad/s"),
+    (-1e308, -1, "input w = -1e+308 rad/s is below its minimum -10000000.0 rad/s"),
+    (math.nextafter(1e7, INF), 0, "input w = 10000000.000000002 rad/s is above its maximum 10000000.0 rad/s"),
+    (-1.7976931348623157e308, 1, "input w = -1.7976931348623157e+308 rad/s is below its minimum "
+                                 "-10000000.0 rad/s"),
+    (NAN, 2, "input w = nan rad/s is not finite"),  # w first, as MotorCharacteristic.input_problem
 ])
 def test_invalid_inputs_are_refused_with_the_message_and_outputs_untouched(w, direction, message):
     d = DRIVES["travel_kloss-char3"]
@@ -269,11 +276,12 @@ def test_permuted_python_layout_is_refused_at_load(monkeypatch, tmp_path):
 
 
 def test_permuted_c_layout_of_the_same_length_is_refused(tmp_path):
-    src = (mn.SOURCE_DIR / "motor.c").read_text()
+    folder = mn.copy_sources(tmp_path / "src")
+    src = (folder / "motor.h").read_text()
     assert src.count("X(M_k)") == 1 and src.count("X(s_k)") == 1
     permuted = src.replace("X(M_k)", "X(@)").replace("X(s_k)", "X(M_k)").replace("X(@)", "X(s_k)")
-    (tmp_path / "motor.c").write_text(permuted)
-    path = native.Library("railcart_motor", tmp_path, ("motor.c",)).compile_into(tmp_path)
+    (folder / "motor.h").write_text(permuted)
+    path = native.Library("railcart_motor", folder, mn.SOURCES, compile=mn.COMPILE).compile_into(tmp_path)
     raw = native.open_library(path)
     raw.rc_motor_layout.restype = ctypes.c_char_p
     names = raw.rc_motor_layout().decode().split(",")
@@ -291,7 +299,8 @@ def test_library_imports_nothing_of_python():
                          capture_output=True, text=True, check=True).stdout
     used = {line.split()[-1].split("@")[0] for line in out.splitlines() if line.split()[0] == "U"}
     assert used and not {s for s in used if s.startswith(("Py", "_Py"))}
-    assert used <= {"malloc", "free", "memcpy", "snprintf", "strtod", "floor"}, used
+    # no printf or strtod (their locale would change a message); pow: Python's lambda_k**2
+    assert used <= {"malloc", "free", "memcpy", "memset", "strlen", "floor", "pow"}, used
 
 
 HARNESS = r"""
@@ -348,3 +357,13 @@ def test_build_into_puts_the_named_library_in_the_folder(tmp_path):
     lib = mn.open_library(path)
     d = DRIVES["hoist_kloss-char3"]
     assert mn.NativeMotor(d, lib=lib).evaluate(0.9, 1) == d.evaluate_scalar(0.9, 1)
+
+
+def test_the_ends_of_the_range_of_w_are_evaluated():
+    for name in ("travel_kloss-char3", "hoist_linear-char1", "travel_table-char4"):
+        d = DRIVES[name]
+        nm = mn.NativeMotor(d)
+        for w in (motor.W_MAX, -motor.W_MAX):
+            for direction in (1, -1, 0):
+                got = nm.evaluate(w, direction)
+                assert got == d.evaluate_scalar(w, direction) and all(map(math.isfinite, got)), (name, w)

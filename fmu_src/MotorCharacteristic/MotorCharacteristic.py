@@ -8,7 +8,7 @@ Equations: readme.md beside this file; physics in ``railcart.physics.motor``.
 
 import math
 
-from railcart.physics import motor, motor_native
+from railcart.physics import motor, motor_layout, motor_native
 from railcart.runtime.plan import Native, function_address
 from railcart.runtime.slave import ERROR, OK, WARNING, Slave, Var
 
@@ -24,6 +24,7 @@ def _interface():
         Var("table", "String", "parameter", "fixed", "exact", motor.TRAVEL_TABLE,
             description=motor.NON_REAL["table"][0]),
         Var("w", causality="input", variability="continuous", start=0.0, unit="rad/s",
+            min=-motor.W_MAX, max=motor.W_MAX,
             description="angular velocity of the driven shaft (travel: dq[1]; hoist: dq[5])"),
         Var("direction", "Integer", "input", "discrete", start=motor.DEFAULT_DIRECTION, min=-1, max=1,
             description="contactor state: +1 forward, -1 reverse (characteristic mirrored), 0 off"),
@@ -47,7 +48,9 @@ class MotorCharacteristic(Slave):
     NOTES = {
         **{p.name: p.why for p in motor.REAL_PARAMETERS},
         **{name: why for name, (_, why) in motor.NON_REAL.items()},
-        "w": "the master connects the driven coordinate's velocity, already reduced to that shaft",
+        "w": "the master connects the driven coordinate's velocity, already reduced to that shaft; "
+             "the range (motor.W_MAX) is ten times the fastest synchronous shaft speed the parameter "
+             "ranges admit, far beyond any real drive, and keeps every output finite",
         "direction": "a reversing contactor of a cage motor has exactly these three states; "
                      "start +1 so that the FMU alone shows the characteristic",
     }
@@ -55,6 +58,11 @@ class MotorCharacteristic(Slave):
     description = "Static torque-speed characteristic of a drive motor, reduced through a gear"
 
     OUTPUTS = ("M", "M_motor", "n_motor", "slip", "P")
+
+    @classmethod
+    def standalone_tables(cls) -> dict[str, tuple[str, ...]]:
+        """Value references in the order of the C core's arrays (model.c beside this file)."""
+        return {"rc_params_vr": motor_layout.PARAMS, "rc_in_vr": cls.NATIVE_INPUTS, "rc_out_vr": cls.OUTPUTS}
     NATIVE_INPUTS = ("w", "direction")  # the order of motor_native.NativeMotor.inp
     NATIVE_OUTPUTS = OUTPUTS  # the order of motor_native.NativeMotor.out
 
@@ -65,7 +73,9 @@ class MotorCharacteristic(Slave):
         self._output_vrs = {self.vr[name] for name in self.OUTPUTS}
         self._out_list = [self.vr[name] for name in self.OUTPUTS]
         self._in_vrs = (self.vr["w"], self.vr["direction"])
-        self._evaluated = None  # (w, direction) the outputs were computed for, with self.drive
+        #: (w, sign of w, direction) the outputs were computed for, with self.drive (the sign: -0.0
+        #: == 0.0, but n_motor and P follow the sign of a zero w, as on the hot path)
+        self._evaluated = None
 
     def parameter_values(self) -> dict:
         values = {p.name: float(self[p.name]) for p in motor.REAL_PARAMETERS}
@@ -74,9 +84,12 @@ class MotorCharacteristic(Slave):
         return values
 
     def input_problem(self) -> str | None:
+        """Why the inputs cannot be evaluated (w not finite or outside its declared range, a
+        direction other than -1, 0, +1), or None; in C: motor_c's rc_motor_input_problem."""
         w, d = float(self["w"]), int(self["direction"])
-        if not math.isfinite(w):
-            return f"input w = {w!r} rad/s is not finite"
+        problem = self.spec["w"].range_problem(w, "input")
+        if problem:
+            return problem
         if d not in motor.DIRECTIONS:
             return f"input direction = {d!r} must be -1, 0 or +1"
         return None
@@ -93,8 +106,8 @@ class MotorCharacteristic(Slave):
         self._evaluated = None
         self._drop_native()
         self.compiled = None
-        if motor_native.available():
-            self.compiled = motor_native.NativeMotor(self.drive)
+        if motor_native.available():  # the configuration built in C, as a standalone FMU builds it
+            self.compiled = motor_native.NativeMotor.from_values(values, self.drive)
         else:
             self._log(OK, f"characteristic evaluated in Python: {motor_native.unavailable_reason()}")
         self._log(OK, f"{motor.CHARACTERISTICS[values['characteristic']]}: {motor.summary(self.drive)}")
@@ -121,13 +134,14 @@ class MotorCharacteristic(Slave):
     def update_outputs(self):
         # called after every set and doStep: evaluate only when an input changed
         w, d = self.values.item(self._in_vrs[0]), int(self.values.item(self._in_vrs[1]))
-        if self._evaluated == (w, d):
+        key = (w, math.copysign(1.0, w), d)
+        if self._evaluated == key:
             return
         out = self.drive.evaluate(w, d)
         store = self.values
         for vr, value in zip(self._out_list, out):
             store[vr] = value
-        self._evaluated = (w, d)
+        self._evaluated = key
 
     # direct feedthrough: outputs follow an input as soon as it is set
     def _refresh(self):

@@ -77,7 +77,7 @@ static int model_setup(rc_sa *I, rc_model *M)
     rc_inputs_from_values(I, M);
     if (rc_start(M->h, q0, dq0, I->start_time) != 0) {
         rc_say(I, fmi2Error, NULL, "start values: the friction modes at t = %s s cannot be resolved",
-               rc_repr(I->start_time, a));
+               rc_r(I->start_time, a));
         model_free(M);
         return 1;
     }
@@ -105,7 +105,7 @@ static fmi2Status model_step(rc_sa *I, rc_model *M, double t, double h)
         return fmi2Discard;
     case RC_TIME_MISMATCH:
         rc_say(I, fmi2Error, NULL, "fmi2DoStep: currentCommunicationPoint = %s s but the FMU is at t = %s s",
-               rc_repr(t, a), rc_repr(M->state[S_t], b));
+               rc_r(t, a), rc_r(M->state[S_t], b));
         return fmi2Error;
     default:
         rc_say(I, fmi2Error, NULL, "%s", rc_message(M->h));

@@ -190,18 +190,18 @@ static int rc_range_problem(unsigned vr, double x, const char *what, char *out, 
     const char *unit = rc_var_unit[vr];
     if (!isfinite(x)) {
         /* f"{what} {name} = {x!r} {unit or ''} is not finite".replace("  ", " ") */
-        snprintf(out, n, "%s %s = %s %s%sis not finite", what, rc_var_name[vr], rc_repr(x, a), unit,
+        snprintf(out, n, "%s %s = %s %s%sis not finite", what, rc_var_name[vr], rc_r(x, a), unit,
                  unit[0] ? " " : "");
         return 1;
     }
     const char *sp = unit[0] ? " " : "";
     if (x < rc_var_min[vr]) {
-        snprintf(out, n, "%s %s = %s%s%s is below its minimum %s%s%s", what, rc_var_name[vr], rc_repr(x, a), sp,
+        snprintf(out, n, "%s %s = %s%s%s is below its minimum %s%s%s", what, rc_var_name[vr], rc_r(x, a), sp,
                  unit, rc_var_min_text[vr], sp, unit);
         return 1;
     }
     if (x > rc_var_max[vr]) {
-        snprintf(out, n, "%s %s = %s%s%s is above its maximum %s%s%s", what, rc_var_name[vr], rc_repr(x, a), sp,
+        snprintf(out, n, "%s %s = %s%s%s is above its maximum %s%s%s", what, rc_var_name[vr], rc_r(x, a), sp,
                  unit, rc_var_max_text[vr], sp, unit);
         return 1;
     }
@@ -277,9 +277,9 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     I->status = fmi2OK;
     char a[RC_REPR_LEN];
     if (toleranceDefined && !(isfinite(tolerance) && 0 < tolerance && tolerance < 1)) {
-        rc_say(I, fmi2Error, NULL, "fmi2SetupExperiment: tolerance = %s must lie in (0, 1)", rc_repr(tolerance, a));
+        rc_say(I, fmi2Error, NULL, "fmi2SetupExperiment: tolerance = %s must lie in (0, 1)", rc_r(tolerance, a));
     } else if (!isfinite(startTime)) {
-        rc_say(I, fmi2Error, NULL, "fmi2SetupExperiment: start time = %s is not finite", rc_repr(startTime, a));
+        rc_say(I, fmi2Error, NULL, "fmi2SetupExperiment: start time = %s is not finite", rc_r(startTime, a));
     } else {
         I->tolerance_defined = toleranceDefined ? 1 : 0;
         I->tolerance = toleranceDefined ? tolerance : 0.0;
@@ -406,7 +406,7 @@ static fmi2Status rc_after_set(rc_sa *I)
 {
     I->status = fmi2OK;
     if (I->initialized) model_changed(I, I->m);
-    return I->status >= fmi2Warning ? fmi2Warning : fmi2OK;
+    return fmi2OK; /* a warning of the model is logged; the set itself succeeded (as the pythonfmu build) */
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
@@ -472,19 +472,19 @@ static int rc_step_problem(rc_sa *I, double t, double h)
 {
     char a[RC_REPR_LEN], b[RC_REPR_LEN], msg[4096];
     if (!isfinite(t)) {
-        rc_say(I, fmi2Error, NULL, "fmi2DoStep: current time = %s s is not finite", rc_repr(t, a));
+        rc_say(I, fmi2Error, NULL, "fmi2DoStep: current time = %s s is not finite", rc_r(t, a));
         return 1;
     }
     if (t + h == t) {
         rc_say(I, fmi2Error, NULL, "fmi2DoStep: communication step size = %s s is below the time resolution at "
-               "t = %s s (t + h == t in double precision)", rc_repr(h, a), rc_repr(t, b));
+               "t = %s s (t + h == t in double precision)", rc_r(h, a), rc_r(t, b));
         return 1;
     }
     msg[0] = '\0';
     for (unsigned vr = 1; vr < RC_NVR; vr++) {
         if (!rc_is_input(vr) || rc_var_type[vr] != 'R' || isfinite(I->v[vr])) continue;
         size_t used = strlen(msg);
-        snprintf(msg + used, sizeof msg - used, "%s%s = %s", used ? ", " : "", rc_var_name[vr], rc_repr(I->v[vr], a));
+        snprintf(msg + used, sizeof msg - used, "%s%s = %s", used ? ", " : "", rc_var_name[vr], rc_r(I->v[vr], a));
     }
     if (msg[0]) {
         rc_say(I, fmi2Error, NULL, "fmi2DoStep: non-finite input: %s", msg);
@@ -656,15 +656,15 @@ static const char *rc_state_problem(rc_sa *I, const rc_sa_state *st, char *why, 
     if (why[0]) return why;
     char a[RC_REPR_LEN];
     if (!isfinite(st->time)) {
-        snprintf(why, n, "saved time = %s is not a finite number", rc_repr(st->time, a));
+        snprintf(why, n, "saved time = %s is not a finite number", rc_r(st->time, a));
         return why;
     }
     if (!isfinite(st->start_time)) {
-        snprintf(why, n, "saved start_time = %s is not a finite number", rc_repr(st->start_time, a));
+        snprintf(why, n, "saved start_time = %s is not a finite number", rc_r(st->start_time, a));
         return why;
     }
     if (st->tolerance_defined && !(0 < st->tolerance && st->tolerance < 1)) {
-        snprintf(why, n, "saved tolerance = %s is not in (0, 1)", rc_repr(st->tolerance, a));
+        snprintf(why, n, "saved tolerance = %s is not in (0, 1)", rc_r(st->tolerance, a));
         return why;
     }
     if (st->initialized && model_check(I, I->m, st->model, st->v, why, n) != 0) return why;

@@ -36,7 +36,8 @@ PHYSICS = paths.PACKAGE_DIR / "physics"
 CORES = {
     "RailCart": ("cart_c/cart.c", "cart_c/stepper.c", "cart_c/setup.c", "cart_c/generated.c",
                  "cart_c/layout.h", "cart_c/checks.h", "cart_c/rc_math.h", "pyrepr.h"),
-    "MotorCharacteristic": ("motor_c/motor.c", "pyrepr.h"),
+    "MotorCharacteristic": ("motor_c/motor.c", "motor_c/setup.c", "motor_c/motor.h", "motor_c/params.h",
+                            "motor_c/pyunicode.h", "pyrepr.h"),
 }
 #: the same floating-point rules as the pythonfmu build's compiled libraries (native.CFLAGS)
 COMMON_FLAGS = ("-O2", "-std=gnu99", "-ffp-contract=off", "-fno-math-errno", "-Wall", "-Wextra",
@@ -131,7 +132,7 @@ def _stage(model: str, folder: Path, header: str, work: Path) -> None:
     for name in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
         shutil.copyfile(fmi_headers() / name, work / name)
     # the core's own includes name their folder (setup.c: "../pyrepr.h"); flat here
-    for f in work.glob("*.c"):
+    for f in [*work.glob("*.c"), *work.glob("*.h")]:
         text = f.read_text()
         if '"../pyrepr.h"' in text:
             f.write_text(text.replace('"../pyrepr.h"', '"pyrepr.h"'))

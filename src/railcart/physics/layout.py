@@ -12,7 +12,7 @@ The same command writes ``cart_c/checks.h``: the cart's setup values (``VALUES``
 parameter of the FMU, in order) and the rules and message texts of
 ``parameters.Parameter.problem`` and ``parameters.start_problems`` as tables, which
 ``cart_c/setup.c`` (the C core's validation and start state) reads. The values in a message are
-formatted at run time (``fmi/c/pyrepr.h``: Python's repr); everything else is text printed here.
+formatted at run time (``pyrepr.h``: Python's repr); everything else is text printed here.
 """
 
 from __future__ import annotations

@@ -49,8 +49,8 @@ RC_API int rc_param_problem(int k, double x, const char *what, char *msg, size_t
     else if (x > r->max || (x == r->max && !r->max_inclusive)) why = r->why_max;
     if (why == NULL) return 0;
     char a[RC_REPR_LEN];
-    if (what != NULL) rc_note(msg, n, "%s = %s%s is outside its range %s: %s", what, rc_repr(x, a), r->unit, r->range, why);
-    else rc_note(msg, n, "parameter %s = %s%s is outside its range %s: %s", r->name, rc_repr(x, a), r->unit, r->range, why);
+    if (what != NULL) rc_note(msg, n, "%s = %s%s is outside its range %s: %s", what, rc_r(x, a), r->unit, r->range, why);
+    else rc_note(msg, n, "parameter %s = %s%s is outside its range %s: %s", r->name, rc_r(x, a), r->unit, r->range, why);
     return 1;
 }
 
@@ -63,12 +63,12 @@ RC_API int rc_cart_problems(const double *v, char *msg, size_t n)
     char a[RC_REPR_LEN], b[RC_REPR_LEN], c[RC_REPR_LEN];
     const double lmin = v[V_l_min], lmax = v[V_l_max], L = v[V_L];
     if (lmax <= lmin) {
-        rc_note(msg, n, "parameter l_max = %s m must be > l_min = %s m", rc_repr(lmax, a), rc_repr(lmin, b));
+        rc_note(msg, n, "parameter l_max = %s m must be > l_min = %s m", rc_r(lmax, a), rc_r(lmin, b));
         return 1;
     }
     if (!(lmin <= L && L <= lmax)) {
-        rc_note(msg, n, "parameter L = %s m must lie within [l_min, l_max] = [%s, %s] m", rc_repr(L, a),
-               rc_repr(lmin, b), rc_repr(lmax, c));
+        rc_note(msg, n, "parameter L = %s m must lie within [l_min, l_max] = [%s, %s] m", rc_r(L, a),
+               rc_r(lmin, b), rc_r(lmax, c));
         return 1;
     }
     return 0;
@@ -85,10 +85,10 @@ RC_API int rc_cart_start_problems(const double *v, const double *q0, const doubl
         x[k] = k < 6 ? q0[k] : dq0[k - 6];
         const int inside = r->open ? (r->lo < x[k] && x[k] < r->hi) : (r->lo <= x[k] && x[k] <= r->hi);
         if (!isfinite(x[k])) {
-            rc_note(msg, n, "start value %s = %s %s is not finite", r->name, rc_repr(x[k], a), r->unit);
+            rc_note(msg, n, "start value %s = %s %s is not finite", r->name, rc_r(x[k], a), r->unit);
             count++;
         } else if (!inside) {
-            rc_note(msg, n, "start value %s = %s %s is outside its range %s", r->name, rc_repr(x[k], a), r->unit,
+            rc_note(msg, n, "start value %s = %s %s is outside its range %s", r->name, rc_r(x[k], a), r->unit,
                    r->range);
             count++;
         }
@@ -98,7 +98,7 @@ RC_API int rc_cart_start_problems(const double *v, const double *q0, const doubl
     if (!(v[V_l_min] < l0 && l0 < v[V_l_max])) {
         char d[RC_REPR_LEN];
         rc_note(msg, n, "start value q[5] = %s rad gives rope length %s m outside (l_min, l_max) = (%s, %s) m",
-               rc_repr(x[4], a), rc_fmt_g(l0, b), rc_fmt_g(v[V_l_min], c), rc_fmt_g(v[V_l_max], d));
+               rc_r(x[4], a), rc_fmt_g(l0, b), rc_fmt_g(v[V_l_min], c), rc_fmt_g(v[V_l_max], d));
         return 1;
     }
     double p[P_LEN], E[3];
@@ -109,10 +109,10 @@ RC_API int rc_cart_start_problems(const double *v, const double *q0, const doubl
         for (int k = 0; k < 12; k++) {
             size_t used = strlen(text);
             snprintf(text + used, sizeof text - used, "%s%s = %s", k ? ", " : "", RC_START_RULES[k].name,
-                     rc_repr(x[k], a));
+                     rc_r(x[k], a));
         }
-        rc_note(msg, n, "start values %s give non-finite start energies (%s, %s, %s) J", text, rc_repr(E[0], e[0]),
-               rc_repr(E[1], e[1]), rc_repr(E[2], e[2]));
+        rc_note(msg, n, "start values %s give non-finite start energies (%s, %s, %s) J", text, rc_r(E[0], e[0]),
+               rc_r(E[1], e[1]), rc_r(E[2], e[2]));
         return 1;
     }
     return 0;
