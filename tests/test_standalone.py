@@ -436,3 +436,96 @@ def test_sin_and_cos_of_the_core_are_the_same_doubles_on_every_platform(fmi_host
     for x, s, c in got:
         for mine, ref in ((s, math.sin(x)), (c, math.cos(x))):
             assert abs(mine - ref) <= math.ulp(ref), (x, mine, ref)
+
+
+# ---- the motor and the system ------------------------------------------------------------------------
+
+def _motor_sweep(path: Path, values: dict) -> list:
+    """Set the parameters, initialize, then w over many magnitudes and every direction, a step
+    each: the outputs after every set and every step."""
+    f, log = Fmu(path), Log()
+    s = f.slave(log)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    for name, value in values.items():
+        if name == "table":
+            s.setString([f.vr[name]], [value])
+        elif name == "characteristic":
+            s.setInteger([f.vr[name]], [int(value)])
+        else:
+            s.setReal([f.vr[name]], [float(value)])
+    s.exitInitializationMode()
+    outs = [f.vr[n] for n in ("M", "M_motor", "n_motor", "slip", "P")]
+    got, t = [], 0.0
+    for d in (1, 0, -1):
+        s.setInteger([f.vr["direction"]], [d])
+        for w in (0.0, -0.0, 1e-9, 0.5, 2.0, 19.0, 20.94, 25.0, 300.0, 1e4, 9.9e6, -3.0, -21.0, -1e5):
+            s.setReal([f.vr["w"]], [w])
+            got.append(s.getReal(outs))
+            s.doStep(t, 0.01)
+            t += 0.01
+            got.append(s.getReal(outs))
+    s.terminate()
+    s.freeInstance()
+    return got
+
+
+@pytest.mark.parametrize("preset", ["travel_kloss", "travel_linear", "travel_table", "travel_linear_soft",
+                                    "hoist_kloss", "hoist_linear"])
+def test_every_motor_preset_gives_the_pythonfmu_fmus_numbers_to_the_bit(fmu_dir, preset):
+    from railcart.physics import motor
+
+    values = motor.PRESETS[preset].values
+    py, sa = both(fmu_dir, "MotorCharacteristic")
+    a, b = _motor_sweep(py, values), _motor_sweep(sa, values)
+    assert a == b
+    assert any(abs(row[0]) > 1.0 for row in b)  # a torque came out
+
+
+MOTOR_REFUSALS = {
+    "parameters": lambda c: c.init(P_n=-1.0, eta=1.5, characteristic=3),
+    "table": lambda c: (c.call("setupExperiment", None, 0.0), c.call("enterInitializationMode"),
+                        c.set("characteristic", 4), c.set("table", "0:1, 10:x, 5:3"),
+                        c.call("exitInitializationMode")),
+    "characteristic unknown": lambda c: c.init(characteristic=9),
+    "w out of range at start": lambda c: c.init(w=2e7),
+    "w nan in step mode": lambda c: (c.init(), c.set("w", math.nan), c.call("doStep", 0.0, 0.01)),
+    "w beyond its range in step mode": lambda c: (c.init(), c.set("w", -1e308), c.call("doStep", 0.0, 0.01)),
+    "direction": lambda c: (c.init(), c.set("direction", 2), c.call("doStep", 0.0, 0.01)),
+    "parameter after init": lambda c: (c.init(), c.set("eta", 0.5)),
+    "call order": lambda c: (c.call("doStep", 0.0, 0.01), c.call("exitInitializationMode")),
+}
+
+
+@pytest.mark.parametrize("case", list(MOTOR_REFUSALS))
+def test_every_refusal_of_the_motors_python_slave_is_the_standalone_fmus(fmu_dir, case):
+    py, sa = both(fmu_dir, "MotorCharacteristic")
+    a, b = _trial(py, MOTOR_REFUSALS[case]), _trial(sa, MOTOR_REFUSALS[case])
+    assert a == b
+    assert a[1], "the case refuses nothing"
+
+
+@pytest.mark.parametrize("scenario", ["paper_start_lifting", "full_cycle", "start_lowering"])
+def test_the_master_gives_the_same_rows_on_the_standalone_fmus(fmu_dir, scenario):
+    """The whole system through railcart's master (the C stream), both builds: the same table."""
+    from railcart.cosim import load, run
+
+    sc = load(scenario)
+    a = run(sc, fmu_dir=fmu_dir, stop_time=min(sc.stop_time, 8.0), check=True)
+    b = run(sc, fmu_dir=fmu_dir, stop_time=min(sc.stop_time, 8.0), check=True, fmus="standalone")
+    assert a.names == b.names and len(a) == len(b) > 100
+    for name in a.names:
+        assert np.array_equal(a[name], b[name]), name
+
+
+def test_railcart_simulate_runs_on_the_standalone_fmus(fmu_dir, tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "run.csv"
+    res = subprocess.run([sys.executable, "-m", "railcart", "simulate", "paper_start_lifting", "--stop-time",
+                          "0.5", "--fmus", "standalone", "--fmu-dir", str(fmu_dir), "-o", str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert f"FMUs from {fmu_dir / 'standalone'}" in res.stdout
+    assert out.stat().st_size > 1000

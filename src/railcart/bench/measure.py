@@ -704,8 +704,10 @@ def fresh_run_seconds(fmu_dir: Path, build: str, repeats: int = 3) -> float:
     """Wall time of a fresh `railcart simulate paper_start_lifting --stop-time 0.01` process on the
     FMUs of a build in fmu_dir (best of repeats)."""
     out = Path(tempfile.mkdtemp(prefix="railcart_fresh_")) / "run.csv"
-    cmd = [sys.executable, "-m", "railcart.cli", "simulate", SCENARIO, "--stop-time", "0.01", "--fmus", build,
-           "--fmu-dir", str(fmu_dir), "-o", str(out)]
+    script = Path(sys.executable).with_name("railcart")  # the command a user types, where installed
+    head = [str(script)] if script.is_file() else [sys.executable, "-m", "railcart"]
+    cmd = [*head, "simulate", SCENARIO, "--stop-time", "0.01", "--fmus", build, "--fmu-dir", str(fmu_dir),
+           "-o", str(out)]
     best_wall = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()

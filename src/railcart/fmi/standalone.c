@@ -801,7 +801,7 @@ static size_t rc_write_payload(const rc_sa_state *st, fmi2Byte *p, size_t n)
     rc_put_f64(&b, st->time);
     for (unsigned k = 0; k < RC_NVR; k++) rc_put_f64(&b, st->v[k]);
     for (unsigned k = 0; k < RC_NVR; k++) rc_put_f64(&b, st->setup_v[k]);
-    for (unsigned k = 0; k < MODEL_STATE_LEN; k++) rc_put_f64(&b, st->model[k]);
+    for (int k = 0; k < (int)MODEL_STATE_LEN; k++) rc_put_f64(&b, st->model[k]);
     for (unsigned k = 0; k < RC_NVR; k++)
         if (rc_var_type[k] == 'S') {
             rc_put_str(&b, st->s[k]);
@@ -911,7 +911,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
             st->time = rc_get_f64(&r);
             for (unsigned k = 0; k < RC_NVR; k++) st->v[k] = rc_get_f64(&r);
             for (unsigned k = 0; k < RC_NVR; k++) st->setup_v[k] = rc_get_f64(&r);
-            for (unsigned k = 0; k < MODEL_STATE_LEN; k++) st->model[k] = rc_get_f64(&r);
+            for (int k = 0; k < (int)MODEL_STATE_LEN; k++) st->model[k] = rc_get_f64(&r);
             for (unsigned k = 0; k < RC_NVR && !r.bad; k++)
                 if (rc_var_type[k] == 'S') {
                     st->s[k] = rc_get_str(&r);
