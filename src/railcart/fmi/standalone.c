@@ -208,9 +208,6 @@ static int rc_range_problem(unsigned vr, double x, const char *what, char *out, 
     return 0;
 }
 
-static int rc_is_input(unsigned vr) { return strncmp(rc_var_kind[vr], "input,", 6) == 0; }
-
-static int rc_is_parameter(unsigned vr) { return strncmp(rc_var_kind[vr], "parameter,", 10) == 0; }
 
 /* ------------------------------------------------------------------------- */
 /* FMI 2.0 functions                                                          */
@@ -300,8 +297,9 @@ static int rc_input_problems(rc_sa *I)
 {
     int count = 0;
     char msg[1024];
-    for (unsigned vr = 1; vr < RC_NVR; vr++) {
-        if (!rc_is_input(vr) || (rc_var_type[vr] != 'R' && rc_var_type[vr] != 'I')) continue;
+    for (unsigned k = 0; k < RC_N_INPUTS; k++) {
+        const unsigned vr = rc_inputs[k];
+        if (rc_var_type[vr] != 'R' && rc_var_type[vr] != 'I') continue;
         if (rc_range_problem(vr, I->v[vr], "input", msg, sizeof msg)) {
             rc_say(I, fmi2Error, NULL, "%s", msg);
             count++;
@@ -481,8 +479,9 @@ static int rc_step_problem(rc_sa *I, double t, double h)
         return 1;
     }
     msg[0] = '\0';
-    for (unsigned vr = 1; vr < RC_NVR; vr++) {
-        if (!rc_is_input(vr) || rc_var_type[vr] != 'R' || isfinite(I->v[vr])) continue;
+    for (unsigned k = 0; k < RC_N_INPUTS; k++) {
+        const unsigned vr = rc_inputs[k];
+        if (rc_var_type[vr] != 'R' || isfinite(I->v[vr])) continue;
         size_t used = strlen(msg);
         snprintf(msg + used, sizeof msg - used, "%s%s = %s", used ? ", " : "", rc_var_name[vr], rc_r(I->v[vr], a));
     }
@@ -490,8 +489,9 @@ static int rc_step_problem(rc_sa *I, double t, double h)
         rc_say(I, fmi2Error, NULL, "fmi2DoStep: non-finite input: %s", msg);
         return 1;
     }
-    for (unsigned vr = 1; vr < RC_NVR; vr++) {
-        if (!rc_is_input(vr) || !(rc_var_type[vr] == 'R' || rc_var_type[vr] == 'I')) continue;
+    for (unsigned k = 0; k < RC_N_INPUTS; k++) {
+        const unsigned vr = rc_inputs[k];
+        if (!(rc_var_type[vr] == 'R' || rc_var_type[vr] == 'I')) continue;
         if (isinf(rc_var_min[vr]) && isinf(rc_var_max[vr])) continue;
         if (rc_range_problem(vr, I->v[vr], "input", msg, sizeof msg)) {
             rc_say(I, fmi2Error, NULL, "fmi2DoStep: %s", msg);
@@ -633,8 +633,8 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 
 static int rc_params_differ(const rc_sa_state *st, const rc_sa *I)
 {
-    for (unsigned vr = 1; vr < RC_NVR; vr++) {
-        if (!rc_is_parameter(vr)) continue;
+    for (unsigned k = 0; k < RC_N_PARAMETERS; k++) {
+        const unsigned vr = rc_parameters[k];
         if (rc_var_type[vr] == 'S') {
             if (strcmp(st->s[vr] ? st->s[vr] : "", I->setup_s[vr] ? I->setup_s[vr] : "") != 0) return 1;
         } else if (st->v[vr] != I->setup_v[vr]) {

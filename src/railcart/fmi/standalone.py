@@ -115,6 +115,11 @@ def config_header(model: str, cls, model_description: bytes) -> str:
         "static const char *const rc_var_max_text[RC_NVR] = {" + ", ".join(hi) + "};",
     ]
     lines += [f"#define VR_{_c_name(name)} {vr}u" for name, vr in vr_of.items() if name in spec]
+    for what, causality in (("INPUTS", "input"), ("PARAMETERS", "parameter")):
+        refs = [vr_of[v.name] for v in cls.VARIABLES if v.causality == causality]
+        lines += [f"#define RC_N_{what} {len(refs)}u",
+                  f"static const unsigned rc_{what.lower()}[{max(len(refs), 1)}] = "
+                  f"{{{', '.join(f'{r}u' for r in refs) or '0u'}}};"]
     for table, names in cls.standalone_tables().items():
         refs = ", ".join(f"{vr_of[n]}u" for n in names)
         lines.append(f"static const unsigned {table}[{len(names)}] = {{{refs}}};")
