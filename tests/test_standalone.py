@@ -529,3 +529,55 @@ def test_railcart_simulate_runs_on_the_standalone_fmus(fmu_dir, tmp_path):
     assert res.returncode == 0, res.stderr
     assert f"FMUs from {fmu_dir / 'standalone'}" in res.stdout
     assert out.stat().st_size > 1000
+
+
+# ---- other hosts: ecos (native, nothing of Python in its process), libcosim ---------------------------
+
+def _host_case(host: str, model: str, fmu: Path, out: Path, env: dict) -> np.ndarray:
+    import subprocess
+    import sys
+
+    from fmpy import read_csv as fmpy_read
+
+    case = ROOT / "crosscheck" / model
+    out.mkdir(parents=True, exist_ok=True)
+    script = ROOT / "crosscheck" / ("run_ecos.py" if host == "ecos" else "run_libcosim.py")
+    cmd = [sys.executable, str(script), "fmu", str(fmu), "--input", str(case / f"{model}_in.csv"),
+           "--options", str(case / f"{model}_ref.opt"), "--output", str(out / "result.csv")]
+    if host == "ecos":
+        cmd += ["--work", str(out / "work")]
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, f"{' '.join(cmd)}\n{res.stdout[-2000:]}\n{res.stderr[-2000:]}"
+    return fmpy_read(str(out / "result.csv"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("host", ["ecos", "libcosim"])
+@pytest.mark.parametrize("model", MODELS)
+def test_ecos_and_libcosim_give_the_pythonfmu_fmus_numbers(fmu_dir, host, model, tmp_path):
+    """The cross-check case in ecos (a native C++ host) and libcosim: the standalone FMU with an
+    environment of PATH and HOME only (no runtime file: the pythonfmu FMU would not find Python),
+    the pythonfmu FMU with the session's registered Python; the same numbers. In ecos's process
+    nothing of Python is loaded (the dynamic loader's own record, LD_DEBUG=libs)."""
+    from conftest import CLEAN_ENV, ecos_binary, require_module
+
+    if host == "ecos":
+        ecos_binary()
+    else:
+        require_module("libcosimpy", "pip install libcosimpy")
+    py, sa = both(fmu_dir, model)
+    a = _host_case(host, model, py, tmp_path / "py", {**CLEAN_ENV, "HOME": str(tmp_path)})
+    ld = tmp_path / "ld"
+    ld.mkdir()
+    bare = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "LD_DEBUG": "libs",
+            "LD_DEBUG_OUTPUT": str(ld / "ld")}
+    b = _host_case(host, model, sa, tmp_path / "sa", bare)
+    assert a.dtype.names == b.dtype.names and len(a) > 10
+    for n in a.dtype.names:
+        assert np.array_equal(a[n], b[n]), n
+    if host == "ecos":
+        logs = [f.read_text(errors="replace") for f in ld.iterdir()]
+        native = [t for t in logs if "initialize program:" in t
+                  and t.split("initialize program:", 1)[1].split("\n", 1)[0].strip().endswith("/ecos")]
+        assert native, "no record of the ecos process"
+        assert all(f"{model}.so" in t for t in native) and not any("libpython" in t for t in native)
