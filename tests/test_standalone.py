@@ -581,3 +581,35 @@ def test_ecos_and_libcosim_give_the_pythonfmu_fmus_numbers(fmu_dir, host, model,
                   and t.split("initialize program:", 1)[1].split("\n", 1)[0].strip().endswith("/ecos")]
         assert native, "no record of the ecos process"
         assert all(f"{model}.so" in t for t in native) and not any("libpython" in t for t in native)
+
+
+@pytest.mark.slow
+def test_the_standalone_ssp_runs_in_ecos_as_the_pythonfmu_one(fmu_dir, tmp_path):
+    """build/standalone/RailCartSystem.ssp (the system on the standalone FMUs) in ecos, with the
+    shipped scenario and CSV configuration: the rows of the pythonfmu SSP."""
+    import subprocess
+    import sys
+
+    from conftest import CLEAN_ENV, ecos_binary
+    from fmpy import read_csv as fmpy_read
+
+    from railcart.fmi import ssp
+
+    ecos_binary()
+    system = ROOT / "crosscheck" / "RailCartSystem"
+    out = {}
+    for build, archive, env in (("py", fmu_dir / ssp.ARCHIVE, {**CLEAN_ENV, "HOME": str(tmp_path)}),
+                                ("sa", fmu_dir / "standalone" / ssp.ARCHIVE,
+                                 {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})):
+        csv = tmp_path / f"{build}.csv"
+        cmd = [sys.executable, str(ROOT / "crosscheck" / "run_ecos.py"), "system", str(archive),
+               "--parameter-set", ssp.PARAMETER_SET, "--scenario", str(system / "ecos_scenario.xml"),
+               "--csv-config", str(system / "ecos_csv.xml"), "--stop-time", "5.0", "--step", repr(ssp.STEP),
+               "--work", str(tmp_path / f"work_{build}"), "--output", str(csv)]
+        res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+        assert res.returncode == 0, f"{res.stdout[-2000:]}\n{res.stderr[-2000:]}"
+        out[build] = fmpy_read(str(csv))
+    a, b = out["py"], out["sa"]
+    assert a.dtype.names == b.dtype.names and len(a) > 50
+    for n in a.dtype.names:
+        assert np.array_equal(a[n], b[n]), n
