@@ -23,7 +23,9 @@ from xml.etree import ElementTree as ET
 from .ctable import VariableRow, c_string, fmi_headers, fnv1a64, table_lines, variable_table
 
 WRAPPER_SOURCE = Path(__file__).with_name("wrapper.c")
-COMMON_SOURCE = Path(__file__).with_name("fmi2_common.c")
+#: the files wrapper.c includes (one translation unit)
+INCLUDED_SOURCES = tuple(Path(__file__).with_name(n) for n in ("fmi2_common.c", "pythonfmu_load.c",
+                                                               "pythonfmu_location.c"))
 PLAN_HEADER = Path(__file__).resolve().parents[1] / "runtime" / "plan.h"
 
 
@@ -57,7 +59,8 @@ def compile_wrapper(header: str, out: Path, workdir: Path, cc: str = "gcc") -> P
     workdir.mkdir(parents=True, exist_ok=True)
     (workdir / "railcart_wrapper_config.h").write_text(header)
     shutil.copyfile(WRAPPER_SOURCE, workdir / "wrapper.c")
-    shutil.copyfile(COMMON_SOURCE, workdir / "fmi2_common.c")
+    for src in INCLUDED_SOURCES:
+        shutil.copyfile(src, workdir / src.name)
     shutil.copyfile(PLAN_HEADER, workdir / "plan.h")
     for name in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
         shutil.copyfile(fmi_headers() / name, workdir / name)

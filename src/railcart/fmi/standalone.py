@@ -31,6 +31,7 @@ from .ctable import c_double, c_string, fmi_headers, table_lines, variable_table
 HERE = Path(__file__).parent
 ADAPTER = HERE / "standalone.c"
 COMMON = HERE / "fmi2_common.c"
+STATE = HERE / "standalone_state.c"
 PHYSICS = paths.PACKAGE_DIR / "physics"
 #: C sources of each model's core besides fmu_src/<Model>/model.c (relative to railcart/physics)
 CORES = {
@@ -132,7 +133,7 @@ def _stage(model: str, folder: Path, header: str, work: Path) -> None:
     """Copy every source of the model's translation unit into work, flat (relative names only)."""
     work.mkdir(parents=True, exist_ok=True)
     (work / "config.h").write_text(header)
-    for src in (ADAPTER, COMMON, folder / "model.c", *(PHYSICS / rel for rel in CORES[model])):
+    for src in (ADAPTER, COMMON, STATE, folder / "model.c", *(PHYSICS / rel for rel in CORES[model])):
         shutil.copyfile(src, work / Path(src).name)
     for name in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
         shutil.copyfile(fmi_headers() / name, work / name)
