@@ -395,6 +395,45 @@ def test_a_well_framed_state_that_is_not_valid_is_refused_and_changes_nothing(ca
     s.freeInstance()
 
 
+def _forge(state: dict, vr: dict, forge: str) -> str:
+    """Impossible values in a saved state (issue 20, item 5); the variable the refusal must name."""
+    cart = state["model"]["cart"]
+    y, value = cart["y"], lambda name: state["values"][vr[name]]
+    if forge == "swing of 3 rad":  # 172 deg: refused as a start value (|q6| < 90 deg)
+        y[5] = 3.0
+        return "saved value q[6] = 3.0 rad is outside its range"
+    if forge == "rope beyond l_max":  # l = L - R q5 a metre beyond l_max
+        y[4] = (value("L") - value("l_max") - 1.0) / value("R")
+        return f"saved value q[5] = {y[4]!r} rad gives rope length"
+    if forge == "stuck while moving":  # the travel resistance holding a cart that rolls at 0.2 m/s
+        y[6 + 3], cart["modes"][1] = 0.2, 0
+        return "travel resistance W on q4 is stuck, but dq[4] = 0.2"
+    y[6 + 3], cart["modes"][1] = -0.2, 1  # sliding forward, rolling backward
+    return "travel resistance W on q4 is sliding forward, but dq[4] = -0.2"
+
+
+@pytest.mark.parametrize("forge", ["swing of 3 rad", "rope beyond l_max", "stuck while moving",
+                                   "sliding against its motion"])
+def test_a_forged_state_with_impossible_values_is_refused_and_changes_nothing(cart, forge):
+    """A state with a valid frame and checksum whose values the start-value rules refuse (issue 20,
+    item 5: a swing of 3 rad or a rope beyond l_max was restored and stepped with fmi2OK)."""
+    s, log, blob = _serialized(cart)
+    state = json.loads(blob[24:])
+    named = _forge(state, cart.vr, forge)
+    before = _outputs(cart, s)
+    crafted = s.deSerializeFMUstate(_reframe(json.dumps(state).encode()))  # the bytes are intact
+    assert status_of(s.setFMUstate, crafted) == ERROR
+    text = log.text(ERROR)
+    assert "cannot restore the state" in text and named in text and "the instance is unchanged" in text, text
+    assert _outputs(cart, s) == before
+    log.clear()
+    s.doStep(20 * H, H)  # still the instance it was: it steps on from where it stood
+    assert log.text(ERROR) == ""
+    again = s.deSerializeFMUstate(blob)  # and its own state still restores
+    s.setFMUstate(again)
+    s.freeInstance()
+
+
 # -- 6. the native hot path (issue 9): the same numbers, and no Python ----------------------------------
 
 @pytest.mark.parametrize("model", ["RailCart", "MotorCharacteristic"])

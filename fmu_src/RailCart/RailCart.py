@@ -163,7 +163,7 @@ class RailCart(Slave):
         return Native(ctx=f._handle, step=function_address(f.lib.rc_step), update=None,
                       message=function_address(f.lib.rc_message), inp=f.u, out=f.out)
 
-    def check_model_state(self, state):
+    def check_model_state(self, state, values):
         try:
             st = CartState.from_dict(state["cart"])
             E0 = float(state["E0"])
@@ -174,6 +174,9 @@ class RailCart(Slave):
         if not (math.isfinite(st.t) and math.isfinite(E0) and math.isfinite(st.h_next) and st.h_next > 0
                 and np.all(np.isfinite(st.y))):
             raise SlaveError("the saved cart state has non-finite values")
+        problems = st.problems({p.name: float(values[p.name]) for p in par.ALL})  # as start values are
+        if problems:
+            raise SlaveError("the saved cart state is not one the cart can be in: " + "; ".join(problems))
 
     def model_state(self):
         st = self.fast.cart_state() if self.fast is not None else self.state

@@ -92,6 +92,35 @@ class CartState:
         return cls(float(d["t"]), np.array(d["y"], float), [int(m) for m in d["modes"]],
                    float(d["h_next"]))
 
+    def problems(self, values: dict[str, float]) -> list[str]:
+        """Why this cannot be a state of the cart with the parameters values (a saved state to
+        restore): its coordinates and velocities by the rules of the start values
+        (``parameters.start_problems``: ranges, |q6| < 90 deg, the rope length inside (l_min,
+        l_max), finite energies), and friction modes that agree with the velocities (a stuck
+        element at rest, a sliding one not moving against its direction). Messages name the
+        variable and its value; bad parameters are reported instead (``parameters.problems``)."""
+        from . import parameters as par
+
+        v = {**par.DEFAULTS, **values}
+        bad = par.problems(v)
+        if bad:
+            return bad
+        th1, th2, th3, q4, q5, q6 = (float(x) for x in self.y[:6])
+        q3 = th3 + q4 / float(v["r"])
+        q = [th1 + th2 + q3, th2 + q3, q3, q4, q5, q6]
+        dq = [float(x) for x in self.y[I_V:I_V + 6]]
+        out = [msg.replace("start value", "saved value") for msg in par.start_problems(v, q, dq)]
+        for k, (mode, i) in enumerate(zip(self.modes, FRICTION_COORDS)):
+            vel = dq[i]
+            if mode == STUCK and abs(vel) > V_REST:
+                out.append(f"saved friction mode of the {FRICTION_NAMES[k]} is stuck, but dq[{i + 1}] = "
+                           f"{vel!r} is not at rest (|dq[{i + 1}]| <= {V_REST:g})")
+            elif mode != STUCK and mode * vel < -V_REST:
+                out.append(f"saved friction mode of the {FRICTION_NAMES[k]} is sliding "
+                           f"{'forward' if mode > 0 else 'backward'}, but dq[{i + 1}] = {vel!r} moves the "
+                           "other way")
+        return out
+
 
 @dataclass
 class StepResult:

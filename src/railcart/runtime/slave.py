@@ -131,8 +131,9 @@ class Slave(Fmi2Slave):
     def load_model_state(self, state: dict) -> None:
         pass
 
-    def check_model_state(self, state: dict) -> None:
-        """Raise SlaveError if a saved model state (model_state's form) cannot be loaded."""
+    def check_model_state(self, state: dict, values: dict[str, float]) -> None:
+        """Raise SlaveError if a saved model state (model_state's form) cannot be loaded; values:
+        the saved variables' values by name (finite: checked before), the parameters it goes with."""
 
     def native(self) -> _plan.Native | None:
         """The compiled model for the wrapper's hot path, or None (Python handles every call)."""
@@ -477,7 +478,7 @@ class Slave(Fmi2Slave):
         if not isinstance(state.get("initialized"), bool) or not isinstance(state.get("model"), dict):
             raise SlaveError("the saved state lacks its model part")
         if state["initialized"]:
-            self.check_model_state(state["model"])
+            self.check_model_state(state["model"], {name: values[vr] for name, vr in self.vr.items()})
 
     def _set_fmu_state(self, state):
         """Restore a state; a state that cannot be restored leaves the instance as it was."""
