@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from railcart import files
+
 from .plotting import DPI, figure
 from .result import Result
 
@@ -123,7 +125,6 @@ def animate(res: Result, path: str | Path, fps: float = 20.0, speed: float = 1.0
         raise ValueError(f"size {size[0]}x{size[1]} px: MP4 (yuv420p) needs an even width and height")
     film = scene(res, fps, speed, start, end, size, wheel_radius)
     fig, times, draw = film.fig, film.times, film.draw
-    path.parent.mkdir(parents=True, exist_ok=True)
     log(f"rendering {len(times)} frames ({times[0]:g} .. {times[-1]:g} s at {speed:g} x, {fps:g} fps, "
         f"{size[0]}x{size[1]} px) into {path}")
     if kind == "gif":
@@ -132,8 +133,9 @@ def animate(res: Result, path: str | Path, fps: float = 20.0, speed: float = 1.0
         writer = animation.FFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
         rc = {"animation.ffmpeg_path": ffmpeg()}
     bar = _bar(len(times))
-    try:  # the writer driven frame by frame: one drawing per frame (Animation.save draws each twice)
-        with rc_context(rc), writer.saving(fig, path, DPI):
+    try:  # the writer driven frame by frame: one drawing per frame (Animation.save draws each twice),
+        # into a temporary file renamed onto path when complete (railcart.files)
+        with rc_context(rc), files.replacing(path) as tmp, writer.saving(fig, tmp, DPI):
             for k in range(len(times)):
                 draw(k)
                 writer.grab_frame()

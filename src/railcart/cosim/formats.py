@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from railcart import files
+
 from .result import Result, table_from_columns
 
 #: format -> file name extensions (the first is the default)
@@ -75,16 +77,18 @@ def write(res: Result, path: str | Path, format: str | None = None, columns=None
     missing = [c for c in cols if c not in res]
     if missing:
         raise FormatError(f"{path}: the result has no column {', '.join(missing)}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    {"csv": _write_csv, "mat": _write_mat, "parquet": _write_parquet}[fmt](res, path, cols)
+    if fmt == "mat":
+        _matlab_names(path, cols)  # refused before a file is touched
+    with files.replacing(path) as tmp:  # whole or not at all (railcart.files)
+        {"csv": _write_csv, "mat": _write_mat, "parquet": _write_parquet}[fmt](res, tmp, cols)
     return path
 
 
 def write_csv(res: Result, path: str | Path, columns=None, units: bool = True) -> Path:
     """CSV of the result; units=False: plain names (an input file for ``fmpy simulate``)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _write_csv(res, path, list(columns or res.names), units)
+    with files.replacing(path) as tmp:
+        _write_csv(res, tmp, list(columns or res.names), units)
     return path
 
 
@@ -104,13 +108,19 @@ def info(res: Result) -> dict:
             "events": [{"name": e.name, "time": e.time} for e in res.events]}
 
 
-def _write_mat(res: Result, path: Path, cols: list[str]) -> None:
-    from scipy.io import savemat
-
+def _matlab_names(path: Path, cols: list[str]) -> list[str]:
+    """The MATLAB names of the columns; FormatError naming path if two are the same."""
     names = [matlab_name(c) for c in cols]
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
         raise FormatError(f"{path}: signals share the MATLAB names {', '.join(dup)}")
+    return names
+
+
+def _write_mat(res: Result, path: Path, cols: list[str]) -> None:
+    from scipy.io import savemat
+
+    names = _matlab_names(path, cols)
     data = {n: np.asarray(res[c], dtype=float).reshape(-1, 1) for n, c in zip(names, cols)}
     cell = lambda xs: np.array(list(xs), dtype=object).reshape(-1, 1)  # noqa: E731
     data.update(names=cell(cols), variables=cell(names), units=cell(res.units.get(c, "") for c in cols),

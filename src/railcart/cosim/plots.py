@@ -10,6 +10,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from railcart import files
+
 from .error import COMPARED, Sweep
 from .report import Summary
 from .result import Result
@@ -32,8 +34,8 @@ def _figure(rows: int = 1, height: float = 4.2, width: float = 9.0, **kw):
 
 def _save(fig, path: Path) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    with files.replacing(path) as tmp:  # whole or not at all (railcart.files)
+        fig.savefig(tmp)
     return path
 
 

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from railcart import files
+
 from .result import Result
 
 DPI = 100
@@ -60,8 +62,8 @@ def signals(res: Result, names: Sequence[str], path: str | Path, size: tuple[int
     written to path (format from the extension), size in px; where names the source in messages."""
     fig = signals_figure(res, names, size, title, where)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
+    with files.replacing(path) as tmp:  # whole or not at all (railcart.files)
+        fig.savefig(tmp, dpi=DPI)
     return path
 
 

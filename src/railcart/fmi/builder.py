@@ -32,6 +32,7 @@ from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from .. import paths
+from ..files import write_bytes
 from .units import UNITS
 
 PACKAGE_DIR = paths.PACKAGE_DIR  # src/railcart of the checkout, or the installed package
@@ -349,7 +350,7 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zout:
             for name, data in sorted(entries.items()):
                 zout.writestr(name, data)
-        fmu.write_bytes(buf.getvalue())
+        write_bytes(fmu, buf.getvalue())  # whole or not at all: an FMU in use is replaced
     log(f"built {fmu}")
     return fmu
 

@@ -60,6 +60,7 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
+from railcart.files import write_bytes
 from railcart.system import CONNECTIONS, DEFAULT_STEP, MODELS, OPERATING_STATE, PARTS, Part  # noqa: F401
 
 SYSTEM_NAME = "RailCartSystem"
@@ -153,17 +154,14 @@ class System:
         path = Path(path)
         files = self.files()
         if path.suffix == ".ssp":
-            path.parent.mkdir(parents=True, exist_ok=True)
             buf = io.BytesIO()
             with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
                 for name, data in files.items():
                     z.writestr(name, data)
-            path.write_bytes(buf.getvalue())
+            write_bytes(path, buf.getvalue())  # whole or not at all (railcart.files)
         else:
             for name, data in files.items():
-                target = path / name
-                target.parent.mkdir(parents=True, exist_ok=True)
-                target.write_bytes(data)
+                write_bytes(path / name, data)
         return path
 
     @staticmethod

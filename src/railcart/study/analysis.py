@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from railcart import files
 from railcart.cosim.report import FIGURES
 
 from .spec import Study, salib_problem
@@ -171,10 +172,7 @@ def lines(s: dict) -> list[str]:
 
 
 def write(s: dict, folder: Path) -> list[Path]:
-    """summary.txt and summary.json in folder."""
+    """summary.txt and summary.json in folder (each whole or not at all: railcart.files)."""
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    txt, js = folder / "summary.txt", folder / "summary.json"
-    txt.write_text("\n".join(lines(s)) + "\n")
-    js.write_text(json.dumps(s, indent=1) + "\n")
-    return [txt, js]
+    return [files.write_text(folder / "summary.txt", "\n".join(lines(s)) + "\n"),
+            files.write_text(folder / "summary.json", json.dumps(s, indent=1) + "\n")]

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from railcart.cosim.report import FIGURES
+from railcart.files import replacing
 
 from .spec import Study
 
@@ -45,8 +46,21 @@ def _panels(plt, n: int, title: str):
     return fig, list(axes.flat[:n])
 
 
+def _save(fig, path: Path) -> None:
+    with replacing(path) as tmp:  # whole or not at all (railcart.files)
+        fig.savefig(tmp, dpi=110)
+
+
 def _numeric(values) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+
+
+def names(st: Study) -> list[str]:
+    """The names of the files ``make`` may write for st (more than it writes: some need data)."""
+    if st.kind in ("grid", "cases"):
+        axes = (["case"] if st.cases else []) + list(st.grid)
+        return [f"vs_{slug(p)}.png" for p in st.grid] + ["heatmap.png"] + [f"by_{slug(a)}.png" for a in axes]
+    return [f"scatter_{slug(p)}.png" for p in st.distributions] + ["histograms.png", "sobol.png"]
 
 
 def make(st: Study, df, folder: Path, summary: dict | None = None) -> list[Path]:
@@ -105,7 +119,7 @@ def _grid_plots(plt, st: Study, ok, figs, folder: Path) -> list[Path]:
         else:
             fig.tight_layout(rect=(0, 0, 1, 0.97))
         path = folder / f"vs_{slug(p)}.png"
-        fig.savefig(path, dpi=110)
+        _save(fig, path)
         files.append(path)
     if len(numeric) == 2 and not categorical:
         files.append(_heatmap(plt, st, ok, figs, numeric, folder))
@@ -147,7 +161,7 @@ def _heatmap(plt, st: Study, ok, figs, numeric, folder: Path) -> Path:
                             color="black" if dark else "white")
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     path = folder / "heatmap.png"
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return path
 
 
@@ -164,7 +178,7 @@ def _bars(plt, st: Study, ok, figs, categorical, folder: Path) -> Path:
         ax.grid(alpha=0.3, axis="y")
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     path = folder / f"by_{slug(a)}.png"
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return path
 
 
@@ -179,7 +193,7 @@ def _sample_plots(plt, st: Study, ok, figs, folder: Path) -> list[Path]:
             ax.grid(alpha=0.3)
         fig.tight_layout(rect=(0, 0, 1, 0.97))
         path = folder / f"scatter_{slug(p)}.png"
-        fig.savefig(path, dpi=110)
+        _save(fig, path)
         files.append(path)
     fig, axes = _panels(plt, len(figs), f"{st.name}: distribution of the figures ({len(ok)} runs)")
     for ax, f in zip(axes, figs):
@@ -192,7 +206,7 @@ def _sample_plots(plt, st: Study, ok, figs, folder: Path) -> list[Path]:
         ax.grid(alpha=0.3)
     fig.tight_layout(rect=(0, 0, 1, 0.97))
     path = folder / "histograms.png"
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     files.append(path)
     return files
 
@@ -218,5 +232,5 @@ def _sobol_plot(plt, st: Study, sob: dict, folder: Path) -> Path | None:
     axes[0].legend(fontsize=8, loc="lower right")
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     path = folder / "sobol.png"
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return path

@@ -4,8 +4,9 @@ Layout of a study's folder (default ``out/studies/<name>/``):
 
 - ``runs.parquet/``: a Parquet dataset (a folder of part files; ``pandas.read_parquet`` and
   ``pyarrow.parquet.read_table`` read the folder as one table). Each flush writes one new part,
-  atomically (a hidden temporary file renamed into place), so a study killed at any moment
-  leaves only whole parts; a complete study is compacted into one part.
+  atomically (``railcart.files``: a hidden temporary file renamed into place), so a study killed
+  at any moment, or a full disk, leaves only whole parts; a complete study is compacted into one
+  part.
 - ``study.json``: the study's fingerprint (base scenario and every run's values) and design;
   a folder holding another design's results is refused, not mixed (``fresh`` starts over).
 
@@ -16,7 +17,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
 import time
 import uuid
@@ -26,6 +26,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from railcart import files
 from railcart.cosim.report import FIGURES
 
 from .spec import Study, StudyError
@@ -107,14 +108,14 @@ class Store:
         elif self.data.exists() and any(self.data.iterdir()):
             raise StudyError(f"{self.data}: results without {self.meta.name}; remove the folder or use "
                              "--fresh")
-        self.data.mkdir(parents=True, exist_ok=True)
-        for tmp in self.data.glob(".*.tmp"):  # a part a killed study was writing
+        files.make_folder(self.data)
+        for tmp in files.temporary_files(self.data):  # a part a killed study was writing
             tmp.unlink(missing_ok=True)
         doc = {"name": self.study.name, "fingerprint": self.fingerprint, "kind": self.study.kind,
                "study_file": str(self.study.path) if self.study.path else None,
                "base_scenario": str(self.study.base.path), "runs": len(self.study.runs),
                "parameters": self.study.param_names, "cases": self.study.cases}
-        _atomic_text(self.meta, json.dumps(doc, indent=1))
+        files.write_text(self.meta, json.dumps(doc, indent=1))
 
     def parts(self) -> list[Path]:
         return sorted(p for p in self.data.glob("*.parquet") if not p.name.startswith((".", "_")))
@@ -159,11 +160,12 @@ class Store:
         return self.data / f"part-{stamp}-{self._session}-{self._seq:05d}{tail}.parquet"
 
     def _write(self, table: pa.Table, path: Path) -> None:
-        tmp = path.with_name(f".{path.name}.tmp")
-        pq.write_table(table, tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        try:
+            with files.replacing(path) as tmp:
+                pq.write_table(table, tmp)
+        except files.OutputError as exc:
+            raise files.OutputError(f"{exc}: {len(self.done)} runs recorded before stay; those not recorded "
+                                    "run again when the same command is repeated") from exc
 
     def compact(self) -> None:
         """The parts merged into one (sorted by run); the merged part is written before the
@@ -205,13 +207,6 @@ def _cell(value: Any, typ: pa.DataType) -> Any:
     if pa.types.is_integer(typ):
         return int(value)
     return value
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def is_number(x: Any) -> bool:
