@@ -326,11 +326,15 @@ def read_toml(path: Path, error: type[Exception] = ScenarioError) -> dict:
 
 
 def toml_table(text: str, name: str, error: type[Exception] = ScenarioError) -> dict:
-    """The table of TOML text; invalid TOML raises error naming name."""
+    """The table of TOML text; invalid TOML raises error naming name (also TOML nested more
+    deeply than Python's parser can follow: tomllib recurses per level)."""
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{name}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise error(f"{name}: cannot be read: its arrays or tables are nested too deeply (more than "
+                    "Python's recursion limit); no scenario or study needs more than a few levels") from None
 
 
 class _Reader:
