@@ -21,6 +21,7 @@ from typing import Any
 from railcart.cosim.fmus import ensure
 from railcart.cosim.report import FIGURES
 from railcart.cosim.scenario import output_file
+from railcart.files import IMAGES, OutputError, check_folder, check_outputs
 
 from . import spec
 from .spec import Study, StudyError
@@ -35,9 +36,14 @@ def load_study(study: str | Path | dict | Study) -> Study:
     return spec.load(study)
 
 
+#: s to wait for a TCP connection to a scheduler given by its address, and for its Dask handshake
+CONNECT_TIMEOUT = 5.0
+CLIENT_TIMEOUT = 10.0
+
+
 def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None, scheduler: Any = None,
           workers: int | None = None, fresh: bool = False, fmu_dir: str | Path | None = None,
-          progress: bool | None = None, plots: bool = True, log=print):
+          progress: bool | None = None, plots: bool = True, log=print, overwrite: bool = False):
     """Run a study; returns its table (pandas DataFrame, one row per run, sorted by run).
 
     study: a study file or a shipped study's name (examples/studies/), a dict in the file's
@@ -47,6 +53,10 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
     this call; else the address of a running scheduler (``tcp://host:8786``), a
     ``distributed.Client`` or a cluster object. Runs already recorded in output are not run
     again; fresh=True discards them first. progress: None shows a bar when stderr is a terminal.
+    Before anything runs, the folder and its files are checked as ``railcart.files`` says (never
+    the study file or its base scenario, an existing file only if railcart wrote it, unless
+    overwrite) and a scheduler's address is tried (StudyError within seconds if unreachable).
+    A plot that cannot be written is a warning: the results are safe by then.
 
     The DataFrame's ``attrs``: folder, ran (runs done by this call), recorded_before, files,
     summary (the JSON summary), instances (per worker: instances opened and resets).
@@ -60,6 +70,9 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
         folder = output_file(paths.output_dir() / "studies", st.name, "")
     else:
         folder = Path(output)
+    _check_outputs(st, folder, plots, overwrite)
+    if isinstance(scheduler, str):
+        reach(scheduler)
     from .store import Store
 
     store = Store(folder, st, fresh=fresh, log=log)
@@ -97,11 +110,18 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
         from . import analysis
 
         summary = analysis.summary(st, df, instances)
-        files = analysis.write(summary, folder)
+        try:
+            files = analysis.write(summary, folder)
+        except OutputError as exc:
+            raise OutputError(f"{exc} (the runs are recorded in {store.data})") from exc
         if plots and len(df):
             from . import plots as study_plots
 
-            files += study_plots.make(st, df, folder, summary)
+            try:
+                files += study_plots.make(st, df, folder, summary)
+            except Exception as exc:  # noqa: BLE001 - the data are safe: a figure is no reason to fail
+                log(f"  warning: the plots were not all written: {exc}; the results are in {store.data} "
+                    f"and {folder / 'summary.json'}")
     except KeyboardInterrupt:
         store.flush()
         log(f"\n  interrupted: {len(store.done)} of {len(st.runs)} runs recorded in {store.data}; "
@@ -116,6 +136,59 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
     df.attrs.update(folder=str(folder), ran=ran, recorded_before=before, files=[str(f) for f in files],
                     summary=summary, instances=instances)
     return df
+
+
+def _check_outputs(st: Study, folder: Path, plots: bool, overwrite: bool) -> None:
+    """The study's folder and the files it gets, by the rules of railcart.files (OutputError)."""
+    inputs = [("the study being run", st.path), ("its base scenario", st.base.path)]
+    check_folder(folder, "output folder", inputs)
+    check_folder(folder / "runs.parquet", "", inputs)
+    kinds = {folder / "study.json": ("json",), folder / "summary.txt": ("txt",),
+             folder / "summary.json": ("json",)}
+    if plots:
+        from .plots import names
+
+        kinds.update({folder / n: IMAGES for n in names(st)})
+    check_outputs(list(kinds), inputs, overwrite, kinds)
+
+
+def reach(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
+    """StudyError, within about timeout s, unless a Dask scheduler answers at address (tcp:// or
+    tls://host:port, port 8786 by default): the TCP connection opens and, for tcp://, the first
+    bytes the scheduler sends unasked (the length of its handshake) arrive and are plausible.
+    (dask's Client waits longer than its timeout when something accepts but stays silent, and
+    reads another server's bytes as a length: MemoryError.)"""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        host, port = parse_host_port(location, default_port=8786)
+    except (ValueError, TypeError) as exc:
+        raise StudyError(f"scheduler {address!r}: not the address of a Dask scheduler ({exc}); give one "
+                         "such as tcp://10.0.0.5:8786") from None
+    if scheme not in ("tcp", "tls"):
+        return
+    hint = "is it the address `dask scheduler` printed, and is its port open to this machine?"
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            head = b""
+            if scheme == "tcp":
+                sock.settimeout(timeout)
+                while len(head) < 8:
+                    chunk = sock.recv(8 - len(head))
+                    if not chunk:
+                        break
+                    head += chunk
+    except TimeoutError:
+        raise StudyError(f"scheduler {address}: no Dask scheduler answers there within {timeout:g} s; "
+                         + hint) from None
+    except OSError as exc:
+        raise StudyError(f"scheduler {address}: cannot be reached: {exc.strerror or exc}; {hint}") from None
+    if scheme == "tcp" and not (len(head) == 8 and 0 < int.from_bytes(head, "little") < 1 << 20):
+        raise StudyError(f"scheduler {address}: something answers there, but not a Dask scheduler "
+                         f"(it sent {head!r}); {hint}")
 
 
 def describe_design(st: Study) -> str:
@@ -170,7 +243,12 @@ def _client(scheduler, workers: int | None, log):
         yield scheduler
         return
     address = getattr(scheduler, "scheduler_address", scheduler)
-    client = Client(address, timeout="30s")
+    try:
+        client = Client(address, timeout=f"{CLIENT_TIMEOUT:g}s")
+    except Exception as exc:  # noqa: BLE001 - a timeout, or another server's bytes read as Dask's
+        why = f"{type(exc).__name__}: {exc}"
+        raise StudyError(f"scheduler {address}: no Dask scheduler answers there within {CLIENT_TIMEOUT:g} s "
+                         f"({why[:200]}); is it the address `dask scheduler` printed?") from None
     n = len(client.scheduler_info().get("workers", {}))
     log(f"  scheduler {address}: {n} worker(s)")
     try:
