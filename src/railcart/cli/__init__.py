@@ -52,9 +52,13 @@ def parser() -> argparse.ArgumentParser:
                                 "6-DOF model as FMI 2.0 co-simulation FMUs and their master.")
     p.add_argument("--version", action=_Version, help="print the version, where railcart and its data are, "
                    "the Python, and exit")
+    p.add_argument("--debug", action="store_true", help="on an error, also print its traceback")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     for module in _modules():
         module.add(sub)
+    for command in sub.choices.values():  # also after the command: railcart simulate x --debug
+        command.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                             help="on an error, also print its traceback")
     return p
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import positive
+from .common import overwrite_option, positive
 from .plot import result_argument, size
 
 NAME = "animate"
@@ -23,13 +23,17 @@ def add(sub) -> None:
     s.add_argument("--end", type=float, help="last time shown in s (default: the end of the result)")
     s.add_argument("--size", type=size, default=None, metavar="WxH",
                    help="frame size in pixels (default: 960x720)")
+    overwrite_option(s)
 
 
 def run(args) -> int:
+    from railcart import files
     from railcart.cosim import animation, formats
 
     out = Path(args.output) if args.output else Path(args.result).with_suffix(".gif")
     animation.kind_of(out)  # before reading anything: an unknown extension, MP4 without ffmpeg
+    files.check_outputs([("film", out)], [("the result file being filmed", args.result)], args.overwrite,
+                        {out: files.FILMS})
     res = formats.read(args.result, args.format)
     path = animation.animate(res, out, fps=args.fps, speed=args.speed, start=args.start, end=args.end,
                              size=args.size or animation.DEFAULT_SIZE)

@@ -48,17 +48,43 @@ def fmu_dir_option(p: argparse.ArgumentParser, built: bool = True) -> None:
                    + ": default build/ of the checkout, else ./build")
 
 
+def overwrite_option(p: argparse.ArgumentParser) -> None:
+    """--overwrite: what it allows is railcart.files' rule 3, and only that."""
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing file at an output path even if it is not a result, summary or "
+                        "image railcart wrote (never the file being run or read, never another output of "
+                        "this command)")
+
+
+class CommandFailed(Exception):
+    """The command ran but did not succeed (a run failed); the message says why, on one line."""
+
+
+def one_line(text: str) -> str:
+    """text on one line: its lines joined by spaces (FMU messages may have several)."""
+    return " ".join(line.strip() for line in str(text).splitlines() if line.strip())
+
+
 def run_command(name: str, fn, args) -> int:
-    """fn(args) with the project's errors printed as one line on stderr (exit 1), Ctrl-C as 130."""
+    """fn(args); any error ends in one line ``railcart NAME: error: ...`` on stderr (exit 1), with
+    the traceback before it only under --debug; Ctrl-C is exit 130."""
     from railcart.cosim.fmus import FMUCallError
     from railcart.cosim.scenario import ScenarioError
     from railcart.physics.cart import ModelError
 
     try:
         return fn(args)
-    except (ScenarioError, FMUCallError, ModelError, ValueError, FileNotFoundError) as exc:
-        print(f"railcart {name}: error: {exc}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print(f"railcart {name}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # noqa: BLE001 - the one place where every error becomes a message
+        if getattr(args, "debug", False):
+            import traceback
+
+            traceback.print_exc()
+        if isinstance(exc, (ScenarioError, FMUCallError, ModelError, ValueError, OSError, CommandFailed)):
+            text = str(exc) or type(exc).__name__
+        else:  # not an error we foresaw: say what it is, and where to see more
+            text = f"{type(exc).__name__}: {exc} (railcart {name} --debug shows where)"
+        print(f"railcart {name}: error: {one_line(text)}", file=sys.stderr)
+        return 1

@@ -1,6 +1,6 @@
 """railcart error: the co-simulation error against the monolithic reference over step sizes."""
 
-from .common import fmu_dir_option, ms_list, positive
+from .common import fmu_dir_option, ms_list, overwrite_option, positive
 
 NAME = "error"
 
@@ -12,6 +12,7 @@ def add(sub) -> None:
     e.add_argument("--steps", type=ms_list, default=None, help="steps in ms, e.g. 0.5,1,2,5,10,20 (default)")
     e.add_argument("--stop-time", type=positive, default=5.0, help="end time in s (default 5)")
     e.add_argument("--output", "-o", default="out", help="output folder (default: out)")
+    overwrite_option(e)
     fmu_dir_option(e, built=False)
 
 
@@ -20,5 +21,5 @@ def run(args) -> int:
     from railcart.cosim.error import DEFAULT_STEPS
 
     job, _ = jobs.error_sweep(args.scenario, args.steps or DEFAULT_STEPS, args.stop_time, args.output,
-                              fmu_dir=args.fmu_dir)
+                              fmu_dir=args.fmu_dir, overwrite=args.overwrite)
     return 0 if job.ok else 1

@@ -6,6 +6,8 @@ import argparse
 import re
 from pathlib import Path
 
+from .common import overwrite_option
+
 NAME = "plot"
 
 
@@ -39,11 +41,18 @@ def add(sub) -> None:
     s.add_argument("--size", type=size, default=None, metavar="WxH",
                    help="image size in pixels (default: 1200x800)")
     s.add_argument("--title", help="title (default: the scenario's name)")
+    overwrite_option(s)
 
 
 def run(args) -> int:
+    from railcart import files
     from railcart.cosim import formats, plotting
 
+    result = Path(args.result)
+    out = Path(args.output) if args.output else result.with_name(result.stem + "_plot.png")
+    if args.signals:  # before reading: never over the result, nor over a file railcart did not write
+        files.check_outputs([("image", out)], [("the result file being plotted", result)], args.overwrite,
+                            {out: files.IMAGES})
     res = formats.read(args.result, args.format)
     if not args.signals:
         print(f"{args.result}: {len(res)} rows, t = {res.time[0]:g} .. {res.t_end:g} s; signals:")
@@ -52,8 +61,6 @@ def run(args) -> int:
                 unit = res.units.get(n, "")
                 print(f"  {n}" + (f" [{unit}]" if unit else ""))
         return 0
-    result = Path(args.result)
-    out = Path(args.output) if args.output else result.with_name(result.stem + "_plot.png")
     title = args.title or (res.scenario_name if res.scenario_name != result.stem else result.name)
     path = plotting.signals(res, args.signals, out, args.size or plotting.DEFAULT_SIZE, title,
                             where=str(args.result))

@@ -1,6 +1,6 @@
 """railcart simulate: one scenario file through the co-simulation master (railcart.cosim.jobs.simulate)."""
 
-from .common import fmu_dir_option, positive, step_option
+from .common import CommandFailed, fmu_dir_option, overwrite_option, positive, step_option
 
 NAME = "simulate"
 
@@ -31,6 +31,7 @@ def add(sub) -> None:
                         "else every step)")
     s.add_argument("--summary", metavar="FILE.json", help="also write the run's summary as JSON")
     s.add_argument("--plot", help="also write an overview PNG to this file")
+    overwrite_option(s)
     fmu_dir_option(s, built=False)
 
 
@@ -40,5 +41,7 @@ def run(args) -> int:
     job = jobs.simulate(args.scenario, step=args.step, algorithm=args.algorithm, stop_time=args.stop_time,
                         output=args.output, plot=args.plot, fmu_dir=args.fmu_dir, settings=args.settings,
                         outputs=args.outputs, output_interval=args.output_interval, format=args.format,
-                        summary=args.summary)
-    return 0 if job.ok else 1
+                        summary=args.summary, overwrite=args.overwrite)
+    if not job.ok:  # the FMU's message, on stderr (the files written are named in it)
+        raise CommandFailed("; ".join(job.errors) or "the run failed")
+    return 0

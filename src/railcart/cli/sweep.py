@@ -1,6 +1,6 @@
 """railcart sweep: a parameter study on Dask (railcart.study.sweep.sweep)."""
 
-from .common import fmu_dir_option
+from .common import fmu_dir_option, overwrite_option
 
 NAME = "sweep"
 
@@ -32,6 +32,7 @@ def add(sub) -> None:
     s.add_argument("--fresh", action="store_true",
                    help="discard the results recorded in the folder and start over")
     s.add_argument("--no-plots", action="store_true", help="write no PNG plots")
+    overwrite_option(s)
     fmu_dir_option(s, built=True)
 
 
@@ -41,5 +42,6 @@ def run(args) -> int:
     if args.scheduler and args.workers:
         raise ValueError("--workers sets the size of the LocalCluster; the --scheduler's cluster has its own")
     df = sweep(args.study, output=args.output, scheduler=args.scheduler, workers=args.workers,
-               fresh=args.fresh, fmu_dir=args.fmu_dir, plots=not args.no_plots)
+               fresh=args.fresh, fmu_dir=args.fmu_dir, plots=not args.no_plots,
+               overwrite=args.overwrite)
     return 0 if len(df) and df.attrs.get("summary", {}).get("complete") else 1

@@ -1,6 +1,6 @@
 """railcart verify: the paper's verification against the classical 2-DOF model (Figs. 8, 9)."""
 
-from .common import fmu_dir_option, positive
+from .common import CommandFailed, fmu_dir_option, overwrite_option, positive
 
 NAME = "verify"
 
@@ -12,6 +12,7 @@ def add(sub) -> None:
     v.add_argument("--stop-time", type=positive, default=20.0, help="end time in s (default 20)")
     v.add_argument("--step", type=positive, default=0.01,
                    help="communication (output) step in s (default 0.01)")
+    overwrite_option(v)
     fmu_dir_option(v, built=False)
 
 
@@ -20,5 +21,7 @@ def run(args) -> int:
 
     kw = {"F": args.force} if args.force else {}
     job, _ = jobs.verification(args.output, stop_time=args.stop_time, step=args.step,
-                               fmu_dir=args.fmu_dir, **kw)
-    return 0 if job.ok else 1
+                               fmu_dir=args.fmu_dir, overwrite=args.overwrite, **kw)
+    if not job.ok:
+        raise CommandFailed("; ".join(job.errors) or "a run failed")
+    return 0

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from railcart.files import IMAGES, RESULTS, check_folder, check_outputs, write_text
+
 from .fmus import ensure
 from .formats import FORMATS, format_of, json_safe
 from .master import DEFAULT_STEP, check_step, run
@@ -36,6 +38,7 @@ class Job:
     results: dict[str, Result] = field(default_factory=dict)
     summaries: dict[str, Summary] = field(default_factory=dict)
     ok: bool = True
+    errors: list[str] = field(default_factory=list)  # why the job failed, one line each (the runs' messages)
 
 
 def _headline(sc: Scenario) -> str:
@@ -47,8 +50,9 @@ def _headline(sc: Scenario) -> str:
 
 def _finish(res: Result, job: Job, path: Path, log, format: str | None = None, shown=()) -> None:
     """Write the result file (format from the extension unless given), log what happened;
-    notes already in ``shown`` (the stability warning printed before the run) are not repeated."""
-    log(f"  {res.describe()}")
+    notes already in ``shown`` (the stability warning printed before the run) are not repeated.
+    A failed run's message goes to ``job.errors`` (the command line prints it on stderr), not to log."""
+    log(f"  {res.describe(message=res.ok)}")
     log(f"  writing {path} ({len(res)} rows x {len(res.names)} columns)")
     job.files.append(res.write(path, format))
     job.results[res.scenario_name] = res
@@ -58,6 +62,8 @@ def _finish(res: Result, job: Job, path: Path, log, format: str | None = None, s
             log(f"  note: {note}")
     if not res.ok:
         job.ok = False
+        job.errors.append(f"{res.scenario_name}: the run {res.status} at t = {res.t_end:.6g} s: "
+                          f"{res.message} (the {len(res)} rows up to then are in {path})")
         log(f"  the run stopped early: the {len(res)} rows up to t = {res.t_end:.6g} s are in {path}")
 
 
@@ -88,13 +94,15 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
              stop_time: float | None = None, output: str | Path | None = None, plot: str | Path | None = None,
              fmu_dir=None, progress=None, log=print, settings: Sequence[str] = (), outputs=None,
              output_interval: float | None = None, format: str | None = None,
-             summary: str | Path | None = None, check: bool = False) -> Job:
+             summary: str | Path | None = None, check: bool = False, overwrite: bool = False) -> Job:
     """One scenario: a result file (default out/<name>.csv), optional overview PNG and JSON summary.
 
     settings: ``--set`` items NAME=VALUE (``railcart.cosim.settings``); outputs: names or globs
     of the recorded columns; output_interval (s); format: csv, mat or parquet (default: from the
-    output's extension). Everything is validated before the FMUs are loaded. check: raise
-    RunError (after writing the files) when the run failed.
+    output's extension). Everything is validated before the FMUs are loaded, the output paths
+    too (``railcart.check_outputs``: never the scenario, never one file for two outputs,
+    an existing file only if it is a result, summary or image railcart wrote, unless overwrite).
+    check: raise RunError (after writing the files) when the run failed.
     """
     from . import settings as _settings
 
@@ -108,6 +116,10 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
     fmt = format_of(path, format)
     if plot:
         _check_image(Path(plot))
+    kinds = {path: RESULTS, **({Path(summary): ("json",)} if summary else {}),
+             **({Path(plot): IMAGES} if plot else {})}
+    check_outputs([("result file", path), ("summary", summary), ("plot", plot)],
+                        [("the scenario being run", sc.path)], overwrite, kinds)
     job = Job(path.parent)
     fmus = ensure(fmu_dir, log=log, stale_ok=True)
     log(f"{sc.name}: {_headline(sc)}")
@@ -150,9 +162,7 @@ def write_summary(path: Path, sc: Scenario, res: Result, s: Summary | None, file
             "events": [{"name": e.name, "time": e.time} for e in res.events], "notes": list(res.notes),
             "files": [str(f) for f in files],
             "summary": {**dataclasses.asdict(s), "ratio": s.ratio} if s is not None else None}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n")
-    return path
+    return write_text(path, json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n")
 
 
 def _check_image(path: Path) -> None:
@@ -177,14 +187,24 @@ def _check_run(sc: Scenario, step: float | None, stop_time: float | None) -> Non
                                 f"multiple of the step {h:g} s")
 
 
+DEMO_FIGURES = {"paper_start_lifting": ("fig4_coupling_torque.png", "fig5_cart_velocity.png",
+                                         "fig6_swing_angle.png", "paper_start_lifting_inputs.csv"),
+                "full_cycle": ("full_cycle.png",)}
+
+
 def demo(output: str | Path = "out", fmu_dir=None, step: float | None = None, stop_time: float | None = None,
-         progress=None, log=print, scenarios=DEMO_SCENARIOS) -> Job:
-    """The paper's start with lifting and a full cycle: CSV, Figs. 4-6, the cycle plot, a summary."""
+         progress=None, log=print, scenarios=DEMO_SCENARIOS, overwrite: bool = False) -> Job:
+    """The paper's start with lifting and a full cycle: CSV, Figs. 4-6, the cycle plot, a summary.
+    The output files are checked before the runs (``railcart.check_outputs``)."""
     out = Path(output)
     job = Job(out)
     scs = [load(name) for name in scenarios]
     for sc in scs:
         _check_run(sc, step, stop_time)
+    inputs = [("the scenario", sc.path) for sc in scs]
+    check_folder(out, "output folder", inputs)
+    check_outputs([output_file(out, sc.name, ".csv") for sc in scs]
+                        + [out / f for sc in scs for f in DEMO_FIGURES.get(sc.name, ())], inputs, overwrite)
     fmus = ensure(fmu_dir, log=log)
     log(f"railcart demo: writing into {out.resolve()}")
     runs = {}
@@ -221,15 +241,21 @@ def demo(output: str | Path = "out", fmu_dir=None, step: float | None = None, st
 
 
 def verification(output: str | Path = "out", F: float | None = None, stop_time: float = 20.0,
-                 step: float = 0.01, fmu_dir=None, progress=None, log=print) -> tuple[Job, Verification]:
+                 step: float = 0.01, fmu_dir=None, progress=None, log=print,
+                 overwrite: bool = False) -> tuple[Job, Verification]:
     """The paper's verification (Figs. 8 and 9) with the agreement printed; F in N (default
-    verify.F_DEFAULT)."""
+    verify.F_DEFAULT). The output files are checked before the runs."""
     from . import plots
+    from . import verify as _verify
     from .verify import F_DEFAULT, verify
 
     F = F_DEFAULT if F is None else F
     check_grid(step, stop_time)
     out = Path(output)
+    check_folder(out, "output folder")
+    check_outputs([out / f"{_verify.scenario(F, k).name}.csv" for k in (True, False)]
+                        + [out / "fig8_verification_velocity.png", out / "fig9_verification_swing.png"],
+                        overwrite=overwrite)
     job = Job(out)
     ensure(fmu_dir, log=log)
     log(f"railcart verify: 6-DOF RailCart.fmu against the classical 2-DOF model (Eq. 13), "
@@ -251,9 +277,9 @@ def verification(output: str | Path = "out", F: float | None = None, stop_time: 
 
 def error_sweep(scenario: str | Path | Scenario = "paper_start_lifting", steps=None,
                 stop_time: float | None = 5.0, output: str | Path = "out", fmu_dir=None, progress=False,
-                log=print) -> tuple[Job, Sweep]:
+                log=print, overwrite: bool = False) -> tuple[Job, Sweep]:
     """Co-simulation error against the step for both orders (steps in s, default
-    error.DEFAULT_STEPS); table printed, plot written."""
+    error.DEFAULT_STEPS); table printed, plot written (its path checked before the runs)."""
     from . import plots
     from .error import DEFAULT_STEPS, sweep
 
@@ -263,6 +289,9 @@ def error_sweep(scenario: str | Path | Scenario = "paper_start_lifting", steps=N
         _check_run(sc, h, stop_time)
     path = output_file(output, sc.name, ".png", prefix="cosim_error_")
     out = Path(output)
+    inputs = [("the scenario being run", sc.path)]
+    check_folder(out, "output folder", inputs)
+    check_outputs([("plot", path)], inputs, overwrite, {path: IMAGES})
     job = Job(out)
     ensure(fmu_dir, log=log, stale_ok=True)
     log(f"co-simulation error of {sc.name} over the first {stop_time or sc.stop_time:g} s, steps "

@@ -81,13 +81,13 @@ class Result:
             raise RunError(self)
         return self
 
-    def describe(self) -> str:
-        """One line: what ran and how it ended."""
+    def describe(self, message: bool = True) -> str:
+        """One line: what ran and how it ended (message=False: a failed run without its message)."""
         head = (f"{self.scenario_name}: {self.algorithm}, step {self.step * 1e3:g} ms, "
                 f"{len(self)} rows to t = {self.t_end:.6g} s")
         if self.ok:
             return head + f" ({self.elapsed:.1f} s wall clock)"
-        return head + f"; {self.status.upper()}: {self.message}"
+        return head + f"; {self.status.upper()}" + (f": {self.message}" if message else "")
 
     def to_pandas(self, time_index: bool = True):
         """The table as a pandas DataFrame (float64 columns by name; the time in s as its index
