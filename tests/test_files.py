@@ -203,6 +203,18 @@ def test_plot_and_animate_never_write_over_the_result_they_read(capsys, tmp_path
     _one_error_line(err, "animate", f"film {gif}: exists and is a .gif file whose content is not GIF")
 
 
+def test_bench_checks_its_json_file_before_measuring(capsys, scenario):
+    """8db4a63: `railcart bench --json mine.toml` measured for minutes, then replaced the scenario."""
+    t0 = time.monotonic()
+    code, _, err = _cli(capsys, "bench", "--quick", "--json", scenario)
+    assert code == 1 and time.monotonic() - t0 < 10
+    _one_error_line(err, "bench", f"--json {scenario}: exists and is a TOML file")
+    assert scenario.read_text() == SCENARIO
+    bench_json = scenario.with_name("bench.json")
+    bench_json.write_text('{"info": {}, "rows": {}}')  # what railcart bench --json writes: replaced
+    assert files.kind(bench_json) == "json"
+
+
 # ---- 2. --summary and the other outputs: one file each, only over railcart's own -----------------
 def test_the_summary_is_neither_the_scenario_nor_the_result_file(capsys, tmp_path, scenario, no_fmus):
     """8db4a63: `--summary mine.toml` replaced the scenario with JSON; `-o r.csv --summary r.csv`

@@ -156,8 +156,9 @@ FILMS = ("gif", "mp4")
 #: what an output may replace unless told otherwise: every kind but FMUs and SSP archives
 ANY_OUTPUT = (*RESULTS, "json", "txt", *IMAGES, *FILMS)
 _BY_EXTENSION = {ext: kind for kind, exts in KINDS.items() for ext in exts}
-#: keys of the JSON files railcart writes (a run's summary, a study's summary, study.json)
-_JSON_KEYS = ({"scenario", "status"}, {"study", "runs"}, {"fingerprint", "runs"})
+#: keys of the JSON files railcart writes (a run's summary, a study's summary, study.json,
+#: railcart bench --json)
+_JSON_KEYS = ({"scenario", "status"}, {"study", "runs"}, {"fingerprint", "runs"}, {"info", "rows"})
 _SNIFF = 1 << 16  # bytes read to tell a text file
 
 

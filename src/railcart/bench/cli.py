@@ -20,6 +20,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fmu-dir", help="RailCart.fmu and MotorCharacteristic.fmu to measure "
                                       "(default: build/ when up to date, else built into a temporary folder)")
     ap.add_argument("--json", help="also write the figures as JSON to this file")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="replace the --json file even if it is not a JSON file railcart wrote")
     ap.add_argument("--child", help=argparse.SUPPRESS)  # a measurement in a fresh process (JSON spec)
     ap.add_argument("--memory-child", help=argparse.SUPPRESS)  # (as before: t_end,h,interval)
     args = ap.parse_args(argv)
@@ -37,6 +39,13 @@ def main(argv: list[str] | None = None) -> int:
     from .measure import Config, measure
     from .report import header, table
 
+    if args.json:  # before hours of measuring: railcart.files' rules for the JSON file
+        from pathlib import Path
+
+        from railcart.files import check_outputs
+
+        json_file = Path(args.json)
+        check_outputs([("--json", json_file)], overwrite=args.overwrite, kinds={json_file: ("json",)})
     cfg = Config.make(args.quick)
     print(f"railcart bench{' --quick' if cfg.quick else ''}: {os.cpu_count()} cores, {load_average()}",
           flush=True)

@@ -61,7 +61,9 @@ class Report:
                 "study": self.study, "notes": self.notes, "loads": self.loads, "targets": self.targets()}
 
     def write_json(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_json(), indent=1, default=str))
+        from railcart.files import write_text
+
+        write_text(Path(path), json.dumps(self.to_json(), indent=1, default=str))
 
 
 def _verdict(ok: bool | None, by: str) -> str:

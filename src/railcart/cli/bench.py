@@ -10,6 +10,11 @@ def add(sub) -> None:
 
 
 def run_argv(argv: list[str]) -> int:
+    """bench.main(argv), its errors as one line (railcart bench has no --debug: its own parser)."""
+    import argparse
+
     from railcart import bench
 
-    return bench.main(argv)
+    from .common import run_command
+
+    return run_command(NAME, lambda _: bench.main(argv), argparse.Namespace())
