@@ -32,7 +32,7 @@ from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from .. import paths
-from ..files import write_bytes
+from ..files import make_folder, write_bytes
 from .units import UNITS
 
 PACKAGE_DIR = paths.PACKAGE_DIR  # src/railcart of the checkout, or the installed package
@@ -311,7 +311,7 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
     from . import docs, shim
 
     tag = runtime_hash(spec)
-    dest.mkdir(parents=True, exist_ok=True)
+    make_folder(dest)  # OutputError naming a part of the path that is a file
     log(f"{spec.name}: bundling {len(runtime_files(spec))} runtime files as railcart_{tag}")
     with tempfile.TemporaryDirectory(prefix="railcart_build_") as tmp:
         staging = Path(tmp) / "staging"
