@@ -499,3 +499,17 @@ def test_a_failed_run_is_reported_on_stderr(capsys, tmp_path, fmu_dir):
     _one_error_line(err, "simulate", "lowering: the run failed at t = ", "rope length reached l_max",
                     f"are in {tmp_path / 'r.csv'}")
     assert "l_max" not in out and "the run stopped early" in out
+
+
+def test_each_result_format_writes_the_file_named_and_nothing_beside_it(tmp_path):
+    """Through the temporary file: `-o r.MAT` is r.MAT (scipy's savemat would add .mat)."""
+    from railcart.cosim import formats
+    from railcart.cosim.result import Result, table_from_columns
+
+    res = Result(table_from_columns({"time": [0.0, 1.0], "v_cart": [0.0, 0.5]}), "r", "gauss-seidel", 1.0,
+                 units={"time": "s", "v_cart": "m/s"})
+    for name in ("r.csv", "r.MAT", "r.parquet", "r.pq"):
+        path = formats.write(res, tmp_path / name)
+        assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+        assert list(formats.read(path)["v_cart"]) == [0.0, 0.5] and files.kind(path) is not None
+        path.unlink()

@@ -125,7 +125,7 @@ def _write_mat(res: Result, path: Path, cols: list[str]) -> None:
     cell = lambda xs: np.array(list(xs), dtype=object).reshape(-1, 1)  # noqa: E731
     data.update(names=cell(cols), variables=cell(names), units=cell(res.units.get(c, "") for c in cols),
                 info=json.dumps(info(res)))
-    savemat(path, data, do_compression=True, oned_as="column")
+    savemat(path, data, appendmat=False, do_compression=True, oned_as="column")  # r.MAT: not r.MAT.mat
 
 
 def _write_parquet(res: Result, path: Path, cols: list[str]) -> None:
