@@ -32,6 +32,7 @@ from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from .. import paths
+from ..files import make_folder, write_bytes
 from .units import UNITS
 
 PACKAGE_DIR = paths.PACKAGE_DIR  # src/railcart of the checkout, or the installed package
@@ -315,7 +316,7 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
     from . import docs, shim
 
     tag = runtime_hash(spec)
-    dest.mkdir(parents=True, exist_ok=True)
+    make_folder(dest)  # OutputError naming a part of the path that is a file
     log(f"{spec.name}: bundling {len(runtime_files(spec))} runtime files as railcart_{tag}")
     with tempfile.TemporaryDirectory(prefix="railcart_build_") as tmp:
         staging = Path(tmp) / "staging"
@@ -354,7 +355,7 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zout:
             for name, data in sorted(entries.items()):
                 zout.writestr(name, data)
-        fmu.write_bytes(buf.getvalue())
+        write_bytes(fmu, buf.getvalue())  # whole or not at all: an FMU in use is replaced
     log(f"built {fmu}")
     return fmu
 
