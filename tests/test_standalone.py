@@ -613,3 +613,90 @@ def test_the_standalone_ssp_runs_in_ecos_as_the_pythonfmu_one(fmu_dir, tmp_path)
     assert a.dtype.names == b.dtype.names and len(a) > 50
     for n in a.dtype.names:
         assert np.array_equal(a[n], b[n]), n
+
+
+# ---- restored states: the start values' rules in both builds ----------------------------------------
+
+FORGES = ["swing of 3 rad", "rope beyond l_max", "stuck while moving", "sliding against its motion"]
+
+
+def _standalone_forge(blob: bytes, vr: dict, forge: str) -> bytes:
+    """The standalone FMU's serialized state (standalone_state.c's payload layout) with the same
+    impossible values test_hardening._forge puts into the pythonfmu FMU's JSON; framed again."""
+    import struct
+
+    from railcart.fmi import ctable
+    from railcart.physics import compiled
+
+    head, payload = blob[:24], bytearray(blob[24:])
+    fmt, nvr, msl = struct.unpack_from("<3I", payload, 0)
+    assert fmt == 1 and msl == compiled.S_LEN
+    values = lambda name: struct.unpack_from("<d", payload, 48 + 8 * vr[name])[0]  # noqa: E731
+    model = 48 + 16 * nvr
+    y = lambda k: model + 8 * (compiled.S_Y + k)  # noqa: E731
+    modes = model + 8 * compiled.S_MODES
+    put = lambda at, x: struct.pack_into("<d", payload, at, x)  # noqa: E731
+    if forge == "swing of 3 rad":
+        put(y(5), 3.0)
+    elif forge == "rope beyond l_max":
+        put(y(4), (values("L") - values("l_max") - 1.0) / values("R"))
+    elif forge == "stuck while moving":
+        put(y(6 + 3), 0.2), put(modes + 8, 0.0)
+    else:
+        put(y(6 + 3), -0.2), put(modes + 8, 1.0)
+    checksum = ctable.fnv1a64(head[4:16] + bytes(payload)).to_bytes(8, "little")
+    return head[:16] + checksum + bytes(payload)
+
+
+@pytest.mark.parametrize("forge", FORGES)
+def test_a_forged_state_is_refused_by_both_builds_with_the_same_message(fmu_dir, forge):
+    """A state with a valid frame whose values the start-value rules refuse (issue 20, item 5): both
+    builds refuse it with fmi2Error and the same message, and step on as they were."""
+    import json
+
+    from test_hardening import H, _forge, _reframe
+
+    texts = {}
+    for build, path in zip(("pythonfmu", "standalone"), both(fmu_dir, "RailCart")):
+        f, log = Fmu(path), Log()
+        s = f.initialized(log)
+        s.setReal([f.vr["M1"], f.vr["M2"]], [1500.0, 10000.0])
+        for k in range(20):
+            s.doStep(k * H, H)
+        blob = bytes(s.serializeFMUstate(s.getFMUstate()))
+        if build == "pythonfmu":
+            state = json.loads(blob[24:])
+            _forge(state, f.vr, forge)
+            forged = _reframe(json.dumps(state).encode())
+        else:
+            forged = _standalone_forge(blob, f.vr, forge)
+        before = s.getReal([f.vr[n] for n in ("q[4]", "dq[4]", "q[6]")])
+        crafted = s.deSerializeFMUstate(forged)
+        assert status_of(s.setFMUstate, crafted) == 3, build
+        texts[build] = log.text(3)
+        assert s.getReal([f.vr[n] for n in ("q[4]", "dq[4]", "q[6]")]) == before
+        s.doStep(20 * H, H)
+        s.freeInstance()
+    assert texts["pythonfmu"] == texts["standalone"]
+    assert "the saved cart state is not one the cart can be in: saved " in texts["standalone"]
+
+
+def test_the_c_cores_check_of_a_saved_state_is_cartstate_problems():
+    """rc_cart_state_problems against integrate.CartState.problems on random and edge states."""
+    from railcart.physics.cart import N_STATE
+    from railcart.physics.integrate import CartState
+
+    assert layout.VALUES.names[:len(par.ALL)] == tuple(p.name for p in par.ALL)
+    rng = np.random.default_rng(20)
+    values = _values()
+    for trial in range(600):
+        y = np.zeros(N_STATE)
+        y[:6] = rng.normal(0, [0.01, 0.01, 0.01, 10, 40, 1.2])
+        y[6:12] = rng.normal(0, 1, 6) * (rng.random(6) < 0.6)
+        if trial % 7 == 0:
+            y[rng.integers(0, 12)] = rng.choice([math.inf, 1e7, -1e6, 3.0])
+        modes = [int(m) for m in rng.integers(-1, 2, 3)]
+        st = CartState(float(rng.uniform(0, 10)), y, modes, 1e-4)
+        v = values if trial % 11 else _values(J1=-1.0)
+        py = st.problems({p.name: v[p.name] for p in par.ALL})
+        assert compiled.state_problems(v, st) == py, (trial, py)

@@ -119,15 +119,11 @@ static void model_preview(rc_sa *I, rc_model *M) { (void)I, (void)M; }
 
 static void model_save(const rc_model *M, double *buf) { memcpy(buf, M->state, sizeof M->state); }
 
-/* RailCart.check_model_state */
+/* RailCart.check_model_state: the shape, finite values, then the start values' rules
+ * (cart_c/setup.c rc_cart_state_problems, as integrate.CartState.problems) with the saved parameters */
 static int model_check(rc_sa *I, const rc_model *M, const double *buf, const double *v, char *why, size_t n)
 {
-    (void)I, (void)M, (void)v;
-    for (int k = 0; k < S_LEN; k++)
-        if (!isfinite(buf[k])) {
-            snprintf(why, n, "the saved cart state has non-finite values");
-            return 1;
-        }
+    (void)I, (void)M;
     for (int k = 0; k < 3; k++) {
         const double md = buf[S_modes + k];
         if (!(md == -1.0 || md == 0.0 || md == 1.0)) {
@@ -135,11 +131,33 @@ static int model_check(rc_sa *I, const rc_model *M, const double *buf, const dou
             return 1;
         }
     }
+    for (int k = 0; k < S_LEN; k++)
+        if (!isfinite(buf[k])) {
+            snprintf(why, n, "the saved cart state has non-finite values");
+            return 1;
+        }
     if (!(buf[S_h_next] > 0)) {
         snprintf(why, n, "the saved cart state has non-finite values");
         return 1;
     }
-    return 0;
+    double values[V_LEN];
+    char list[8192] = "";
+    for (int k = 0; k < V_LEN; k++) values[k] = v[rc_values_vr[k]];
+    if (rc_cart_state_problems(values, buf, list, sizeof list) == 0) return 0;
+    /* one line a problem -> "; " between them */
+    size_t len = strlen(list);
+    while (len && list[len - 1] == '\n') list[--len] = '\0';
+    snprintf(why, n, "the saved cart state is not one the cart can be in: ");
+    for (const char *p = list; *p; p++) {
+        const size_t used = strlen(why);
+        if (used + 3 >= n) break;
+        if (*p == '\n') {
+            why[used] = ';', why[used + 1] = ' ', why[used + 2] = '\0';
+        } else {
+            why[used] = *p, why[used + 1] = '\0';
+        }
+    }
+    return 1;
 }
 
 /* RailCart.load_model_state: the state, the inputs held, the outputs of both */

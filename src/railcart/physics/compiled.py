@@ -136,6 +136,8 @@ def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
         getattr(lib, name).restype = ctypes.c_int
     lib.rc_cart_start_problems.argtypes = [dp, dp, dp, ctypes.c_char_p, ctypes.c_size_t]
     lib.rc_cart_start_problems.restype = ctypes.c_int
+    lib.rc_cart_state_problems.argtypes = [dp, dp, ctypes.c_char_p, ctypes.c_size_t]
+    lib.rc_cart_state_problems.restype = ctypes.c_int
     lib.rc_layout_names.argtypes = []
     lib.rc_layout_names.restype = ctypes.c_char_p
     names = lib.rc_layout_names().decode()
@@ -204,6 +206,16 @@ def problems(values: dict[str, float]) -> list[str]:
 def start_problems(values: dict[str, float], q0, dq0) -> list[str]:
     """parameters.start_problems as the C core finds them."""
     return _problems(load().rc_cart_start_problems, setup_values(values), q0, dq0)
+
+
+def state_problems(values: dict[str, float], st: CartState) -> list[str]:
+    """integrate.CartState.problems as the C core finds them (the standalone FMU's check of a
+    restored state)."""
+    state = np.zeros(S_LEN)
+    state[S_T], state[S_HNEXT] = st.t, st.h_next
+    state[S_Y:S_Y + N_STATE] = st.y
+    state[S_MODES:S_MODES + 3] = st.modes
+    return _problems(load().rc_cart_state_problems, setup_values(values), state)
 
 
 class CompiledStepper:

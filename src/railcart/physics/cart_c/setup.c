@@ -9,6 +9,8 @@
  *                           integrate.nominal_scales)
  *   rc_start                integrate.CartState.start: y of (q0, dq0), friction modes resolved
  *                           for the inputs held, h_next = 1e-4 s, E0 = T + U
+ *   rc_cart_state_problems  integrate.CartState.problems: a saved state by the start values' rules
+ *                           and friction modes that agree with the velocities
  * Rules and message texts come from railcart.physics.parameters through the generated
  * checks.h (python -m railcart.physics.layout); values are printed as Python's repr does
  * (pyrepr.h), so the messages are the Python slave's to the byte (tests/test_standalone.py).
@@ -54,11 +56,11 @@ RC_API int rc_param_problem(int k, double x, const char *what, char *msg, size_t
     return 1;
 }
 
-/* parameters.problems(v): v in the order of the V_ layout; returns the number of problems */
-RC_API int rc_cart_problems(const double *v, char *msg, size_t n)
+/* parameters.problems of the first n_rules values of v (V_ layout); the number of problems */
+static int rc_problems_of(const double *v, int n_rules, char *msg, size_t n)
 {
     int count = 0;
-    for (int k = 0; k < V_LEN; k++) count += rc_param_problem(k, v[k], NULL, msg, n);
+    for (int k = 0; k < n_rules; k++) count += rc_param_problem(k, v[k], NULL, msg, n);
     if (count) return count;
     char a[RC_REPR_LEN], b[RC_REPR_LEN], c[RC_REPR_LEN];
     const double lmin = v[V_l_min], lmax = v[V_l_max], L = v[V_L];
@@ -74,8 +76,21 @@ RC_API int rc_cart_problems(const double *v, char *msg, size_t n)
     return 0;
 }
 
+/* parameters.problems(v): v in the order of the V_ layout; returns the number of problems */
+RC_API int rc_cart_problems(const double *v, char *msg, size_t n) { return rc_problems_of(v, V_LEN, msg, n); }
+
+/* parameters.start_problems(v, q0, dq0) with the parameters' rules over the first n_rules values */
+static int rc_start_problems_of(const double *v, int n_rules, const double *q0, const double *dq0, char *msg,
+                                size_t n);
+
 /* parameters.start_problems(v, q0, dq0); returns the number of problems */
 RC_API int rc_cart_start_problems(const double *v, const double *q0, const double *dq0, char *msg, size_t n)
+{
+    return rc_start_problems_of(v, V_LEN, q0, dq0, msg, n);
+}
+
+static int rc_start_problems_of(const double *v, int n_rules, const double *q0, const double *dq0, char *msg,
+                                size_t n)
 {
     int count = 0;
     double x[12];
@@ -93,7 +108,7 @@ RC_API int rc_cart_start_problems(const double *v, const double *q0, const doubl
             count++;
         }
     }
-    if (count || rc_cart_problems(v, NULL, 0)) return count;
+    if (count || rc_problems_of(v, n_rules, NULL, 0)) return count;
     const double l0 = v[V_L] - v[V_R] * x[4];
     if (!(v[V_l_min] < l0 && l0 < v[V_l_max])) {
         char d[RC_REPR_LEN];
@@ -116,6 +131,45 @@ RC_API int rc_cart_start_problems(const double *v, const double *q0, const doubl
         return 1;
     }
     return 0;
+}
+
+/* every "start value" in msg from offset `from` on becomes "saved value" (same length) */
+static void rc_saved_values(char *msg, size_t from)
+{
+    for (char *p = msg + from; (p = strstr(p, "start value")) != NULL; p += 11) memcpy(p, "saved", 5);
+}
+
+#define RC_V_PARAMETERS (V_LEN - 2) /* parameters.ALL: the V_ layout without NUMERICS */
+
+/* integrate.CartState.problems(values): the saved state (S_ layout) by the rules of the start
+ * values, with the parameters of v (V_ layout; the numerical settings not judged), and friction
+ * modes that agree with the velocities; the number of problems, their messages in msg (lines) */
+RC_API int rc_cart_state_problems(const double *v, const double *state, char *msg, size_t n)
+{
+    int count = rc_problems_of(v, RC_V_PARAMETERS, msg, n);
+    if (count) return count;
+    const double *y = state + S_y;
+    const double q3 = y[2] + y[3] / v[V_r];
+    const double q[6] = {y[0] + y[1] + q3, y[1] + q3, q3, y[3], y[4], y[5]};
+    const double *dq = y + I_V;
+    const size_t from = msg ? strlen(msg) : 0;
+    count = rc_start_problems_of(v, RC_V_PARAMETERS, q, dq, msg, n);
+    if (msg) rc_saved_values(msg, from);
+    char a[RC_REPR_LEN];
+    for (int k = 0; k < 3; k++) {
+        const double mode = state[S_modes + k], vel = dq[FC[k]];
+        const int i = FC[k] + 1;
+        if (mode == 0.0 && fabs(vel) > V_REST) {
+            rc_note(msg, n, "saved friction mode of the %s is stuck, but dq[%d] = %s is not at rest (|dq[%d]| <= 1e-09)",
+                    FRICTION_NAMES[k], i, rc_r(vel, a), i);
+            count++;
+        } else if (mode != 0.0 && mode * vel < -V_REST) {
+            rc_note(msg, n, "saved friction mode of the %s is sliding %s, but dq[%d] = %s moves the other way",
+                    FRICTION_NAMES[k], mode > 0 ? "forward" : "backward", i, rc_r(vel, a));
+            count++;
+        }
+    }
+    return count;
 }
 
 /* compiled.config_array: v (V_ layout), small_angle 0/1, rtol -> cfg (C_LEN) */
