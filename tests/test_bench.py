@@ -9,8 +9,10 @@ alone ends.
 
 import json
 import math
+import os
 import re
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -94,3 +96,26 @@ def test_keys_are_made_in_one_place():
     assert K.key(K.COSIM, 1e-3, K.HOT) == "co-simulation 1ms hot"
     assert K.key(K.LIBCOSIM, 1e-2, K.PYTHON, "paths") == "libcosim 10ms python paths"
     assert K.baseline(1e-6) == "baseline rtol 1e-06" and K.key(K.FLOOR) == "floor"
+
+
+@pytest.mark.slow
+def test_the_benchs_plain_pythonfmu_fmu_exits_without_touching_freed_memory(tmp_path):
+    """Issue 20, item 8: one full `railcart bench` in twelve ended in `corrupted double-linked list`
+    at exit. The cause: the bench's Floor.fmu (pythonfmu's plain binary) frees its static PyState
+    in the exit handlers and then writes into it from its library destructor. Under valgrind that
+    write is an invalid access in finalizePythonInterpreter, every time; the bench's RawSlave now
+    calls finalizePythonInterpreter from atexit first."""
+    import subprocess
+    import sys
+
+    if shutil.which("valgrind") is None:
+        pytest.fail("valgrind is needed: apt-get install -y valgrind")
+    script = Path(__file__).parent / "native" / "floor_exit.py"
+    env = {**os.environ, "PYTHONMALLOC": "malloc"}
+    res = subprocess.run(["valgrind", sys.executable, str(script), str(tmp_path)], capture_output=True,
+                         text=True, env=env, timeout=900)
+    assert res.returncode == 0 and "FLOOR_DONE" in res.stdout, res.stderr[-3000:]
+    assert "ERROR SUMMARY" in res.stderr  # valgrind ran
+    # valgrind names a function only in the stack of an error it reports
+    at = res.stderr.find("finalizePythonInterpreter")
+    assert at < 0, "an exit that touches freed memory:\n" + res.stderr[max(0, at - 1500):at + 1500]

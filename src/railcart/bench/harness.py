@@ -170,6 +170,31 @@ def prepare_fmus(tmp: Path, fmu_dir: str | Path | None, log=print) -> dict[str, 
 
 
 # ---- two ways to call an FMU from Python ----------------------------------------------------
+_finalizers: set[str] = set()
+
+
+def _finalize_at_exit(binary: Path) -> None:
+    """A plain pythonfmu binary (the Floor FMU: no railcart wrapper) stays loaded for good (its
+    STB_GNU_UNIQUE symbols keep glibc from unloading it) and at exit frees its static PyState in
+    the exit handlers, then writes into the freed block from its library destructor
+    (finalizePythonInterpreter): a heap corruption one exit in about twelve (issue 20, item 8).
+    Calling finalizePythonInterpreter from an atexit handler first leaves the destructor nothing
+    to do. railcart's own FMUs do the same in their wrapper (rc_at_exit)."""
+    import atexit
+    import ctypes
+
+    try:
+        lib = ctypes.CDLL(str(binary))  # the copy fmpy loaded (the same file)
+        fn = lib.finalizePythonInterpreter
+    except (OSError, AttributeError):
+        return  # not a plain pythonfmu binary (railcart's wrapper handles its own exit)
+    key = str(binary)
+    if key not in _finalizers:
+        _finalizers.add(key)
+        fn.restype = None
+        atexit.register(fn)
+
+
 class RawSlave:
     """fmpy FMU2Slave, instantiated and initialized, no wrapping: what a minimal fmpy master calls
     (fmpy builds ctypes arrays from Python lists on every call)."""
@@ -185,6 +210,7 @@ class RawSlave:
         self.s = FMU2Slave(guid=md.guid, unzipDirectory=self.dir,
                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench")
         self.s.instantiate()
+        _finalize_at_exit(Path(self.dir) / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so")
         self.s.setupExperiment(tolerance=tolerance, startTime=0.0)
         for name, value in (values or {}).items():
             if types[name] == "Real":
