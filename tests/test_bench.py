@@ -36,12 +36,15 @@ def test_quick_bench_prints_the_tables_and_agrees_with_the_reference(fmu_dir, tm
 
     # the tables, with finite figures in every row of the measurements (load column included)
     for heading in ("| measurement | steps | wall s |", "Targets (issue 5):", "Targets (issue 9):",
+                    "Targets (issue 16, the standalone FMUs",
                     "The native hot path against the Python path", "Load (os.getloadavg)"):
         assert heading in text, heading
     main = text[text.index("| measurement | steps | wall s |"):text.index("Ratios (same run")]
-    kinds = ("| floor", "| RailCart.fmu alone", "| C stepper", "| co-simulation (", "| FMI calls alone")
+    kinds = ("| floor", "| RailCart.fmu alone", "| C stepper", "| co-simulation (", "| FMI calls alone",
+             "| standalone RailCart.fmu")
     measured = [r for r in main.splitlines() if r.startswith(kinds)]
-    c_hosts = 4 if shutil.which("gcc") or shutil.which("cc") else 0  # RailCart.fmu from C, stepper from C
+    # RailCart.fmu from C, stepper from C; the standalone RailCart.fmu from C beside the stepper
+    c_hosts = 4 + 4 if shutil.which("gcc") or shutil.which("cc") else 0
     assert len(measured) == 2 + 4 + 2 + 2 + 2 + c_hosts, measured
     for row in measured:
         cells = [c.strip() for c in row.strip("|").split("|")][1:]
@@ -73,7 +76,10 @@ def test_quick_bench_prints_the_tables_and_agrees_with_the_reference(fmu_dir, tm
             hot, py = finals[K.key(kind, h, K.HOT, "paths")], finals[K.key(kind, h, K.PYTHON, "paths")]
             assert hot == py and all(math.isfinite(x) for x in hot), (kind, h, hot, py)
     if c_hosts:  # the FMU's hot path from C is the C stepper's computation
-        assert data["identical"] == {K.key(K.FMU_C, h, K.HOT): True for h in K.STEPS}
+        assert data["identical"] == {**{K.key(K.FMU_C, h, K.HOT): True for h in K.STEPS},
+                                     **{K.key(K.FMU_C, h, None, "standalone"): True for h in K.STEPS}}
+        sa = data["standalone"]["standalone"]  # issue 16: set-up, memory, a fresh short run
+        assert sa["init_us"] > 0 and sa["kb_per_instance"] > 0 and sa["fresh_s"] > 0, sa
 
 
 def test_held_inputs_zero_order_hold():

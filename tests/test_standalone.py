@@ -683,7 +683,7 @@ def test_a_forged_state_is_refused_by_both_builds_with_the_same_message(fmu_dir,
 
 def test_the_c_cores_check_of_a_saved_state_is_cartstate_problems():
     """rc_cart_state_problems against integrate.CartState.problems on random and edge states."""
-    from railcart.physics.cart import N_STATE
+    from railcart.physics.cart import N_STATE, Inputs
     from railcart.physics.integrate import CartState
 
     assert layout.VALUES.names[:len(par.ALL)] == tuple(p.name for p in par.ALL)
@@ -698,5 +698,6 @@ def test_the_c_cores_check_of_a_saved_state_is_cartstate_problems():
         modes = [int(m) for m in rng.integers(-1, 2, 3)]
         st = CartState(float(rng.uniform(0, 10)), y, modes, 1e-4)
         v = values if trial % 11 else _values(J1=-1.0)
-        py = st.problems({p.name: v[p.name] for p in par.ALL})
-        assert compiled.state_problems(v, st) == py, (trial, py)
+        u = Inputs(0.0, 0.0, *(float(x) for x in rng.choice([0.0, 500.0], 2)))
+        py = st.problems({p.name: v[p.name] for p in par.ALL}, u)
+        assert compiled.state_problems(v, st, u) == py, (trial, py)

@@ -183,7 +183,8 @@ class RailCart(Slave):
         if not (math.isfinite(st.t) and math.isfinite(E0) and math.isfinite(st.h_next) and st.h_next > 0
                 and np.all(np.isfinite(st.y))):
             raise SlaveError("the saved cart state has non-finite values")
-        problems = st.problems({p.name: float(values[p.name]) for p in par.ALL})  # as start values are
+        problems = st.problems({p.name: float(values[p.name]) for p in par.ALL},  # as start values are
+                               Inputs(*(float(values[n]) for n in self.NATIVE_INPUTS)))
         if problems:
             raise SlaveError("the saved cart state is not one the cart can be in: " + "; ".join(problems))
 

@@ -140,10 +140,11 @@ static int model_check(rc_sa *I, const rc_model *M, const double *buf, const dou
         snprintf(why, n, "the saved cart state has non-finite values");
         return 1;
     }
-    double values[V_LEN];
+    double values[V_LEN], u[U_LEN];
     char list[8192] = "";
     for (int k = 0; k < V_LEN; k++) values[k] = v[rc_values_vr[k]];
-    if (rc_cart_state_problems(values, buf, list, sizeof list) == 0) return 0;
+    for (int k = 0; k < U_LEN; k++) u[k] = v[rc_in_vr[k]];
+    if (rc_cart_state_problems(values, buf, u, list, sizeof list) == 0) return 0;
     /* one line a problem -> "; " between them */
     size_t len = strlen(list);
     while (len && list[len - 1] == '\n') list[--len] = '\0';

@@ -136,7 +136,7 @@ def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
         getattr(lib, name).restype = ctypes.c_int
     lib.rc_cart_start_problems.argtypes = [dp, dp, dp, ctypes.c_char_p, ctypes.c_size_t]
     lib.rc_cart_start_problems.restype = ctypes.c_int
-    lib.rc_cart_state_problems.argtypes = [dp, dp, ctypes.c_char_p, ctypes.c_size_t]
+    lib.rc_cart_state_problems.argtypes = [dp, dp, dp, ctypes.c_char_p, ctypes.c_size_t]
     lib.rc_cart_state_problems.restype = ctypes.c_int
     lib.rc_layout_names.argtypes = []
     lib.rc_layout_names.restype = ctypes.c_char_p
@@ -208,14 +208,15 @@ def start_problems(values: dict[str, float], q0, dq0) -> list[str]:
     return _problems(load().rc_cart_start_problems, setup_values(values), q0, dq0)
 
 
-def state_problems(values: dict[str, float], st: CartState) -> list[str]:
+def state_problems(values: dict[str, float], st: CartState, u: Inputs) -> list[str]:
     """integrate.CartState.problems as the C core finds them (the standalone FMU's check of a
     restored state)."""
     state = np.zeros(S_LEN)
     state[S_T], state[S_HNEXT] = st.t, st.h_next
     state[S_Y:S_Y + N_STATE] = st.y
     state[S_MODES:S_MODES + 3] = st.modes
-    return _problems(load().rc_cart_state_problems, setup_values(values), state)
+    inputs = np.array([u.M1, u.M2, u.M1st, u.M2st], float)
+    return _problems(load().rc_cart_state_problems, setup_values(values), state, inputs)
 
 
 class CompiledStepper:

@@ -92,13 +92,15 @@ class CartState:
         return cls(float(d["t"]), np.array(d["y"], float), [int(m) for m in d["modes"]],
                    float(d["h_next"]))
 
-    def problems(self, values: dict[str, float]) -> list[str]:
+    def problems(self, values: dict[str, float], inputs: Inputs | None = None) -> list[str]:
         """Why this cannot be a state of the cart with the parameters values (a saved state to
         restore): its coordinates and velocities by the rules of the start values
         (``parameters.start_problems``: ranges, |q6| < 90 deg, the rope length inside (l_min,
         l_max), finite energies), and friction modes that agree with the velocities (a stuck
-        element at rest, a sliding one not moving against its direction). Messages name the
-        variable and its value; bad parameters are reported instead (``parameters.problems``)."""
+        element at rest, a sliding one with friction, its limit (inputs M1st, M2st; W) above 0,
+        not moving against its direction: without friction the mode keeps the direction it had
+        when the element last had friction). Messages name the variable and its value; bad
+        parameters are reported instead (``parameters.problems``)."""
         from . import parameters as par
 
         v = {**par.DEFAULTS, **values}
@@ -110,12 +112,14 @@ class CartState:
         q = [th1 + th2 + q3, th2 + q3, q3, q4, q5, q6]
         dq = [float(x) for x in self.y[I_V:I_V + 6]]
         out = [msg.replace("start value", "saved value") for msg in par.start_problems(v, q, dq)]
+        u = inputs or Inputs(0.0, 0.0, 0.0, 0.0)
+        limits = (float(u.M1st), float(v["W"]), float(u.M2st))
         for k, (mode, i) in enumerate(zip(self.modes, FRICTION_COORDS)):
             vel = dq[i]
             if mode == STUCK and abs(vel) > V_REST:
                 out.append(f"saved friction mode of the {FRICTION_NAMES[k]} is stuck, but dq[{i + 1}] = "
                            f"{vel!r} is not at rest (|dq[{i + 1}]| <= {V_REST:g})")
-            elif mode != STUCK and mode * vel < -V_REST:
+            elif mode != STUCK and limits[k] > 0.0 and mode * vel < -V_REST:
                 out.append(f"saved friction mode of the {FRICTION_NAMES[k]} is sliding "
                            f"{'forward' if mode > 0 else 'backward'}, but dq[{i + 1}] = {vel!r} moves the "
                            "other way")

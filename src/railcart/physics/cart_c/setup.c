@@ -141,10 +141,11 @@ static void rc_saved_values(char *msg, size_t from)
 
 #define RC_V_PARAMETERS (V_LEN - 2) /* parameters.ALL: the V_ layout without NUMERICS */
 
-/* integrate.CartState.problems(values): the saved state (S_ layout) by the rules of the start
- * values, with the parameters of v (V_ layout; the numerical settings not judged), and friction
- * modes that agree with the velocities; the number of problems, their messages in msg (lines) */
-RC_API int rc_cart_state_problems(const double *v, const double *state, char *msg, size_t n)
+/* integrate.CartState.problems(values, inputs): the saved state (S_ layout) by the rules of the
+ * start values, with the parameters of v (V_ layout; the numerical settings not judged) and the
+ * inputs u (U_ layout), and friction modes that agree with the velocities (a sliding element's
+ * direction only where it has friction); the number of problems, their messages in msg (lines) */
+RC_API int rc_cart_state_problems(const double *v, const double *state, const double *u, char *msg, size_t n)
 {
     int count = rc_problems_of(v, RC_V_PARAMETERS, msg, n);
     if (count) return count;
@@ -156,6 +157,7 @@ RC_API int rc_cart_state_problems(const double *v, const double *state, char *ms
     count = rc_start_problems_of(v, RC_V_PARAMETERS, q, dq, msg, n);
     if (msg) rc_saved_values(msg, from);
     char a[RC_REPR_LEN];
+    const double limit[3] = {u[U_M1st], v[V_W], u[U_M2st]};
     for (int k = 0; k < 3; k++) {
         const double mode = state[S_modes + k], vel = dq[FC[k]];
         const int i = FC[k] + 1;
@@ -163,7 +165,7 @@ RC_API int rc_cart_state_problems(const double *v, const double *state, char *ms
             rc_note(msg, n, "saved friction mode of the %s is stuck, but dq[%d] = %s is not at rest (|dq[%d]| <= 1e-09)",
                     FRICTION_NAMES[k], i, rc_r(vel, a), i);
             count++;
-        } else if (mode != 0.0 && mode * vel < -V_REST) {
+        } else if (mode != 0.0 && limit[k] > 0.0 && mode * vel < -V_REST) {
             rc_note(msg, n, "saved friction mode of the %s is sliding %s, but dq[%d] = %s moves the other way",
                     FRICTION_NAMES[k], mode > 0 ? "forward" : "backward", i, rc_r(vel, a));
             count++;
