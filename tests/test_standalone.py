@@ -701,3 +701,42 @@ def test_the_c_cores_check_of_a_saved_state_is_cartstate_problems():
         u = Inputs(0.0, 0.0, *(float(x) for x in rng.choice([0.0, 500.0], 2)))
         py = st.problems({p.name: v[p.name] for p in par.ALL}, u)
         assert compiled.state_problems(v, st, u) == py, (trial, py)
+
+
+@pytest.mark.parametrize("platform", [p for p in PLATFORM_PARAMS if p != "linux64"])
+def test_the_motor_on_every_platform(fmi_hosts, fmu_dir, platform, tmp_path):
+    """Every characteristic (three presets) over a sweep of w and both directions, set by set, in
+    the host on linux64 and on the other platform: within 1e-12 relative of linux64 (whose numbers
+    the sweep in-process compares with the pythonfmu FMU's to the bit)."""
+    from fmpy import read_model_description
+
+    from railcart.physics import motor
+
+    _, sa = both(fmu_dir, "MotorCharacteristic")
+    md = read_model_description(str(sa))
+    s = __import__("fmi_host").Script(md)
+    outs = ["M", "M_motor", "n_motor", "slip", "P"]
+    gets = []
+    for preset in ("travel_kloss", "travel_table", "hoist_kloss", "travel_linear"):
+        values = dict(motor.PRESETS[preset].values)
+        s.instantiate(preset)
+        s.setup(None, 0.0)
+        s.enter_init()
+        s.set({k: (int(v) if k == "characteristic" else v) for k, v in values.items()})
+        s.exit_init()
+        t = 0.0
+        for d in (1, -1):
+            s.set({"direction": d})
+            for w in (0.0, 0.3, 5.0, 19.5, 20.9, 21.5, 40.0, -7.0, 1e3):
+                s.set({"w": w})
+                gets += s.get(outs)
+                s.step(t, 0.01)
+                t += 0.01
+        s.free()
+    runs = {p: fmi_hosts.run_fmu(p, sa, s, tmp_path / p).check() for p in ("linux64", platform)}
+    for line in gets:
+        a, b = runs["linux64"].call(line).values, runs[platform].call(line).values
+        assert a.keys() == b.keys()
+        for vr in a:
+            assert abs(a[vr] - b[vr]) <= 1e-12 * max(abs(a[vr]), 1e-300), (line, vr, a[vr], b[vr])
+    assert runs[platform].python == (False, None)
