@@ -24,6 +24,7 @@ import io
 import re
 import shutil
 import sys
+import sysconfig
 import tempfile
 import zipfile
 from dataclasses import dataclass
@@ -164,8 +165,9 @@ def _vendor(spec: ModelSpec, staging: Path, tag: str) -> Path:
         src = PACKAGE_DIR / rel
         dst = pkg / rel
         dst.parent.mkdir(parents=True, exist_ok=True)
-        if rel == "__init__.py":
-            dst.write_text(f'"""Runtime copy of railcart bundled in the {spec.name} FMU."""\n')
+        if rel == "__init__.py":  # PYTHON: the build's minor, the names the native wrapper uses (loader)
+            dst.write_text(f'"""Runtime copy of railcart bundled in the {spec.name} FMU."""\n'
+                           f'PYTHON = "{sysconfig.get_python_version()}"\n')
         elif rel.endswith(".py"):
             dst.write_text(_retag(src.read_text(), tag))
         else:

@@ -23,8 +23,17 @@ the model class. pythonfmu runs that script again at every fmi2Instantiate (its
 3. numpy must be importable. In hosts without Python of their own (the
    wrapper loaded a libpython), the interpreter may not see the environment
    that has numpy; then the site folders of the user's runtime file
-   (``runtime_file()``) are appended to ``sys.path``, each only if it is
-   trusted (``trust_problem``).
+   (``runtime_file()``: the one the FMU's wrapper reads) are appended to
+   ``sys.path``, each only if it is trusted (``trust_problem``) and the file
+   was written by a Python of the running minor version.
+
+Python versions (``PYTHON_MIN``, ``PYTHON_TESTED``): the FMU's code runs on
+every CPython from 3.10 on; railcart's tests run the FMUs under each minor of
+``PYTHON_TESTED`` (``tests/test_pyver.py``). An older interpreter is refused at
+the first fmi2Instantiate with a message (``check_python``); a newer one than
+tested gets a warning from the slave (``untested_python``). The FMU's build minor
+matters only for the names the native wrapper uses: its runtime file
+``python-<build minor>.conf`` and the soname ``libpython<build minor>.so.1.0``.
 
 Standard library only: this runs before numpy is known to be importable.
 """
@@ -34,11 +43,75 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import os
+import re
 import stat
 import sys
 
 NEEDED_MODULES = ("numpy",)
 RUNTIME_FILE_FORMAT = "railcart-runtime 1"
+#: the oldest CPython the FMU's code runs on (it uses ``X | None`` at run time)
+PYTHON_MIN = (3, 10)
+#: the CPython minors railcart's tests run the FMUs under (tests/test_pyver.py): same results, bit for bit
+PYTHON_TESTED = ((3, 10), (3, 11), (3, 12), (3, 13))
+
+
+# -- Python versions --------------------------------------------------------------------------
+def minor_text(version) -> str:
+    """(3, 11) -> '3.11'."""
+    return ".".join(str(x) for x in tuple(version)[:2])
+
+
+def tested_text() -> str:
+    """'3.10, 3.11, 3.12, 3.13'."""
+    return ", ".join(minor_text(v) for v in PYTHON_TESTED)
+
+
+def supported_text() -> str:
+    """'CPython 3.10 or newer (tested: 3.10, 3.11, 3.12, 3.13)'."""
+    return f"CPython {minor_text(PYTHON_MIN)} or newer (tested: {tested_text()})"
+
+
+def python_problem(version=None) -> str | None:
+    """Why the FMU's code cannot run on CPython `version` (default: this one), or None."""
+    version = tuple(version or sys.version_info[:2])[:2]
+    if version < PYTHON_MIN:
+        return f"Python {minor_text(version)} is too old: the FMU needs {supported_text()}"
+    return None
+
+
+def untested_python(version=None) -> str | None:
+    """A note when CPython `version` (default: this one) is newer than every tested minor."""
+    version = tuple(version or sys.version_info[:2])[:2]
+    if python_problem(version) is None and version not in PYTHON_TESTED:
+        return (f"Python {minor_text(version)} is newer than the minors this FMU was tested with "
+                f"({tested_text()})")
+    return None
+
+
+def check_python(model: str) -> None:
+    """ImportError when this interpreter cannot run the FMU's code."""
+    why = python_problem()
+    if why:
+        raise ImportError(f"{model} FMU: {why}; this process runs Python {sys.version.split()[0]} "
+                          f"({sys.executable or 'embedded'})")
+
+
+_BUILD: list = []  # [the FMU's build minor, or None], once known
+
+
+def fmu_python() -> tuple[int, int] | None:
+    """The CPython minor the FMU was built with (the line ``PYTHON = "3.11"`` the builder writes into
+    the FMU's ``railcart_<tag>/__init__.py``), None outside an FMU (the installed railcart)."""
+    if not _BUILD:
+        init = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "__init__.py")
+        m = None
+        try:
+            with open(init, encoding="utf-8") as f:
+                m = re.search(r'^PYTHON = "(\d+)\.(\d+)"', f.read(), re.M)
+        except (OSError, UnicodeDecodeError):
+            pass
+        _BUILD.append((int(m.group(1)), int(m.group(2))) if m else None)
+    return _BUILD[0]
 
 
 # -- trust ------------------------------------------------------------------------------------
@@ -80,8 +153,10 @@ def config_dir() -> str:
 
 
 def runtime_file(version: tuple[int, int] | None = None) -> str:
-    """Where the user records the Python a native host should use for railcart FMUs."""
-    major, minor = version or sys.version_info[:2]
+    """Where the user records the Python a native host should use for railcart FMUs built with
+    CPython `version`: default, inside an FMU, the FMU's build minor (the file its wrapper reads),
+    else this interpreter's (the FMUs this railcart builds)."""
+    major, minor = version or fmu_python() or sys.version_info[:2]
     return os.path.join(config_dir(), f"python-{major}.{minor}.conf")
 
 
@@ -117,13 +192,17 @@ def _missing() -> list[tuple[str, str]]:
 
 
 def ensure_packages(model: str) -> None:
-    """numpy importable, with the trusted site folders of the runtime file if need be."""
+    """numpy importable, with the trusted site folders of the runtime file if need be (only when a
+    Python of this minor version wrote the file: another minor's compiled packages do not load)."""
     if not _missing():
         return
     path = runtime_file()
     entries = read_runtime_file(path)
-    skipped = []
-    for folder in entries.get("site", []):
+    sites = entries.get("site", [])
+    here = minor_text(sys.version_info)
+    written_by = (entries.get("version") or [here])[0]
+    skipped = [] if written_by == here else [f"its site folders are Python {written_by}'s, this is {here}"]
+    for folder in sites if not skipped else []:
         why = trust_problem(folder) if os.path.isdir(folder) else f"{folder} does not exist"
         if why:
             skipped.append(why)
@@ -134,7 +213,7 @@ def ensure_packages(model: str) -> None:
     if still:
         names = ", ".join(name for name, _ in still)
         if entries:
-            where = f"the runtime file {path} lists {len(entries.get('site', []))} site folder(s)"
+            where = f"the runtime file {path} lists {len(sites)} site folder(s)"
             where += f"; not used: {'; '.join(skipped)}" if skipped else ""
         elif os.path.isfile(path):
             where = f"the runtime file {path} was ignored ({trust_problem(path) or 'unknown format'})"
@@ -145,7 +224,8 @@ def ensure_packages(model: str) -> None:
             f"running the FMU (Python {sys.version.split()[0]}, prefix {sys.prefix}); {where}. Install "
             "the packages of the FMU's resources/requirements.txt into this interpreter, or register an "
             "environment that has them: <that environment>/bin/python <FMU folder>/resources/"
-            f"register_python.py (writes {path})")
+            f"register_python.py, or railcart register-python --python <that environment>/bin/python "
+            f"(writes {path})")
 
 
 # -- the FMU's own modules ----------------------------------------------------------------------
@@ -230,6 +310,7 @@ def model_class(name: str, entry_globals: dict):
         return getattr(sys.modules[module], name)
     resources = os.path.dirname(folder)
     if _in_fmu:
+        check_python(name)
         ensure_packages(name)
         _load_bundled_pythonfmu(f"{root}._pythonfmu", os.path.join(resources, "pythonfmu"))
         _import_tree(root, folder)

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import loader as _loader
 from . import plan as _plan
 from .status import DISCARD, ERROR, OK, WARNING
 
@@ -200,6 +201,8 @@ class Slave(Fmi2Slave):
         self._native_out = np.array([self.vr[n] for n in self.NATIVE_OUTPUTS], int)
         self.plan = _plan.new_plan(self._native_in.tolist(), self._native_out.tolist())
         self._attached: _plan.Native | None = None
+        if (note := _loader.untested_python()) is not None:  # every instance says it (loader: versions)
+            self.log(f"{type(self).__name__}: {note}", Fmi2Status.warning, "logStatusWarning")
 
     def _pythonfmu_variable(self, var: Var, vr: int):
         kind = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}[var.type]
