@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from ..runtime import loader
+
 WRAPPER_SOURCE = Path(__file__).with_name("wrapper.c")
 PLAN_HEADER = Path(__file__).resolve().parents[1] / "runtime" / "plan.h"
 _TYPE_CODE = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}
@@ -156,6 +158,7 @@ def config_header(model: str, guid: str, inner: str, rows: list[VariableRow], *,
         f"#define RC_LIBPYTHON_SONAME {c_string(soname)}",
         f"#define RC_PYTHON_VERSION {c_string(sysconfig.get_python_version())}",
         f"#define RC_BUILD_PYTHON {c_string('CPython ' + platform.python_version())}",
+        f"#define RC_PYTHON_SUPPORTED {c_string(loader.supported_text())}",
         f"#define RC_NVR {nvr}u",
         f"#define RC_PLAN_VR {plan_vr}u",
         f"#define RC_ENTRY_MODULE {c_string(entry_module)}",

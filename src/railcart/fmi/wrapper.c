@@ -78,7 +78,8 @@
  *   RC_ENTRY_HASH (FNV-1a 64 of the entry script), RC_NVR, RC_PLAN_VR and the arrays
  *   rc_var_type ('R','I','B','S'; 0: no variable), rc_var_set (bit 1: settable when instantiated,
  *   2: in initialization mode, 4: in step mode), rc_var_name, rc_var_kind (causality,
- *   variability, initial), rc_var_min, rc_var_max (declared range, +-INFINITY if none). */
+ *   variability, initial), rc_var_min, rc_var_max (declared range, +-INFINITY if none);
+ *   RC_PYTHON_SUPPORTED: the CPythons the FMU's code runs on (railcart.runtime.loader). */
 
 #define RC_RUNTIME_FORMAT "railcart-runtime 1"
 #define RC_POOL 2 /* idle pythonfmu components kept per loaded FMU binary */
@@ -579,10 +580,11 @@ static void *rc_load_libpython(const char **home_out)
     snprintf(why_lib, sizeof why_lib, "%s", e ? e : "not found");
     snprintf(rc_load_error, sizeof rc_load_error,
              RC_MODEL_IDENTIFIER ": this process has no Python runtime and libpython could not be loaded: %s; "
-             RC_LIBPYTHON_SONAME " on the library search path: %s. The FMU runs Python " RC_PYTHON_VERSION
-             " code (built with " RC_BUILD_PYTHON "). Either register a Python " RC_PYTHON_VERSION
-             " environment that has the packages of resources/requirements.txt: <env>/bin/python "
-             "<extracted FMU>/resources/register_python.py (writes %s); or install a Python " RC_PYTHON_VERSION
+             RC_LIBPYTHON_SONAME " on the library search path: %s. The FMU runs Python code on "
+             RC_PYTHON_SUPPORTED "; it was built for Python " RC_PYTHON_VERSION " (" RC_BUILD_PYTHON "). Either "
+             "register an environment of such a Python with a shared libpython and the packages of "
+             "resources/requirements.txt: <env>/bin/python <extracted FMU>/resources/register_python.py "
+             "(writes %s); or install a Python " RC_PYTHON_VERSION
              " that provides " RC_LIBPYTHON_SONAME " (e.g. Debian's libpython" RC_PYTHON_VERSION ") or make it "
              "findable with LD_LIBRARY_PATH; or run the FMU from a Python process (e.g. fmpy).",
              why_file, why_lib, file);
@@ -612,16 +614,9 @@ static int rc_load(void)
         }
         probe = dlsym(py, "Py_IsInitialized");
         /* the handle is kept for the life of the process: one interpreter, never finalized twice */
-    } else {
-        const char *(*version)(void) = (const char *(*)(void))dlsym(RTLD_DEFAULT, "Py_GetVersion");
-        const char *v = version ? version() : NULL;
-        const size_t k = strlen(RC_PYTHON_VERSION);
-        if (v != NULL && !(strncmp(v, RC_PYTHON_VERSION, k) == 0 && (v[k] < '0' || v[k] > '9'))) {
-            snprintf(rc_load_note, sizeof rc_load_note,
-                     RC_MODEL_IDENTIFIER ": this process runs Python %.20s but the FMU was built for Python "
-                     RC_PYTHON_VERSION " (" RC_BUILD_PYTHON ")", v);
-        }
     }
+    /* A Python process of another minor version is fine: the FMU's loader refuses a Python its code
+       cannot run on, and its slave warns of one newer than tested (railcart.runtime.loader). */
     /* Not yet initialized (a native host; pythonfmu will call Py_Initialize): without a home the
        interpreter derives its prefix from "python3" on PATH, which may be another installation whose
        standard library does not match this libpython. Pin it to the registered environment's. */
