@@ -25,6 +25,7 @@ from fmpy.fmi2 import (
 from fmpy.logging import addLoggerProxy
 
 from railcart.fmi import builder
+from railcart.runtime import register_python
 from railcart.runtime.status import DISCARD, ERROR, FATAL, OK, WARNING  # noqa: F401 (for the tests)
 
 #: the suite starts hundreds of Python processes on this checkout's modules: let them keep their
@@ -36,8 +37,8 @@ HERE = Path(__file__).resolve().parent
 CROSSCHECK = HERE.parent / "crosscheck"
 if str(CROSSCHECK) not in sys.path:  # the host scripts' modules (host_files), as the scripts see them
     sys.path.insert(0, str(CROSSCHECK))
-#: the session's user configuration folder: the FMU builds register the test environment's Python there
-#: (railcart.runtime.register_python), never in the user's own ~/.config/railcart
+#: the session's user configuration folder: ``fmu_dir`` registers the test environment's Python there
+#: (railcart.runtime.register_python; building registers nothing), never in the user's own ~/.config/railcart
 RUNTIME_CONFIG = Path(tempfile.mkdtemp(prefix="railcart_test_config_"))
 os.environ["XDG_CONFIG_HOME"] = str(RUNTIME_CONFIG)
 #: what a native host may see: nothing of ours (no PYTHONPATH, PYTHONHOME, LD_*), only where the user's
@@ -55,6 +56,7 @@ def fmu_dir(tmp_path_factory) -> Path:
     """Folder with every FMU of fmu_src/ freshly built by the project's builder."""
     dest = tmp_path_factory.mktemp("fmus")
     builder.build_all(dest, log=lambda *a: None)
+    register_python.register()  # as a user does once (railcart register-python): the native hosts' Python
     return dest
 
 

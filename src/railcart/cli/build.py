@@ -6,8 +6,9 @@ NAME = "build"
 def add(sub) -> None:
     b = sub.add_parser(NAME, help="build RailCart.fmu, MotorCharacteristic.fmu and RailCartSystem.ssp")
     b.add_argument("--dest", help="folder (default: build/ of the checkout, else ./build)")
-    b.add_argument("--no-register", action="store_true",
-                   help="do not record this Python as the runtime of railcart FMUs in native hosts")
+    b.add_argument("--register", action="store_true",
+                   help="also record this Python as the one railcart FMUs use in native hosts (as "
+                        "railcart register-python does; by default nothing outside --dest is written)")
 
 
 def run(args) -> int:
@@ -15,5 +16,9 @@ def run(args) -> int:
 
     from railcart.fmi import builder
 
-    builder.build_all(Path(args.dest) if args.dest else None, register=not args.no_register)
+    builder.build_all(Path(args.dest) if args.dest else None)
+    if args.register:
+        from railcart.runtime import register_python
+
+        print(register_python.message(*register_python.register()))
     return 0

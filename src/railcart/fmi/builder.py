@@ -356,23 +356,14 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
     return fmu
 
 
-def build_all(dest: Path | None = None, log=print, register: bool = True) -> list[Path]:
+def build_all(dest: Path | None = None, log=print) -> list[Path]:
     """Every FMU of fmu_src/ and the SSP into dest (default ``railcart.paths.build_dir()``:
-    build/ of the checkout, else of the current directory).
-
-    register: also record this Python as the runtime of railcart FMUs in native hosts
-    (``railcart.runtime.register_python``; the user's file, not part of any FMU).
-    """
+    build/ of the checkout, else of the current directory). Writes nothing else: the Python of
+    native hosts is registered only on request (``railcart.runtime.register_python``)."""
     dest = Path(dest) if dest else paths.build_dir()
     from . import ssp  # the cart system as build/RailCartSystem.ssp (railcart.fmi.ssp)
 
-    fmus = ssp.add_to_build([build_model(spec, dest, log=log) for spec in models()], dest, log=log)
-    if register:
-        from ..runtime import register_python
-
-        path, note = register_python.register()
-        log(f"registered this Python for railcart FMUs in native hosts: {path}{note}")
-    return fmus
+    return ssp.add_to_build([build_model(spec, dest, log=log) for spec in models()], dest, log=log)
 
 
 def clean(dest: Path) -> None:
