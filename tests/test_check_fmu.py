@@ -47,7 +47,7 @@ def test_this_interpreter_is_ready_for_both_fmus(fmu_dir):
         assert r.model == model and r.target["python"] == MINOR
         ok = " | ".join(texts(r, "Python host", check.OK))
         assert "fmpy validate: no problems" in texts(r, "FMU", check.OK)
-        assert f"CPython {MINOR} as the FMU needs" in ok and "numpy" in ok
+        assert f"CPython {MINOR}, one the FMU was tested with" in ok and "numpy" in ok
         assert "compiled library" in ok and "layout checked by railcart_" in ok
         assert f"binaries/linux64/{model}_pythonfmu.so loads" in ok and "a two-step run with fmpy" in ok
 

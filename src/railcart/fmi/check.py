@@ -267,8 +267,13 @@ def _fmu_section(r: Report, entries: dict[str, bytes]) -> str | None:
     if "python" in t:
         built = f"built with {t.get('build-python', '?')}"
         built += f" on {t['build-libc']}" if "build-libc" in t else ""
-        r.add("FMU", INFO, f"needs CPython {t['python']} ({built}), {t.get('platform', 'linux64')}; in "
-              f"native hosts it loads {t.get('libpython', '?')}")
+        where = f"{t.get('platform', 'linux64')}; in native hosts it loads the libpython of the runtime " \
+                f"file python-{t['python']}.conf, else {t.get('libpython', '?')}"
+        if "python-min" in t:
+            r.add("FMU", INFO, f"runs on CPython {t['python-min']} or newer, tested with {_tested(t)} "
+                  f"({built}), {where}")
+        else:  # built before railcart said more: only the build's minor is known to work
+            r.add("FMU", INFO, f"needs CPython {t['python']} ({built}), {where}")
     else:
         r.add("FMU", UNCHECKED, "the FMU does not say which Python it needs (not built by railcart?): "
               "the Python version cannot be checked")
@@ -276,6 +281,58 @@ def _fmu_section(r: Report, entries: dict[str, bytes]) -> str | None:
                      for q in requirements(t.get("requirements", "")))
     r.add("FMU", INFO, f"packages (resources/requirements.txt): {reqs}")
     return found
+
+
+def python_fits(target: dict[str, str], implementation: str, minor: str) -> tuple[str, str]:
+    """(status, why) of an interpreter for an FMU: what the FMU says of itself (its python-min and
+    python-tested tags; an FMU without them: its build minor only)."""
+    if implementation != "CPython":
+        return MISSING, f"the FMU needs CPython, not {implementation}"
+    v = _version_tuple(minor)[:2]
+    if "python-min" in target:
+        low = _version_tuple(target["python-min"])[:2]
+        tested = [_version_tuple(x)[:2] for x in target.get("python-tested", "").split()]
+        if v < low:
+            return MISSING, f"too old: the FMU needs CPython {target['python-min']} or newer"
+        if v in tested:
+            return OK, f"CPython {minor}, one the FMU was tested with ({_tested(target)})"
+        return WARNING, (f"CPython {minor} is newer than the minors the FMU was tested with "
+                         f"({_tested(target)}): it runs with a warning")
+    want = target.get("python")
+    if minor == want:
+        return OK, f"CPython {want} as the FMU needs"
+    return MISSING, f"the FMU needs CPython {want}"
+
+
+def _tested(target: dict[str, str]) -> str:
+    return ", ".join(target.get("python-tested", "").split())
+
+
+def _supported(target: dict[str, str]) -> str:
+    """The CPythons the FMU says it runs on, in words."""
+    if "python-min" in target:
+        return f"CPython {target['python-min']} or newer (tested: {_tested(target)})"
+    return f"CPython {target.get('python', '?')}"
+
+
+def _registered(r: Report, entries: dict[str, list[str]], register: str) -> None:
+    """The interpreter the runtime file names: still there, trusted? (The wrapper loads the libpython
+    and the home it names, the loader its site folders; the interpreter is what was registered.)"""
+    S = "native host"
+    python = (entries.get("python") or [""])[0]
+    version = (entries.get("version") or [""])[0]
+    what = f"it names the interpreter {python}" + (f" (CPython {version})" if version else "")
+    if not python:
+        r.add(S, INFO, "it names no interpreter (written by hand?)")
+    elif not os.path.lexists(python):
+        r.add(S, WARNING, f"{what}, which does not exist any more: its environment was moved or deleted, "
+              "the libpython and folders it named may be gone too", register)
+    elif not os.path.exists(python):
+        r.add(S, WARNING, f"{what}, a broken link: its base installation was moved or deleted", register)
+    elif (why := loader.trust_problem(python)):
+        r.add(S, WARNING, f"{what}: not trusted ({why})", register)
+    else:
+        r.add(S, OK, f"{what}: exists, trusted")
 
 
 def _packages(r: Report, section: str, got: dict, where: str, fix_env: str) -> None:
@@ -313,11 +370,10 @@ def _python_section(r: Report, python: str, folder: Path, platform_dir: str | No
     exe = f"{it['implementation']} {it['version']} ({it['executable']})"
     if want is None:
         r.add(S, INFO, f"interpreter {exe}")
-    elif it["implementation"] == "CPython" and it["minor"] == want:
-        r.add(S, OK, f"interpreter {exe}: CPython {want} as the FMU needs")
     else:
-        r.add(S, MISSING, f"interpreter {exe}: the FMU needs CPython {want}",
-              f"run the FMU in a CPython {want} host (e.g. python{want} -m venv <env>; "
+        status, why = python_fits(r.target, it["implementation"], it["minor"])
+        r.add(S, status, f"interpreter {exe}: {why}",
+              f"run the FMU in a host of {_supported(r.target)} (e.g. python{want} -m venv <env>; "
               "<env>/bin/pip install fmpy)")
     _packages(r, S, got["modules"], "in this interpreter", python)
     for lib in got.get("libraries", []):
@@ -369,8 +425,9 @@ def _native_section(r: Report, folder: Path, platform_dir: str | None) -> None:
               "without gcc): native hosts cannot run it",
               "rebuild the FMU with gcc installed (railcart build)")
         return
-    register = f"<env>/bin/python <FMU folder>/resources/register_python.py (<env>: a CPython {want} " \
-               "environment with the FMU's requirements)"
+    register = f"railcart register-python --python <env>/bin/python, or <env>/bin/python <FMU folder>/" \
+               f"resources/register_python.py (<env>: an environment of {_supported(r.target)} with a " \
+               "shared libpython and the FMU's requirements)"
     major, minor = (int(x) for x in want.split(".")[:2])
     path = loader.runtime_file((major, minor))
     entries: dict[str, list[str]] = {}
@@ -388,6 +445,7 @@ def _native_section(r: Report, folder: Path, platform_dir: str | None) -> None:
                   f"'{loader.RUNTIME_FILE_FORMAT}'", register)
         else:
             r.add(S, OK, f"runtime file {path} (trusted)")
+            _registered(r, entries, register)
     lib = (entries.get("libpython") or [None])[0]
     soname = r.target.get("libpython", "libpython")
     home = ""  # the home the wrapper gives the interpreter (PYTHONHOME wins: the wrapper leaves it)
@@ -419,8 +477,19 @@ def _native_section(r: Report, folder: Path, platform_dir: str | None) -> None:
     if os.environ.get("PYTHONHOME"):
         home = os.environ["PYTHONHOME"]
         r.add(S, INFO, f"PYTHONHOME={home} is set: the interpreter's home in native hosts")
+    # the Python the FMU runs in: the runtime file's (its version line), else the soname's (the build's)
+    registered = (entries.get("version") or [want])[0]
+    run_minor = registered if lib_ok else want
+    if lib_ok and registered != want:
+        status, why = python_fits(r.target, "CPython", registered)
+        r.add(S, status, f"the registered Python: {why}", register)
+        if status == MISSING:
+            return
     sites = []
-    for folder_ in entries.get("site", []):
+    if entries.get("site") and registered != run_minor:
+        r.add(S, WARNING, f"site folders not used: they are Python {registered}'s and the FMU runs in "
+              f"{soname}", register)
+    for folder_ in entries.get("site", []) if registered == run_minor else []:
         why = loader.trust_problem(folder_) if os.path.isdir(folder_) else f"{folder_} does not exist"
         if why:
             r.add(S, WARNING, f"site folder not used: {why}", register)
@@ -450,22 +519,25 @@ def _native_section(r: Report, folder: Path, platform_dir: str | None) -> None:
     # (else that python3's prefix) gives the standard library and its site-packages; then the
     # runtime file's trusted site folders are appended (railcart.runtime.loader.ensure_packages).
     python3 = shutil.which("python3")
-    venv = _venv_site(python3, want) if python3 else None
+    venv = _venv_site(python3, run_minor) if python3 else None
+    named = (entries.get("python") or [""])[0]  # the registered interpreter, if still there and trusted
+    named = "" if not named or not os.path.isfile(named) or loader.trust_problem(named) else named
     if home:
-        candidates = ((entries.get("python") or [""])[0], sys.executable, shutil.which(f"python{want}"))
-        interp = next((p for p in candidates if p and os.path.isfile(p) and _minor(p) == want), None)
+        candidates = (named, sys.executable, os.path.join(home, "bin", f"python{run_minor}"),
+                      shutil.which(f"python{run_minor}"))
+        interp = next((p for p in candidates if p and os.path.isfile(p) and _minor(p) == run_minor), None)
         extra = [venv] if venv else []
         how = ", ".join([f"{home}'s site-packages", *(f"{venv} (python3 on PATH is in that venv)"
                                                        for _ in extra), f"{len(sites)} site folder(s) of the "
                          "runtime file"])
     else:
-        interp = python3 if python3 and _minor(python3) == want else None
+        interp = python3 if python3 and _minor(python3) == run_minor else None
         extra = []
         how = f"{interp}'s packages (python3 on PATH gives the prefix) and {len(sites)} site folder(s) of " \
               "the runtime file"
     if not interp:
-        r.add(S, UNCHECKED, f"packages not checked: no CPython {want} to ask (python3 on PATH: {python3})",
-              register)
+        r.add(S, UNCHECKED, f"packages not checked: no CPython {run_minor} to ask (python3 on PATH: "
+              f"{python3})", register)
         return
     args = [a for q in requirements(r.target.get("requirements", "")) for a in ("--module", q.name)]
     args += [a for s in [*extra, *sites] for a in ("--site", s)]
@@ -473,7 +545,7 @@ def _native_section(r: Report, folder: Path, platform_dir: str | None) -> None:
     if "error" in got:
         r.add(S, UNCHECKED, f"packages not checked: {got['error']}", register)
         return
-    _packages(r, S, got["modules"], f"for native hosts ({how})", (entries.get("python") or [interp])[0])
+    _packages(r, S, got["modules"], f"for native hosts ({how})", named or interp)
 
 
 def _venv_site(python: str, minor: str) -> str | None:

@@ -37,16 +37,20 @@ def interface_table(cls) -> str:
 
 
 #: what the target needs, as meta tags of documentation/index.html (railcart.fmi.check reads them)
-TARGET_KEYS = ("platform", "python", "build-python", "build-libc", "libpython", "requirements")
+TARGET_KEYS = ("platform", "python", "python-min", "python-tested", "build-python", "build-libc", "libpython",
+               "requirements")
 
 
 def target(model: str, requirements: str | None = None) -> dict[str, str]:
     """What an FMU built by this interpreter needs where it runs (TARGET_KEYS).
 
-    python: the minor version (3.11) of the building CPython, the only one the FMU's code and
-    its native wrapper are made for; libpython: the soname the wrapper loads in native hosts
-    (as ``railcart.fmi.shim`` compiles it in); requirements: resources/requirements.txt.
+    python: the minor version (3.11) of the building CPython: the native wrapper's runtime file
+    (python-3.11.conf) and libpython soname (as ``railcart.fmi.shim`` compiles it in) are named
+    after it; python-min, python-tested: the CPythons the FMU's code runs on, the oldest and the
+    minors railcart's tests run it under (``railcart.runtime.loader``, space-separated);
+    requirements: resources/requirements.txt.
     """
+    from ..runtime import loader
     from ..runtime.register_python import libpython
     from .builder import DEFAULT_REQUIREMENTS, REQUIREMENTS
 
@@ -54,6 +58,8 @@ def target(model: str, requirements: str | None = None) -> dict[str, str]:
         requirements = REQUIREMENTS.get(model, DEFAULT_REQUIREMENTS)
     libc = " ".join(platform.libc_ver()).strip() or "unknown libc"
     return {"platform": "linux64", "python": sysconfig.get_python_version(),
+            "python-min": loader.minor_text(loader.PYTHON_MIN),
+            "python-tested": " ".join(loader.minor_text(v) for v in loader.PYTHON_TESTED),
             "build-python": f"{platform.python_implementation()} {platform.python_version()}",
             "build-libc": libc, "libpython": libpython()[1], "requirements": requirements.strip()}
 
@@ -62,6 +68,7 @@ def target_html(model: str, t: dict[str, str]) -> str:
     """The section "Where this FMU runs": platform, Python, packages, how to prepare a machine."""
     e = html.escape
     py, so = e(t["python"]), e(t["libpython"])
+    low, tested = e(t["python-min"]), e(", ".join(t["python-tested"].split()))
     req = [line.strip() for line in t["requirements"].splitlines() if line.strip()]
     items = "".join(f"<li><code>{e(line.split('#')[0].strip())}</code>"
                     + (f": {e(line.split('#', 1)[1].strip())}" if "#" in line else "") + "</li>"
@@ -74,20 +81,24 @@ railcart's native wrapper and pythonfmu's library (which needs libstdc++), <code
 compiled code; there are no Windows or macOS binaries. They were built on {e(t["build-libc"])} and may need
 that glibc (and the libstdc++ of that system): an older one refuses to load them, which
 <code>railcart check-fmu</code> reports.</li>
-<li><b>Python: CPython {py}</b>, the minor version it was built with ({e(t["build-python"])}). The model is
-Python code run by an interpreter of the host's process: another minor version is not supported.</li>
+<li><b>Python: CPython {low} or newer</b>; tested with CPython {tested}, which give the same results bit for
+bit (built with {e(t["build-python"])}). The model is Python code run by an interpreter in the host's process.
+An older Python is refused: fmi2Instantiate returns NULL and the log says why. A newer one than tested runs
+with a warning at each instantiation.</li>
 <li><b>Packages</b> in that interpreter (<code>resources/requirements.txt</code>):<ul>{items}</ul></li>
 <li><b>Python hosts</b> (fmpy, libcosimpy, a Python script): the host's own interpreter runs the FMU, so it
-must be CPython {py} with these packages.</li>
+must be such a CPython with these packages.</li>
 <li><b>Native hosts</b> (ecos, C++ simulators): the wrapper loads a libpython. It takes the one named in the
 user's runtime file <code>~/.config/railcart/python-{py}.conf</code> (<code>$XDG_CONFIG_HOME/railcart/</code>
-if that is set), which <code>resources/register_python.py</code> writes; else <code>{so}</code> from the
-library search path. Files another user could write are not used. Without a usable Python, fmi2Instantiate
-returns NULL and the log says what is missing.</li>
+if that is set; named after the build's Python {py}), which may be of any of these CPythons and which
+<code>resources/register_python.py</code> (or <code>railcart register-python</code>) writes only when asked;
+else <code>{so}</code> from the library search path. Files another user could write are not used. Without a
+usable Python, fmi2Instantiate returns NULL and the log says what is missing.</li>
 </ul>
 <h3>Preparing another Linux machine</h3>
 <pre>
-# a CPython {py} with its shared libpython (Debian/Ubuntu; the last package only for native hosts)
+# a CPython {low} or newer with its shared libpython (here Debian/Ubuntu's {py}; the last package only
+# for native hosts)
 sudo apt-get install python{py} python{py}-venv libpython{py}
 python{py} -m venv ~/railcart-fmu
 # the FMU's requirements, with pythonfmu's deploy (it pip-installs resources/requirements.txt) ...
@@ -96,7 +107,8 @@ python{py} -m venv ~/railcart-fmu
 # ... or with pip directly
 unzip -p {fmu} resources/requirements.txt &gt; requirements.txt
 ~/railcart-fmu/bin/pip install -r requirements.txt
-# native hosts only: name this environment as the Python of railcart FMUs (once per user and machine)
+# native hosts only: name this environment as the Python of railcart FMUs (once per user and machine;
+# writes ~/.config/railcart/python-{py}.conf)
 unzip -q {fmu} -d {e(model)}
 ~/railcart-fmu/bin/python {e(model)}/resources/register_python.py
 # what is present and what is missing, on this machine (railcart installed anywhere)
