@@ -1,6 +1,7 @@
 """Probe run by the interpreter that would run an FMU (``railcart.fmi.check``); prints JSON.
 
-Standard library only, so any Python can run it, with railcart installed or not::
+Standard library only, and syntax any Python 3 reads (no ``from __future__ import annotations``): any
+Python can run it, with railcart installed or not, and say at least what it is::
 
     <python> check_probe.py [-S-like options below]
 
@@ -15,8 +16,6 @@ Standard library only, so any Python can run it, with railcart installed or not:
                        (with -S: what an interpreter embedded with that home would see)
 --run FMU              simulate FMU for two steps with fmpy, if fmpy is importable
 """
-
-from __future__ import annotations
 
 import argparse
 import ctypes
@@ -61,7 +60,7 @@ def _load_file(name: str, path: str):
     return mod
 
 
-def libraries(resources: str) -> list[dict]:
+def libraries(resources: str) -> list:
     """Each compiled library of the FMU's bundled physics: loaded under its trust rule."""
     out = []
     packages = sorted(d for d in os.listdir(resources) if d.startswith("railcart_")
