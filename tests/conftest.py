@@ -89,6 +89,58 @@ def ecos_binary() -> Path:
     return exe
 
 
+# ---- other Pythons: venvs kept in pytest's cache ------------------------------------------------
+DEBIAN_PYTHON = Path("/usr/bin/python3.11")
+DEBIAN_VENV = "railcart-debian-python311-venv"  # its venv in pytest's cache
+#: what the FMUs need in a Python host, and fmpy to host them (scipy: the reference solvers)
+HOST_PACKAGES = ("fmpy", "numpy", "scipy")
+VENV_TIMEOUT = 900  # s for pip in one venv
+
+
+def cached_venv(config, base: Path, name: str, packages=HOST_PACKAGES, optional=("scipy",),
+                probe_modules=("fmpy", "numpy")) -> Path:
+    """The python of a venv of `base` with `packages`, kept in pytest's cache as `name` (made once;
+    pytest -n: one worker makes it, the others wait). `optional` packages are left out where pip
+    cannot install them (a minor without wheels); a venv whose probe_modules do not import is made
+    anew. A failure says what to install."""
+    import fcntl
+    import shutil
+
+    if not base.is_file():
+        pytest.fail(f"{base} not found")
+    venv = Path(config.cache.mkdir(name))
+    with open(venv.with_name(venv.name + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        py = venv / "bin" / "python"
+        probe = f"import {', '.join(probe_modules)}"
+        if py.exists() and subprocess.run([str(py), "-c", probe], capture_output=True).returncode == 0:
+            return py
+        shutil.rmtree(venv, ignore_errors=True)
+        res = subprocess.run([str(base), "-m", "venv", str(venv)], capture_output=True, text=True)
+        if res.returncode != 0:
+            pytest.fail(f"{base} -m venv failed ({res.stderr.strip()[-500:]})"
+                        + (": apt-get install -y python3.11-venv" if base == DEBIAN_PYTHON else ""))
+        required = [p for p in packages if p not in optional]
+        for attempt in (list(packages), required):
+            res = subprocess.run([str(py), "-m", "pip", "install", "-q", *attempt], capture_output=True,
+                                 text=True, timeout=VENV_TIMEOUT)
+            if res.returncode == 0 or attempt == required:
+                break
+        if res.returncode != 0:
+            pytest.fail(f"pip install {' '.join(required)} into {venv} failed:\n{res.stderr[-2000:]}")
+        return py
+
+
+@pytest.fixture(scope="session")
+def debian_python(request) -> Path:
+    """A venv of Debian's /usr/bin/python3.11 with fmpy, numpy, scipy (every package: Debian's python
+    is always tested), kept in pytest's cache."""
+    if not DEBIAN_PYTHON.is_file():
+        pytest.fail(f"{DEBIAN_PYTHON} not found: apt-get install -y python3.11 python3.11-venv")
+    return cached_venv(request.config, DEBIAN_PYTHON, DEBIAN_VENV, optional=(),
+                       probe_modules=("fmpy", "numpy", "scipy", "lxml"))
+
+
 # ---- the FMU harness: an extracted FMU through fmpy's low-level API ---------------------------
 class Log:
     """fmpy callbacks that collect (status, category, message); formatted by fmpy's proxy."""

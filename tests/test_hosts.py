@@ -23,7 +23,6 @@ its tests with what to install: never a skip.
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
 import importlib.util
 import json
@@ -38,7 +37,7 @@ from xml.etree import ElementTree as ET
 import host_files  # crosscheck/host_files.py (conftest puts crosscheck/ on sys.path)
 import numpy as np
 import pytest
-from conftest import CLEAN_ENV, ecos_binary, require_module
+from conftest import CLEAN_ENV, DEBIAN_PYTHON, ecos_binary, require_module
 from fmpy import read_model_description, simulate_fmu
 from fmpy.util import read_csv, read_ref_opt_file, validate_result
 
@@ -55,8 +54,6 @@ RTOL = 1e-8  # of a column's scale: max(range, max |x|); E_residual: max |E_pot|
 ECOS_ABS = 5e-7  # ecos writes every number with 6 decimals (std::to_string)
 FMPY_SSP_STOP = 1.0  # s: fmpy's SSP runner has no schedule; the case's first entry after 0 is at 1 s
 LIBCOSIM_SSP_STOP = 2.5
-DEBIAN_PYTHON = Path("/usr/bin/python3.11")
-DEBIAN_PACKAGES = ("fmpy", "numpy", "scipy")
 TIMEOUT = 900  # s per host run
 #: left out of the tolerance band (checked tight, against max |E_pot|, by compare()): E_residual is
 #: the energy balance's residual, zero but for the integrator's error (1e-6 J of 1e6 J); a band of
@@ -189,35 +186,6 @@ def python_host_job(layout: Path, fmu_dir: Path, out: Path) -> Path:
            "ssp": {"path": str(archive), "stop": FMPY_SSP_STOP, "step": ssp.STEP, "parameters": params}}
     (out / "job.json").write_text(json.dumps(job, indent=1))
     return out / "job.json"
-
-
-@pytest.fixture(scope="session")
-def debian_python(request) -> Path:
-    """A venv of Debian's /usr/bin/python3.11 with fmpy, numpy, scipy, kept in pytest's cache."""
-    if not DEBIAN_PYTHON.is_file():
-        pytest.fail(f"{DEBIAN_PYTHON} not found: apt-get install -y python3.11 python3.11-venv")
-    venv = Path(request.config.cache.mkdir("railcart-debian-python311-venv"))
-    # pytest -n: one worker creates the venv, the others wait for it
-    with open(venv.with_name(venv.name + ".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        return _debian_venv(venv)
-
-
-def _debian_venv(venv: Path) -> Path:
-    py = venv / "bin" / "python"
-    probe = "import fmpy, numpy, scipy, lxml; print(fmpy.__version__)"
-    if py.exists() and subprocess.run([str(py), "-c", probe], capture_output=True).returncode == 0:
-        return py
-    shutil.rmtree(venv, ignore_errors=True)
-    res = subprocess.run([str(DEBIAN_PYTHON), "-m", "venv", str(venv)], capture_output=True, text=True)
-    if res.returncode != 0:
-        pytest.fail(f"{DEBIAN_PYTHON} -m venv failed ({res.stderr.strip()[-500:]}): "
-                    "apt-get install -y python3.11-venv")
-    res = subprocess.run([str(py), "-m", "pip", "install", "-q", *DEBIAN_PACKAGES], capture_output=True,
-                         text=True, timeout=TIMEOUT)
-    if res.returncode != 0:
-        pytest.fail(f"pip install {' '.join(DEBIAN_PACKAGES)} into {venv} failed:\n{res.stderr[-2000:]}")
-    return py
 
 
 # ---- the host runs, started together -----------------------------------------------------------

@@ -1,9 +1,11 @@
 /* Minimal native FMI 2.0 co-simulation host (no Python in it).
-   usage: host <unzipped FMU> <model identifier> <guid> <steps> <step size> [vr ...] */
+   usage: host <unzipped FMU> <model identifier> <guid> <steps> <step size> [vr | Rvr=x | Ivr=n ...]
+   vr: a Real printed after the steps; Rvr=x, Ivr=n: a Real or Integer set in initialization mode. */
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include "fmi2Functions.h"
 
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
@@ -33,6 +35,7 @@ int main(int argc, char **argv)
 #define G(n) n##TYPE *n = (n##TYPE *)dlsym(h, #n)
     G(fmi2Instantiate); G(fmi2SetupExperiment); G(fmi2EnterInitializationMode);
     G(fmi2ExitInitializationMode); G(fmi2DoStep); G(fmi2GetReal); G(fmi2Terminate); G(fmi2FreeInstance);
+    G(fmi2SetReal); G(fmi2SetInteger);
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = fmi2Instantiate("host", fmi2CoSimulation, argv[3], uri, &cb, fmi2False, fmi2False);
     if (c == NULL) {
@@ -43,6 +46,16 @@ int main(int argc, char **argv)
     double dt = atof(argv[5]), t = 0.0;
     printf("STATUS setup %d\n", (int)fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
     printf("STATUS enter %d\n", (int)fmi2EnterInitializationMode(c));
+    for (int i = 6; i < argc; i++) {
+        if (argv[i][0] != 'R' && argv[i][0] != 'I') continue;
+        fmi2ValueReference vr = (fmi2ValueReference)atol(argv[i] + 1);
+        const char *eq = strchr(argv[i], '=');
+        if (eq == NULL) return 64;
+        fmi2Real x = atof(eq + 1);
+        fmi2Integer k = atoi(eq + 1);
+        fmi2Status s = argv[i][0] == 'R' ? fmi2SetReal(c, &vr, 1, &x) : fmi2SetInteger(c, &vr, 1, &k);
+        printf("STATUS set %s %d\n", argv[i], (int)s);
+    }
     printf("STATUS exit %d\n", (int)fmi2ExitInitializationMode(c));
     for (int i = 0; i < n; i++, t += dt) {
         fmi2Status s = fmi2DoStep(c, t, dt, fmi2True);
@@ -52,6 +65,7 @@ int main(int argc, char **argv)
         }
     }
     for (int i = 6; i < argc; i++) {
+        if (argv[i][0] == 'R' || argv[i][0] == 'I') continue;
         fmi2ValueReference vr = (fmi2ValueReference)atol(argv[i]);
         double v = 0.0;
         fmi2Status s = fmi2GetReal(c, &vr, 1, &v);
