@@ -1,8 +1,8 @@
 """A normal install: a wheel of the checkout in a fresh venv runs from another directory.
 
 Slow (a fresh venv gets every dependency, about 1 min with pip's cache): ``-m "not slow"``
-leaves it out, CI runs it. The venv sees nothing of the checkout (no PYTHONPATH) and its
-``railcart build`` registers its Python in a runtime file of the test's own.
+leaves it out, CI runs it. The venv sees nothing of the checkout (no PYTHONPATH); its
+``railcart demo`` writes no runtime file, ``railcart register-python`` writes one of the test's own.
 """
 
 import json
@@ -73,7 +73,11 @@ def test_wheel_in_a_fresh_venv_builds_runs_and_finds_the_scenarios(tmp_path):
     for f in ("build/RailCart.fmu", "build/MotorCharacteristic.fmu", "build/RailCartSystem.ssp",
               "out/paper_start_lifting.csv", "out/full_cycle.csv", "out/fig4_coupling_torque.png"):
         assert (run / f).is_file(), f"{f} missing after railcart demo:\n{out}"
-    assert (tmp_path / "config" / "railcart").is_dir()  # the build registered the venv's Python here
+    # no runtime file (matplotlib may keep its own folder in the configuration)
+    assert not (tmp_path / "config" / "railcart").exists(), list((tmp_path / "config").rglob("*"))
+    out = _run([bin_ / "railcart", "register-python"], run, env)
+    rt = tmp_path / "config" / "railcart" / f"python-{sys.version_info[0]}.{sys.version_info[1]}.conf"
+    assert f"registered {bin_ / 'python'}" in out and rt.is_file(), out
     _run([bin_ / "railcart", "simulate", "start_lowering", "--stop-time", "0.05"], run, env)
     assert (run / "out" / "start_lowering.csv").is_file()
     out = _run([bin_ / "railcart", "check-fmu", run / "build" / "RailCart.fmu", "--host", "python"], run, env)
