@@ -78,6 +78,13 @@ class CHosts:
         md = read_model_description(str(fmu))
         self.guid = md.guid
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        # the FMU host has no Python: it runs the FMU in the one running the bench, registered in a
+        # runtime file of the bench's own (the user's registration is neither needed nor changed)
+        from railcart.runtime import loader, register_python
+
+        config = self.folder / "config"
+        register_python.register(str(config / "railcart" / Path(loader.runtime_file()).name))
+        self.env = {"XDG_CONFIG_HOME": str(config)}
 
     def commands(self, cart_values: dict, h: float, steps: int, inputs: list[list[float]] | None,
                  tag: str) -> tuple[list[str], list[str]]:
@@ -122,7 +129,7 @@ class CHosts:
                     continue
                 load = load_average()
                 res = subprocess.run(cmd, capture_output=True, text=True, timeout=900,
-                                     env={**os.environ, **(env or {})} if key == "fmu" else None)
+                                     env={**os.environ, **self.env, **(env or {})} if key == "fmu" else None)
                 if res.returncode != 0:
                     raise RuntimeError(f"{Path(cmd[0]).name} failed ({res.returncode}): "
                                        f"{res.stdout[-1000:]}{res.stderr[-1000:]}")
