@@ -313,6 +313,25 @@ def test_register_python_command_writes_the_runtime_file(tmp_path, monkeypatch, 
     assert cli.main(["register-python", "--python", str(tmp_path / "no-python")]) == 1
 
 
+def test_register_python_for_fmus_built_with_another_minor(fmu_dir, tmp_path, monkeypatch, capsys):
+    """--fmu: the runtime file that FMU's wrapper reads (named after the Python it was built with)."""
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    other = tmp_path / "Other.fmu"  # as if built with CPython 3.12: its documentation says so
+    with zipfile.ZipFile(fmu_dir / "MotorCharacteristic.fmu") as zin, zipfile.ZipFile(other, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info.filename)
+            if info.filename == "documentation/index.html":
+                data = data.replace(f"name='railcart:python' content='{MINOR}'".encode(),
+                                    b"name='railcart:python' content='3.12'")
+            zout.writestr(info, data)
+    assert cli.main(["register-python", "--fmu", str(other)]) == 0
+    assert (tmp_path / "config" / "railcart" / "python-3.12.conf").is_file(), capsys.readouterr().out
+    assert cli.main(["register-python", "--fmu", str(fmu_dir / "MotorCharacteristic.fmu")]) == 0
+    assert (tmp_path / "config" / "railcart" / f"python-{MINOR}.conf").is_file()
+    (tmp_path / "x.fmu").write_text("no zip")
+    assert cli.main(["register-python", "--fmu", str(tmp_path / "x.fmu")]) == 1
+
+
 def test_build_registers_only_when_asked(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
     monkeypatch.setattr(builder, "build_all", lambda dest=None, log=print: [])

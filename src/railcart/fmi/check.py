@@ -147,6 +147,16 @@ def target_of(entries: dict[str, bytes], model: str) -> dict[str, str]:
     return out
 
 
+def fmu_target(fmu: str | Path) -> dict[str, str]:
+    """target_of an FMU file ({} if it is no co-simulation FMU that can be read)."""
+    try:
+        entries = _read(Path(fmu))
+    except (OSError, zipfile.BadZipFile):
+        return {}
+    m = re.search(rb'<CoSimulation[^>]*modelIdentifier="([^"]+)"', entries.get("modelDescription.xml", b""))
+    return target_of(entries, m.group(1).decode()) if m else {}
+
+
 @dataclass(frozen=True)
 class Requirement:
     name: str  # the distribution, also the module (numpy, scipy)

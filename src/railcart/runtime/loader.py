@@ -29,7 +29,7 @@ the model class. pythonfmu runs that script again at every fmi2Instantiate (its
 
 Python versions (``PYTHON_MIN``, ``PYTHON_TESTED``): the FMU's code runs on
 every CPython from 3.10 on; railcart's tests run the FMUs under each minor of
-``PYTHON_TESTED`` (``tests/test_pyver.py``). An older interpreter is refused at
+``PYTHON_TESTED`` (``tests/test_python_versions.py``). An older interpreter is refused at
 the first fmi2Instantiate with a message (``check_python``); a newer one than
 tested gets a warning from the slave (``untested_python``). The FMU's build minor
 matters only for the names the native wrapper uses: its runtime file
@@ -51,7 +51,8 @@ NEEDED_MODULES = ("numpy",)
 RUNTIME_FILE_FORMAT = "railcart-runtime 1"
 #: the oldest CPython the FMU's code runs on (it uses ``X | None`` at run time)
 PYTHON_MIN = (3, 10)
-#: the CPython minors railcart's tests run the FMUs under (tests/test_pyver.py): same results, bit for bit
+#: the CPython minors railcart's tests run the FMUs under, with the same results bit for bit
+#: (tests/test_python_versions.py)
 PYTHON_TESTED = ((3, 10), (3, 11), (3, 12), (3, 13))
 
 
@@ -224,8 +225,7 @@ def ensure_packages(model: str) -> None:
             f"running the FMU (Python {sys.version.split()[0]}, prefix {sys.prefix}); {where}. Install "
             "the packages of the FMU's resources/requirements.txt into this interpreter, or register an "
             "environment that has them: <that environment>/bin/python <FMU folder>/resources/"
-            f"register_python.py, or railcart register-python --python <that environment>/bin/python "
-            f"(writes {path})")
+            f"register_python.py (writes {path})")
 
 
 # -- the FMU's own modules ----------------------------------------------------------------------
