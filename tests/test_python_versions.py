@@ -58,6 +58,11 @@ NEWER = [m for m in PYENV if loader.untested_python(tuple(int(x) for x in m.spli
 HOSTED = ["debian-3.11", *TESTED]  # the Pythons that must run the FMUs as the build's does
 
 
+def _or_none(minors: list[str], what: str) -> list:
+    return minors or [pytest.param(None, marks=pytest.mark.skip(reason=f"pyenv has no CPython {what} on this "
+                                                                        f"machine ({PYENV_VERSIONS})"))]
+
+
 def venv_python(request, label: str) -> Path:
     """The interpreter of label with fmpy, numpy, scipy: a venv of it in pytest's cache."""
     if label == "debian-3.11":
@@ -216,7 +221,7 @@ def _handmade_runtime_file(python: Path, config: Path) -> Path:
 
 
 @pytest.mark.slow  # native hosts and probes in other processes
-@pytest.mark.parametrize("minor", OLDER)
+@pytest.mark.parametrize("minor", _or_none(OLDER, f"older than {TESTED[0]}"))
 def test_an_older_python_is_refused_and_check_fmu_says_so(minor, fmu_dir, native_host, tmp_path,
                                                            monkeypatch):
     python = PYENV[minor]
@@ -243,7 +248,7 @@ def test_an_older_python_is_refused_and_check_fmu_says_so(minor, fmu_dir, native
 
 
 @pytest.mark.slow  # a venv per minor (cached), the FMUs in other processes
-@pytest.mark.parametrize("minor", NEWER)
+@pytest.mark.parametrize("minor", _or_none(NEWER, f"newer than {TESTED[-1]}"))
 def test_a_newer_python_than_tested_runs_with_a_warning(minor, request, fmu_dir, tmp_path):
     python = cached_venv(request.config, PYENV[minor], f"railcart-python{minor}-venv")
     got = run_python_host(python, fmu_dir, tmp_path / "out.json", "1")
