@@ -24,6 +24,7 @@ import io
 import re
 import shutil
 import sys
+import sysconfig
 import tempfile
 import zipfile
 from dataclasses import dataclass
@@ -170,8 +171,9 @@ def _vendor(spec: ModelSpec, staging: Path, tag: str) -> Path:
         src = PACKAGE_DIR / rel
         dst = pkg / rel
         dst.parent.mkdir(parents=True, exist_ok=True)
-        if rel == "__init__.py":
-            dst.write_text(f'"""Runtime copy of railcart bundled in the {spec.name} FMU."""\n')
+        if rel == "__init__.py":  # PYTHON: the build's minor, the names the native wrapper uses (loader)
+            dst.write_text(f'"""Runtime copy of railcart bundled in the {spec.name} FMU."""\n'
+                           f'PYTHON = "{sysconfig.get_python_version()}"\n')
         elif rel.endswith(".py"):
             dst.write_text(_retag(src.read_text(), tag))
         else:
@@ -360,24 +362,17 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
     return fmu
 
 
-def build_all(dest: Path | None = None, log=print, register: bool = True) -> list[Path]:
+def build_all(dest: Path | None = None, log=print) -> list[Path]:
     """Every FMU of fmu_src/ and the SSP into dest (default ``railcart.paths.build_dir()``:
-    build/ of the checkout, else of the current directory).
-
-    register: also record this Python as the runtime of railcart FMUs in native hosts
-    (``railcart.runtime.register_python``; the user's file, not part of any FMU).
-    """
+    build/ of the checkout, else of the current directory), and their standalone builds into
+    dest/standalone/. Writes nothing else: the Python of native hosts is registered only on
+    request (``railcart.runtime.register_python``)."""
     dest = Path(dest) if dest else paths.build_dir()
     from . import ssp  # the cart system as build/RailCartSystem.ssp (railcart.fmi.ssp)
 
     specs = models()
     fmus = ssp.add_to_build([build_model(spec, dest, log=log) for spec in specs], dest, log=log)
     build_standalone(specs, fmus, dest / STANDALONE_DIR, log=log)
-    if register:
-        from ..runtime import register_python
-
-        path, note = register_python.register()
-        log(f"registered this Python for railcart FMUs in native hosts: {path}{note}")
     return fmus
 
 

@@ -20,6 +20,7 @@ import sysconfig
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from ..runtime import loader
 from .ctable import VariableRow, c_string, fmi_headers, fnv1a64, table_lines, variable_table
 
 WRAPPER_SOURCE = Path(__file__).with_name("wrapper.c")
@@ -40,6 +41,7 @@ def config_header(model: str, guid: str, inner: str, rows: list[VariableRow], *,
         f"#define RC_LIBPYTHON_SONAME {c_string(soname)}",
         f"#define RC_PYTHON_VERSION {c_string(sysconfig.get_python_version())}",
         f"#define RC_BUILD_PYTHON {c_string('CPython ' + platform.python_version())}",
+        f"#define RC_PYTHON_SUPPORTED {c_string(loader.supported_text())}",
         f"#define RC_PLAN_VR {plan_vr}u",
         f"#define RC_ENTRY_MODULE {c_string(entry_module)}",
         f"#define RC_ENTRY_HASH {fnv1a64(entry_script):#x}ull",

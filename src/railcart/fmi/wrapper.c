@@ -81,7 +81,8 @@
  *   RC_ENTRY_HASH (FNV-1a 64 of the entry script), RC_NVR, RC_PLAN_VR and the arrays
  *   rc_var_type ('R','I','B','S'; 0: no variable), rc_var_set (bit 1: settable when instantiated,
  *   2: in initialization mode, 4: in step mode), rc_var_name, rc_var_kind (causality,
- *   variability, initial), rc_var_min, rc_var_max (declared range, +-INFINITY if none). */
+ *   variability, initial), rc_var_min, rc_var_max (declared range, +-INFINITY if none);
+ *   RC_PYTHON_SUPPORTED: the CPythons the FMU's code runs on (railcart.runtime.loader). */
 
 #define RC_RUNTIME_FORMAT "railcart-runtime 1"
 #define RC_POOL 2 /* idle pythonfmu components kept per loaded FMU binary */
