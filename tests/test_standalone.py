@@ -740,3 +740,31 @@ def test_the_motor_on_every_platform(fmi_hosts, fmu_dir, platform, tmp_path):
         for vr in a:
             assert abs(a[vr] - b[vr]) <= 1e-12 * max(abs(a[vr]), 1e-300), (line, vr, a[vr], b[vr])
     assert runs[platform].python == (False, None)
+
+
+def test_without_a_c_compiler_no_standalone_fmu_is_written_and_the_last_line_says_so(fmu_dir, tmp_path,
+                                                                                     monkeypatch):
+    from railcart.fmi import builder
+
+    monkeypatch.setenv("RAILCART_CC_LINUX64", str(tmp_path / "no-such-gcc"))
+    lines = []
+    fmus = [fmu_dir / f"{m}.fmu" for m in MODELS]
+    assert builder.build_standalone(builder.models(), fmus, tmp_path / "standalone", log=lines.append) == []
+    assert lines == [f"no standalone FMUs: {tmp_path / 'no-such-gcc'} is missing (apt-get install gcc)"]
+    assert not (tmp_path / "standalone").exists()
+
+
+def test_a_missing_cross_compiler_leaves_its_folder_out_and_says_so(fmu_dir, tmp_path, monkeypatch):
+    from railcart.fmi import builder
+
+    monkeypatch.setenv("RAILCART_CC_WIN64", str(tmp_path / "no-such-mingw"))
+    lines = []
+    out = builder.build_standalone(builder.models(), [fmu_dir / f"{m}.fmu" for m in MODELS], tmp_path / "sa",
+                                   log=lines.append)
+    assert [p.name for p in out] == ["MotorCharacteristic.fmu", "RailCart.fmu"]
+    with zipfile.ZipFile(tmp_path / "sa" / "RailCart.fmu") as z:
+        names = z.namelist()
+        page = z.read("documentation/index.html").decode()
+    assert not any(n.startswith("binaries/win64/") for n in names)
+    assert any("not built: win64" in line for line in lines)
+    assert "win64 (apt-get install gcc-mingw-w64-x86-64)" in page

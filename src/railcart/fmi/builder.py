@@ -384,7 +384,8 @@ def build_standalone(specs: list[ModelSpec], fmus: list[Path], dest: Path, log=p
     by_name = {Path(f).stem: Path(f) for f in fmus}
     out = []
     if not standalone.BY_FOLDER["linux64"].available():
-        log(f"no standalone FMUs: {standalone.BY_FOLDER['linux64'].cc} is missing (apt-get install gcc)")
+        cc = standalone.BY_FOLDER["linux64"].compiler()
+        log(f"no standalone FMUs: {cc} is missing (apt-get install gcc)")
         return out
     for spec in specs:
         fmu = standalone.build(spec, by_name[spec.name], dest, _load_class(spec.script, spec.name), log=log)
