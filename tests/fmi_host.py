@@ -27,6 +27,7 @@ import platform as _platform
 import re
 import shutil
 import subprocess
+import time
 import zipfile
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -533,9 +534,16 @@ class Hosts:
         # output to files, not pipes: wine's wineserver outlives the host by a few seconds and
         # would hold a pipe open that long
         out, err = path.with_suffix(".out"), path.with_suffix(".err")
-        with open(out, "wb") as fo, open(err, "wb") as fe:
-            proc = subprocess.run(cmd, stdout=fo, stderr=fe, stdin=subprocess.DEVNULL, timeout=timeout,
-                                  cwd=cwd, env=self.environment(platform, env))
+        # wine, started while another wine process of the session shuts its wineserver down, now
+        # and then runs nothing and prints nothing (seen once in a full parallel run): the host
+        # always prints its HOST line first, so a run without it is wine's, and is tried again
+        for attempt in range(3 if platform == "win64" else 1):
+            with open(out, "wb") as fo, open(err, "wb") as fe:
+                proc = subprocess.run(cmd, stdout=fo, stderr=fe, stdin=subprocess.DEVNULL, timeout=timeout,
+                                      cwd=cwd, env=self.environment(platform, env))
+            if out.read_bytes().startswith(b"HOST "):
+                break
+            time.sleep(1.0 + attempt)
         text_out = out.read_bytes().decode("utf-8", errors="replace")
         return parse(text_out, err.read_bytes().decode("utf-8", errors="replace"), proc.returncode, cmd)
 
