@@ -125,3 +125,22 @@ def test_the_benchs_plain_pythonfmu_fmu_exits_without_touching_freed_memory(tmp_
     # valgrind names a function only in the stack of an error it reports
     at = res.stderr.find("finalizePythonInterpreter")
     assert at < 0, "an exit that touches freed memory:\n" + res.stderr[max(0, at - 1500):at + 1500]
+
+
+@pytest.mark.slow
+def test_the_benchs_in_process_hosts_exit_cleanly_many_times(fmu_dir, tmp_path):
+    """Issue 20, item 8: fmpy (the plain Floor.fmu and RailCart.fmu), ctypes, libcosim and a Dask
+    worker in one process, then exit; 16 times with glibc's heap checks (MALLOC_CHECK_=3 aborts on
+    a corrupted heap, MALLOC_PERTURB_ fills freed blocks): every exit code 0. (The failure was one
+    exit in twelve; the valgrind test above sees its cause every time.)"""
+    import subprocess
+    import sys
+
+    script = Path(__file__).parent / "native" / "bench_hosts_exit.py"
+    work = tmp_path / "work"
+    work.mkdir()
+    env = {**os.environ, "MALLOC_CHECK_": "3", "MALLOC_PERTURB_": "165"}
+    for k in range(16):
+        res = subprocess.run([sys.executable, str(script), str(fmu_dir), str(work)], capture_output=True,
+                             text=True, env=env, timeout=600)
+        assert res.returncode == 0 and "HOSTS_DONE" in res.stdout, (k, res.returncode, res.stderr[-3000:])
