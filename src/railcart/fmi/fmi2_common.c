@@ -202,13 +202,20 @@ static int rc_bad_vr(void *I, const char *fn, fmi2ValueReference v, unsigned cha
     return 0;
 }
 
-static int rc_check_get(void *I, const char *fn, const fmi2ValueReference vr[], size_t nvr, unsigned char type)
+/* 0 (logged, error state) if nvr references are asked for through a NULL array */
+static int rc_vr_given(void *I, const char *fn, const fmi2ValueReference vr[], size_t nvr)
 {
     if (nvr > 0 && vr == NULL) {
         rc_log(I, fmi2Error, "%s: vr is NULL", fn);
         rc_to_error(I);
         return 0;
     }
+    return 1;
+}
+
+static int rc_check_get(void *I, const char *fn, const fmi2ValueReference vr[], size_t nvr, unsigned char type)
+{
+    if (!rc_vr_given(I, fn, vr, nvr)) return 0;
     for (size_t i = 0; i < nvr; i++) {
         const fmi2ValueReference v = vr[i];
         if (v >= RC_NVR || rc_var_type[v] != type) return rc_bad_vr(I, fn, v, type);
@@ -220,11 +227,7 @@ static int rc_check_set(void *inst, const char *fn, const fmi2ValueReference vr[
 {
     rc_base *I = (rc_base *)inst;
     const unsigned char mask = (unsigned char)B(I->phase); /* phase is one of SETTABLE here */
-    if (nvr > 0 && vr == NULL) {
-        rc_log(I, fmi2Error, "%s: vr is NULL", fn);
-        rc_to_error(I);
-        return 0;
-    }
+    if (!rc_vr_given(I, fn, vr, nvr)) return 0;
     for (size_t i = 0; i < nvr; i++) {
         const fmi2ValueReference v = vr[i];
         if (v >= RC_NVR || rc_var_type[v] != type) return rc_bad_vr(I, fn, v, type);

@@ -25,8 +25,8 @@ from .ctable import VariableRow, c_string, fmi_headers, fnv1a64, table_lines, va
 
 WRAPPER_SOURCE = Path(__file__).with_name("wrapper.c")
 #: the files wrapper.c includes (one translation unit)
-INCLUDED_SOURCES = tuple(Path(__file__).with_name(n) for n in ("fmi2_common.c", "pythonfmu_load.c",
-                                                               "pythonfmu_location.c"))
+INCLUDED_SOURCES = tuple(Path(__file__).with_name(n) for n in ("fmi2_common.c", "fmi2_unsupported.c",
+                                                               "pythonfmu_load.c", "pythonfmu_location.c"))
 PLAN_HEADER = Path(__file__).resolve().parents[1] / "runtime" / "plan.h"
 
 

@@ -32,6 +32,7 @@ HERE = Path(__file__).parent
 ADAPTER = HERE / "standalone.c"
 COMMON = HERE / "fmi2_common.c"
 STATE = HERE / "standalone_state.c"
+UNSUPPORTED = HERE / "fmi2_unsupported.c"
 PHYSICS = paths.PACKAGE_DIR / "physics"
 #: C sources of each model's core besides fmu_src/<Model>/model.c (relative to railcart/physics)
 CORES = {
@@ -133,7 +134,8 @@ def _stage(model: str, folder: Path, header: str, work: Path) -> None:
     """Copy every source of the model's translation unit into work, flat (relative names only)."""
     work.mkdir(parents=True, exist_ok=True)
     (work / "config.h").write_text(header)
-    for src in (ADAPTER, COMMON, STATE, folder / "model.c", *(PHYSICS / rel for rel in CORES[model])):
+    adapter = (ADAPTER, COMMON, STATE, UNSUPPORTED)
+    for src in (*adapter, folder / "model.c", *(PHYSICS / rel for rel in CORES[model])):
         shutil.copyfile(src, work / Path(src).name)
     for name in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
         shutil.copyfile(fmi_headers() / name, work / name)
