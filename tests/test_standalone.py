@@ -768,3 +768,18 @@ def test_a_missing_cross_compiler_leaves_its_folder_out_and_says_so(fmu_dir, tmp
     assert not any(n.startswith("binaries/win64/") for n in names)
     assert any("not built: win64" in line for line in lines)
     assert "win64 (apt-get install gcc-mingw-w64-x86-64)" in page
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_check_fmu_says_a_standalone_fmu_needs_no_python_and_is_ready(fmu_dir, model):
+    import subprocess
+    import sys
+
+    _, sa = both(fmu_dir, model)
+    res = subprocess.run([sys.executable, "-m", "railcart", "check-fmu", str(sa)], capture_output=True,
+                         text=True, timeout=300)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "it needs no Python" in res.stdout and "binaries for aarch64-linux, linux64, win64" in res.stdout
+    verdict = f"{model}.fmu: standalone, ready in any FMI 2.0 co-simulation host here"
+    assert res.stdout.rstrip().endswith(verdict)
+    assert "libpython" not in res.stdout and "MISSING" not in res.stdout

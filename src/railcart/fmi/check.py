@@ -38,7 +38,7 @@ from ..runtime import loader
 PROBE = Path(__file__).with_name("check_probe.py")
 OK, MISSING, WARNING, INFO = "ok", "missing", "warning", "info"
 UNCHECKED = "unchecked"  # could not be found out here: the verdict is not "ready"
-SECTIONS = ("FMU", "Python host", "native host")
+SECTIONS = ("FMU", "Python host", "native host", "any host")
 #: modules every FMU imports before its own code (the loader's NEEDED_MODULES)
 NEEDED = tuple(loader.NEEDED_MODULES)
 PROBE_TIMEOUT = 120.0  # s, one child process (a two-step run of an FMU takes about 1 s)
@@ -61,6 +61,7 @@ class Report:
     target: dict = field(default_factory=dict)
     findings: list[Finding] = field(default_factory=list)
     hosts: tuple[str, ...] = ("python", "native")
+    standalone: bool = False  # a standalone FMU (no Python): one verdict for any host
 
     def add(self, section: str, status: str, text: str, fix: str = "") -> Finding:
         f = Finding(section, status, text, fix)
@@ -99,6 +100,8 @@ class Report:
                 if f.fix and f.status in (MISSING, WARNING, UNCHECKED):
                     lines.append(f"  {'':<9} fix: {f.fix}")
         verdicts = []
+        if self.standalone:
+            verdicts.append(f"standalone, {self.verdict('any host')} in any FMI 2.0 co-simulation host here")
         if "python" in self.hosts:
             verdicts.append(f"Python host {self.verdict('Python host')}")
         if "native" in self.hosts:
@@ -112,6 +115,7 @@ _HEADINGS = {
     "Python host": lambda r: "Python host (fmpy, libcosimpy, a Python script: the host's interpreter runs "
                              "the FMU)",
     "native host": lambda r: "native host (ecos, C++ simulators: the FMU loads a libpython)",
+    "any host": lambda r: "any FMI 2.0 co-simulation host (fmpy, libcosim, ecos, a C or C++ simulator)",
 }
 
 
@@ -291,6 +295,58 @@ def _fmu_section(r: Report, entries: dict[str, bytes]) -> str | None:
                      for q in requirements(t.get("requirements", "")))
     r.add("FMU", INFO, f"packages (resources/requirements.txt): {reqs}")
     return found
+
+
+def is_standalone(entries: dict[str, bytes], model: str) -> bool:
+    """A standalone FMU (railcart.fmi.standalone): binaries and no pythonfmu library, no resources."""
+    names = list(entries)
+    return (any(n.startswith("binaries/") for n in names)
+            and not any(n.startswith("resources/") for n in names)
+            and not any(n.endswith(f"/{model}_pythonfmu.so") for n in names))
+
+
+#: the binaries folder of this machine in a standalone FMU (FMI 2.0.4: platform tuples beyond x86)
+_MACHINE_FOLDER = {("Linux", "x86_64"): "linux64", ("Linux", "aarch64"): "aarch64-linux",
+                   ("Windows", "AMD64"): "win64"}
+
+
+def _standalone(r: Report, entries: dict[str, bytes]) -> Report:
+    """A standalone FMU needs no Python: validation, its platforms, a two-step trial run here."""
+    from fmpy.validation import validate_fmu
+
+    r.standalone = True
+    r.hosts = ("any",)
+    problems = validate_fmu(str(r.fmu))
+    for p in problems:
+        r.add("FMU", MISSING, f"fmpy validate: {p}", "rebuild the FMU (railcart build)")
+    if not problems:
+        r.add("FMU", OK, "fmpy validate: no problems")
+    platforms = sorted({n.split("/")[1] for n in entries if n.startswith("binaries/") and n.count("/") == 2})
+    r.add("FMU", INFO, "standalone FMU: the model in C; it needs no Python, no numpy, no file outside the "
+          f"FMU, only the C runtime and libm of its platform; binaries for {', '.join(platforms)}")
+    here = _MACHINE_FOLDER.get((os.uname().sysname, os.uname().machine))
+    if here is None or here not in platforms:
+        machine = f"{os.uname().sysname} {os.uname().machine}"
+        r.add("any host", MISSING, f"this machine ({machine}) has no binaries folder among "
+              f"{', '.join(platforms)}", "run the FMU on one of these platforms")
+        return r
+    r.add("any host", OK, f"binaries/{here}/{r.model}{'.dll' if here == 'win64' else '.so'} is this "
+          "machine's")
+    code = ("import sys\nfrom fmpy import simulate_fmu\n"
+            "simulate_fmu(sys.argv[1], stop_time=0.02, output_interval=0.01)\nprint('TRIAL_OK')\n")
+    res = subprocess.run([sys.executable, "-c", code, str(r.fmu)], capture_output=True, text=True,
+                         timeout=PROBE_TIMEOUT, env={k: v for k, v in os.environ.items()
+                                                     if not k.startswith(("PYTHON", "LD_"))})
+    if res.returncode == 0 and "TRIAL_OK" in res.stdout:
+        r.add("any host", OK, "a two-step trial run (fmpy) on this machine")
+    else:
+        tail = (res.stderr or res.stdout).strip().splitlines()[-1:] or [f"exit code {res.returncode}"]
+        r.add("any host", MISSING, f"a two-step trial run failed: {tail[0][:300]}",
+              "see the FMU's documentation/index.html")
+    if here == "aarch64-linux":
+        r.add("any host", WARNING, "fmpy 0.3.32 loads binaries/linux64 on ARM64 (not the FMI 2.0.4 folder "
+              "binaries/aarch64-linux): copy the .so there in a copy of the FMU (docs/platforms.md)")
+    return r
 
 
 def python_fits(target: dict[str, str], implementation: str, minor: str) -> tuple[str, str]:
@@ -597,6 +653,8 @@ def check(fmu: str | Path, python: str | None = None,
               "co-simulation FMU")
         return r
     r.model = m.group(1).decode()
+    if is_standalone(entries, r.model):
+        return _standalone(r, entries)
     r.target = target_of(entries, r.model)
     platform_dir = _fmu_section(r, entries)
     with tempfile.TemporaryDirectory(prefix="railcart_check_") as tmp:  # 0o700: ours alone
