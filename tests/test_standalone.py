@@ -783,3 +783,69 @@ def test_check_fmu_says_a_standalone_fmu_needs_no_python_and_is_ready(fmu_dir, m
     verdict = f"{model}.fmu: standalone, ready in any FMI 2.0 co-simulation host here"
     assert res.stdout.rstrip().endswith(verdict)
     assert "libpython" not in res.stdout and "MISSING" not in res.stdout
+
+
+# ---- any call order, any value: random sequences of calls on both builds -------------------------------
+
+_ODD_VALUES = [0.0, -1.0, 1.0, 1e300, -1e300, math.nan, math.inf, 5e-324, 0.5, 1000.0, 2e7]
+
+
+def _random_calls(seed: int):
+    """A random sequence of 14 FMI calls (set-up, modes, sets of any Real or Integer variable to
+    odd values, steps good and bad, gets, a state got and set, reset, terminate)."""
+    import random
+
+    def run(c):
+        rng = random.Random(seed)
+        reals = [v.name for v in c.fmu.md.modelVariables if v.type == "Real"]
+        ints = [v.name for v in c.fmu.md.modelVariables if v.type == "Integer"]
+        t = 0.0
+        for _ in range(14):
+            op = rng.choice(["setup", "enter", "exit", "setr", "setr", "seti", "step", "step", "get", "state",
+                             "reset", "term", "bad step"])
+            if op == "setup":
+                tol, start = rng.choice([None, 1e-6, 0.5, 2.0]), rng.choice([0.0, 1.0, math.inf])
+                c.call("setupExperiment", tol, start)
+            elif op == "enter":
+                c.call("enterInitializationMode")
+            elif op == "exit":
+                c.call("exitInitializationMode")
+            elif op == "setr":
+                c.set(rng.choice(reals), rng.choice(_ODD_VALUES))
+            elif op == "seti":
+                c.set(rng.choice(ints), rng.choice([0, 1, 5, -3]))
+            elif op == "step":
+                c.call("doStep", t, 0.01)
+                t += 0.01
+            elif op == "bad step":
+                at, h = rng.choice([t, t + 1, math.nan]), rng.choice([0.0, -1.0, 1e-300, math.inf, 0.01])
+                c.call("doStep", at, h)
+            elif op == "get":
+                name = rng.choice(reals)
+                try:
+                    c.trace.append(("value", name, repr(c.s.getReal([c.vr[name]])[0])))
+                except Exception as exc:  # noqa: BLE001 - the status is what is compared
+                    c.trace.append(("value refused", name, type(exc).__name__))
+            elif op == "state":
+                try:
+                    st = c.s.getFMUstate()
+                    c.call("setFMUstate", st)
+                    c.s.freeFMUstate(st)
+                except Exception as exc:  # noqa: BLE001
+                    c.trace.append(("state refused", type(exc).__name__))
+            elif op == "reset":
+                c.call("reset")
+                t = 0.0
+            else:
+                c.call("terminate")
+    return run
+
+
+@pytest.mark.parametrize("seeds", [range(0, 40), pytest.param(range(40, 400), marks=pytest.mark.slow)],
+                         ids=["40", "360"])
+def test_random_call_sequences_give_the_same_statuses_messages_and_values(fmu_dir, seeds):
+    """Any call order and any value: both builds answer alike (statuses, messages of warning or
+    worse, the values got), sequence by sequence."""
+    py, sa = both(fmu_dir, "RailCart")
+    for seed in seeds:
+        assert _trial(py, _random_calls(seed)) == _trial(sa, _random_calls(seed)), seed
