@@ -841,11 +841,12 @@ def _random_calls(seed: int):
     return run
 
 
+@pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("seeds", [range(0, 40), pytest.param(range(40, 400), marks=pytest.mark.slow)],
                          ids=["40", "360"])
-def test_random_call_sequences_give_the_same_statuses_messages_and_values(fmu_dir, seeds):
+def test_random_call_sequences_give_the_same_statuses_messages_and_values(fmu_dir, model, seeds):
     """Any call order and any value: both builds answer alike (statuses, messages of warning or
     worse, the values got), sequence by sequence."""
-    py, sa = both(fmu_dir, "RailCart")
+    py, sa = both(fmu_dir, model)
     for seed in seeds:
         assert _trial(py, _random_calls(seed)) == _trial(sa, _random_calls(seed)), seed
