@@ -208,3 +208,17 @@ def test_rope_limit_is_a_discard_with_message_and_no_nan(railcart_fmu):
     values = a.get("rope_length", "q[5]", "M_coupling", "v_cart")
     assert np.all(np.isfinite(values)) and values[0] >= 5.9
     a.slave.freeInstance()
+
+
+def test_a_later_run_does_not_need_the_first_runs_extraction(fmu_dir):
+    """solver 1, then solver 0, in one process: the second extraction's instance used the first
+    (deleted) extraction's modules and could not load the compiled stepper (fmi2Error)."""
+    import subprocess
+    import sys
+
+    script = Path(__file__).parent / "native" / "solver_order.py"
+    res = subprocess.run([sys.executable, str(script), str(fmu_dir)], capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "SOLVER_1_ROWS 6" in res.stdout and "SOLVER_0_ROWS 6" in res.stdout
+    assert res.stdout.count("MOTOR_ROWS 3") == 2

@@ -12,6 +12,9 @@ from railcart.physics import motor, motor_layout, motor_native
 from railcart.runtime.plan import Native, function_address
 from railcart.runtime.slave import ERROR, OK, WARNING, Slave, Var
 
+#: loaded now, from this FMU's resources (see RailCart.py: a later extraction may be gone by then)
+motor_native.load(quiet=True)
+
 
 def _interface():
     out = [Var("characteristic", "Integer", "parameter", "fixed", "exact", motor.DEFAULT_CHARACTERISTIC,

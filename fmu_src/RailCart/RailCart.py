@@ -19,6 +19,11 @@ from railcart.runtime.slave import DISCARD, ERROR, OK, WARNING, Slave, SlaveErro
 #: 0: the compiled stepper (RODAS4 in C, railcart.physics.compiled), the default;
 #: 1..4: the scipy/Python reference stepper with that integrator
 SOLVER_NAMES = par.SOLVERS
+#: the compiled library loaded now, from the resources of the FMU this module is imported from:
+#: a later instance of the same FMU (another extraction, whose modules are these) may start
+#: after this extraction was deleted (fmpy's simulate_fmu deletes its folder), and would find
+#: no sources to load it from then (the solver 0 instance after a solver 1 run)
+compiled.load(quiet=True)
 _FAST_STATUS = {compiled.RC_OK_EVENTS: OK, compiled.RC_DISCARD: DISCARD, compiled.RC_ERROR: ERROR}
 BOOLEAN_OUTPUTS = ("brake_holding", "cart_standstill", "hoist_brake_holding")
 
