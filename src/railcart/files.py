@@ -180,9 +180,9 @@ def kind(path: str | Path) -> str | None:
 
 
 def _looks_like(k: str, path: Path, head: bytes, tail: bytes) -> bool:
-    if k == "csv":  # railcart's and fmpy's results: time first
+    if k == "csv":  # railcart's and fmpy's results: time first; an optimization's pareto.csv
         first = head.split(b"\n", 1)[0].lstrip(b"\xef\xbb\xbf").split(b",", 1)[0].strip().strip(b'"')
-        return first in (b"time", b"time [s]")
+        return first in (b"time", b"time [s]") or (first == b"evaluation" and path.name == "pareto.csv")
     if k == "json":
         try:
             data = json.loads(path.read_bytes())

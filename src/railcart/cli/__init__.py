@@ -13,8 +13,8 @@ import importlib
 import sys
 
 #: command modules of this package, in the order of the help text
-COMMANDS = ("demo", "simulate", "sweep", "plot", "animate", "verify", "error", "build", "register_python",
-            "check_fmu", "bench")
+COMMANDS = ("demo", "simulate", "sweep", "optimize", "plot", "animate", "verify", "error", "build",
+            "register_python", "check_fmu", "bench")
 
 
 def version() -> str:

@@ -47,6 +47,10 @@ def _arrow_type(values: list) -> pa.DataType:
     return pa.string()
 
 
+def _schema(study: Study) -> pa.Schema:
+    return schema(study)
+
+
 def schema(study: Study) -> pa.Schema:
     """run, [case], the parameters (types from the design's values), the figures, status,
     message, t_end (s, simulated), wall_time and cpu_time (s, of the run on its worker), worker
@@ -67,12 +71,18 @@ def schema(study: Study) -> pa.Schema:
 class Store:
     """The Parquet results of one study in ``folder``; ``done`` the runs recorded so far."""
 
-    def __init__(self, folder: str | Path, study: Study, fresh: bool = False, log=print):
+    def __init__(self, folder: str | Path, study: Study, fresh: bool = False, log=print, *,
+                 schema: pa.Schema | None = None, data_name: str = "runs.parquet",
+                 meta_name: str = "study.json", doc: dict | None = None):
+        """schema, data_name, meta_name, doc: another table in the same way (an optimization's
+        evaluations: ``optimize``), with its own schema, names and the doc of its meta file
+        (which must hold name and fingerprint)."""
         self.folder = Path(folder)
-        self.data = self.folder / "runs.parquet"
-        self.meta = self.folder / "study.json"
+        self.data = self.folder / data_name
+        self.meta = self.folder / meta_name
         self.study = study
-        self.schema = schema(study)
+        self._doc = doc
+        self.schema = _schema(study) if schema is None else schema
         self.fingerprint = study.fingerprint()
         self.log = log
         self._buffer: list[dict] = []
@@ -111,7 +121,7 @@ class Store:
         files.make_folder(self.data)
         for tmp in files.temporary_files(self.data):  # a part a killed study was writing
             tmp.unlink(missing_ok=True)
-        doc = {"name": self.study.name, "fingerprint": self.fingerprint, "kind": self.study.kind,
+        doc = self._doc or {"name": self.study.name, "fingerprint": self.fingerprint, "kind": self.study.kind,
                "study_file": str(self.study.path) if self.study.path else None,
                "base_scenario": str(self.study.base.path), "runs": len(self.study.runs),
                "parameters": self.study.param_names, "cases": self.study.cases}
