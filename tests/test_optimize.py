@@ -1,0 +1,245 @@
+"""Design optimization (railcart optimize): the optimization files, a test problem with a known
+Pareto front through the same evaluation path (a function in place of the FMUs), resuming an
+interrupted optimization, the shipped optimization's Pareto points rerun by `railcart simulate`."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from railcart.cosim.scenario import ScenarioError
+from railcart.study import optimize as opt
+from railcart.study.optimize import OptimizationError, function_evaluator
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = sorted((ROOT / "examples" / "optimizations").glob("*.toml"))
+QUIET = {"progress": False, "log": lambda *a: None}
+
+#: ZDT1 (Zitzler, Deb, Thiele 2000) in three variables on [0, 1]: f1 = x1, g = 1 + 9 mean(x2, x3),
+#: f2 = g (1 - sqrt(f1 / g)); the Pareto front is f2 = 1 - sqrt(f1), f1 in [0, 1] (x2 = x3 = 0).
+#: The variables are cart parameters whose range holds [0, 1], so every candidate is made into a
+#: scenario and recorded as a run would be; the figures come from the function.
+ZDT1 = """
+name = "zdt1"
+scenario = "full_cycle"
+[variables]
+cart.c1 = {min = 0.0, max = 1.0}
+cart.c2 = {min = 0.0, max = 1.0}
+cart.b1 = {min = 0.0, max = 1.0}
+[objectives]
+peak_coupling = "min"
+residual_swing = "min"
+[optimizer]
+population = 40
+seed = 3
+budget = 1600
+"""
+
+
+def zdt1(values: dict) -> dict:
+    x = [values["cart.c1"], values["cart.c2"], values["cart.b1"]]
+    g = 1 + 9 * sum(x[1:]) / (len(x) - 1)
+    return {"peak_coupling": x[0], "residual_swing": g * (1 - math.sqrt(x[0] / g))}
+
+
+def test_the_shipped_optimizations_parse():
+    assert {p.stem for p in SHIPPED} >= {"soft_start_coupling"}
+    for path in SHIPPED:
+        op = opt.load(path)
+        assert op.name == path.stem and op.description and op.variables and op.objectives
+
+
+def test_nsga2_recovers_the_front_of_zdt1(tmp_path):
+    op = opt.loads(ZDT1, "zdt1.toml")
+    front = opt.optimize(op, output=tmp_path / "zdt1", evaluate=function_evaluator(zdt1), **QUIET)
+    df = front.attrs["evaluations"]
+    assert len(df) == 1600 and sorted(df["run"]) == list(range(1600))
+    f1, f2 = front["peak_coupling"].to_numpy(), front["residual_swing"].to_numpy()
+    gap = f2 - (1 - np.sqrt(f1))
+    assert gap.min() > -1e-9  # nothing beyond the true front
+    assert gap.max() < 0.02  # every Pareto point within 0.02 of it
+    assert len(front) >= 40 and f1.min() < 0.01 and f1.max() > 0.99  # and spread over all of it
+    # the files: the table with units (CSV and Parquet), the plot
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    csv = pd.read_csv(tmp_path / "zdt1" / "pareto.csv")
+    assert list(csv.columns[:5]) == ["evaluation", "generation", "cart.c1 [N.m/rad]", "cart.c2 [N.m/rad]",
+                                     "cart.b1 [N.m.s/rad]"]
+    assert list(csv.columns[5:]) == ["peak_coupling [N.m]", "residual_swing [deg]"]
+    assert len(csv) == len(front) and np.allclose(csv["peak_coupling [N.m]"], f1, rtol=0, atol=0)
+    t = pq.read_table(tmp_path / "zdt1" / "pareto.parquet")
+    assert t.schema.field("residual_swing").metadata[b"unit"] == b"deg"
+    assert json.loads(t.schema.metadata[b"units"])["cart.c1"] == "N.m/rad"
+    assert (tmp_path / "zdt1" / "pareto.png").read_bytes()[:4] == b"\x89PNG"
+    assert all(c.startswith("railcart simulate full_cycle --set cart.c1=") for c in front.attrs["commands"])
+    # the same call again evaluates nothing and gives the same front
+    again = opt.optimize(op, output=tmp_path / "zdt1", evaluate=function_evaluator(zdt1), **QUIET)
+    assert again.attrs["ran"] == 0 and again.equals(front)
+
+
+def test_an_interrupted_optimization_resumes_and_loses_no_evaluation(tmp_path):
+    """Ctrl-C in the middle of a generation: the evaluations recorded stay, the rerun repeats none
+    of them and ends where an uninterrupted optimization ends (NSGA-II replays its generations)."""
+    op = opt.loads(ZDT1.replace("budget = 1600", "budget = 200"), "zdt1.toml")
+    whole = opt.optimize(op, output=tmp_path / "whole", evaluate=function_evaluator(zdt1), **QUIET)
+    calls = []
+
+    def interrupted(values):
+        if len(calls) == 130:  # in the fourth generation of 40
+            raise KeyboardInterrupt
+        calls.append(values)
+        return zdt1(values)
+
+    with pytest.raises(KeyboardInterrupt):
+        opt.optimize(op, output=tmp_path / "cut", evaluate=function_evaluator(interrupted), **QUIET)
+    import pandas as pd
+
+    before = pd.read_parquet(tmp_path / "cut" / "evaluations.parquet")
+    assert len(before) == 130 and before["run"].is_unique
+    counted = []
+
+    def counting(values):
+        counted.append(values)
+        return zdt1(values)
+
+    front = opt.optimize(op, output=tmp_path / "cut", evaluate=function_evaluator(counting), **QUIET)
+    df = front.attrs["evaluations"]
+    assert front.attrs["recorded_before"] == 130 and front.attrs["ran"] == len(counted) == 70
+    assert sorted(df["run"]) == list(range(200))
+    kept = df.set_index("run").loc[before["run"]]
+    assert list(kept["wall_time"]) == list(before["wall_time"])  # not run again
+    cols = ["run", "generation", *op.param_names, "peak_coupling", "residual_swing"]
+    assert df[cols].equals(whole.attrs["evaluations"][cols])  # as if never interrupted
+    assert front[cols].equals(whole[cols])
+
+
+BAD = [
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n',
+     ["[objectives] is missing"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.cc1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n',
+     ["variables.cart.cc1 = {'min': 1000000.0, 'max': 20000000.0}", "unknown cart"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_torque = "min"\n', ["objectives.peak_torque = 'min'", "unknown figure", "peak_coupling"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "minimize"\n', ["objectives.peak_coupling = 'minimize'", "min_abs"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = -1.0, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n', ["variables.cart.c1.min = -1.0", "c1"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 3e7, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n', ["variables.cart.c1.max = 20000000.0", "> min"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6}\n[objectives]\npeak_coupling = "min"\n',
+     ["variables.cart.c1 = {'min': 1000000.0}", "min and max"]),
+    ('scenario = "full_cycle"\n[variables]\nmotors.travel.preset = {min = 1.0, max = 2.0}\n[objectives]\n'
+     'peak_coupling = "min"\n', ["variables.motors.travel.preset", "only numeric"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[constraints]\nt_stop = {below = 20.0}\n',
+     ["constraints.t_stop.below = 20.0", "unknown key"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[optimizer]\npopulation = 2\n', ["optimizer.population = 2", "[4, 10000]"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[optimizer]\nalgorithm = "cmaes"\n', ["optimizer.algorithm = 'cmaes'", "nsga2"]),
+    ('scenario = "full_cycle"\n[[base.schedule]]\nat = 0.0\ntravel = "forward"\n[variables]\n'
+     'cart.c1 = {min = 1e6, max = 2e7}\n[objectives]\npeak_coupling = "min"\n',
+     ["base.schedule", "railcart simulate --set"]),
+    ('scenario = "full_cycl"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n', ["scenario = 'full_cycl'", "no such scenario"]),
+    ('scenario = "full_cycle"\nbudget = 10\n', ["budget = 10", "unknown key", "optimizer"]),
+]
+
+
+@pytest.mark.parametrize("text,fragments", BAD, ids=[b[1][0][:40] for b in BAD])
+def test_bad_optimization_files_name_file_key_and_value(tmp_path, text, fragments):
+    path = tmp_path / "bad_optimization.toml"
+    path.write_text(text)
+    with pytest.raises(OptimizationError) as info:
+        opt.load(path)
+    msg = str(info.value)
+    assert msg.startswith(f"{path}"), msg
+    for frag in fragments:
+        assert frag in msg, f"{frag!r} not in {msg!r}"
+    assert isinstance(info.value, ScenarioError)  # the CLI reports both alike
+
+
+def test_cli_refuses_a_bad_optimization_file_before_any_run(tmp_path, capsys):
+    from railcart.cli import main
+
+    path = tmp_path / "typo.toml"
+    path.write_text('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+                    'peak_coupling = "min"\n[constraints]\nt_stopp = {max = 20.0}\n')
+    assert main(["optimize", str(path), "-o", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("railcart optimize: error: ") and str(path) in err
+    assert "constraints.t_stopp = {'max': 20.0}" in err and "did you mean t_stop" in err
+    assert not (tmp_path / "out").exists()
+
+
+# ---- on Dask, through the FMUs ------------------------------------------------------------------
+@pytest.mark.slow
+def test_the_shipped_optimizations_pareto_points_rerun_by_simulate_give_the_table(fmu_dir, tmp_path):
+    """The first generation of soft_start_coupling on two workers; each Pareto point's printed
+    `railcart simulate` line, run, gives the figures of pareto.csv to the last bit."""
+    import pandas as pd
+
+    from railcart.cli import main
+
+    op = opt.load("soft_start_coupling")
+    lines = []
+    front = opt.optimize("soft_start_coupling", output=tmp_path / "opt", budget=op.population, workers=2,
+                         fmu_dir=fmu_dir, progress=False, log=lines.append)
+    assert len(front) >= 1 and set(front.attrs["evaluations"]["status"]) == {"ok"}
+    table = pd.read_csv(tmp_path / "opt" / "pareto.csv")
+    printed = "\n".join(lines)
+    for k, cmd in enumerate(front.attrs["commands"][:3]):
+        assert cmd in printed
+        argv = shlex.split(cmd)
+        assert argv[:3] == ["railcart", "simulate", "full_cycle"]
+        summary = tmp_path / f"point{k}.json"
+        assert main([*argv[1:], "--fmu-dir", str(fmu_dir), "-o", str(tmp_path / f"point{k}.parquet"),
+                     "--summary", str(summary)]) == 0
+        figures = json.loads(summary.read_text())
+        row = table.iloc[k]
+        for f in op.figures:
+            unit = opt.FIGURES[f][0]
+            assert figures["figures"][f] == row[f"{f} [{unit}]"], (cmd, f)
+
+
+@pytest.mark.slow
+def test_a_killed_optimization_resumes_and_loses_no_evaluation(fmu_dir, tmp_path):
+    """`railcart optimize` killed (SIGKILL) once evaluations are recorded: the rerun keeps them,
+    repeats none, and records the budget in all."""
+    import pandas as pd
+
+    path = tmp_path / "killed.toml"
+    path.write_text((ROOT / "examples" / "optimizations" / "soft_start_coupling.toml").read_text()
+                    .replace('name = "soft_start_coupling"', 'name = "killed"')
+                    .replace("population = 12", "population = 4").replace("budget = 96", "budget = 12"))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-c", "import sys; from railcart.cli import main; sys.exit(main())", "optimize",
+           str(path), "-o", str(out), "--workers", "1", "--fmu-dir", str(fmu_dir), "--no-plots"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                            start_new_session=True)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 180 and not list((out / "evaluations.parquet").glob("part-*.parquet")):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the driver and its cluster, at once
+    proc.communicate(timeout=60)
+    before = pd.read_parquet(out / "evaluations.parquet")
+    assert 0 < len(before) < 12, "killed too late"
+    front = opt.optimize(path, output=out, workers=1, fmu_dir=fmu_dir, plots=False, **QUIET)
+    df = front.attrs["evaluations"]
+    assert front.attrs["recorded_before"] == len(before) and front.attrs["ran"] == 12 - len(before)
+    assert sorted(df["run"]) == list(range(12))
+    kept = df.set_index("run").loc[before["run"]]
+    assert list(kept["wall_time"]) == list(before["wall_time"])
