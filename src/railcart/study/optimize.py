@@ -734,26 +734,37 @@ def plot_front(op: Optimization, df, front, path: Path) -> Path:
     """The objectives of every evaluation (feasible, infeasible) and the Pareto front; with three
     or more objectives, the first two (the others in the points' colour)."""
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from railcart import files
 
-    (fx, _), (fy, _) = op.objectives[0], op.objectives[min(1, len(op.objectives) - 1)]
+    (fx, sx), (fy, sy) = op.objectives[0], op.objectives[min(1, len(op.objectives) - 1)]
     mask = feasible(op, df)
     ran = (df["status"] == "ok").to_numpy()
+
+    def axis(frame, f, sense):  # a magnitude minimized is shown as the magnitude
+        x = frame[f].to_numpy(float)
+        return np.abs(x) if sense == "min_abs" else x
+
+    def label(f, sense):
+        unit = FIGURES[f][0]
+        return (f"|{f}|" if sense == "min_abs" else f) + f" ({sense})" + \
+            (f" [{unit}]" if unit not in ("", "1") else "")
+
     fig, ax = plt.subplots(figsize=(7, 5), dpi=110)
-    ax.scatter(df.loc[ran & ~mask, fx], df.loc[ran & ~mask, fy], s=14, c="0.75", marker="x",
+    bad, good = df[ran & ~mask], df[mask]
+    ax.scatter(axis(bad, fx, sx), axis(bad, fy, sy), s=14, c="0.7", marker="x",
                label="infeasible (" + "; ".join(c.describe() for c in op.constraints) + " not met)"
                if op.constraints else "infeasible")
-    ax.scatter(df.loc[mask, fx], df.loc[mask, fy], s=14, c="tab:blue", alpha=0.6, label="feasible")
+    ax.scatter(axis(good, fx, sx), axis(good, fy, sy), s=14, c="tab:blue", alpha=0.6, label="feasible")
     if len(front):
-        f = front.sort_values(fx)
-        ax.plot(f[fx], f[fy], "o-", c="tab:red", ms=6, label=f"Pareto set ({len(front)})")
-    ux, uy = FIGURES[fx][0], FIGURES[fy][0]
-    ax.set_xlabel(f"{fx} ({FIGURES[fx][1]})" + (f" [{ux}]" if ux not in ("", "1") else ""))
-    ax.set_ylabel(f"{fy} ({FIGURES[fy][1]})" + (f" [{uy}]" if uy not in ("", "1") else ""))
+        f = front.iloc[np.argsort(axis(front, fx, sx))]
+        ax.plot(axis(f, fx, sx), axis(f, fy, sy), "o-", c="tab:red", ms=6, label=f"Pareto set ({len(front)})")
+    ax.set_xlabel(label(fx, sx))
+    ax.set_ylabel(label(fy, sy))
     ax.set_title(f"{op.name}: {len(df)} evaluations, NSGA-II over {', '.join(op.param_names)}", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
