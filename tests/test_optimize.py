@@ -189,16 +189,21 @@ def test_cli_refuses_a_bad_optimization_file_before_any_run(tmp_path, capsys):
 def test_the_shipped_optimizations_pareto_points_rerun_by_simulate_give_the_table(fmu_dir, tmp_path):
     """The first generation of soft_start_coupling on two workers; each Pareto point's printed
     `railcart simulate` line, run, gives the figures of pareto.csv to the last bit."""
+    import dataclasses
+
     import pandas as pd
 
     from railcart.cli import main
+    from railcart.cosim.report import Summary
 
     op = opt.load("soft_start_coupling")
     lines = []
     front = opt.optimize("soft_start_coupling", output=tmp_path / "opt", budget=op.population, workers=2,
                          fmu_dir=fmu_dir, progress=False, log=lines.append)
     assert len(front) >= 1 and set(front.attrs["evaluations"]["status"]) == {"ok"}
-    table = pd.read_csv(tmp_path / "opt" / "pareto.csv")
+    table = pd.read_csv(tmp_path / "opt" / "pareto.csv")  # repr of each float: read back exactly
+    runs = front.attrs["evaluations"].set_index("run")
+    fields = {f.name for f in dataclasses.fields(Summary)}
     printed = "\n".join(lines)
     for k, cmd in enumerate(front.attrs["commands"][:3]):
         assert cmd in printed
@@ -207,11 +212,14 @@ def test_the_shipped_optimizations_pareto_points_rerun_by_simulate_give_the_tabl
         summary = tmp_path / f"point{k}.json"
         assert main([*argv[1:], "--fmu-dir", str(fmu_dir), "-o", str(tmp_path / f"point{k}.parquet"),
                      "--summary", str(summary)]) == 0
-        figures = json.loads(summary.read_text())
+        given = json.loads(summary.read_text())["summary"]
+        figures = Summary(**{k: v for k, v in given.items() if k in fields}).figures()
         row = table.iloc[k]
-        for f in op.figures:
+        for f in op.figures:  # the table's, to the last bit
             unit = opt.FIGURES[f][0]
-            assert figures["figures"][f] == row[f"{f} [{unit}]"], (cmd, f)
+            assert figures[f] == row[f"{f} [{unit}]"], (cmd, f)
+        recorded = runs.loc[int(row["evaluation"])]  # and every figure the evaluation recorded
+        assert figures == pytest.approx({f: recorded[f] for f in opt.FIGURES}, rel=0, abs=0, nan_ok=True)
 
 
 @pytest.mark.slow
