@@ -3,13 +3,14 @@
 ``spec`` reads a study file into its runs; ``worker`` runs one on a Dask worker (the FMUs sent
 along, the instances kept and reset between runs); ``store`` keeps the results in Parquet as they
 arrive (and resumes); ``sweep`` drives a study (``railcart.sweep``); ``analysis`` and ``plots``
-make its summary and figures; ``bench`` measures the speed-up over workers. Importing this
+make its summary and figures; ``bench`` measures the speed-up over workers; ``optimize`` is the
+design optimization (``railcart.optimize``) on the same workers and store. Importing this
 package loads nothing heavy: pandas, dask and SALib come with the module that needs them.
 """
 
 from __future__ import annotations
 
-__all__ = ["sweep", "speedup", "load", "StudyError"]
+__all__ = ["sweep", "optimize", "speedup", "load", "StudyError"]
 
 
 def __getattr__(name: str):
@@ -17,6 +18,10 @@ def __getattr__(name: str):
         from .sweep import sweep
 
         return sweep
+    if name == "optimize":
+        from .optimize import optimize
+
+        return optimize
     if name == "speedup":
         from .bench import speedup
 
