@@ -223,31 +223,37 @@ def test_the_shipped_optimizations_pareto_points_rerun_by_simulate_give_the_tabl
 
 
 @pytest.mark.slow
-def test_a_killed_optimization_resumes_and_loses_no_evaluation(fmu_dir, tmp_path):
-    """`railcart optimize` killed (SIGKILL) once evaluations are recorded: the rerun keeps them,
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "killed"])
+def test_an_interrupted_or_killed_optimization_resumes_and_loses_no_evaluation(fmu_dir, tmp_path, sig):
+    """`railcart optimize` stopped by Ctrl-C (SIGINT to its process group, as a terminal sends it)
+    or killed with its cluster (SIGKILL) once evaluations are recorded: the rerun keeps them,
     repeats none, and records the budget in all."""
     import pandas as pd
 
     path = tmp_path / "killed.toml"
     path.write_text((ROOT / "examples" / "optimizations" / "soft_start_coupling.toml").read_text()
                     .replace('name = "soft_start_coupling"', 'name = "killed"')
-                    .replace("population = 12", "population = 4").replace("budget = 96", "budget = 12"))
+                    .replace("population = 12", "population = 4").replace("budget = 96", "budget = 40"))
     out = tmp_path / "out"
     cmd = [sys.executable, "-c", "import sys; from railcart.cli import main; sys.exit(main())", "optimize",
            str(path), "-o", str(out), "--workers", "1", "--fmu-dir", str(fmu_dir), "--no-plots"]
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.monotonic()
     while time.monotonic() - t0 < 180 and not list((out / "evaluations.parquet").glob("part-*.parquet")):
         time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)  # the driver and its cluster, at once
-    proc.communicate(timeout=60)
+    os.killpg(proc.pid, sig)  # Ctrl-C, or the driver and its cluster killed at once
+    text, _ = proc.communicate(timeout=120)
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130, text
+        assert "interrupted:" in text and "the same command resumes" in text and "Traceback" not in text
     before = pd.read_parquet(out / "evaluations.parquet")
-    assert 0 < len(before) < 12, "killed too late"
+    assert 0 < len(before) < 40, "killed too late"
     front = opt.optimize(path, output=out, workers=1, fmu_dir=fmu_dir, plots=False, **QUIET)
     df = front.attrs["evaluations"]
-    assert front.attrs["recorded_before"] == len(before) and front.attrs["ran"] == 12 - len(before)
-    assert sorted(df["run"]) == list(range(12))
+    assert front.attrs["recorded_before"] == len(before) and front.attrs["ran"] == 40 - len(before)
+    assert sorted(df["run"]) == list(range(40))
     kept = df.set_index("run").loc[before["run"]]
     assert list(kept["wall_time"]) == list(before["wall_time"])
