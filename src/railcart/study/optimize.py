@@ -653,24 +653,30 @@ def _check_outputs(op: Optimization, folder: Path, plots: bool, overwrite: bool)
 
 
 class _evaluator:
+    """The evaluator of a call: the one given, else Dask's, whose cluster starts (and the FMUs are
+    built if missing) only when a candidate is not recorded yet (a finished optimization's rerun
+    starts none)."""
+
     def __init__(self, evaluate, scheduler, workers, fmu_dir, op, log):
-        self.args = evaluate, scheduler, workers, fmu_dir, op, log
-        self._cm = None
+        self.given, self.scheduler, self.workers, self.fmu_dir, self.op, self.log = \
+            evaluate, scheduler, workers, fmu_dir, op, log
+        self._cm = self._dask = None
 
     def __enter__(self):
-        evaluate, scheduler, workers, fmu_dir, op, log = self.args
-        if evaluate is not None:
-            return evaluate
-        from railcart.cosim.fmus import ensure
+        return self.given if self.given is not None else self
 
-        from . import sweep as sw
-        from . import worker
+    def __call__(self, batch):
+        if self._dask is None:
+            from railcart.cosim.fmus import ensure
 
-        paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
-        sha, data = worker.payload(paths)
-        self._cm = sw._client(scheduler, workers, log)
-        client = self._cm.__enter__()
-        return DaskEvaluator(client, sha, data, op.name)
+            from . import sweep as sw
+            from . import worker
+
+            paths = ensure(Path(self.fmu_dir) if self.fmu_dir else None, log=self.log, stale_ok=True)
+            sha, data = worker.payload(paths)
+            self._cm = sw._client(self.scheduler, self.workers, self.log)
+            self._dask = DaskEvaluator(self._cm.__enter__(), sha, data, self.op.name)
+        return self._dask(batch)
 
     def __exit__(self, *exc):
         if self._cm is not None:
