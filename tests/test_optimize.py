@@ -187,19 +187,24 @@ def test_cli_refuses_a_bad_optimization_file_before_any_run(tmp_path, capsys):
 # ---- on Dask, through the FMUs ------------------------------------------------------------------
 @pytest.mark.slow
 def test_the_shipped_optimizations_pareto_points_rerun_by_simulate_give_the_table(fmu_dir, tmp_path):
-    """The first generation of soft_start_coupling on two workers; each Pareto point's printed
+    """The first generation of soft_start_coupling on the two workers of a scheduler given by its
+    address (as --scheduler); each Pareto point's printed
     `railcart simulate` line, run, gives the figures of pareto.csv to the last bit."""
     import dataclasses
 
     import pandas as pd
+    from distributed import LocalCluster
 
     from railcart.cli import main
     from railcart.cosim.report import Summary
 
     op = opt.load("soft_start_coupling")
     lines = []
-    front = opt.optimize("soft_start_coupling", output=tmp_path / "opt", budget=op.population, workers=2,
-                         fmu_dir=fmu_dir, progress=False, log=lines.append)
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:  # --scheduler
+        front = opt.optimize("soft_start_coupling", output=tmp_path / "opt", budget=op.population,
+                             scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, progress=False,
+                             log=lines.append)
+    assert front.attrs["evaluations"]["worker"].nunique() == 2  # both workers ran candidates
     assert len(front) >= 1 and set(front.attrs["evaluations"]["status"]) == {"ok"}
     table = pd.read_csv(tmp_path / "opt" / "pareto.csv")  # repr of each float: read back exactly
     runs = front.attrs["evaluations"].set_index("run")
