@@ -124,6 +124,50 @@ def test_an_interrupted_optimization_resumes_and_loses_no_evaluation(tmp_path):
     assert front[cols].equals(whole[cols])
 
 
+def test_the_simulate_line_makes_the_candidates_scenario():
+    """The printed `railcart simulate` line (the base scenario, the [base] changes and the values
+    as --set items, also a schedule entry's) gives the scenario the candidate ran, key for key."""
+    from railcart.cosim import settings
+    from railcart.cosim.scenario import load, to_data
+
+    op = opt.loads("""
+scenario = "full_cycle"
+[base.simulation]
+stop_time = 30.0
+[base.cart]
+m2 = 12000.0
+[base.motors.travel]
+preset = "travel_linear_soft"
+n_0 = 1450.0
+[variables]
+motors.travel.M_start = {min = 16.0, max = 40.0}
+cart.c1 = {min = 2e6, max = 3e7}
+"schedule.travel stop.travel_brake" = {min = 1500.0, max = 5000.0}
+"initial.dq[4]" = {min = 0.0, max = 0.2}
+[objectives]
+peak_coupling = "min_abs"
+stop_distance = "min"
+""", "o.toml")
+    values = {"motors.travel.M_start": 23.456789012345678, "cart.c1": 12345678.9,
+              "schedule.travel stop.travel_brake": 2718.2818284590453, "initial.dq[4]": 0.1}
+    line = opt.simulate_line(op, values)
+    argv = shlex.split(line)
+    assert argv[:3] == ["railcart", "simulate", "full_cycle"] and "--set" in argv
+    items = [argv[k + 1] for k, a in enumerate(argv) if a == "--set"]
+    assert "schedule.travel stop.travel_brake=2718.2818284590453" in items
+    rerun = settings.apply(load(argv[2]), items)
+    ran = opt.scenario_of(op, values)
+
+    def data(sc):
+        d = to_data(sc)
+        d.pop("name")
+        d["simulation"].pop("outputs", None)  # the study records only the figures' columns
+        return d
+
+    assert data(rerun) == data(ran)
+    assert ran.stop_time == 30.0 and ran.cart["m2"] == 12000.0
+
+
 BAD = [
     ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n',
      ["[objectives] is missing"]),

@@ -9,6 +9,9 @@ Names as the scenario files and docs/parameters.md give them:
                              that preset, travel.torque=N.m makes it a constant torque
     q[6]=0.05                start value ([initial]; also initial.q[6])
     simulation.tolerance=1e-8   run setting ([simulation])
+    'schedule.travel stop.travel_brake=2500'   a value of a schedule entry, by its name
+                             ([[schedule]] name = ...): at, when, travel, hoist, travel_brake,
+                             hoist_brake (at replaces the entry's when and back), as a study names it
 
 Values are read by ``railcart.fmi.ssp.parse_value`` (true/false, an integer, a float), else
 kept as text (a preset, a table, an algorithm). The changed scenario is validated exactly as a
@@ -54,10 +57,22 @@ def parse_value(text: str) -> Any:
         return text.strip()
 
 
+#: the keys of a schedule entry --set changes (schedule.<entry name>.<key>)
+ENTRY_KEYS = ("at", "when", "travel", "hoist", "travel_brake", "hoist_brake")
+
+
 def resolve(name: str) -> tuple[str, ...]:
     """The TOML key path of a --set name: ("cart", "m2"), ("motors", "travel", "lambda_k"),
-    ("initial", "q[6]"), ("simulation", "tolerance"); ScenarioError for an unknown name."""
+    ("initial", "q[6]"), ("simulation", "tolerance"), ("schedule", "travel stop", "travel_brake");
+    ScenarioError for an unknown name (a schedule entry the scenario lacks: when applied)."""
     name = name.strip()
+    if name.startswith("schedule."):
+        entry, _, key = name.removeprefix("schedule.").rpartition(".")
+        if not entry or key not in ENTRY_KEYS:
+            raise ScenarioError(f"unknown name {name!r}; a schedule value is schedule.<entry name>.<key> "
+                                f"with key one of {', '.join(ENTRY_KEYS)}, e.g. "
+                                "'schedule.travel stop.travel_brake'")
+        return ("schedule", entry, key)
     start = _START.match(name.removeprefix("initial."))
     if start:
         return ("initial", f"{start[1]}[{start[2]}]")
@@ -121,9 +136,12 @@ def apply(sc: Scenario, items: Sequence[str] = (), options: dict[str, Any] | Non
         return sc
     data = to_data(sc)
     # a new preset or a constant torque replaces the drive's table first; the other items go on top
-    for _, key, value in sorted(changes, key=lambda c: not (c[1][0] == "motors" and c[1][2] in
-                                                            ("preset", "torque"))):
-        _put(data, key, value)
+    for label, key, value in sorted(changes, key=lambda c: not (c[1][0] == "motors" and c[1][2] in
+                                                                ("preset", "torque"))):
+        try:
+            _put(data, key, value)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{label}: {exc}") from None
     where = str(sc.path or sc.name)
     try:
         new = parse(data, Path(where))
@@ -135,6 +153,16 @@ def apply(sc: Scenario, items: Sequence[str] = (), options: dict[str, Any] | Non
 
 
 def _put(data: dict, key: tuple[str, ...], value: Any) -> None:
+    if key[0] == "schedule":
+        entries = [e for e in data.get("schedule", []) if isinstance(e, dict)]
+        entry = next((e for e in entries if e.get("name") == key[1]), None)
+        if entry is None:
+            names = ", ".join(repr(e.get("name")) for e in entries) or "none"
+            raise ScenarioError(f"the scenario has no schedule entry {key[1]!r} (entries: {names})")
+        if key[2] in ("at", "when"):
+            entry.pop("when" if key[2] == "at" else "at", None)
+        entry[key[2]] = value
+        return
     if key[0] == "motors":
         role, name = key[1], key[2]
         drives = data.setdefault("motors", {})

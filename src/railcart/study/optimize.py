@@ -3,14 +3,15 @@
 
 An optimization file is a base scenario (a scenario file, with changes), the variables (any
 numeric parameter a study can vary, by the same names: ``cart.c1``, ``motors.travel.M_start``,
-``simulation.step``, ``initial.dq[4]``) with their ranges, the objectives (figures a study
-extracts, each minimized or maximized) and constraints on figures (``max``/``min``). The
-optimizer is pymoo's NSGA-II, driven by ask and tell: each generation's candidates are made
-into scenarios as a study's runs are (``spec._RunMaker``), run on the Dask workers of
-``railcart sweep`` (``worker.run_one``, the FMUs sent as its plugin) and recorded in a Parquet
-dataset as they arrive (``store.Store``). NSGA-II draws from its own seeded generator, so a
-rerun replays the same generations: a candidate already recorded (the same values) is taken from
-the table, not run again, and the optimization goes on where it stopped.
+``simulation.step``, ``initial.dq[4]``, ``schedule.travel stop.travel_brake``) with their
+ranges, the objectives (figures a study extracts, each minimized or maximized) and constraints
+on figures (``max``/``min``). The optimizer is pymoo's NSGA-II, driven by ask and tell: each
+generation's candidates are made into scenarios as a study's runs are (``spec._RunMaker``), run
+on the Dask workers of ``railcart sweep`` (``worker.run_one``, the FMUs sent as its plugin) and
+recorded in a Parquet dataset as they arrive (``store.Store``). NSGA-II draws from its own
+seeded generator, so a rerun replays the same generations: a candidate already recorded (the
+same values) is taken from the table, not run again, and the optimization goes on where it
+stopped.
 
 A failed or invalid run, or one without a value of an objective or constrained figure (no stop:
 no residual swing), is infeasible for the optimizer (dominated by every feasible candidate).
@@ -254,9 +255,6 @@ def parse(data: dict, path: Path) -> Optimization:
         if not p.numeric_kind:
             raise rd.fail(key, rng, "only numeric parameters can be optimized (a preset or condition: one "
                                     "optimization per choice, or a study)")
-        if p.section == "schedule":
-            raise rd.fail(key, rng, "a schedule value cannot be repeated by `railcart simulate --set`; "
-                                    "optimize the cart's, the drives', the start's or the simulation's")
         if not isinstance(rng, dict):
             raise rd.fail(key, rng, "must be a range, e.g. {min = 2e6, max = 2e7}")
         rd.unknown(rng, BOUND_KEYS, key + ".")
@@ -472,6 +470,17 @@ def pareto(op: Optimization, df):
     return front.sort_values(op.objectives[0][0]).reset_index(drop=True)
 
 
+def _maker(op: Optimization) -> spec._RunMaker:
+    """Candidates' scenarios, made as a study makes its runs'."""
+    return spec._RunMaker(spec.Study(name=op.name, kind="grid", base=op.base, base_data=op.base_data,
+                                     params=op.params, runs=[], path=op.path), _Reader(str(op.path)))
+
+
+def scenario_of(op: Optimization, values: dict, number: int = 0) -> Scenario | None:
+    """The scenario a candidate runs (None if its values make none)."""
+    return _maker(op).make(number, dict(values), None, explicit=False).scenario
+
+
 def simulate_line(op: Optimization, row) -> str:
     """The `railcart simulate` command that reruns a candidate (the base scenario, its [base]
     changes and the variables' values as --set items)."""
@@ -546,8 +555,7 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
                       xl=np.array([v.lo for v in op.variables]), xu=np.array([v.hi for v in op.variables]))
     algorithm = NSGA2(pop_size=op.population, eliminate_duplicates=True)
     algorithm.setup(problem, seed=op.seed, termination=("n_eval", 10 * MAX_BUDGET))
-    maker = spec._RunMaker(spec.Study(name=op.name, kind="grid", base=op.base, base_data=op.base_data,
-                                      params=op.params, runs=[], path=op.path), _Reader(str(op.path)))
+    maker = _maker(op)
     bar = _bar(progress, op, budget)
     used = ran = 0
     started = time.perf_counter()
