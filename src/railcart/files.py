@@ -16,7 +16,8 @@ naming it, when it
    file being plotted), also through another name (a symlink, a hard link);
 2. is another output of the same command (``-o r.csv --summary r.csv``);
 3. is an existing file that is not a file railcart writes there, judged by extension *and*
-   content: a result table (CSV with ``time`` as its first column, MAT, Parquet), a summary
+   content: a result table (CSV with ``time`` as its first column, MAT, Parquet; an
+   optimization's pareto.csv, ``evaluation`` first), a summary
    (JSON of railcart's keys, a study's summary.txt), an image or film (PNG, SVG, PDF, GIF, MP4,
    ...). A TOML file, an FMU, an SSP archive, a CSV of another program, anything else is refused;
    an empty file holds nothing and may be replaced;
