@@ -160,7 +160,7 @@ def test_set_values_reach_the_fmus(run):
     assert res["y_payload"][0] == pytest.approx(-l * math.cos(q6), rel=1e-12)
 
 
-def test_csv_has_units_lf_endings_and_reads_back_equal(run):
+def test_csv_has_plain_names_lf_endings_and_reads_back_equal(run, tmp_path):
     import pandas as pd
 
     job, out, _ = run
@@ -168,23 +168,31 @@ def test_csv_has_units_lf_endings_and_reads_back_equal(run):
     raw = (out / "run.csv").read_bytes()
     assert b"\r" not in raw and raw.endswith(b"\n")
     header = raw.split(b"\n", 1)[0].decode()
+    assert header.startswith('"time","q[1]"') and '"q[4]"' in header  # as fmpy writes them (issue 18)
+    assert '"M_coupling"' in header and '"travel.direction"' in header
+    df = pd.read_csv(out / "run.csv")
+    assert list(df.columns) == list(res.names)
+    for title in df.columns:
+        assert np.array_equal(df[title].to_numpy(), res[title]), title  # the same doubles
+    back = formats.read(out / "run.csv")  # the units by name: the cart's and the motors' interfaces
+    assert back.names == res.names and back.units["v_cart"] == "m/s" and back.units["travel.M"] == "N.m"
+    united = res.write(tmp_path / "units.csv", csv_units=True)  # --csv-units: name [unit]
+    header = united.read_text().split("\n", 1)[0]
     assert header.startswith('"time [s]","q[1] [rad]"') and '"q[4] [m]"' in header
     assert '"M_coupling [N.m]"' in header and '"travel.direction"' in header  # no unit: the name alone
-    df = pd.read_csv(out / "run.csv")
-    assert len(df.columns) == len(res.names)
-    for title in df.columns:
+    for title in pd.read_csv(united).columns:
         name, unit = formats.split_header(title)
         assert unit == res.units[name]
-        assert np.array_equal(df[title].to_numpy(), res[name]), name  # the same doubles
-    back = formats.read(out / "run.csv")
-    assert back.names == res.names and back.units["v_cart"] == "m/s"
+    back = formats.read(united)
+    assert back.names == res.names and back.units == res.units
 
 
 @pytest.mark.parametrize("suffix", [".mat", ".parquet"])
-def test_mat_and_parquet_read_back_equal(run, suffix, tmp_path):
+def test_matlab_and_parquet_read_back_equal(run, suffix, tmp_path):
+    """The column-vector MAT (--format matlab) and Parquet; the Modelica MAT: tests/test_results.py."""
     job, _, _ = run
     res = job.results["paper_start_lifting"]
-    path = res.write(tmp_path / f"run{suffix}")
+    path = res.write(tmp_path / f"run{suffix}", "matlab" if suffix == ".mat" else None)
     if suffix == ".mat":
         from scipy.io import loadmat
 
@@ -251,7 +259,7 @@ def test_the_format_follows_the_extension(fmu_dir, tmp_path):
     code, out, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", fmus, "--stop-time", "0.1",
                           "-o", "x.mat", "--outputs", "q[*],v_cart,travel.*", "--output-interval", "0.01")
     assert code == 0, err
-    assert Path("x.mat").read_bytes()[:10] == b"MATLAB 5.0"  # not a CSV under another name
+    assert Path("x.mat").read_bytes()[20:27] == b"Aclass\x00"  # MAT v4, Modelica layout: not a CSV
     res = formats.read("x.mat")
     assert res.names == ("time", *[f"q[{i}]" for i in range(1, 7)], "v_cart", "travel.w", "travel.direction",
                          "travel.M", "travel.M_motor", "travel.n_motor", "travel.slip", "travel.P")

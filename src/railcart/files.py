@@ -16,10 +16,11 @@ naming it, when it
    file being plotted), also through another name (a symlink, a hard link);
 2. is another output of the same command (``-o r.csv --summary r.csv``);
 3. is an existing file that is not a file railcart writes there, judged by extension *and*
-   content: a result table (CSV with ``time`` as its first column, MAT, Parquet), a summary
-   (JSON of railcart's keys, a study's summary.txt), an image or film (PNG, SVG, PDF, GIF, MP4,
-   ...). A TOML file, an FMU, an SSP archive, a CSV of another program, anything else is refused;
-   an empty file holds nothing and may be replaced;
+   content: a result table (CSV with ``time`` or ``time [s]`` as its first column; MAT, the
+   Modelica layout in MATLAB v4 or MATLAB 5; Parquet), a summary (JSON of railcart's keys, a
+   study's summary.txt), an image or film (PNG, SVG, PDF, GIF, MP4, ...). A TOML file, an FMU,
+   an SSP archive, a CSV of another program, anything else is refused; an empty file holds
+   nothing and may be replaced;
 4. cannot be created: a folder where a file is to go, a part of the path that is a regular file
    (``notes.txt/r.csv``), a folder without write permission.
 
@@ -180,9 +181,11 @@ def kind(path: str | Path) -> str | None:
 
 
 def _looks_like(k: str, path: Path, head: bytes, tail: bytes) -> bool:
-    if k == "csv":  # railcart's and fmpy's results: time first
+    if k == "csv":  # railcart's (plain names, or name [unit] with --csv-units) and fmpy's results: time first
         first = head.split(b"\n", 1)[0].lstrip(b"\xef\xbb\xbf").split(b",", 1)[0].strip().strip(b'"')
         return first in (b"time", b"time [s]")
+    if k == "mat" and _modelica_result(head):
+        return True
     if k == "json":
         try:
             data = json.loads(path.read_bytes())
@@ -212,6 +215,16 @@ def _looks_like(k: str, path: Path, head: bytes, tail: bytes) -> bool:
     if k == "mp4":
         return head[4:8] == b"ftyp"
     return False
+
+
+def _modelica_result(head: bytes) -> bool:
+    """A MATLAB v4 file whose first matrix is ``Aclass``: the result layout of Dymola, OpenModelica,
+    OMSimulator and railcart (a v4 header: type, rows, columns, imaginary flag, name length;
+    little-endian: the type's thousands digit 0)."""
+    if len(head) < 27:
+        return False
+    mopt, _, _, imag, namlen = (int.from_bytes(head[i:i + 4], "little") for i in range(0, 20, 4))
+    return mopt < 1000 and imag == 0 and namlen == 7 and head[20:27] == b"Aclass\x00"
 
 
 def describe(path: str | Path) -> str:

@@ -25,10 +25,10 @@ def size(text: str) -> tuple[int, int]:
 
 
 def result_argument(p: argparse.ArgumentParser) -> None:
-    p.add_argument("result", help="result file: CSV, MAT or Parquet of railcart simulate/demo, or the CSV "
-                                  "of fmpy simulate")
-    p.add_argument("--format", choices=("csv", "mat", "parquet"),
-                   help="format of the result file (default: from its extension)")
+    p.add_argument("result", help="result file: CSV, MAT or Parquet of railcart simulate/demo, the CSV "
+                                  "of fmpy simulate, or a MAT result of Dymola, OpenModelica or OMSimulator")
+    p.add_argument("--format", choices=("csv", "mat", "matlab", "parquet"),
+                   help="format of the result file (default: from its extension, a .mat by its content)")
 
 
 def add(sub) -> None:
@@ -54,12 +54,17 @@ def run(args) -> int:
         files.check_outputs([("image", out)], [("the result file being plotted", result)], args.overwrite,
                             {out: files.IMAGES})
     res = formats.read(args.result, args.format)
-    if not args.signals:
-        print(f"{args.result}: {len(res)} rows, t = {res.time[0]:g} .. {res.t_end:g} s; signals:")
+    if not args.signals:  # names and units of another tool's file: printable, never raw bytes
+        show = formats.printable
+        print(f"{show(str(args.result))}: {len(res)} rows, t = {res.time[0]:g} .. {res.t_end:g} s; signals:")
         for n in res.names:
             if n != "time":
                 unit = res.units.get(n, "")
-                print(f"  {n}" + (f" [{unit}]" if unit else ""))
+                print(f"  {show(n)}" + (f" [{show(unit)}]" if unit else ""))
+        if res.parameters:
+            print("parameters:")
+            for n, (v, unit, _) in res.parameters.items():
+                print(f"  {show(n)} = {v:g}" + (f" {show(unit)}" if unit else ""))
         return 0
     title = args.title or (res.scenario_name if res.scenario_name != result.stem else result.name)
     path = plotting.signals(res, args.signals, out, args.size or plotting.DEFAULT_SIZE, title,

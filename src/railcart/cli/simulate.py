@@ -19,10 +19,16 @@ def add(sub) -> None:
     s.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"),
                    help="coupling order (default: the scenario's, else gauss-seidel)")
     s.add_argument("--stop-time", type=positive, help="end time in s (default: the scenario's)")
-    s.add_argument("--output", "-o", help="result file, .csv, .mat or .parquet "
-                   "(default: out/<scenario name>.csv, or the extension of --format)")
-    s.add_argument("--format", choices=("csv", "mat", "parquet"),
-                   help="format of the result file (default: from its extension)")
+    s.add_argument("--output", "-o", action="append", metavar="FILE",
+                   help="result file, .csv, .mat (the Modelica/Dymola result layout: DyMat, OMPython, "
+                        "OMEdit, Dymola) or .parquet; repeatable, each in the format of its extension "
+                        "(-o r.csv -o r.mat); default: out/<scenario name>.csv, or the extension of --format")
+    s.add_argument("--format", choices=("csv", "mat", "matlab", "parquet"),
+                   help="format of the result file, which must agree with its extension (default: from the "
+                        "extension); matlab: a .mat of one column vector per signal (MATLAB 5)")
+    s.add_argument("--csv-units", action="store_true",
+                   help="CSV titles of name [unit] (q[4] [m]) instead of the plain names (a CSV "
+                        "fmpy simulate --input-file and other tools read)")
     s.add_argument("--outputs", action="append", metavar="NAMES",
                    help="record only these signals: names or globs, comma separated, repeatable "
                         "(v_cart,swing_deg; 'q[*]'; 'travel.*'); time is always recorded")
@@ -44,7 +50,8 @@ def run(args) -> int:
     job = jobs.simulate(args.scenario, step=args.step, algorithm=args.algorithm, stop_time=args.stop_time,
                         output=args.output, plot=args.plot, fmu_dir=args.fmu_dir, settings=args.settings,
                         outputs=args.outputs, output_interval=args.output_interval, format=args.format,
-                        summary=args.summary, overwrite=args.overwrite, fmus=args.fmus)
+                        summary=args.summary, overwrite=args.overwrite, fmus=args.fmus,
+                        csv_units=args.csv_units)
     if not job.ok:  # the FMU's message, on stderr (the files written are named in it)
         raise CommandFailed("; ".join(job.errors) or "the run failed")
     return 0

@@ -48,15 +48,20 @@ def _headline(sc: Scenario) -> str:
     return head + ("." if dot else "")
 
 
-def _finish(res: Result, job: Job, path: Path, log, format: str | None = None, shown=()) -> None:
-    """Write the result file (format from the extension unless given), log what happened;
-    notes already in ``shown`` (the stability warning printed before the run) are not repeated.
-    A failed run's message goes to ``job.errors`` (the command line prints it on stderr), not to log."""
+def _finish(res: Result, job: Job, path: Path | Sequence[Path], log, format: str | None = None, shown=(),
+            csv_units: bool = False, columns=None) -> None:
+    """Write the result file or files (format from the extension unless given), log what
+    happened; notes already in ``shown`` (the stability warning printed before the run) are not
+    repeated. A failed run's message goes to ``job.errors`` (the command line prints it on
+    stderr), not to log."""
+    paths = [Path(path)] if isinstance(path, (str, Path)) else [Path(p) for p in path]
     log(f"  {res.describe(message=res.ok)}")
-    log(f"  writing {path} ({len(res)} rows x {len(res.names)} columns)")
-    job.files.append(res.write(path, format))
+    for p in paths:
+        log(f"  writing {p} ({len(res)} rows x {len(columns or res.names)} columns)")
+        job.files.append(res.write(p, format, columns, csv_units=csv_units))
+        log(f"  wrote {p} ({_size(p)})")
     job.results[res.scenario_name] = res
-    log(f"  wrote {path} ({_size(path)})")
+    path = ", ".join(str(p) for p in paths)
     for note in res.notes:
         if note not in shown:
             log(f"  note: {note}")
@@ -91,18 +96,22 @@ def _announce(sc: Scenario, fmus: dict[str, Path], log, step: float | None = Non
 
 
 def simulate(scenario: str | Path | Scenario, step: float | None = None, algorithm: str | None = None,
-             stop_time: float | None = None, output: str | Path | None = None, plot: str | Path | None = None,
+             stop_time: float | None = None, output: str | Path | Sequence[str | Path] | None = None,
+             plot: str | Path | None = None,
              fmu_dir=None, progress=None, log=print, settings: Sequence[str] = (), outputs=None,
              output_interval: float | None = None, format: str | None = None,
              summary: str | Path | None = None, check: bool = False, overwrite: bool = False,
-             fmus: str = "pythonfmu") -> Job:
-    """One scenario: a result file (default out/<name>.csv), optional overview PNG and JSON summary.
+             fmus: str = "pythonfmu", csv_units: bool = False) -> Job:
+    """One scenario: result files (default out/<name>.csv), optional overview PNG and JSON summary.
 
-    settings: ``--set`` items NAME=VALUE (``railcart.cosim.settings``); outputs: names or globs
-    of the recorded columns; output_interval (s); format: csv, mat or parquet (default: from the
-    output's extension). Everything is validated before the FMUs are loaded, the output paths
-    too (``railcart.check_outputs``: never the scenario, never one file for two outputs,
-    an existing file only if it is a result, summary or image railcart wrote, unless overwrite).
+    output: a result file or several (each in the format of its extension); settings: ``--set``
+    items NAME=VALUE (``railcart.cosim.settings``); outputs: names or globs of the recorded
+    columns; output_interval (s); format: csv, mat, matlab or parquet (default: from the
+    output's extension, with which it must agree); csv_units: CSV titles ``name [unit]`` (default:
+    the plain names, an input file of ``fmpy simulate``). Everything is validated before the FMUs
+    are loaded, the output paths too (``railcart.check_outputs``: never the scenario, never one
+    file for two outputs, an existing file only if it is a result, summary or image railcart
+    wrote, unless overwrite).
     check: raise RunError (after writing the files) when the run failed. fmus: which build of the
     FMUs, "pythonfmu" or "standalone" (the FMUs in C, build/standalone/).
     """
@@ -113,21 +122,37 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
                                         "output_interval": output_interval})
     if outputs:
         sc = _settings.apply(sc, options={"outputs": _settings.expand(outputs, _settings.columns(sc))})
+    columns = None  # the result file's columns: all recorded, unless the summary or plot need more
+    needed = [*(_SUMMARY_COLUMNS if summary else ()), *(_PLOT_COLUMNS if plot else ())]
+    extra = [c for c in dict.fromkeys(needed) if sc.outputs and c not in sc.outputs]
+    if extra:  # recorded for the summary and the plot, not written into the result file
+        columns = ["time", *sc.outputs]
+        sc = _settings.apply(sc, options={"outputs": [*sc.outputs, *extra]})
     _check_run(sc, None, None)
-    path = Path(output) if output else output_file("out", sc.name, FORMATS[format or "csv"][0])
-    fmt = format_of(path, format)
+    if output is None or (not isinstance(output, (str, Path)) and not list(output)):
+        paths = [output_file("out", sc.name, FORMATS[format or "csv"][0])]
+    else:
+        paths = [Path(output)] if isinstance(output, (str, Path)) else [Path(p) for p in output]
     if plot:
         _check_image(Path(plot))
-    kinds = {path: RESULTS, **({Path(summary): ("json",)} if summary else {}),
+    kinds = {**{p: RESULTS for p in paths}, **({Path(summary): ("json",)} if summary else {}),
              **({Path(plot): IMAGES} if plot else {})}
-    check_outputs([("result file", path), ("summary", summary), ("plot", plot)],
+    check_outputs([*[("result file", p) for p in paths], ("summary", summary), ("plot", plot)],
                         [("the scenario being run", sc.path)], overwrite, kinds)
-    job = Job(path.parent)
-    paths = ensure(fmu_dir, log=log, stale_ok=True, build=fmus)
+    fmts = [format_of(p, format) for p in paths]  # the extension and --format agree, else refused
+    job = Job(paths[0].parent)
+    fmu_paths = ensure(fmu_dir, log=log, stale_ok=True, build=fmus)
     log(f"{sc.name}: {_headline(sc)}")
-    shown = _announce(sc, paths, log)
+    shown = _announce(sc, fmu_paths, log)
     res = run(sc, fmu_dir=fmu_dir, progress=progress, fmus=fmus)
-    _finish(res, job, path, log, fmt, shown)
+    res.parameters = run_parameters(sc)
+    job.output = paths[0].parent
+    if extra:
+        log(f"  recorded also {', '.join(extra)} for the "
+            + " and the ".join(w for w, on in (("summary", summary), ("plot", plot)) if on)
+            + "; the result file has only the --outputs")
+    for p, fmt in zip(paths, fmts):
+        _finish(res, job, p, log, fmt, shown, csv_units, columns)
     s = None
     if len(res) > 1 and all(c in res for c in _SUMMARY_COLUMNS):
         s = summarize(res, sc.cart_values())
@@ -147,8 +172,30 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
     return job
 
 
+def run_parameters(sc: Scenario) -> dict[str, tuple[float, str, str]]:
+    """The run's parameters for a result file's data_1: the cart's (``cart.m2``, all of them, with
+    unit and description) and the motors' numeric values (``travel.n_0``)."""
+    from railcart.physics import parameters as par
+
+    out = {}
+    for name, value in sc.cart_values().items():
+        p = par.BY_NAME.get(name)
+        unit = p.unit if p and p.unit != "1" else ""
+        out[f"cart.{name}"] = (float(value), unit, p.description if p else "")
+    for role, d in sc.drives().items():
+        if d.is_motor:
+            for name, value in d.values.items():
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    out[f"{role}.{name}"] = (float(value), "", f"{role} motor parameter {name}")
+        else:
+            out[f"{role}.torque"] = (float(d.torque), "N.m", f"constant {role} torque")
+    return out
+
+
 #: columns ``report.summarize`` reads
 _SUMMARY_COLUMNS = ("M_coupling", "swing_deg", "v_cart", "q[4]")
+#: columns ``plots.overview`` draws
+_PLOT_COLUMNS = ("M_coupling", "v_cart", "swing_deg", "rope_length")
 
 
 def write_summary(path: Path, sc: Scenario, res: Result, s: Summary | None, files=(), settings=()) -> Path:
@@ -164,6 +211,10 @@ def write_summary(path: Path, sc: Scenario, res: Result, s: Summary | None, file
             "events": [{"name": e.name, "time": e.time} for e in res.events], "notes": list(res.notes),
             "files": [str(f) for f in files],
             "summary": {**dataclasses.asdict(s), "ratio": s.ratio} if s is not None else None}
+    if s is None:  # say why, never a silent null
+        missing = [c for c in _SUMMARY_COLUMNS if c not in res]
+        data["summary_missing"] = (f"the run recorded no {', '.join(missing)}" if missing
+                                   else f"the run recorded {len(res)} row(s); the summary needs two or more")
     return write_text(path, json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n")
 
 

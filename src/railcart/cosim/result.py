@@ -37,6 +37,8 @@ class Result:
     steps: int = 0  # communication steps done
     notes: list[str] = field(default_factory=list)
     loop: tuple[float, float] = (0.0, 0.0)  # wall-clock and CPU time (s) from the first exchange to the last
+    #: the run's parameters, name -> (value, unit, description) (``cart.m2``): data_1 of a MAT file
+    parameters: dict[str, tuple[float, str, str]] = field(default_factory=dict)
 
     # -- access ------------------------------------------------------------------------------
     @property
@@ -102,18 +104,20 @@ class Result:
         return df
 
     # -- files -------------------------------------------------------------------------------
-    def to_csv(self, path: str | Path, columns=None, units: bool = True) -> Path:
-        """Write the table (or some columns) as CSV (``railcart.cosim.formats``: a header of
-        ``name [unit]``, LF line endings); units=False: plain names. Returns the path."""
+    def to_csv(self, path: str | Path, columns=None, units: bool = False) -> Path:
+        """Write the table (or some columns) as CSV (``railcart.cosim.formats``: a header of the
+        plain names, LF line endings); units=True: titles of ``name [unit]``. Returns the path."""
         from .formats import write_csv
 
         return write_csv(self, path, columns, units)
 
-    def write(self, path: str | Path, format: str | None = None, columns=None) -> Path:
-        """Write the table as CSV, MAT or Parquet (format from the extension unless given)."""
+    def write(self, path: str | Path, format: str | None = None, columns=None,
+              csv_units: bool = False) -> Path:
+        """Write the table as CSV, MAT (Modelica layout), MATLAB or Parquet (format from the
+        extension unless given; they must agree); csv_units: CSV titles ``name [unit]``."""
         from .formats import write
 
-        return write(self, path, format, columns)
+        return write(self, path, format, columns, csv_units)
 
     def write_inputs_csv(self, path: str | Path, interval: float | None = 0.01, average: bool = True) -> Path:
         """time, M1, M2, M1st, M2st every ``interval`` s (None: every row): an input file for

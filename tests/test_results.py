@@ -1,0 +1,238 @@
+"""Result files other tools read (issue 18, items 1, 2 and 5): `-o r.mat` in the Modelica/Dymola
+layout (DyMat reads every signal equal to the CSV), such files of other tools read back, the
+column-vector MAT under --format matlab, several -o in one run, a CSV of plain names that drives
+`fmpy simulate --input-file` as the master drove the cart, the extension and --format agreeing,
+`railcart plot` without binary bytes, and a summary with --outputs."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from railcart import files
+from railcart.cli import main
+from railcart.cosim import formats
+from railcart.cosim.result import Result, table_from_columns
+
+DATA = Path(__file__).resolve().parent / "data"
+FIXTURE = DATA / "modelica_result.mat"  # made by tests/data/make_modelica_result.py (its docstring: how)
+STOP = "0.2"  # s: the start transient of the paper's case
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+
+
+def _cli(*argv) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in argv])
+    return code, out.getvalue(), err.getvalue()
+
+
+def _small() -> Result:
+    t = np.linspace(0.0, 1.0, 11)
+    return Result(table_from_columns({"time": t, "q[4]": t**2, "v_cart": 2 * t, "travel.M": np.sin(t)}),
+                  "small", "gauss-seidel", 0.1,
+                  units={"time": "s", "q[4]": "m", "v_cart": "m/s", "travel.M": "N.m"},
+                  parameters={"cart.m2": (10000.0, "kg", "payload mass")})
+
+
+# ---- 1. the Modelica/Dymola result layout -------------------------------------------------------
+def test_a_mat_result_is_the_modelica_layout_dymat_reads_equal_to_the_csv(fmu_dir):
+    """`-o r.csv -o r.mat` in one run: DyMat (Dymola's and OpenModelica's reader) finds every signal
+    of the CSV, equal to the bit, with the unit at the end of its description, and the run's
+    parameters in data_1; formats.read gives the same table back."""
+    DyMat = pytest.importorskip("DyMat")
+    from scipy.io import loadmat
+
+    code, out, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", fmu_dir, "--stop-time", STOP,
+                          "--set", "m2=5000", "-o", "r.csv", "-o", "r.mat")
+    assert code == 0, err
+    assert "wrote r.csv" in out and "wrote r.mat" in out
+    csv = formats.read("r.csv")
+    m = loadmat("r.mat", chars_as_strings=False)
+    assert [k for k in m if not k.startswith("__")] == ["Aclass", "name", "description", "dataInfo", "data_1",
+                                                        "data_2"]
+    assert ["".join(r).rstrip() for r in m["Aclass"]] == ["Atrajectory", "1.1", "", "binTrans"]
+    assert Path("r.mat").read_bytes()[:4] == (51).to_bytes(4, "little")  # MATLAB v4, text: as OMC writes
+    d = DyMat.DyMatFile("r.mat")
+    signals = [n for n in csv.names if n != "time"]
+    assert set(signals) <= set(d.names())
+    for name in signals:
+        assert np.array_equal(d[name], csv[name]), name
+        assert np.array_equal(d.abscissa(name, valuesOnly=True), csv.time), name
+    assert d.description("v_cart") == "cart velocity dq4 [m/s]"
+    assert d.description("q[4]").endswith("[m]") and d.description("travel.M").endswith("[N.m]")
+    assert d.block("cart.m2") == 1 and list(d["cart.m2"]) == [5000.0, 5000.0]
+    assert d.description("cart.m2").endswith("[kg]")
+    back = formats.read("r.mat")
+    assert back.names == csv.names and back.units["travel.M"] == "N.m"
+    assert all(u == csv.units[n] for n, u in back.units.items() if u), (back.units, csv.units)
+    assert all(np.array_equal(back[n], csv[n]) for n in csv.names)
+    assert back.parameters["cart.m2"][:2] == (5000.0, "kg")
+    assert files.kind("r.mat") == "mat"  # railcart's own: a second run may replace it
+
+
+def test_a_modelica_result_of_another_tool_is_read_and_plotted():
+    """The checked-in file in OpenModelica's/OMSimulator's layout (written byte by byte, not by
+    railcart): signals with units from the descriptions (a display unit after '|' dropped), a
+    negated alias, der(), parameters from data_1; `railcart plot` lists and draws it."""
+    res = formats.read(FIXTURE)
+    cart = "RailCartSystem.cart."
+    assert res.names == ("time", cart + "v_cart", cart + "q[4]", cart + "v_back", f"der({cart}q[4])")
+    assert np.allclose(res.time, np.linspace(0, 1, 6))
+    assert np.array_equal(res[cart + "v_back"], -res[cart + "v_cart"])
+    assert res.units[cart + "v_cart"] == "m/s" and res.units[cart + "q[4]"] == "m"
+    assert res.parameters == {cart + "m2": (10000.0, "kg", "payload mass"),
+                              cart + "L": (6.0, "m", "initial rope length")}
+    assert files.kind(FIXTURE) == "mat"
+    code, out, err = _cli("plot", FIXTURE)
+    assert code == 0, err
+    assert f"  {cart}v_cart [m/s]" in out and f"  {cart}m2 = 10000 kg" in out
+    code, out, err = _cli("plot", FIXTURE, f"{cart}v_*", "-o", "p.png")
+    assert code == 0, err
+    assert Path("p.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_column_vector_mat_stays_available_as_format_matlab(tmp_path):
+    res = _small()
+    path = res.write(tmp_path / "m.mat", "matlab")
+    assert path.read_bytes()[:10] == b"MATLAB 5.0"
+    from scipy.io import loadmat
+
+    m = loadmat(path)
+    assert np.array_equal(m["q_4"][:, 0], res["q[4]"])
+    assert np.array_equal(m["travel_M"][:, 0], res["travel.M"])
+    back = formats.read(path)  # by its content
+    assert back.names == res.names and back.units == res.units
+    assert formats.format_of("x.mat") == "mat" and formats.format_of("x.mat", "matlab") == "matlab"
+
+
+# ---- 5. the extension and the format agree ------------------------------------------------------
+@pytest.mark.parametrize("path,fmt", [("x.csv", "mat"), ("x.mat", "csv"), ("x.parquet", "matlab"),
+                                      ("x.csv", "parquet")])
+def test_an_extension_that_is_not_the_formats_is_refused(tmp_path, path, fmt):
+    """`-o x.csv --format mat` wrote MAT under .csv; now refused before anything runs."""
+    never = tmp_path / "fmus_never_built"
+    code, _, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", never, "-o", path, "--format", fmt)
+    assert code == 1 and "the extension and the format must agree" in err and path in err, err
+    assert not Path(path).exists() and not never.exists()
+
+
+def test_several_outputs_each_in_the_format_of_its_extension_are_checked_first(tmp_path):
+    never = tmp_path / "fmus_never_built"
+    Path("notes.parquet").write_text("mine\n")
+    code, _, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", never, "-o", "r.csv",
+                        "-o", "notes.parquet")
+    assert code == 1 and "notes.parquet" in err and not Path("r.csv").exists() and not never.exists()
+    code, _, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", never, "-o", "r.csv", "-o", "r.csv")
+    assert code == 1 and "each output of a command needs its own file" in err
+
+
+# ---- 2. a CSV other tools read back -------------------------------------------------------------
+def test_the_csv_header_is_plain_names_and_csv_units_gives_name_unit(tmp_path):
+    res = _small()
+    plain = res.write(tmp_path / "plain.csv")
+    assert plain.read_text().splitlines()[0] == '"time","q[4]","v_cart","travel.M"'
+    united = res.write(tmp_path / "units.csv", csv_units=True)
+    assert united.read_text().splitlines()[0] == '"time [s]","q[4] [m]","v_cart [m/s]","travel.M [N.m]"'
+    for path in (plain, united):  # both read back with their units, both railcart's own
+        back = formats.read(path)
+        assert back.names == res.names and back.units == res.units, path
+        assert all(np.array_equal(back[n], res[n]) for n in res.names)
+        assert files.kind(path) == "csv"
+    old = tmp_path / "old.csv"  # a file of an earlier railcart
+    old.write_text("time [s],v_cart [m/s],brake_holding\n0,0,1\n1,0.5,0\n")
+    back = formats.read(old)
+    assert back.names == ("time", "v_cart", "brake_holding") and back.units["v_cart"] == "m/s"
+    assert files.kind(old) == "csv"
+
+
+def test_csv_units_on_the_command_line(fmu_dir):
+    code, _, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", fmu_dir, "--stop-time", "0.01",
+                        "--outputs", "v_cart", "-o", "u.csv", "--csv-units", "-o", "p.csv")
+    assert code == 0, err
+    assert Path("u.csv").read_text().splitlines()[0] == '"time [s]","v_cart [m/s]"'
+    assert Path("p.csv").read_text().splitlines()[0] == '"time [s]","v_cart [m/s]"'  # one flag, every CSV
+    code, _, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", fmu_dir, "--stop-time", "0.01",
+                        "--outputs", "v_cart", "-o", "p.csv")
+    assert code == 0, err
+    assert Path("p.csv").read_text().splitlines()[0] == '"time","v_cart"'
+
+
+def test_a_csv_of_the_inputs_drives_fmpy_simulate_as_the_master_drove_the_cart(fmu_dir, railcart_fmu):
+    """`railcart simulate --outputs M1,M2,M1st,M2st` writes an input file of `fmpy simulate`:
+    fmpy applies all of it and the cart moves as in the master (the tolerances of the
+    examples/inputs comparison, tests/test_demo.py)."""
+    from fmpy import simulate_fmu
+    from fmpy.util import read_csv
+
+    code, _, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", fmu_dir, "--stop-time", "2",
+                        "--outputs", "M1,M2,M1st,M2st", "-o", "inputs.csv")
+    assert code == 0, err
+    code, _, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", fmu_dir, "--stop-time", "2",
+                        "-o", "master.csv")
+    assert code == 0, err
+    inputs = read_csv("inputs.csv")
+    assert inputs.dtype.names == ("time", "M1", "M2", "M1st", "M2st")
+    f = simulate_fmu(str(railcart_fmu), input=inputs, stop_time=2.0, output_interval=1e-3,
+                     output=["q[4]", "v_cart", "swing_deg", "rope_length", "M_coupling"])
+    master = formats.read("master.csv")
+    idx = np.searchsorted(master.time, f["time"] - 1e-9)
+    assert np.allclose(master.time[idx], f["time"], atol=1e-9)
+    tol = {"q[4]": 0.002, "v_cart": 0.005, "swing_deg": 0.005, "rope_length": 0.002, "M_coupling": 0.05}
+    for name, rel in tol.items():
+        ref = master[name][idx]
+        err = np.max(np.abs(f[name] - ref)) / np.ptp(ref)
+        assert err < rel, (name, err)
+    assert f["q[4]"][-1] > 0.05 and f["v_cart"][-1] > 0.05  # the cart moved
+
+
+# ---- 5. railcart plot prints no binary bytes ----------------------------------------------------
+def test_plot_of_a_binary_file_under_csv_prints_no_binary_bytes(tmp_path):
+    res = _small()
+    for name, fmt in (("m.csv", "mat"), ("p.csv", "parquet"), ("v5.csv", "matlab")):
+        binary = res.write(tmp_path / name.replace(".csv", {"mat": ".mat", "parquet": ".parquet",
+                                                             "matlab": ".mat"}[fmt]), fmt)
+        path = binary.rename(tmp_path / name)
+        for argv in (["plot", path], ["plot", path, "v_cart", "-o", tmp_path / "x.png"]):
+            code, out, err = _cli(*argv)
+            assert code == 1 and "is not a CSV text file: it holds binary data" in err, err
+            text = out + err
+            assert text.isprintable() or all(c.isprintable() or c == "\n" for c in text), repr(text)
+            assert "\x00" not in text
+
+
+def test_a_foreign_error_message_is_printable():
+    assert formats.printable("bad \x00\x1b[2J\u202e end") == "bad \\x00\\x1b[2J\\u202e end"
+
+
+# ---- 5. a summary with --outputs ----------------------------------------------------------------
+def test_a_summary_with_outputs_records_what_it_needs(fmu_dir):
+    """`--outputs v_cart,M_coupling --summary z.json` wrote "summary": null silently: the columns the
+    summary needs are recorded too (and said), the result file holds only the --outputs."""
+    code, out, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", fmu_dir, "--stop-time", STOP,
+                          "--outputs", "v_cart,M_coupling", "-o", "z.csv", "--summary", "z.json")
+    assert code == 0, err
+    data = json.loads(Path("z.json").read_text())
+    assert data["summary"] is not None and data["summary"]["peak_coupling"] > 0
+    assert "recorded also swing_deg, q[4] for the summary" in out
+    assert formats.read("z.csv").names == ("time", "v_cart", "M_coupling")
+
+
+def test_a_summary_that_cannot_be_made_says_why(tmp_path):
+    from railcart.cosim import jobs
+    from railcart.cosim.scenario import load
+
+    one = Result(table_from_columns({"time": [0.0], "v_cart": [0.0]}), "x", "gauss-seidel", 1e-3)
+    data = json.loads(jobs.write_summary(tmp_path / "z.json", load("paper_start_lifting"), one, None)
+                      .read_text())
+    assert data["summary"] is None
+    assert data["summary_missing"] == "the run recorded no M_coupling, swing_deg, q[4]"
