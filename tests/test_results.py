@@ -2,13 +2,15 @@
 layout (DyMat reads every signal equal to the CSV), such files of other tools read back, the
 column-vector MAT under --format matlab, several -o in one run, a CSV of plain names that drives
 `fmpy simulate --input-file` as the master drove the cart, the extension and --format agreeing,
-`railcart plot` without binary bytes, and a summary with --outputs."""
+`railcart plot` without binary bytes, `railcart error` in percent with a true verdict, and a
+summary with --outputs."""
 
 from __future__ import annotations
 
 import contextlib
 import io
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +19,7 @@ import pytest
 from railcart import files
 from railcart.cli import main
 from railcart.cosim import formats
+from railcart.cosim.error import TOLERANCE, Point, Sweep
 from railcart.cosim.result import Result, table_from_columns
 
 DATA = Path(__file__).resolve().parent / "data"
@@ -212,6 +215,40 @@ def test_plot_of_a_binary_file_under_csv_prints_no_binary_bytes(tmp_path):
 
 def test_a_foreign_error_message_is_printable():
     assert formats.printable("bad \x00\x1b[2J\u202e end") == "bad \\x00\\x1b[2J\\u202e end"
+
+
+# ---- 5. railcart error: percent, once, a true verdict -------------------------------------------
+def test_the_error_table_is_in_percent_and_ok_only_within_the_tolerance():
+    sw = Sweep("full_cycle", 2.0, [
+        Point(1e-3, "jacobi", {"M_coupling": 0.179, "v_cart": 0.001, "swing_deg": 0.0001, "rope_length": 0.0},
+              "ok"),
+        Point(1e-3, "gauss-seidel", {"M_coupling": 0.0066, "v_cart": 0.00066, "swing_deg": 0.00023,
+                                     "rope_length": 0.000026}, "ok"),
+        Point(2e-2, "gauss-seidel", {k: math.inf for k in TOLERANCE}, "failed", "doStep failed")])
+    table = sw.table()
+    lines = table.splitlines()
+    jac = next(x for x in lines if "jacobi" in x)
+    assert "17.9 %" in jac and "0.179" not in jac
+    assert jac.endswith("exceeds the tolerance: M_coupling 17.9 % > 3 %")
+    gs = next(x for x in lines if "gauss-seidel" in x and x.split()[0] == "1")
+    assert "0.66 %" in gs and gs.endswith("  ok")
+    failed = next(x for x in lines if x.split()[0] == "20")
+    assert failed.rstrip().endswith("failed (doStep failed)") and " ok" not in failed
+    assert "tolerance: M_coupling 3 %, v_cart 0.5 %" in lines[0]
+
+
+def test_railcart_error_prints_each_figure_once(fmu_dir):
+    code, out, err = _cli("error", "paper_start_lifting", "--steps", "1", "--stop-time", "0.05",
+                          "--fmu-dir", fmu_dir)
+    assert code == 0, err
+    lines = out.splitlines()
+    rows = [x for x in lines if x.split()[:1] == ["1"]]
+    assert [r.split()[1] for r in rows] == ["gauss-seidel", "jacobi"], out  # each run once
+    figure = rows[0].split()[2]  # M_coupling of gauss-seidel, in percent
+    assert rows[0].split()[3] == "%"
+    assert sum(figure + " %" in x for x in lines) == 1, out  # in its row only: not printed twice
+    progress = [x for x in lines if " h = " in x]
+    assert len(progress) == 2 and not any("%" in x for x in progress), out
 
 
 # ---- 5. a summary with --outputs ----------------------------------------------------------------

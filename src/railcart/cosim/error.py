@@ -108,14 +108,34 @@ class Sweep:
         pts = [p for p in self.points if p.algorithm == algorithm]
         return np.array([p.step for p in pts]), np.array([p.errors.get(signal, math.nan) for p in pts])
 
-    def table(self) -> str:
+    def table(self, tolerance=None) -> str:
+        """The errors in percent of each signal's range, one row per run; the last column is "ok"
+        only for a run that finished within the tolerance (default TOLERANCE), else what exceeds it
+        (``M_coupling 17.9 % > 3 %``) or how the run ended."""
+        tol = tolerance or TOLERANCE
         names = list(COMPARED)
-        lines = [f"{'step ms':>8} {'algorithm':<13}" + "".join(f"{n:>13}" for n in names) + "  status"]
+        lines = ["error in % of the signal's range; tolerance: "
+                 + ", ".join(f"{n} {percent(tol[n])}" for n in names if n in tol),
+                 f"{'step ms':>8} {'algorithm':<13}" + "".join(f"{n:>13}" for n in names) + "  verdict"]
         for p in sorted(self.points, key=lambda p: (p.algorithm, p.step)):
-            errs = "".join(f"{p.errors.get(n, math.nan):13.3g}" for n in names)
-            lines.append(f"{p.step * 1e3:8.3g} {p.algorithm:<13}{errs}  {p.status}"
-                         + (f" ({p.message[:70]})" if p.message else ""))
+            errs = "".join(f"{percent(p.errors.get(n, math.nan)):>13}" for n in names)
+            lines.append(f"{p.step * 1e3:8.3g} {p.algorithm:<13}{errs}  {verdict(p, tol)}")
         return "\n".join(lines)
+
+
+def percent(x: float) -> str:
+    """A fraction as a percentage of three digits: 0.179 -> '17.9 %'; 'inf', 'nan' as they are."""
+    return f"{x * 100:.3g} %" if math.isfinite(x) else str(x)
+
+
+def verdict(p: Point, tolerance=None) -> str:
+    """'ok' for a run that finished within the tolerance, else what exceeds it or how it ended."""
+    tol = tolerance or TOLERANCE
+    if p.status != "ok":
+        return p.status + (f" ({p.message[:70]})" if p.message else "")
+    over = [f"{k} {percent(v)} > {percent(tol[k])}" for k, v in p.errors.items()
+            if k in tol and not v <= tol[k]]
+    return "exceeds the tolerance: " + ", ".join(over) if over else "ok"
 
 
 def at_default_step(scenario: Scenario, stop_time: float | None = None, algorithm: str = "gauss-seidel",
@@ -164,7 +184,6 @@ def sweep(scenario: Scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "
                 refs[key] = reference(scenario, h_ref, stop_time=t_end, events=dict(key))
             errs = compare(res, refs[key])
             out.points.append(Point(h, alg, errs, res.status, res.message, res.elapsed))
-            if log:
-                log(f"{alg:>12} h = {h * 1e3:5.3g} ms: " + ", ".join(f"{k} {v:.3g}" for k, v in errs.items())
-                    + ("" if res.ok else f"  [{res.status}: {res.message[:80]}]"))
+            if log:  # progress only: the errors are in the table
+                log(f"{alg:>12} h = {h * 1e3:5.3g} ms: {res.status} in {res.elapsed:.1f} s")
     return out
