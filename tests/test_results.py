@@ -2,8 +2,8 @@
 layout (DyMat reads every signal equal to the CSV), such files of other tools read back, the
 column-vector MAT under --format matlab, several -o in one run, a CSV of plain names that drives
 `fmpy simulate --input-file` as the master drove the cart, the extension and --format agreeing,
-`railcart plot` without binary bytes, `railcart error` in percent with a true verdict, and a
-summary with --outputs."""
+`railcart plot` without binary bytes, `railcart error` in percent with a true verdict, a Sobol
+study of a sample count that is no power of two, and a summary with --outputs."""
 
 from __future__ import annotations
 
@@ -249,6 +249,22 @@ def test_railcart_error_prints_each_figure_once(fmu_dir):
     assert sum(figure + " %" in x for x in lines) == 1, out  # in its row only: not printed twice
     progress = [x for x in lines if " h = " in x]
     assert len(progress) == 2 and not any("%" in x for x in progress), out
+
+
+# ---- 5. a Sobol study of a sample count that is no power of two says so -------------------------
+def test_a_sobol_study_whose_samples_are_no_power_of_two_says_so(tmp_path):
+    from railcart.study.spec import load as load_study
+
+    text = ('name = "s"\nscenario = "paper_start_lifting"\n[design]\nkind = "sobol"\nsamples = {n}\n'
+            '[base.simulation]\nstop_time = 0.01\n'
+            '[parameters]\ncart.m2 = {{ distribution = "uniform", min = 5000.0, max = 20000.0 }}\n')
+    for n, said in ((12, True), (16, False)):
+        path = tmp_path / f"s{n}.toml"
+        path.write_text(text.format(n=n))
+        st = load_study(path)
+        notes = " ".join(st.notes)
+        assert ("design.samples = 12 is not a power of two" in notes and "8 or 16" in notes) if said \
+            else notes == "", notes
 
 
 # ---- 5. a summary with --outputs ----------------------------------------------------------------

@@ -324,6 +324,7 @@ class Study:
     distributions: dict[str, Distribution] = field(default_factory=dict)
     samples: int | None = None
     seed: int | None = None
+    notes: list[str] = field(default_factory=list)  # what the user should know of the design (printed)
 
     @property
     def param_names(self) -> list[str]:
@@ -471,6 +472,12 @@ def parse(data: dict, path: Path) -> Study:
             if d.kind == "uniform":  # the ends of the range are values the user gave: must be valid
                 for end, x in (("min", d.a), ("max", d.b)):
                     maker.check_single(p, x, f"{key} (the range's {end}, {x:.6g})", spec)
+        if kind == "sobol" and samples & (samples - 1):
+            lo = 1 << (samples.bit_length() - 1)
+            study.notes.append(
+                f"design.samples = {samples} is not a power of two: a Sobol sequence is balanced only at "
+                f"2^k points, so the sensitivity indices converge slower (SALib warns of it); "
+                f"{lo} or {2 * lo} samples would keep its balance properties")
         study.runs = _sampled(study, maker)
         return study
 
@@ -576,7 +583,7 @@ def saltelli(dists: list[Distribution], n: int, seed: int):
     from SALib.sample import sobol as sobol_sample
 
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # N not a power of 2: SALib warns; the study README says why
+        warnings.simplefilter("ignore")  # N not a power of 2: SALib warns; Study.notes says so, once
         return sobol_sample.sample(salib_problem(dists), n, calc_second_order=False, seed=seed)
 
 

@@ -81,6 +81,8 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
     log(f"study {st.name}: {len(st.runs)} runs ({describe_design(st)}), base scenario "
         f"{st.base.path.name if st.base.path else st.base.name}; "
         + (f"{before} recorded in {store.data}, {len(todo)} to run" if before else f"writing into {folder}"))
+    for note in st.notes:
+        log(f"  note: {note}")
     started = time.perf_counter()
     try:
         ran, instances = 0, {}
