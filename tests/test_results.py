@@ -289,3 +289,38 @@ def test_a_summary_that_cannot_be_made_says_why(tmp_path):
                       .read_text())
     assert data["summary"] is None
     assert data["summary_missing"] == "the run recorded no M_coupling, swing_deg, q[4]"
+
+
+def test_a_plot_with_outputs_has_what_its_panels_need(fmu_dir, monkeypatch):
+    """`--plot` with `--outputs v_cart` drew three empty panels: the overview's signals are recorded
+    too (and said); the result file holds only the --outputs."""
+    from railcart.cosim import plots
+
+    drawn = {}
+    real = plots.overview
+
+    def overview(res, path):
+        drawn["names"] = res.names
+        return real(res, path)
+
+    monkeypatch.setattr(plots, "overview", overview)
+    code, out, err = _cli("simulate", "paper_start_lifting", "--fmu-dir", fmu_dir, "--stop-time", "0.05",
+                          "--outputs", "v_cart", "-o", "p.csv", "--plot", "p.png")
+    assert code == 0, err
+    assert {"M_coupling", "v_cart", "swing_deg", "rope_length"} <= set(drawn["names"])
+    assert "recorded also M_coupling, swing_deg, rope_length for the plot" in out
+    assert formats.read("p.csv").names == ("time", "v_cart")
+
+
+def test_the_overview_of_the_same_run_is_the_same_image(tmp_path):
+    """No wall-clock time in the title: two runs of one scenario give one image."""
+    import dataclasses
+
+    from railcart.cosim import plots
+
+    t = np.linspace(0.0, 1.0, 11)
+    cols = {n: np.sin(t + k) for k, n in enumerate(("M_coupling", "v_cart", "swing_deg", "rope_length"))}
+    res = Result(table_from_columns({"time": t, **cols}), "same", "gauss-seidel", 0.1, elapsed=1.25)
+    a = plots.overview(res, tmp_path / "a.png").read_bytes()
+    b = plots.overview(dataclasses.replace(res, elapsed=7.5), tmp_path / "b.png").read_bytes()
+    assert a == b

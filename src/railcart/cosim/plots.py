@@ -162,7 +162,7 @@ def overview(res: Result, path: Path) -> Path:
             ax.legend(loc="upper right", fontsize=8)
         ax.set_ylabel(f"{LABELS[name]} ({unit})")
         _events(ax, res, label=ax is axes[0])
-    axes[0].set_title(res.describe()[:110], fontsize=9)
+    axes[0].set_title(res.describe(wall_clock=False)[:110], fontsize=9)  # the same run, the same image
     axes[-1].set_xlabel("time (s)")
     axes[-1].set_xlim(0, res.t_end)
     return _save(fig, path)

@@ -83,12 +83,14 @@ class Result:
             raise RunError(self)
         return self
 
-    def describe(self, message: bool = True) -> str:
-        """One line: what ran and how it ended (message=False: a failed run without its message)."""
+    def describe(self, message: bool = True, wall_clock: bool = True) -> str:
+        """One line: what ran and how it ended (message=False: a failed run without its message;
+        wall_clock=False: without the run's wall-clock time, for what must not change between
+        runs of the same scenario, e.g. a plot's title)."""
         head = (f"{self.scenario_name}: {self.algorithm}, step {self.step * 1e3:g} ms, "
                 f"{len(self)} rows to t = {self.t_end:.6g} s")
         if self.ok:
-            return head + f" ({self.elapsed:.1f} s wall clock)"
+            return head + (f" ({self.elapsed:.1f} s wall clock)" if wall_clock else "")
         return head + f"; {self.status.upper()}" + (f": {self.message}" if message else "")
 
     def to_pandas(self, time_index: bool = True):
