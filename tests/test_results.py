@@ -276,7 +276,7 @@ def test_a_summary_with_outputs_records_what_it_needs(fmu_dir):
     assert code == 0, err
     data = json.loads(Path("z.json").read_text())
     assert data["summary"] is not None and data["summary"]["peak_coupling"] > 0
-    assert "recorded also swing_deg, q[4] for the summary" in out
+    assert "recorded also swing_deg, q[4], M1st, brake_holding, M_brake, E_diss for the summary" in out
     assert formats.read("z.csv").names == ("time", "v_cart", "M_coupling")
 
 
@@ -324,3 +324,19 @@ def test_the_overview_of_the_same_run_is_the_same_image(tmp_path):
     a = plots.overview(res, tmp_path / "a.png").read_bytes()
     b = plots.overview(dataclasses.replace(res, elapsed=7.5), tmp_path / "b.png").read_bytes()
     assert a == b
+
+
+def test_the_speed_of_a_held_cart_is_taken_after_the_stop_only(fmu_dir):
+    """`simulate full_cycle --stop-time 14` said `|v| <= 519.6 mm/s over the last swing period` of a
+    cart the brake held since 12.5 s: the window reached back before the stop."""
+    code, out, err = _cli("simulate", "full_cycle", "--fmu-dir", fmu_dir, "--stop-time", "14",
+                          "--outputs", "v_cart", "-o", "f.csv", "--summary", "f.json")
+    assert code == 0, err
+    s = json.loads(Path("f.json").read_text())["summary"]
+    assert s["t_stop"] is not None and 14 - s["t_stop"] < s["swing_period"]
+    res = formats.read("f.csv")
+    held = res.time >= s["t_stop"]
+    assert s["v_end"] == pytest.approx(float(np.max(np.abs(res["v_cart"][held]))))
+    assert s["v_end"] < 0.01 and s["v_end_window"] == pytest.approx(14 - s["t_stop"])
+    line = next(x for x in out.splitlines() if "|v| <=" in x)
+    assert "since the stop" in line and "over the last swing period" not in line

@@ -123,7 +123,7 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
     if outputs:
         sc = _settings.apply(sc, options={"outputs": _settings.expand(outputs, _settings.columns(sc))})
     columns = None  # the result file's columns: all recorded, unless the summary or plot need more
-    needed = [*(_SUMMARY_COLUMNS if summary else ()), *(_PLOT_COLUMNS if plot else ())]
+    needed = [*(_SUMMARY_NEEDS if summary else ()), *(_PLOT_COLUMNS if plot else ())]
     extra = [c for c in dict.fromkeys(needed) if sc.outputs and c not in sc.outputs]
     if extra:  # recorded for the summary and the plot, not written into the result file
         columns = ["time", *sc.outputs]
@@ -192,8 +192,10 @@ def run_parameters(sc: Scenario) -> dict[str, tuple[float, str, str]]:
     return out
 
 
-#: columns ``report.summarize`` reads
+#: columns ``report.summarize`` needs (without them: no summary)
 _SUMMARY_COLUMNS = ("M_coupling", "swing_deg", "v_cart", "q[4]")
+#: and those it reads where they are (the stop, the brake, the energy)
+_SUMMARY_NEEDS = (*_SUMMARY_COLUMNS, "M1st", "brake_holding", "M_brake", "E_diss")
 #: columns ``plots.overview`` draws
 _PLOT_COLUMNS = ("M_coupling", "v_cart", "swing_deg", "rope_length")
 

@@ -39,7 +39,8 @@ class Summary:
     creep_bound: float | None = None  # 2 F_max/k: elastic deflection of the held driveline (m)
     rocking: float | None = None  # range of q4 after the stop: elastic rocking on the held brake (m)
     v_reverse: float | None = None  # largest backward speed after the brake was applied (m/s)
-    v_end: float | None = None  # max |v_cart| over the last swing period (m/s)
+    v_end: float | None = None  # max |v_cart| over the last swing period, never before the stop (m/s)
+    v_end_window: float | None = None  # s: the time v_end is taken over (shorter when the stop came later)
     t_brake: float | None = None  # s, when the brake was first applied (M1st > 0)
     brake_position: float | None = None  # m, q4 then
     energy_dissipated: float | None = None  # J, E_diss at the end (dampers, brakes, travel resistance)
@@ -85,7 +86,9 @@ class Summary:
                        f"{self.rocking * 1e3:.2f} mm, {self.creep * 1e3:.2f} mm back of the stop "
                        f"(elastic deflection bound {self.creep_bound * 1e3:.2f} mm), at most "
                        f"{self.v_reverse * 1e3:.1f} mm/s backwards; |v| <= {self.v_end * 1e3:.1f} mm/s "
-                       "over the last swing period")
+                       + ("over the last swing period" if self.v_end_window is None
+                          or self.t_end - self.t_stop > self.v_end_window + 1e-9
+                          else f"since the stop ({self.v_end_window:.2f} s, less than a swing period)"))
         elif self.brake_moment:
             out.append(f"brake applied (M1st = {self.brake_moment:.0f} N.m) but not yet holding at the end")
         return out
@@ -200,7 +203,9 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
             T = s.swing_period if math.isfinite(s.swing_period) else 5.0
             s.residual_swing_end = float(np.max(np.abs(sw[t >= t[-1] - T]))) if t[-1] - t[k] > T else \
                 s.residual_swing
-            s.v_end = float(np.max(np.abs(v[t >= t[-1] - T])))
+            window = t >= max(t[-1] - T, t[k])  # the held cart only: never back before the stop
+            s.v_end = float(np.max(np.abs(v[window])))
+            s.v_end_window = float(min(T, t[-1] - t[k]))
             s.brake_peak = float(np.max(np.abs(res["M_brake"][k:])))
             s.creep = float(max(0.0, s.stop_position - np.min(res["q[4]"][k:])))
             s.rocking = float(np.ptp(res["q[4]"][k:]))
