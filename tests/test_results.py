@@ -340,3 +340,16 @@ def test_the_speed_of_a_held_cart_is_taken_after_the_stop_only(fmu_dir):
     assert s["v_end"] < 0.01 and s["v_end_window"] == pytest.approx(14 - s["t_stop"])
     line = next(x for x in out.splitlines() if "|v| <=" in x)
     assert "since the stop" in line and "over the last swing period" not in line
+
+
+def test_the_example_readmes_send_no_one_to_what_is_missing():
+    """examples/README.md suggested fmpy's --show-plot (a crash without plotly); the scenarios'
+    README sent readers to `fmpy info` for parameters and solver settings it does not list."""
+    root = Path(__file__).resolve().parents[1] / "examples"
+    text = (root / "README.md").read_text()
+    assert "add `--show-plot`" not in text and "`--show-plot` needs plotly" in text
+    scenarios = (root / "scenarios" / "README.md").read_text()
+    assert "see `fmpy info`" not in scenarios
+    start, end = scenarios.index("`W` N, `i1` `i2`"), scenarios.index("and the solver settings of the FMU")
+    params = scenarios[start:end]
+    assert "docs/interface.md" in params and "`fmpy info` lists\nonly the inputs and outputs" in params
