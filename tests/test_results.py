@@ -353,3 +353,28 @@ def test_the_example_readmes_send_no_one_to_what_is_missing():
     start, end = scenarios.index("`W` N, `i1` `i2`"), scenarios.index("and the solver settings of the FMU")
     params = scenarios[start:end]
     assert "docs/interface.md" in params and "`fmpy info` lists\nonly the inputs and outputs" in params
+
+
+def test_set_takes_a_schedule_entry_as_a_study_file_does(tmp_path):
+    """`--set schedule.*` was refused while a study's parameters take schedule.<entry>.<key>."""
+    from railcart.cosim import settings
+    from railcart.cosim.scenario import load, loads
+
+    sc = load("full_cycle")
+    got = settings.apply(sc, ["schedule.travel stop.travel_brake=1500", "schedule.travel stop.when=q[4] >= 8",
+                              "schedule.start.at=0.5"])
+    text = sc.path.read_text()
+    assert "travel_brake = 3000.0" in text and '"q[4] >= 6.0"' in text
+    edited = loads(text.replace("travel_brake = 3000.0", "travel_brake = 1500.0")
+                   .replace('"q[4] >= 6.0"', '"q[4] >= 8"'), sc.path)
+    start = next(e for e in got.schedule if e.name == "start")
+    assert start.at == 0.5
+    assert [e for e in got.schedule if e.name != "start"] == [e for e in edited.schedule if e.name != "start"]
+    never = tmp_path / "fmus_never_built"
+    for item, fragment in (("schedule.nope.at=1", "no schedule entry 'nope' (entries: start, hoist stop, "
+                                                  "travel stop)"),
+                           ("schedule.start.colour=1", "key one of at, when, travel, hoist"),
+                           ("schedule.start.travel_brake=-5", "travel_brake = -5: must be >= 0")):
+        code, _, err = _cli("simulate", "full_cycle", "--fmu-dir", never, "--set", item)
+        assert code == 1 and f"--set {item}" in err and fragment in err, err
+        assert not never.exists()

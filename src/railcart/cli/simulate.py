@@ -7,7 +7,8 @@ NAME = "simulate"
 SET_HELP = """change a parameter or start value for this run (repeatable), named as in the scenario
 files: a cart parameter (m2=5000, cart.L=9), a motor parameter (travel.lambda_k=2.2,
 hoist.M_start=150; travel.preset=NAME, travel.torque=N.m), a start value ('q[6]=0.05'), a run
-setting (simulation.tolerance=1e-8); checked like a scenario file before anything runs"""
+setting (simulation.tolerance=1e-8), a key of a schedule entry ('schedule.travel stop.travel_brake=1500');
+checked like a scenario file before anything runs"""
 
 
 def add(sub) -> None:

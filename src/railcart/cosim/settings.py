@@ -9,6 +9,10 @@ Names as the scenario files and docs/parameters.md give them:
                              that preset, travel.torque=N.m makes it a constant torque
     q[6]=0.05                start value ([initial]; also initial.q[6])
     simulation.tolerance=1e-8   run setting ([simulation])
+    schedule.travel stop.travel_brake=1500
+                             a key of the schedule's entry of that name (at, when, travel,
+                             hoist, travel_brake, hoist_brake; as a study file names it; ``at``
+                             replaces the entry's ``when`` and the other way round)
 
 Values are read by ``railcart.fmi.ssp.parse_value`` (true/false, an integer, a float), else
 kept as text (a preset, a table, an algorithm). The changed scenario is validated exactly as a
@@ -32,6 +36,7 @@ from .scenario import (
     CART_SETTINGS,
     CART_START,
     DRIVE_KEYS,
+    ENTRY_KEYS,
     SIMULATION_KEYS,
     Scenario,
     ScenarioError,
@@ -39,6 +44,8 @@ from .scenario import (
     to_data,
 )
 
+#: the keys of a schedule entry --set may change (as a study's schedule.<entry>.<key>)
+SCHEDULE_KEYS = tuple(k for k in ENTRY_KEYS if k not in ("name", "after"))
 #: bare names of --set: the cart's parameters and settings, the start values
 CART_NAMES = (*par.BY_NAME, *CART_SETTINGS)
 _START = re.compile(r"^(d?q)\[\s*([1-6])\s*\]$")
@@ -74,6 +81,12 @@ def resolve(name: str) -> tuple[str, ...]:
         return ("cart", rest)
     elif head == "simulation" and rest in SIMULATION_KEYS:
         return ("simulation", rest)
+    elif head == "schedule":  # schedule.<entry name>.<key>: the entry is found in the scenario
+        entry, _, key = rest.rpartition(".")
+        if entry and key in SCHEDULE_KEYS:
+            return ("schedule", entry, key)
+        raise ScenarioError(f"{name!r}: write schedule.<entry name>.<key> with key one of "
+                            + ", ".join(SCHEDULE_KEYS) + ", e.g. 'schedule.travel stop.travel_brake=1500'")
     else:
         if head == "motors":
             head, _, rest = rest.partition(".")
@@ -121,9 +134,12 @@ def apply(sc: Scenario, items: Sequence[str] = (), options: dict[str, Any] | Non
         return sc
     data = to_data(sc)
     # a new preset or a constant torque replaces the drive's table first; the other items go on top
-    for _, key, value in sorted(changes, key=lambda c: not (c[1][0] == "motors" and c[1][2] in
-                                                            ("preset", "torque"))):
-        _put(data, key, value)
+    for label, key, value in sorted(changes, key=lambda c: not (c[1][0] == "motors" and c[1][2] in
+                                                                ("preset", "torque"))):
+        try:
+            _put(data, key, value)
+        except ScenarioError as exc:
+            raise ScenarioError(f"{label}: {exc}") from None
     where = str(sc.path or sc.name)
     try:
         new = parse(data, Path(where))
@@ -135,6 +151,17 @@ def apply(sc: Scenario, items: Sequence[str] = (), options: dict[str, Any] | Non
 
 
 def _put(data: dict, key: tuple[str, ...], value: Any) -> None:
+    if key[0] == "schedule":
+        entries = [e for e in data.get("schedule", []) if isinstance(e, dict)]
+        names = [e.get("name", f"entry {k}") for k, e in enumerate(entries)]
+        if key[1] not in names:
+            raise ScenarioError(f"the scenario has no schedule entry {key[1]!r} (entries: "
+                                f"{', '.join(names) or 'none'})")
+        entry = entries[names.index(key[1])]
+        if key[2] in ("at", "when"):
+            entry.pop("when" if key[2] == "at" else "at", None)
+        entry[key[2]] = value
+        return
     if key[0] == "motors":
         role, name = key[1], key[2]
         drives = data.setdefault("motors", {})
