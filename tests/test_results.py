@@ -378,3 +378,57 @@ def test_set_takes_a_schedule_entry_as_a_study_file_does(tmp_path):
         code, _, err = _cli("simulate", "full_cycle", "--fmu-dir", never, "--set", item)
         assert code == 1 and f"--set {item}" in err and fragment in err, err
         assert not never.exists()
+
+
+_NO_SCIPY = """
+import sys
+class NoScipy:  # as on a machine without scipy
+    def find_spec(self, name, path=None, target=None):
+        if name == "scipy" or name.startswith("scipy."):
+            raise ModuleNotFoundError(f"No module named {name!r}")
+sys.meta_path.insert(0, NoScipy())
+from railcart.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_solver_4_runs_without_scipy_and_a_scipy_solver_says_what_is_missing(fmu_dir, tmp_path):
+    """`solver = 4` without scipy ended in "internal error ModuleNotFoundError" and a traceback: RK4
+    needs no scipy (its events by bisection); solver 1 without scipy says so in one line."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "RAILCART_CACHE_DIR": str(tmp_path / "cache")}
+    code = ("from railcart.cosim import stability\nfrom railcart.cosim.scenario import load\n"
+            "sc = load('paper_start_lifting')\nd = sc.drives()\n"
+            "stability.limit(sc.cart_values(), d['travel'].physics(), d['hoist'].physics())")
+    subprocess.run([sys.executable, "-c", code], env=env, check=True)  # the stability limit, with scipy
+
+    def run(solver: str, out: str):
+        argv = ["simulate", "paper_start_lifting", "--set", f"solver={solver}", "--stop-time", "0.3",
+                "-o", str(tmp_path / out), "--fmu-dir", str(fmu_dir)]
+        return subprocess.run([sys.executable, "-c", _NO_SCIPY, *argv], env=env, capture_output=True,
+                              text=True, timeout=300)
+
+    rk4 = run("4", "rk4.csv")
+    assert rk4.returncode == 0, rk4.stderr
+    res = formats.read(tmp_path / "rk4.csv")
+    assert res.t_end == pytest.approx(0.3) and np.max(res["v_cart"]) > 0
+    radau = run("1", "radau.csv")
+    assert radau.returncode == 1
+    err = radau.stderr.strip()
+    assert "Traceback" not in err and "internal error" not in err and len(err.splitlines()) == 1, err
+    assert "solver = 1: solver radau is scipy's, and scipy is not installed" in err
+    assert "pip install scipy" in err
+
+
+def test_bisect_root_finds_what_brentq_finds():
+    from scipy.optimize import brentq
+
+    from railcart.physics.integrate import bisect_root
+
+    cases = ((lambda x: x**3 - 2 * x - 5, 2.0, 3.0), (math.cos, 0.0, 3.0), (lambda x: x - 1e-5, 0.0, 1e-4))
+    for f, a, b in cases:
+        expected = brentq(f, a, b, xtol=1e-14, rtol=1e-15)
+        assert bisect_root(f, a, b, xtol=1e-14, rtol=1e-15) == pytest.approx(expected, abs=2e-14)

@@ -12,7 +12,7 @@ import numpy as np
 from railcart.physics import compiled, layout
 from railcart.physics import parameters as par
 from railcart.physics.cart import N_STATE, OUTPUTS, Cart, Inputs
-from railcart.physics.integrate import CartState, Stepper
+from railcart.physics.integrate import CartState, NeedsScipy, Stepper
 from railcart.runtime.plan import Native, function_address
 from railcart.runtime.slave import DISCARD, ERROR, OK, WARNING, Slave, SlaveError, Var
 
@@ -130,7 +130,11 @@ class RailCart(Slave):
         else:
             state = CartState.start(self.cart, q0, dq0, self.inputs(), t=self.start_time)
             self.E0 = sum(self.cart.energy(state.y))
-            self.stepper = Stepper(self.cart, SOLVER_NAMES[solver], rtol=tol, rk4_dt=float(self["rk4_dt"]))
+            try:
+                self.stepper = Stepper(self.cart, SOLVER_NAMES[solver], rtol=tol,
+                                       rk4_dt=float(self["rk4_dt"]))
+            except NeedsScipy as exc:  # a clear message, not an internal error
+                return [f"solver = {solver}: {exc}"]
             self.state = state
         return []
 

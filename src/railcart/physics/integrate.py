@@ -5,7 +5,9 @@ segment runs with a scipy ``OdeSolver`` (Radau by default: implicit, L-stable,
 error-controlled) or with the paper's fixed-step RK4. Sign changes of the
 event functions are located with ``brentq`` on the solver's dense output.
 scipy is imported when a Stepper is made, not with this module (the compiled
-stepper needs only CartState, StepResult and nominal_scales from here).
+stepper needs only CartState, StepResult and nominal_scales from here); RK4 needs
+no scipy (without it, its events are located by bisection, ``bisect_root``), the
+scipy solvers without scipy raise NeedsScipy saying so.
 
 The work of one communication step is bounded: at most MAX_EVALUATIONS
 evaluations of the model (right-hand side or event functions) and
@@ -55,10 +57,45 @@ def input_problem(u) -> str | None:
     return None
 
 
-def _scipy_solver(name: str):
-    from scipy.integrate import BDF, LSODA, Radau
+class NeedsScipy(RuntimeError):
+    """A solver of scipy's where scipy is not installed; the message says what to do."""
 
+
+def _scipy_solver(name: str):
+    try:
+        from scipy.integrate import BDF, LSODA, Radau
+    except ImportError:
+        import sys
+
+        raise NeedsScipy(f"solver {name} is scipy's, and scipy is not installed for {sys.executable}: "
+                         "pip install scipy there, or choose solver = 0 (compiled RODAS4) or 4 (RK4), "
+                         "which need no scipy") from None
     return {"radau": Radau, "bdf": BDF, "lsoda": LSODA}[name]
+
+
+def bisect_root(f, a: float, b: float, xtol: float = 2e-12, rtol: float = 8.881784197001252e-16,
+                maxiter: int = 200) -> float:
+    """A root of f in [a, b] (f(a), f(b) of opposite signs or zero) to within xtol + rtol |x|:
+    the event location of solver 4 where scipy (brentq) is not installed."""
+    fa, fb = f(a), f(b)
+    if fa == 0:
+        return a
+    if fb == 0:
+        return b
+    if (fa > 0) == (fb > 0):
+        raise ValueError("f(a) and f(b) must have opposite signs")
+    for _ in range(maxiter):
+        m = 0.5 * (a + b)
+        if b - a <= xtol + rtol * abs(m):
+            return m
+        fm = f(m)
+        if fm == 0:
+            return m
+        if (fm > 0) == (fa > 0):
+            a, fa = m, fm
+        else:
+            b = m
+    return 0.5 * (a + b)
 
 
 @dataclass
@@ -162,8 +199,10 @@ class Stepper:
         self.max_evaluations = int(max_evaluations)
         self.evaluations = 0  # model evaluations in the current communication step
         self._solver_class = None if solver == "rk4" else _scipy_solver(solver)
-        from scipy.optimize import brentq
-
+        try:
+            from scipy.optimize import brentq
+        except ImportError:  # solver 4 needs no scipy: its events by bisection
+            brentq = bisect_root
         self._brentq = brentq
 
     def _count(self, n: int = 1) -> None:
