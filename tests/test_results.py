@@ -432,3 +432,32 @@ def test_bisect_root_finds_what_brentq_finds():
     for f, a, b in cases:
         expected = brentq(f, a, b, xtol=1e-14, rtol=1e-15)
         assert bisect_root(f, a, b, xtol=1e-14, rtol=1e-15) == pytest.approx(expected, abs=2e-14)
+
+
+def test_a_dymola_result_saved_as_binnormal_is_read(tmp_path):
+    """Dymola's "save as" writes the same layout untransposed (binNormal): one row per variable
+    name, dataInfo n x 4, data_2 one row per time point."""
+    from scipy.io import savemat
+
+    DyMat = pytest.importorskip("DyMat")
+
+    def rows(texts):
+        width = max(len(t) for t in texts)
+        return np.array([list(t.ljust(width)) for t in texts], dtype="U1")
+
+    t = np.linspace(0.0, 2.0, 5)
+    path = tmp_path / "dymola.mat"
+    savemat(path, {"Aclass": rows(["Atrajectory", "1.1", "", "binNormal"]),
+                   "name": rows(["Time", "cart.J1", "cart.v_cart", "cart.swing_deg"]),
+                   "description": rows(["Time in [s]", "inertia [kg.m2]", "velocity [m/s]",
+                                        "swing [deg|rad]"]),
+                   "dataInfo": np.array([[0, 1, 0, -1], [1, 2, 0, 0], [2, 2, 0, -1], [2, -3, 0, -1]],
+                                        dtype=np.int32),
+                   "data_1": np.array([[0.0, 56.0], [2.0, 56.0]]),
+                   "data_2": np.column_stack([t, 0.1 * t, -t])}, format="4")
+    d = DyMat.DyMatFile(str(path))  # the reference reader agrees
+    assert np.array_equal(d["cart.v_cart"], 0.1 * t) and np.array_equal(d["cart.swing_deg"], t)
+    res = formats.read(path)
+    assert res.names == ("time", "cart.v_cart", "cart.swing_deg") and np.array_equal(res.time, t)
+    assert np.array_equal(res["cart.swing_deg"], t) and res.units["cart.swing_deg"] == "deg"
+    assert res.parameters == {"cart.J1": (56.0, "kg.m2", "inertia")}
