@@ -461,3 +461,18 @@ def test_a_dymola_result_saved_as_binnormal_is_read(tmp_path):
     assert res.names == ("time", "cart.v_cart", "cart.swing_deg") and np.array_equal(res.time, t)
     assert np.array_equal(res["cart.swing_deg"], t) and res.units["cart.swing_deg"] == "deg"
     assert res.parameters == {"cart.J1": (56.0, "kg.m2", "inertia")}
+
+
+def test_railcart_sweep_prints_the_note_of_a_sobol_design(tmp_path):
+    """Every run of this study is invalid (a negative damping): no FMU, no Dask, only the design."""
+    path = tmp_path / "s.toml"
+    path.write_text('name = "nothing_runs_sobol"\nscenario = "full_cycle"\n'
+                    '[design]\nkind = "sobol"\nsamples = 3\n'
+                    '[parameters]\ncart.b2 = { distribution = "normal", mean = -1000.0, std = 1.0 }\n')
+    code, out, err = _cli("sweep", path, "-o", tmp_path / "out")
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0].startswith("study nothing_runs_sobol: 9 runs (Sobol/Saltelli, 3 samples")
+    assert lines[1] == ("  note: design.samples = 3 is not a power of two: a Sobol sequence is balanced only "
+                        "at 2^k points, so the sensitivity indices converge slower (SALib warns of it); 2 or "
+                        "4 samples would keep its balance properties")
