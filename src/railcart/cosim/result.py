@@ -37,6 +37,8 @@ class Result:
     steps: int = 0  # communication steps done
     notes: list[str] = field(default_factory=list)
     loop: tuple[float, float] = (0.0, 0.0)  # wall-clock and CPU time (s) from the first exchange to the last
+    #: the run's parameters, name -> (value, unit, description) (``cart.m2``): data_1 of a MAT file
+    parameters: dict[str, tuple[float, str, str]] = field(default_factory=dict)
 
     # -- access ------------------------------------------------------------------------------
     @property
@@ -81,12 +83,14 @@ class Result:
             raise RunError(self)
         return self
 
-    def describe(self, message: bool = True) -> str:
-        """One line: what ran and how it ended (message=False: a failed run without its message)."""
+    def describe(self, message: bool = True, wall_clock: bool = True) -> str:
+        """One line: what ran and how it ended (message=False: a failed run without its message;
+        wall_clock=False: without the run's wall-clock time, for what must not change between
+        runs of the same scenario, e.g. a plot's title)."""
         head = (f"{self.scenario_name}: {self.algorithm}, step {self.step * 1e3:g} ms, "
                 f"{len(self)} rows to t = {self.t_end:.6g} s")
         if self.ok:
-            return head + f" ({self.elapsed:.1f} s wall clock)"
+            return head + (f" ({self.elapsed:.1f} s wall clock)" if wall_clock else "")
         return head + f"; {self.status.upper()}" + (f": {self.message}" if message else "")
 
     def to_pandas(self, time_index: bool = True):
@@ -102,18 +106,20 @@ class Result:
         return df
 
     # -- files -------------------------------------------------------------------------------
-    def to_csv(self, path: str | Path, columns=None, units: bool = True) -> Path:
-        """Write the table (or some columns) as CSV (``railcart.cosim.formats``: a header of
-        ``name [unit]``, LF line endings); units=False: plain names. Returns the path."""
+    def to_csv(self, path: str | Path, columns=None, units: bool = False) -> Path:
+        """Write the table (or some columns) as CSV (``railcart.cosim.formats``: a header of the
+        plain names, LF line endings); units=True: titles of ``name [unit]``. Returns the path."""
         from .formats import write_csv
 
         return write_csv(self, path, columns, units)
 
-    def write(self, path: str | Path, format: str | None = None, columns=None) -> Path:
-        """Write the table as CSV, MAT or Parquet (format from the extension unless given)."""
+    def write(self, path: str | Path, format: str | None = None, columns=None,
+              csv_units: bool = False) -> Path:
+        """Write the table as CSV, MAT (Modelica layout), MATLAB or Parquet (format from the
+        extension unless given; they must agree); csv_units: CSV titles ``name [unit]``."""
         from .formats import write
 
-        return write(self, path, format, columns)
+        return write(self, path, format, columns, csv_units)
 
     def write_inputs_csv(self, path: str | Path, interval: float | None = 0.01, average: bool = True) -> Path:
         """time, M1, M2, M1st, M2st every ``interval`` s (None: every row): an input file for
