@@ -78,9 +78,15 @@ def minor_of(label: str) -> str:
     return label.rsplit("-", 1)[-1]
 
 
+#: the BLAS/OpenMP thread counts, fixed for every run compared here: Radau's linear algebra
+#: (OpenBLAS) rounds differently with another thread count, and a Dask nanny of an earlier test in
+#: the same pytest worker leaves OMP_NUM_THREADS=1 ... in os.environ (the full suite only)
+THREADS = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
 def host_env(**extra) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "RAILCART_HOT_PATH")}
-    return {**env, **extra}
+    return {**env, **THREADS, **extra}
 
 
 def run_python_host(python: Path, fmu_dir: Path, out: Path, hot: str) -> dict:
@@ -125,7 +131,7 @@ def run_native(host: Path, folder: Path, case: str, config: Path, hot: str = "1"
     outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
     args = [f"I{vr[k]}={x}" for k, x in ints.items()] + [f"R{vr[k]}={x!r}" for k, x in reals.items()]
     env = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8", "XDG_CONFIG_HOME": str(config),
-           "RAILCART_HOT_PATH": hot}
+           "RAILCART_HOT_PATH": hot, **THREADS}
     res = subprocess.run([str(host), str(folder), model, md.guid, str(steps), repr(h), *args,
                           *[str(vr[n]) for n in outputs]], capture_output=True, text=True, timeout=TIMEOUT,
                          env=env, cwd=folder.parent)
