@@ -108,14 +108,18 @@ class RailCart(Slave):
         solver = int(self["solver"])
         q0 = [float(self[f"q[{i}]"]) for i in range(1, 7)]
         dq0 = [float(self[f"dq[{i}]"]) for i in range(1, 7)]
-        problems = par.problems({**values, **numerics})
+        # solver 0: the C core's checks (cart_c/setup.c), as the standalone FMU makes them; the
+        # Python ones (the same rules and texts: tests/test_standalone.py) for solvers 1-4 and
+        # where no compiled library exists
+        core = compiled if solver == 0 and compiled.available() else par
+        problems = core.problems({**values, **numerics})
         if (msg := par.solver_problem(solver)) is not None:
             problems.append(msg)
         tolerance = par.BY_NAME["default_tolerance"]
         if self.tolerance is not None and (msg := tolerance.problem(self.tolerance)):
             problems.append(msg.replace("parameter default_tolerance", "fmi2SetupExperiment's tolerance"))
         if not problems:
-            problems = par.start_problems(values, q0, dq0)
+            problems = core.start_problems({**values, **numerics} if core is compiled else values, q0, dq0)
         if problems:
             return problems
         tol = self.tolerance if self.tolerance is not None else float(self["default_tolerance"])
@@ -192,8 +196,11 @@ class RailCart(Slave):
         if not (math.isfinite(st.t) and math.isfinite(E0) and math.isfinite(st.h_next) and st.h_next > 0
                 and np.all(np.isfinite(st.y))):
             raise SlaveError("the saved cart state has non-finite values")
-        problems = st.problems({p.name: float(values[p.name]) for p in par.ALL},  # as start values are
-                               Inputs(*(float(values[n]) for n in self.NATIVE_INPUTS)))
+        u = Inputs(*(float(values[n]) for n in self.NATIVE_INPUTS))
+        if compiled.available():  # the C core's check (cart_c/setup.c), as the standalone FMU's
+            problems = compiled.state_problems({n: float(values[n]) for n in layout.VALUES.names}, st, u)
+        else:  # the same rules in Python
+            problems = st.problems({p.name: float(values[p.name]) for p in par.ALL}, u)  # as start values are
         if problems:
             raise SlaveError("the saved cart state is not one the cart can be in: " + "; ".join(problems))
 
