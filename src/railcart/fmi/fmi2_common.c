@@ -288,6 +288,25 @@ static uint64_t rc_state_sum(const fmi2Byte *bytes, size_t payload)
     return rc_fnv1a(h, (const unsigned char *)bytes + RC_SER_HEADER, payload);
 }
 
+/* fmi2SetString's values: none NULL, each valid UTF-8; else 0 (logged, error state) */
+static int rc_check_strings(void *I, const char *fn, const fmi2ValueReference vr[], size_t nvr,
+                            const fmi2String value[])
+{
+    for (size_t i = 0; i < nvr; i++) {
+        if (value == NULL || value[i] == NULL) {
+            rc_log(I, fmi2Error, "%s: NULL string for %s", fn, rc_var_name[vr[i]]);
+            rc_to_error(I);
+            return 0;
+        }
+        if (!rc_valid_utf8((const unsigned char *)value[i])) {
+            rc_log(I, fmi2Error, "%s: the value of %s is not valid UTF-8", fn, rc_var_name[vr[i]]);
+            rc_to_error(I);
+            return 0;
+        }
+    }
+    return 1;
+}
+
 /* Write the frame of a serialized state whose payload (n bytes) is already at bytes + RC_SER_HEADER. */
 static void rc_serial_frame(fmi2Byte *bytes, int phase, size_t n)
 {

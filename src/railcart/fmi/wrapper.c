@@ -611,18 +611,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     static const char fn[] = "fmi2SetString";
     ENTER(fn, FN_SET);
     if (!rc_check_set(I, fn, vr, nvr, 'S')) return fmi2Error;
-    for (size_t i = 0; i < nvr; i++) {
-        if (value == NULL || value[i] == NULL) {
-            rc_log(I, fmi2Error, "%s: NULL string for %s", fn, rc_var_name[vr[i]]);
-            rc_to_error(I);
-            return fmi2Error;
-        }
-        if (!rc_valid_utf8((const unsigned char *)value[i])) {
-            rc_log(I, fmi2Error, "%s: the value of %s is not valid UTF-8", fn, rc_var_name[vr[i]]);
-            rc_to_error(I);
-            return fmi2Error;
-        }
-    }
+    if (!rc_check_strings(I, fn, vr, nvr, value)) return fmi2Error;
     if (nvr == 0) return fmi2OK;
     rc_pull(I);
     return rc_done(I, fn, F.SetString(I->in->c, vr, nvr, value));
