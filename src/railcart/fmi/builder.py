@@ -42,7 +42,8 @@ STANDALONE_DIR = "standalone"
 #: files a bundled module needs besides its own source (relative to PACKAGE_DIR)
 DATA_FILES = {
     "physics/compiled.py": tuple(f"physics/cart_c/{n}" for n in (
-        "cart.c", "stepper.c", "setup.c", "generated.c", "layout.h", "checks.h", "rc_math.h"))
+        "cart.c", "stepper.c", "friction.c", "rodas4.c", "setup.c", "generated.c", "layout.h", "checks.h",
+        "rc_math.h"))
     + ("physics/pyrepr.h",),
     "physics/motor_native.py": ("physics/motor_c/motor.c", "physics/motor_c/setup.c",
                                 "physics/motor_c/motor.h", "physics/motor_c/params.h",

@@ -36,8 +36,9 @@ UNSUPPORTED = HERE / "fmi2_unsupported.c"
 PHYSICS = paths.PACKAGE_DIR / "physics"
 #: C sources of each model's core besides fmu_src/<Model>/model.c (relative to railcart/physics)
 CORES = {
-    "RailCart": ("cart_c/cart.c", "cart_c/stepper.c", "cart_c/setup.c", "cart_c/generated.c",
-                 "cart_c/layout.h", "cart_c/checks.h", "cart_c/rc_math.h", "pyrepr.h"),
+    "RailCart": ("cart_c/cart.c", "cart_c/stepper.c", "cart_c/friction.c", "cart_c/rodas4.c",
+                 "cart_c/setup.c", "cart_c/generated.c", "cart_c/layout.h", "cart_c/checks.h",
+                 "cart_c/rc_math.h", "pyrepr.h"),
     "MotorCharacteristic": ("motor_c/motor.c", "motor_c/setup.c", "motor_c/motor.h", "motor_c/params.h",
                             "motor_c/pyunicode.h", "pyrepr.h"),
 }

@@ -32,8 +32,8 @@ from .integrate import CartState, StepResult
 log = logging.getLogger("railcart")
 
 SOURCE_DIR = Path(__file__).with_name("cart_c")
-SOURCES = ("cart.c", "stepper.c", "setup.c", "generated.c", "layout.h", "checks.h", "rc_math.h",
-           "../pyrepr.h")
+SOURCES = ("cart.c", "stepper.c", "friction.c", "rodas4.c", "setup.c", "generated.c", "layout.h", "checks.h",
+           "rc_math.h", "../pyrepr.h")
 CFLAGS = native.CFLAGS
 
 # the arrays' layouts (railcart.physics.layout, whose header stepper.c includes; the library's
