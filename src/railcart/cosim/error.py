@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .master import DEFAULT_STEP, run
+from .master import run
 from .reference import reference
 from .result import Result
 from .scenario import Scenario
@@ -136,23 +136,6 @@ def verdict(p: Point, tolerance=None) -> str:
     over = [f"{k} {percent(v)} > {percent(tol[k])}" for k, v in p.errors.items()
             if k in tol and not v <= tol[k]]
     return "exceeds the tolerance: " + ", ".join(over) if over else "ok"
-
-
-def at_default_step(scenario: Scenario, stop_time: float | None = None, algorithm: str = "gauss-seidel",
-                    step: float = DEFAULT_STEP, fmu_dir=None, progress=None, ref_step: float | None = None):
-    """(errors, co-simulation result, reference) at one step.
-
-    ref_step: the reference is recorded (and the error taken) every ref_step s, a multiple of
-    step; default: every step. The reference costs far more than the co-simulation per output
-    point (its integrator restarts at each one), so a coarser grid saves most of its time.
-    """
-    res = run(scenario, step=step, algorithm=algorithm, stop_time=stop_time, fmu_dir=fmu_dir,
-              progress=progress)
-    h_ref = ref_step or step
-    if abs(h_ref / step - round(h_ref / step)) > 1e-6:
-        raise ValueError(f"ref_step {h_ref:g} s is not a multiple of the step {step:g} s")
-    ref = reference(scenario, h_ref, stop_time=res.stop_time, events=res.events)
-    return compare(res, ref), res, ref
 
 
 def sweep(scenario: Scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "jacobi"),

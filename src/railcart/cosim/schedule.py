@@ -138,17 +138,3 @@ class Schedule:
         times = self._times()
         k = bisect.bisect_right(times, t + TIME_EPS)
         return times[k] if k < len(times) else None
-
-
-def settings_at(entries: tuple[Entry, ...], times: dict[str, float], t: float,
-                strict: bool = True) -> Settings:
-    """Settings at time t when entry ``name`` fires at ``times[name]`` (replaying a run).
-
-    strict: an entry firing at t_e acts for t > t_e (the step that ends at t_e does not see it).
-    """
-    s = Settings()
-    order = sorted((tt, k) for k, e in enumerate(entries) if (tt := times.get(e.name)) is not None)
-    for tt, k in order:
-        if (t > tt) if strict else (t >= tt):
-            s.apply(entries[k])
-    return s

@@ -16,7 +16,6 @@ A run is finished once its row is in a part; resuming reads the parts and runs t
 from __future__ import annotations
 
 import json
-import math
 import shutil
 import time
 import uuid
@@ -217,7 +216,3 @@ def _cell(value: Any, typ: pa.DataType) -> Any:
     if pa.types.is_integer(typ):
         return int(value)
     return value
-
-
-def is_number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
