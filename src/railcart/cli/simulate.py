@@ -13,7 +13,10 @@ checked like a scenario file before anything runs"""
 
 def add(sub) -> None:
     s = sub.add_parser(NAME, help="run a scenario file through the co-simulation master")
-    s.add_argument("scenario", help="scenario file, or the name of one in examples/scenarios/")
+    s.add_argument("scenario", help="scenario file, or the name of one in examples/scenarios/; or an SSP "
+                   "(build/RailCartSystem.ssp, an unpacked SSP folder, an .ssd): the system it describes "
+                   "with its own FMUs, parameter sets and DefaultExperiment; or an .ssv parameter set (names "
+                   "cart.m2, travel.lambda_k) on the build's RailCartSystem.ssp")
     s.add_argument("--set", dest="settings", action="append", default=[], metavar="NAME=VALUE",
                    help=" ".join(SET_HELP.split()))
     step_option(s, "communication step in s (default: the scenario's, else %(default_step)s)")
@@ -40,18 +43,32 @@ def add(sub) -> None:
     s.add_argument("--plot", help="also write an overview PNG to this file")
     overwrite_option(s)
     fmu_dir_option(s, built=False)
-    s.add_argument("--fmus", choices=("pythonfmu", "standalone"), default="pythonfmu",
+    s.add_argument("--fmus", choices=("pythonfmu", "standalone"),
                    help="which build of the FMUs: the pythonfmu FMUs (default; all solvers) or the "
-                        "standalone FMUs in C (<fmu dir>/standalone/: no Python, solver 0)")
+                        "standalone FMUs in C (<fmu dir>/standalone/: no Python, solver 0); an SSP runs "
+                        "its own FMUs")
 
 
 def run(args) -> int:
+    from railcart.cosim import ssp_input
+
+    if ssp_input.is_system(args.scenario):
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="railcart-ssp-") as folder:
+            system = ssp_input.open_system(args.scenario, folder, fmu_dir=args.fmu_dir, fmus=args.fmus)
+            print(f"{system.path}: {ssp_input.describe(system)}")
+            return _simulate(args, system.scenario, folder, "pythonfmu")
+    return _simulate(args, args.scenario, args.fmu_dir, args.fmus or "pythonfmu")
+
+
+def _simulate(args, scenario, fmu_dir, fmus) -> int:
     from railcart.cosim import jobs
 
-    job = jobs.simulate(args.scenario, step=args.step, algorithm=args.algorithm, stop_time=args.stop_time,
-                        output=args.output, plot=args.plot, fmu_dir=args.fmu_dir, settings=args.settings,
+    job = jobs.simulate(scenario, step=args.step, algorithm=args.algorithm, stop_time=args.stop_time,
+                        output=args.output, plot=args.plot, fmu_dir=fmu_dir, settings=args.settings,
                         outputs=args.outputs, output_interval=args.output_interval, format=args.format,
-                        summary=args.summary, overwrite=args.overwrite, fmus=args.fmus,
+                        summary=args.summary, overwrite=args.overwrite, fmus=fmus,
                         csv_units=args.csv_units)
     if not job.ok:  # the FMU's message, on stderr (the files written are named in it)
         raise CommandFailed("; ".join(job.errors) or "the run failed")
