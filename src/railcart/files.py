@@ -150,6 +150,7 @@ KINDS = {
     "txt": (".txt",), "png": (".png",), "svg": (".svg",), "svgz": (".svgz",), "pdf": (".pdf",),
     "eps": (".eps", ".ps"), "jpg": (".jpg", ".jpeg"), "tif": (".tif", ".tiff"), "webp": (".webp",),
     "gif": (".gif",), "mp4": (".mp4",), "fmu": (".fmu",), "ssp": (".ssp",),
+    "toml": (".toml",),
 }
 RESULTS = ("csv", "mat", "parquet")  # result tables
 IMAGES = ("png", "svg", "svgz", "pdf", "eps", "jpg", "tif", "webp")  # matplotlib's figures
@@ -161,6 +162,8 @@ _BY_EXTENSION = {ext: kind for kind, exts in KINDS.items() for ext in exts}
 #: railcart bench --json)
 _JSON_KEYS = ({"scenario", "status"}, {"study", "runs"}, {"fingerprint", "runs"}, {"info", "rows"})
 _SNIFF = 1 << 16  # bytes read to tell a text file
+#: the first bytes of a TOML file railcart writes (a study's base scenario)
+TOML_MARK = b"# written by railcart sweep:"
 
 
 def kind(path: str | Path) -> str | None:
@@ -192,6 +195,8 @@ def _looks_like(k: str, path: Path, head: bytes, tail: bytes) -> bool:
         except (OSError, ValueError, RecursionError):
             return False
         return isinstance(data, dict) and any(keys <= set(data) for keys in _JSON_KEYS)
+    if k == "toml":  # a study's base.toml (railcart.study.rerun), never a file the user wrote
+        return head.startswith(TOML_MARK)
     if k == "txt":  # a study's summary.txt
         return b"\nruns: " in head and b" recorded" in head
     if k in ("fmu", "ssp"):

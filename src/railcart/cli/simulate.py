@@ -50,25 +50,12 @@ def add(sub) -> None:
 
 
 def run(args) -> int:
-    from railcart.cosim import ssp_input
-
-    if ssp_input.is_system(args.scenario):
-        import tempfile
-
-        with tempfile.TemporaryDirectory(prefix="railcart-ssp-") as folder:
-            system = ssp_input.open_system(args.scenario, folder, fmu_dir=args.fmu_dir, fmus=args.fmus)
-            print(f"{system.path}: {ssp_input.describe(system)}")
-            return _simulate(args, system.scenario, folder, "pythonfmu")
-    return _simulate(args, args.scenario, args.fmu_dir, args.fmus or "pythonfmu")
-
-
-def _simulate(args, scenario, fmu_dir, fmus) -> int:
     from railcart.cosim import jobs
 
-    job = jobs.simulate(scenario, step=args.step, algorithm=args.algorithm, stop_time=args.stop_time,
-                        output=args.output, plot=args.plot, fmu_dir=fmu_dir, settings=args.settings,
+    job = jobs.simulate(args.scenario, step=args.step, algorithm=args.algorithm, stop_time=args.stop_time,
+                        output=args.output, plot=args.plot, fmu_dir=args.fmu_dir, settings=args.settings,
                         outputs=args.outputs, output_interval=args.output_interval, format=args.format,
-                        summary=args.summary, overwrite=args.overwrite, fmus=fmus,
+                        summary=args.summary, overwrite=args.overwrite, fmus=args.fmus,
                         csv_units=args.csv_units)
     if not job.ok:  # the FMU's message, on stderr (the files written are named in it)
         raise CommandFailed("; ".join(job.errors) or "the run failed")

@@ -17,6 +17,18 @@ def _workers(text: str) -> int:
     return n
 
 
+def _run_number(text: str) -> int:
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a run number (0, 1, ...)") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: run numbers start at 0")
+    return n
+
+
 def add(sub) -> None:
     s = sub.add_parser(NAME, help="run a parameter study (grid, cases, Monte Carlo, Sobol) on Dask",
                        description="Run a study file: every run through the FMUs and the master, on a "
@@ -32,16 +44,39 @@ def add(sub) -> None:
     s.add_argument("--fresh", action="store_true",
                    help="discard the results recorded in the folder and start over")
     s.add_argument("--no-plots", action="store_true", help="write no PNG plots")
+    s.add_argument("--run", type=_run_number, metavar="N",
+                   help="rerun run N of the study alone, here, recording every signal, written as railcart "
+                        "simulate writes (--result, default out/<study>-<N>.csv); its figures are compared "
+                        "with the row of the study's runs.parquet when it has one")
+    s.add_argument("--result", metavar="FILE", help="with --run: the result file (.csv, .mat, .parquet)")
+    s.add_argument("--base", metavar="PATH",
+                   help="the base scenario instead of the study file's scenario key: a scenario file, an "
+                        "SSP (build/RailCartSystem.ssp: its system, parameter sets and DefaultExperiment, "
+                        "run on its own FMUs) or an .ssv parameter set on the build's RailCartSystem.ssp")
     overwrite_option(s)
     fmu_dir_option(s, built=True)
 
 
 def run(args) -> int:
-    from railcart.study.sweep import sweep
+    from railcart.study.sweep import load_study, study_folder, sweep
 
+    study = args.study
+    if args.base:
+        from railcart.study import spec
+
+        study = spec.with_base(args.study, args.base)
+    if args.result and args.run is None:
+        raise ValueError("--result is the result file of --run N")
+    if args.run is not None:
+        from railcart.study import rerun
+
+        st = load_study(study)
+        job = rerun.rerun(st, args.run, folder=study_folder(st, args.output), output=args.result,
+                          fmu_dir=args.fmu_dir, overwrite=args.overwrite)
+        return 0 if job.ok else 1
     if args.scheduler and args.workers:
         raise ValueError("--workers sets the size of the LocalCluster; the --scheduler's cluster has its own")
-    df = sweep(args.study, output=args.output, scheduler=args.scheduler, workers=args.workers,
+    df = sweep(study, output=args.output, scheduler=args.scheduler, workers=args.workers,
                fresh=args.fresh, fmu_dir=args.fmu_dir, plots=not args.no_plots,
                overwrite=args.overwrite)
     return 0 if len(df) and df.attrs.get("summary", {}).get("complete") else 1

@@ -101,7 +101,7 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
              fmu_dir=None, progress=None, log=print, settings: Sequence[str] = (), outputs=None,
              output_interval: float | None = None, format: str | None = None,
              summary: str | Path | None = None, check: bool = False, overwrite: bool = False,
-             fmus: str = "pythonfmu", csv_units: bool = False) -> Job:
+             fmus: str | None = None, csv_units: bool = False) -> Job:
     """One scenario: result files (default out/<name>.csv), optional overview PNG and JSON summary.
 
     output: a result file or several (each in the format of its extension); settings: ``--set``
@@ -113,10 +113,26 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
     file for two outputs, an existing file only if it is a result, summary or image railcart
     wrote, unless overwrite).
     check: raise RunError (after writing the files) when the run failed. fmus: which build of the
-    FMUs, "pythonfmu" or "standalone" (the FMUs in C, build/standalone/).
+    FMUs, "pythonfmu" (default) or "standalone" (the FMUs in C, build/standalone/).
+    scenario may be an SSP (``.ssp``, an unpacked SSP folder, ``.ssd``): the system it describes
+    on its own FMUs (fmu_dir and fmus refused), or an ``.ssv`` parameter set on RailCartSystem.ssp
+    of the build (``railcart.cosim.ssp_input``).
     """
     from . import settings as _settings
+    from . import ssp_input
 
+    if not isinstance(scenario, Scenario) and ssp_input.is_system(scenario):
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="railcart-ssp-") as folder:
+            system = ssp_input.open_system(scenario, folder, fmu_dir=fmu_dir, fmus=fmus)
+            log(f"{system.path}: {ssp_input.describe(system)}")
+            return simulate(system.scenario, step=step, algorithm=algorithm, stop_time=stop_time,
+                            output=output, plot=plot, fmu_dir=folder, progress=progress, log=log,
+                            settings=settings, outputs=outputs, output_interval=output_interval,
+                            format=format, summary=summary, check=check, overwrite=overwrite,
+                            csv_units=csv_units)
+    fmus = fmus or "pythonfmu"
     sc = scenario if isinstance(scenario, Scenario) else load(scenario)
     sc = _settings.apply(sc, settings, {"step": step, "stop_time": stop_time, "algorithm": algorithm,
                                         "output_interval": output_interval})

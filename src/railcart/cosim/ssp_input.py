@@ -186,7 +186,9 @@ def read(path: str | Path, folder: str | Path, base: str | Path | None = None) -
     extra = None
     if path.suffix.lower() == ".ssv":
         if base is None:
-            raise SSPError(f"{path}: a parameter set needs the system it is for (RailCartSystem.ssp)")
+            from railcart import paths
+
+            base = paths.build_dir() / ssp_out.ARCHIVE
         extra = path
         path = Path(base)
         if not path.exists():
@@ -495,3 +497,16 @@ def describe(system: System) -> str:
     drives = ", ".join(sc.drives())
     return (f"the system {sc.name} (cart with {drives or 'no drives'}), {sc.stop_time:g} s; its FMUs "
             f"{', '.join(f'{m}.fmu' for m in system.fmus)}, its parameter sets as scenario changes")
+
+
+def scenario_data(path: str | Path) -> dict:
+    """The scenario file's data of an SSP (``read`` without keeping its FMUs)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="railcart-ssp-") as folder:
+        return read(path, folder).data
+
+
+def own_fmus(path: str | Path | None) -> bool:
+    """Whether a base scenario's path is an SSP that brings its FMUs (not an .ssv, not a file)."""
+    return path is not None and is_system(path) and Path(path).suffix.lower() != ".ssv"

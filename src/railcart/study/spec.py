@@ -361,6 +361,15 @@ def load(path: str | Path) -> Study:
     return parse(scn.read_toml(path, StudyError), path)
 
 
+def with_base(study: str | Path, base: str | Path) -> Study:
+    """The study file with another base scenario (``railcart sweep STUDY --base PATH``): a
+    scenario file, an SSP or an .ssv parameter set, in place of its ``scenario`` key."""
+    path = find(study)
+    data = scn.read_toml(path, StudyError)
+    data["scenario"] = str(Path(base).resolve())
+    return parse(data, path)
+
+
 def loads(text: str, name: str = "<string>") -> Study:
     return parse(scn.toml_table(text, name, StudyError), Path(name))
 
@@ -401,12 +410,13 @@ def parse(data: dict, path: Path) -> Study:
     if not isinstance(ref, str) or not ref.strip():
         raise rd.fail("scenario", ref, "must be a scenario name or file")
     local = path.parent / ref
+    from railcart.cosim import ssp_input
+
     try:
-        base_path = local if local.is_file() else scn.find(ref)
-    except ScenarioError as exc:
-        raise rd.fail("scenario", ref, str(exc)) from None
-    try:
-        base_data = scn.read_toml(base_path)
+        base_path = local if local.is_file() or ssp_input.is_system(local) else scn.find(ref)
+        # an SSP (or .ssv on the build's SSP): the scenario it describes (railcart.cosim.ssp_input)
+        base_data = ssp_input.scenario_data(base_path) if ssp_input.is_system(base_path) else \
+            scn.read_toml(base_path)
     except ScenarioError as exc:
         raise rd.fail("scenario", ref, str(exc)) from None
     changes = data.get("base", {})

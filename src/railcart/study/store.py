@@ -63,9 +63,22 @@ def schema(study: Study) -> pa.Schema:
     fields += [pa.field(f, pa.float64()) for f in FIGURES]
     fields += [pa.field("status", pa.string()), pa.field("message", pa.string()),
                pa.field("t_end", pa.float64()), pa.field("wall_time", pa.float64()),
-               pa.field("cpu_time", pa.float64()), pa.field("worker", pa.string())]
+               pa.field("cpu_time", pa.float64()), pa.field("worker", pa.string()),
+               pa.field(SIMULATE, pa.string())]
     meta = {"railcart.study": study.name, "railcart.fingerprint": study.fingerprint()}
-    return pa.schema(fields, metadata=meta)
+    return pa.schema([with_unit(f) for f in fields], metadata=meta)
+
+
+#: the column of the ``railcart simulate`` line of each run (railcart.study.rerun)
+SIMULATE = "simulate"
+
+
+def with_unit(f: pa.Field) -> pa.Field:
+    """The field with the Arrow field metadata ``unit`` of its column (rerun.unit_of), if it has one."""
+    from .rerun import unit_of
+
+    unit = unit_of(f.name)
+    return f.with_metadata({**(f.metadata or {}), b"unit": unit.encode()}) if unit else f
 
 
 class Store:
@@ -86,6 +99,7 @@ class Store:
         self.fingerprint = study.fingerprint()
         self.log = log
         self._buffer: list[dict] = []
+        self._runs = {r.id: r for r in study.runs} if SIMULATE in self.schema.names else {}
         self._first = None
         self._session = uuid.uuid4().hex[:8]
         self._seq = 0
@@ -146,6 +160,11 @@ class Store:
             return
         self.done.add(row["run"])
         self.failed += row.get("status") != "ok"
+        if self._runs and row.get(SIMULATE) is None and row["run"] in self._runs:
+            from .rerun import BASE_FILE, simulate_line
+
+            line = simulate_line(self.study, self._runs[row["run"]], self.folder / BASE_FILE)
+            row = {**row, SIMULATE: line}
         self._buffer.append(row)
         if self._first is None:
             self._first = time.monotonic()

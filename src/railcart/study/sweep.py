@@ -36,6 +36,34 @@ def load_study(study: str | Path | dict | Study) -> Study:
     return spec.load(study)
 
 
+def study_fmus(st: Study, fmu_dir=None, log=print) -> dict[str, Path]:
+    """The FMUs of the study's runs: an SSP base's own (read into a temporary folder: the
+    caller reads them before it is gone), else those of fmu_dir (built there if needed)."""
+    from railcart.cosim import ssp_input
+
+    if ssp_input.own_fmus(st.base.path):
+        if fmu_dir is not None:
+            raise StudyError(f"the base {st.base.path} brings its own FMUs; --fmu-dir is for the others")
+        import tempfile
+
+        folder = Path(tempfile.mkdtemp(prefix="railcart-ssp-"))
+        import atexit
+        import shutil
+
+        atexit.register(shutil.rmtree, folder, True)
+        return ssp_input.read(st.base.path, folder).fmus
+    return ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
+
+
+def study_folder(st: Study, output: str | Path | None = None) -> Path:
+    """The study's folder: output, else out/studies/<name>."""
+    if output is not None:
+        return Path(output)
+    from railcart import paths
+
+    return output_file(paths.output_dir() / "studies", st.name, "")
+
+
 #: s to wait for a TCP connection to a scheduler given by its address, and for its Dask handshake
 CONNECT_TIMEOUT = 5.0
 CLIENT_TIMEOUT = 10.0
@@ -64,18 +92,16 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
     import pandas as pd  # noqa: F401 - the return type; fail early when it is missing
 
     st = load_study(study)
-    if output is None:
-        from railcart import paths
-
-        folder = output_file(paths.output_dir() / "studies", st.name, "")
-    else:
-        folder = Path(output)
+    folder = study_folder(st, output)
     _check_outputs(st, folder, plots, overwrite)
     if isinstance(scheduler, str):
         reach(scheduler)
     from .store import Store
 
     store = Store(folder, st, fresh=fresh, log=log)
+    from . import rerun
+
+    rerun.write_base(st, folder)  # what the simulate lines of the runs start from, when --set cannot
     before = len(store.done)
     todo = [r for r in st.runs if r.id not in store.done]
     log(f"study {st.name}: {len(st.runs)} runs ({describe_design(st)}), base scenario "
@@ -83,6 +109,7 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
         + (f"{before} recorded in {store.data}, {len(todo)} to run" if before else f"writing into {folder}"))
     for note in st.notes:
         log(f"  note: {note}")
+    _log_lines(st, todo, folder, log)
     started = time.perf_counter()
     try:
         ran, instances = 0, {}
@@ -93,8 +120,7 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
         if todo:
             from . import worker
 
-            paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
-            sha, data = worker.payload(paths)
+            sha, data = worker.payload(study_fmus(st, fmu_dir, log))
             with _client(scheduler, workers, log) as client:
                 n, lost, instances = _run(client, st, todo, store, sha, data, progress, log)
                 ran += n
@@ -146,12 +172,29 @@ def _check_outputs(st: Study, folder: Path, plots: bool, overwrite: bool) -> Non
     check_folder(folder, "output folder", inputs)
     check_folder(folder / "runs.parquet", "", inputs)
     kinds = {folder / "study.json": ("json",), folder / "summary.txt": ("txt",),
-             folder / "summary.json": ("json",)}
+             folder / "summary.json": ("json",), folder / "base.toml": ("toml",)}
     if plots:
         from .plots import names
 
         kinds.update({folder / n: IMAGES for n in names(st)})
     check_outputs(list(kinds), inputs, overwrite, kinds)
+
+
+#: the runs to run whose simulate line the sweep prints (all of them are in runs.parquet)
+LINES_SHOWN = 10
+
+
+def _log_lines(st: Study, todo: list, folder: Path, log) -> None:
+    """The railcart simulate lines of the first LINES_SHOWN runs to run; where the others are."""
+    from .rerun import BASE_FILE, simulate_line
+
+    for r in todo[:LINES_SHOWN]:
+        line = simulate_line(st, r, folder / BASE_FILE)
+        if line:
+            log(f"  run {r.id}: {line}")
+    if len(todo) > LINES_SHOWN:
+        log(f"  ... the line of every run is in the column simulate of {folder / 'runs.parquet'}; "
+            "railcart sweep STUDY --run N reruns run N alone")
 
 
 def reach(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
