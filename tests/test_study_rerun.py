@@ -93,7 +93,7 @@ def test_a_rerun_whose_figures_differ_from_the_record_is_an_error(fmu_dir, tmp_p
         rerun.rerun(st, 9, folder=folder, fmu_dir=fmu_dir, log=lambda *a: None)
 
 
-def test_runs_parquet_and_the_plots_carry_units(fmu_dir, tmp_path):
+def test_runs_parquet_and_the_plots_carry_units(fmu_dir, tmp_path, monkeypatch):
     st = spec.load(DATA / "study_rerun.toml")
     schema = store.schema(st)
     units = {f.name: (f.metadata or {}).get(b"unit", b"").decode() for f in schema}
@@ -111,6 +111,20 @@ def test_runs_parquet_and_the_plots_carry_units(fmu_dir, tmp_path):
         "motors.travel.n_0 (rpm)"
     assert rerun.label("schedule.travel stop.travel_brake") == "schedule.travel stop.travel_brake (N.m)"
     assert rerun.label("motors.travel.preset") == "motors.travel.preset"
+    # the plots' axes: the parameters and the figures with their units
+    from railcart.study import plots
+
+    labels = set()
+    save = plots._save
+
+    def recording(fig, path):
+        labels.update(t for ax in fig.axes for t in (ax.get_xlabel(), ax.get_ylabel(), ax.get_title()))
+        save(fig, path)
+
+    monkeypatch.setattr(plots, "_save", recording)
+    df = pq.read_table(folder / "runs.parquet").to_pandas()
+    assert plots.make(st, df, folder)
+    assert {"cart.m2 (kg)", "initial.q[6] (rad)", "peak_coupling (N.m)", "swing_max (deg)"} <= labels
 
 
 def test_an_ssp_as_the_base_of_a_study(fmu_dir, tmp_path, capsys):

@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-from railcart.cosim.report import FIGURES
 from railcart.files import replacing
 
 from .spec import Study
@@ -31,9 +30,11 @@ def slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_")
 
 
-def _label(f: str) -> str:
-    unit = FIGURES[f][0]
-    return f"{f} ({unit})" if unit != "1" else f
+def _label(name: str) -> str:
+    """An axis label with the unit of a figure or parameter: ``cart.m2 (kg)`` (rerun.label)."""
+    from .rerun import label
+
+    return label(name)
 
 
 def _panels(plt, n: int, title: str):
@@ -107,7 +108,7 @@ def _grid_plots(plt, st: Study, ok, figs, folder: Path) -> list[Path]:
                 agg = ok.groupby(p)[f].agg(["mean", "min", "max"]).sort_index()
                 ax.fill_between(agg.index, agg["min"], agg["max"], alpha=0.25, label="range over the others")
                 ax.plot(agg.index, agg["mean"], "o-", ms=3.5, label="mean over the others")
-            ax.set_xlabel(p)
+            ax.set_xlabel(_label(p))
             ax.set_ylabel(_label(f))
             ax.grid(alpha=0.3)
             if _log_axis(st.grid[p]):
@@ -148,8 +149,8 @@ def _heatmap(plt, st: Study, ok, figs, numeric, folder: Path) -> Path:
         im = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis")
         ax.set_xticks(range(len(xs)), [_short(x) for x in xs], fontsize=8)
         ax.set_yticks(range(len(ys)), [_short(y) for y in ys], fontsize=8)
-        ax.set_xlabel(px)
-        ax.set_ylabel(py)
+        ax.set_xlabel(_label(px))
+        ax.set_ylabel(_label(py))
         ax.set_title(_label(f), fontsize=9)
         fig.colorbar(im, ax=ax, shrink=0.9)
         if len(xs) * len(ys) <= 64:
@@ -188,7 +189,7 @@ def _sample_plots(plt, st: Study, ok, figs, folder: Path) -> list[Path]:
         fig, axes = _panels(plt, len(figs), f"{st.name}: figures against {p} ({len(ok)} runs)")
         for ax, f in zip(axes, figs):
             ax.scatter(ok[p], ok[f], s=9, alpha=0.6)
-            ax.set_xlabel(p)
+            ax.set_xlabel(_label(p))
             ax.set_ylabel(_label(f))
             ax.grid(alpha=0.3)
         fig.tight_layout(rect=(0, 0, 1, 0.97))
