@@ -33,7 +33,6 @@ from railcart.cosim import scenario as scn
 from railcart.cosim.report import FIGURES
 from railcart.cosim.scenario import Scenario
 from railcart.files import IMAGES, OutputError, check_folder, check_outputs
-from railcart.physics import parameters as par
 
 from . import spec
 from .spec import Param, StudyError, _Reader
@@ -166,22 +165,10 @@ def loads(text: str, name: str = "<string>") -> Optimization:
 
 
 def unit_of(p: Param) -> str:
-    if p.section == "cart" and p.key in par.BY_NAME:
-        return par.BY_NAME[p.key].unit
-    if p.section == "initial":
-        return par.START_BOUNDS.get(p.key, (0, 0, ""))[2]
-    if p.section == "motors":
-        from railcart.physics import motor
+    """The unit of a variable (railcart.study.rerun.unit_of: the same for a study's columns)."""
+    from .rerun import unit_of as column_unit
 
-        q = motor.REAL_BY_NAME.get(p.key)
-        return getattr(q, "unit", "") if q is not None else ("N.m" if p.key == "torque" else "")
-    if p.section == "simulation" and p.key in ("step", "stop_time", "output_interval"):
-        return "s"
-    if p.section == "schedule" and p.key == "at":
-        return "s"
-    if p.section == "schedule":
-        return "N.m"
-    return ""
+    return column_unit(p.name)
 
 
 def _settings(changes: dict, rd: _Reader) -> list[str]:

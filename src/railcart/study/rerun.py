@@ -37,8 +37,6 @@ _checked: dict[int, tuple[Study, list[str] | None, str]] = {}
 OTHER_UNITS = {"t_end": "s", "wall_time": "s", "cpu_time": "s"}
 _SIMULATION_UNITS = {"stop_time": "s", "step": "s", "tolerance": "1", "output_interval": "s"}
 _ENTRY_UNITS = {"at": "s", "travel_brake": "N.m", "hoist_brake": "N.m", "travel": "1", "hoist": "1"}
-_MOTOR_UNITS = {"P_n": "W", "n_n": "rpm", "n_s": "rpm", "n_0": "rpm", "lambda_k": "1", "M_k": "N.m",
-                "s_k": "1", "M_start": "N.m", "i": "1", "eta": "1", "torque": "N.m"}
 
 
 def unit_of(name: str) -> str:
@@ -53,16 +51,15 @@ def unit_of(name: str) -> str:
         p = par.BY_NAME.get(rest) or scn.SCENARIO_CART.get(rest)
         return p.unit if p is not None else ""
     if section == "initial":
-        m = settings._START.match(rest)
-        if not m:
-            return ""
-        i = int(m[2])
-        unit = "m" if i == 4 else "rad"
-        return unit + ("/s" if m[1] == "dq" else "")
+        return par.START_BOUNDS.get(rest, (0, 0, ""))[2]
     if section == "simulation":
         return _SIMULATION_UNITS.get(rest, "")
     if section == "motors":
-        return _MOTOR_UNITS.get(rest.partition(".")[2], "")
+        from railcart.physics import motor
+
+        key = rest.partition(".")[2]
+        q = motor.REAL_BY_NAME.get(key)
+        return getattr(q, "unit", "") if q is not None else ("N.m" if key == "torque" else "")
     if section == "schedule":
         return _ENTRY_UNITS.get(rest.rpartition(".")[2], "")
     return ""
