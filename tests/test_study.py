@@ -26,7 +26,9 @@ from railcart.study.spec import StudyError
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = sorted((ROOT / "examples" / "studies").glob("*.toml"))
-VOLATILE = ("wall_time", "cpu_time", "worker")  # columns that differ between two runs of a study
+#: columns that differ between two runs of a study (simulate: the line names the folder's base.toml when
+#: the [base] replaces the schedule)
+VOLATILE = ("wall_time", "cpu_time", "worker", "simulate")
 
 #: a small study: a grid over the payload mass (2) x a stop condition (2), full_cycle without
 #: lifting, cut after the stop (every run stops: the stop figures exist)
