@@ -114,6 +114,9 @@ CASES = {
                    ["cart.m2: is ssv:Integer, but the FMU's variable is Real"]),
     "bad value": (lambda m: _text(m, "resources/cart.ssv", UNIT_T[0], '<ssv:Real value="-5.0" unit="kg"/>'),
                   ["cart.m2 = -5.0"]),
+    "model exchange": (lambda m: _text(m, "SystemStructure.ssd", 'name="cart" type=',
+                                       'name="cart" implementation="ModelExchange" type='),
+                       ["component 'cart' has implementation = 'ModelExchange'"]),
     "start time": (lambda m: _text(m, "SystemStructure.ssd", 'startTime="0.0"', 'startTime="1.0"'),
                    ["DefaultExperiment startTime = 1.0: the master starts at 0 s"]),
 }
@@ -133,3 +136,18 @@ def test_an_ssp_the_master_cannot_run_is_refused_in_one_line(fmu_dir, tmp_path, 
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and err.startswith("railcart simulate: error: ") and fragments[0] in err
     assert not (tmp_path / "r.csv").exists()
+
+
+def test_tool_parts_of_an_ssp_the_master_does_not_need_are_accepted(fmu_dir, tmp_path):
+    """A connection's geometry (what an SSP editor draws) changes nothing; a transformation is refused."""
+    geometry = '<ssd:ConnectionGeometry pointsX="1.0" pointsY="2.0"/></ssd:Connection>'
+    drawn = _changed(fmu_dir / ssp.ARCHIVE, tmp_path / "drawn.ssp", lambda m: _text(
+        m, "SystemStructure.ssd", 'endConnector="M2"/>', f'endConnector="M2">{geometry}'))
+    plain = ssp_input.read(fmu_dir / ssp.ARCHIVE, tmp_path / "a").data
+    assert ssp_input.read(drawn, tmp_path / "b").data == plain
+    scaled = _changed(fmu_dir / ssp.ARCHIVE, tmp_path / "scaled.ssp", lambda m: _text(
+        m, "SystemStructure.ssd", 'endConnector="M2"/>',
+        'endConnector="M2"><ssc:LinearTransformation factor="2.0"/></ssd:Connection>'))
+    with pytest.raises(ssp_input.SSPError, match="connection hoist.M -> cart.M2: the master passes values "
+                                                 "unchanged"):
+        ssp_input.read(scaled, tmp_path / "c")

@@ -218,6 +218,10 @@ def read(path: str | Path, folder: str | Path, base: str | Path | None = None) -
         typ = el.get("type", "application/x-fmu-sharedlibrary")
         if typ != "application/x-fmu-sharedlibrary":
             raise SSPError(f"{where}: component {name!r} is of type {typ!r}, not an FMU")
+        implementation = el.get("implementation", "any")
+        if implementation not in ("any", "CoSimulation"):
+            raise SSPError(f"{where}: component {name!r} has implementation = {implementation!r}: the master "
+                           "runs the FMUs as co-simulation (CoSimulation or any)")
         comps[name] = el
     if CART not in comps:
         raise SSPError(f"{where}: has no component {CART!r} (RailCart.fmu)")
@@ -255,7 +259,7 @@ def read(path: str | Path, folder: str | Path, base: str | Path | None = None) -
         if key not in CONNECTIONS:
             known = ", ".join(f"{a}.{b} -> {c_}.{d}" for (a, b), (c_, d) in CONNECTIONS)
             raise SSPError(f"{where}: connection {shown}: the master does not make it (it connects {known})")
-        if c.find(_q("ssc", "LinearTransformation")) is not None or len(list(c)):
+        if any(child.tag.endswith("Transformation") for child in c):
             raise SSPError(f"{where}: connection {shown}: the master passes values unchanged (no "
                            "transformation)")
         connections.add(key)
