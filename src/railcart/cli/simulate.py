@@ -13,7 +13,10 @@ checked like a scenario file before anything runs"""
 
 def add(sub) -> None:
     s = sub.add_parser(NAME, help="run a scenario file through the co-simulation master")
-    s.add_argument("scenario", help="scenario file, or the name of one in examples/scenarios/")
+    s.add_argument("scenario", help="scenario file, or the name of one in examples/scenarios/; or an SSP "
+                   "(build/RailCartSystem.ssp, an unpacked SSP folder, an .ssd): the system it describes "
+                   "with its own FMUs, parameter sets and DefaultExperiment; or an .ssv parameter set (names "
+                   "cart.m2, travel.lambda_k) on the build's RailCartSystem.ssp")
     s.add_argument("--set", dest="settings", action="append", default=[], metavar="NAME=VALUE",
                    help=" ".join(SET_HELP.split()))
     step_option(s, "communication step in s (default: the scenario's, else %(default_step)s)")
@@ -40,9 +43,10 @@ def add(sub) -> None:
     s.add_argument("--plot", help="also write an overview PNG to this file")
     overwrite_option(s)
     fmu_dir_option(s, built=False)
-    s.add_argument("--fmus", choices=("pythonfmu", "standalone"), default="pythonfmu",
+    s.add_argument("--fmus", choices=("pythonfmu", "standalone"),
                    help="which build of the FMUs: the pythonfmu FMUs (default; all solvers) or the "
-                        "standalone FMUs in C (<fmu dir>/standalone/: no Python, solver 0)")
+                        "standalone FMUs in C (<fmu dir>/standalone/: no Python, solver 0); an SSP runs "
+                        "its own FMUs")
 
 
 def run(args) -> int:
