@@ -57,7 +57,35 @@ def overwrite_option(p: argparse.ArgumentParser) -> None:
 
 
 class CommandFailed(Exception):
-    """The command ran but did not succeed (a run failed); the message says why, on one line."""
+    """The command ran but did not succeed (a run failed); the message says why, on one line;
+    status: the exit status (1; TIMEOUT_STATUS for a run stopped by --timeout)."""
+
+    def __init__(self, message: str, status: int = 1):
+        super().__init__(message)
+        self.status = status
+
+
+#: exit status of a command whose run was stopped by --timeout (as GNU timeout(1))
+TIMEOUT_STATUS = 124
+
+
+def run_options(p: argparse.ArgumentParser) -> None:
+    """--timeout, --progress and --fmi-logging (railcart simulate)."""
+    p.add_argument("--timeout", type=positive, metavar="SECONDS",
+                   help="stop the run after this much wall-clock time (checked between communication "
+                        "steps): the FMUs are terminated and freed, the rows so far written, exit status "
+                        f"{TIMEOUT_STATUS}")
+    p.add_argument("--progress", choices=("bar", "json", "none"),
+                   help="bar: a progress bar on stderr (default, on a terminal, for runs of 2000 steps or "
+                        "more); json: one JSON object per line on stderr ({\"t\", \"stop_time\", "
+                        "\"fraction\", \"wall\", \"rows\"}, at most every 1%% or 0.5 s, and a last one "
+                        "with \"done\": true and \"status\"); none: nothing")
+    p.add_argument("--fmi-logging", nargs="?", const="", metavar="CATEGORIES",
+                   help="switch the FMUs' logging on (fmi2SetDebugLogging) for these log categories, comma "
+                        "separated (default: all; e.g. logEvents,logStatusWarning) and write their messages "
+                        "to stderr as [instance] category: message")
+    p.add_argument("--fmi-log", metavar="FILE", help="write the FMUs' messages into FILE instead of stderr "
+                   "(implies --fmi-logging: all categories unless it names some)")
 
 
 def one_line(text: str) -> str:
@@ -86,5 +114,7 @@ def run_command(name: str, fn, args) -> int:
             text = str(exc) or type(exc).__name__
         else:  # not an error we foresaw: say what it is, and where to see more
             text = f"{type(exc).__name__}: {exc} (railcart {name} --debug shows where)"
-        print(f"railcart {name}: error: {one_line(text)}", file=sys.stderr)
-        return 1
+        status = exc.status if isinstance(exc, CommandFailed) else 1
+        print(f"railcart {name}: {'' if status == TIMEOUT_STATUS else 'error: '}{one_line(text)}",
+              file=sys.stderr)
+        return status

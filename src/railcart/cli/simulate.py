@@ -1,6 +1,14 @@
 """railcart simulate: one scenario file through the co-simulation master (railcart.cosim.jobs.simulate)."""
 
-from .common import CommandFailed, fmu_dir_option, overwrite_option, positive, step_option
+from .common import (
+    TIMEOUT_STATUS,
+    CommandFailed,
+    fmu_dir_option,
+    overwrite_option,
+    positive,
+    run_options,
+    step_option,
+)
 
 NAME = "simulate"
 
@@ -43,6 +51,7 @@ def add(sub) -> None:
     s.add_argument("--fmus", choices=("pythonfmu", "standalone"), default="pythonfmu",
                    help="which build of the FMUs: the pythonfmu FMUs (default; all solvers) or the "
                         "standalone FMUs in C (<fmu dir>/standalone/: no Python, solver 0)")
+    run_options(s)
 
 
 def run(args) -> int:
@@ -52,7 +61,8 @@ def run(args) -> int:
                         output=args.output, plot=args.plot, fmu_dir=args.fmu_dir, settings=args.settings,
                         outputs=args.outputs, output_interval=args.output_interval, format=args.format,
                         summary=args.summary, overwrite=args.overwrite, fmus=args.fmus,
-                        csv_units=args.csv_units)
+                        csv_units=args.csv_units, timeout=args.timeout, progress=args.progress,
+                        fmi_logging=args.fmi_logging, fmi_log=args.fmi_log)
     if not job.ok:  # the FMU's message, on stderr (the files written are named in it)
-        raise CommandFailed("; ".join(job.errors) or "the run failed")
+        raise CommandFailed("; ".join(job.errors) or "the run failed", TIMEOUT_STATUS if job.timed_out else 1)
     return 0

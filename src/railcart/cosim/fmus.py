@@ -46,6 +46,46 @@ class LogRecord:
                f"{self.message}"
 
 
+class EchoLog(list):
+    """A run's log (a list of LogRecord) that also writes each message as it arrives, as
+    ``[instance] category: message`` (one line; a message of several lines joined by " | "), to
+    stream (default: sys.stderr at the time of writing)."""
+
+    def __init__(self, stream=None):
+        super().__init__()
+        self.stream = stream
+
+    def append(self, record: LogRecord) -> None:
+        super().append(record)
+        import sys
+
+        text = " | ".join(line.rstrip() for line in str(record.message).splitlines() if line.strip())
+        status = STATUS[record.status] if 0 <= record.status < 6 else str(record.status)
+        category = record.category or status
+        out = self.stream or sys.stderr
+        out.write(f"[{record.instance}] {category}: {text}\n")
+        out.flush()
+
+
+def categories(path: Path) -> list[str]:
+    """The log categories the FMU at path declares (its modelDescription's LogCategories)."""
+    return [c.name for c in model_description(Path(path)).logCategories]
+
+
+def check_categories(wanted, fmus) -> list[str]:
+    """wanted (names, or a comma-separated text; empty: all) as a list, each declared by at least
+    one of the FMUs (paths); ValueError naming an unknown one and the FMUs' own."""
+    if isinstance(wanted, str):
+        wanted = [wanted]
+    names = [n.strip() for w in (wanted or ()) for n in str(w).split(",") if n.strip()]
+    own = list(dict.fromkeys(c for f in fmus for c in categories(f)))
+    unknown = [n for n in names if n not in own]
+    if unknown:
+        raise ValueError(f"--fmi-logging: no log category {', '.join(map(repr, unknown))} in the FMUs; "
+                         f"theirs: {', '.join(own)}")
+    return names
+
+
 class FMUCallError(RuntimeError):
     """An FMI call failed; the message is the FMU's own log message for that call."""
 
@@ -157,6 +197,9 @@ class Instance:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(self.path),
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self._key)
         self._live = False
+        #: whether fmi2Terminate is allowed (FMI 2.0: after initialization, not after an fmi2Error or
+        #: fmi2Fatal); set by the master once fmi2ExitInitializationMode succeeded
+        self.stepping = False
         self.call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True))
         self._live = True
         self.component = self.fmu.component  # the fmi2Component (an address)
@@ -173,8 +216,11 @@ class Instance:
         try:
             return fn()
         except FMICallException as exc:
+            if exc.status >= 3:
+                self.stepping = False
             raise FMUCallError(self.name, exc.function, exc.status, self.log[mark:], time) from None
         except Exception as exc:  # instantiate raises a plain Exception
+            self.stepping = False
             raise FMUCallError(self.name, function, 4, self.log[mark:] or
                                [LogRecord(self.name, 4, "", str(exc))], time) from None
 
@@ -208,6 +254,8 @@ class Instance:
     # than fmi2Warning raises FMUCallError with the messages the FMU logged during the call.
 
     def _fail(self, function: str, status: int, time, mark: int):
+        if status >= 3:  # fmi2Error, fmi2Fatal: no fmi2Terminate any more
+            self.stepping = False
         raise FMUCallError(self.name, function, status, self.log[mark:], time)
 
     fail = _fail  # for loops calling raw(): raise for the call that returned status (log from mark)
@@ -311,6 +359,15 @@ class Instance:
                 self._fail("fmi2DoStep", status, t, mark)
         return step
 
+    def debug_logging(self, wanted: list[str]) -> None:
+        """fmi2SetDebugLogging(fmi2True, the categories of wanted this FMU declares): all of them when
+        wanted is empty; none (only messages of fmi2Warning and worse, which an FMU always sends) when
+        it declares none of them. FMUCallError if the FMU refuses."""
+        own = [c.name for c in self.md.logCategories]
+        mine = [c for c in wanted if c in own]
+        on = not wanted or bool(mine)
+        self.call("fmi2SetDebugLogging", lambda: self.fmu.setDebugLogging(on, mine))
+
     def attach(self, name: str, log: list[LogRecord]) -> None:
         """Report under ``name`` into ``log`` from now on (an instance kept for another run); no
         message counter."""
@@ -325,6 +382,7 @@ class Instance:
     def reset(self) -> None:
         """fmi2Reset: the instance as just instantiated (start values, no state), still loaded;
         FMUCallError if the FMU refuses."""
+        self.stepping = False
         self.call("fmi2Reset", self.fmu.reset)
 
     @property
@@ -336,7 +394,9 @@ class Instance:
         if not self._live:
             return
         self._live = False
-        for fn in (self.fmu.terminate, self.fmu.freeInstance):
+        calls = (self.fmu.terminate, self.fmu.freeInstance) if self.stepping else (self.fmu.freeInstance,)
+        self.stepping = False
+        for fn in calls:
             try:
                 fn()
             except Exception:  # noqa: BLE001 - an instance that failed may refuse terminate

@@ -39,6 +39,7 @@ class Job:
     summaries: dict[str, Summary] = field(default_factory=dict)
     ok: bool = True
     errors: list[str] = field(default_factory=list)  # why the job failed, one line each (the runs' messages)
+    timed_out: bool = False  # a run was stopped by its timeout
 
 
 def _headline(sc: Scenario) -> str:
@@ -65,7 +66,12 @@ def _finish(res: Result, job: Job, path: Path | Sequence[Path], log, format: str
     for note in res.notes:
         if note not in shown:
             log(f"  note: {note}")
-    if not res.ok:
+    if res.status == "timeout":  # the message says where the run stopped
+        job.ok = False
+        job.timed_out = True
+        job.errors.append(f"{res.message}; the {len(res)} rows up to then are in {path}")
+        log(f"  the run stopped early: the {len(res)} rows up to t = {res.t_end:.6g} s are in {path}")
+    elif not res.ok:
         job.ok = False
         job.errors.append(f"{res.scenario_name}: the run {res.status} at t = {res.t_end:.6g} s: "
                           f"{res.message} (the {len(res)} rows up to then are in {path})")
@@ -101,7 +107,8 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
              fmu_dir=None, progress=None, log=print, settings: Sequence[str] = (), outputs=None,
              output_interval: float | None = None, format: str | None = None,
              summary: str | Path | None = None, check: bool = False, overwrite: bool = False,
-             fmus: str = "pythonfmu", csv_units: bool = False) -> Job:
+             fmus: str = "pythonfmu", csv_units: bool = False, timeout: float | None = None,
+             fmi_logging=None, fmi_log=None) -> Job:
     """One scenario: result files (default out/<name>.csv), optional overview PNG and JSON summary.
 
     output: a result file or several (each in the format of its extension); settings: ``--set``
@@ -114,9 +121,16 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
     wrote, unless overwrite).
     check: raise RunError (after writing the files) when the run failed. fmus: which build of the
     FMUs, "pythonfmu" or "standalone" (the FMUs in C, build/standalone/).
+    progress: None (a bar on a terminal), "bar", "json", "none" (``master.run``); timeout: the run's
+    wall-clock limit in s (past it: stopped, rows so far written, ``job.timed_out``);
+    fmi_logging: log categories to switch on in the FMUs (empty: all; names checked against the
+    FMUs' own), their messages written to fmi_log (default stderr); None: off.
     """
     from . import settings as _settings
+    from .watch import check_progress, check_timeout
 
+    check_progress(progress)
+    timeout = check_timeout(timeout)
     sc = scenario if isinstance(scenario, Scenario) else load(scenario)
     sc = _settings.apply(sc, settings, {"step": step, "stop_time": stop_time, "algorithm": algorithm,
                                         "output_interval": output_interval})
@@ -139,12 +153,30 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
              **({Path(plot): IMAGES} if plot else {})}
     check_outputs([*[("result file", p) for p in paths], ("summary", summary), ("plot", plot)],
                         [("the scenario being run", sc.path)], overwrite, kinds)
+    if isinstance(fmi_log, (str, Path)):  # a log file: never an input or another output (any text file)
+        check_outputs([("--fmi-log", Path(fmi_log)), *[("result file", p) for p in paths],
+                       ("summary", summary), ("plot", plot)], [("the scenario being run", sc.path)], True)
+        if fmi_logging is None:
+            fmi_logging = []
     fmts = [format_of(p, format) for p in paths]  # the extension and --format agree, else refused
     job = Job(paths[0].parent)
     fmu_paths = ensure(fmu_dir, log=log, stale_ok=True, build=fmus)
+    if fmi_logging is not None:
+        from .fmus import check_categories
+
+        fmi_logging = check_categories(fmi_logging, fmu_paths.values())
     log(f"{sc.name}: {_headline(sc)}")
     shown = _announce(sc, fmu_paths, log)
-    res = run(sc, fmu_dir=fmu_dir, progress=progress, fmus=fmus)
+    log_file = open(fmi_log, "w") if isinstance(fmi_log, (str, Path)) else None  # noqa: SIM115
+    try:
+        res = run(sc, fmu_dir=fmu_dir, progress=progress, fmus=fmus, timeout=timeout, fmi_logging=fmi_logging,
+                  fmi_log=log_file or fmi_log)
+    finally:
+        if log_file is not None:
+            log_file.close()
+    if log_file is not None:
+        job.files.append(Path(fmi_log))
+        log(f"  wrote the FMUs' messages into {fmi_log}")
     res.parameters = run_parameters(sc)
     job.output = paths[0].parent
     if extra:

@@ -49,10 +49,11 @@ import numpy as np
 from railcart.system import CART_INPUTS, DEFAULT_STEP, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT
 
 from . import stability
-from .fmus import FMUCallError, Instance, Instances, LogRecord, ensure
+from .fmus import EchoLog, FMUCallError, Instance, Instances, LogRecord, ensure
 from .result import Result, Rows, table_from_columns
 from .scenario import _OPS, SIGNALS, Scenario, check_grid, normalize_algorithm
 from .schedule import TIME_EPS, Schedule
+from .watch import RunTimeout, check_timeout, watch
 
 __all__ = ["Master", "Override", "check_step", "fmu_paths", "run",
            # from railcart.system, importable from here as before
@@ -95,11 +96,15 @@ class Master:
     stream: "c" runs the plain stretches in C (``cstream``; in Python when the library is not
     available, logged once), "python" in Python; None: $RAILCART_STREAM, else "c". The same rows
     either way; an override that names its signals keeps them in Python.
+    fmi_logging: None keeps the FMUs' messages in ``log`` only (the FMUs log what fmi2Instantiate's
+    loggingOn gives: everything, shown with a failed call); a list of log categories (empty: all)
+    is passed to each FMU's fmi2SetDebugLogging (those it declares; ``fmus.check_categories``) and
+    every message is also written to fmi_log (default stderr) as ``[instance] category: message``.
     """
 
     def __init__(self, scenario: Scenario, fmus: dict[str, Path], step: float, algorithm: str,
                  override: Override | None = None, instances: Instances | None = None,
-                 stream: str | None = None):
+                 stream: str | None = None, fmi_logging=None, fmi_log=None):
         choice = stream if stream is not None else os.environ.get("RAILCART_STREAM") or "c"
         if choice not in STREAMS:
             raise ValueError(f"stream = {choice!r}: one of {', '.join(STREAMS)} (or $RAILCART_STREAM)")
@@ -115,7 +120,8 @@ class Master:
                    or (n.split(".")[0] in DRIVES and n.split(".")[0] not in drives)]
         if unknown:
             raise ValueError(f"override.signals: no signal {', '.join(map(repr, unknown))} in this scenario")
-        self.log: list[LogRecord] = []
+        self.log: list[LogRecord] = [] if fmi_logging is None else EchoLog(fmi_log)
+        self._categories = None if fmi_logging is None else list(fmi_logging)
         self.instances: list[Instance] = []
         self.schedule = Schedule(scenario.schedule)
         try:
@@ -178,6 +184,8 @@ class Master:
     def _open(self, path: Path, name: str) -> Instance:
         inst = Instance(path, name, self.log) if self._pool is None else self._pool.take(path, name, self.log)
         self.instances.append(inst)
+        if self._categories is not None:
+            inst.debug_logging(self._categories)
         return inst
 
     def close(self) -> None:
@@ -236,6 +244,7 @@ class Master:
         self._connect(w, full=True, initial=True)
         for inst in self.instances:
             inst.call("fmi2ExitInitializationMode", inst.fmu.exitInitializationMode, 0.0)
+            inst.stepping = True  # fmi2Terminate allowed from here (fmus.Instance.close)
 
     # -- one communication point -----------------------------------------------------------
     def _connect(self, w: list[float], full: bool, initial: bool = False) -> None:
@@ -638,7 +647,7 @@ class Master:
         t_stop, t_fire = t_end - eps, P.due - eps
         nt = next_time(k * h)
         nt = math.inf if nt is None else nt
-        bar_every = PROGRESS_EVERY if bar is not None else 1 << 62
+        bar_every = bar.chunk() if bar is not None else 1 << 62
         n = 0
         data, rn = rows.data, rows.n
         k_check = k  # the next k where the checks of run()'s loop are made (below it they all pass)
@@ -661,6 +670,8 @@ class Master:
                         break
                     if bar is not None and n:
                         bar.update(min(t, t_end) - bar.n)
+                        bar.check()  # the wall-clock limit (RunTimeout), between two steps
+                        bar_every = bar.chunk()
                     # up to k_check the steps end on the grid 2 steps or more before the stop time,
                     # the next time entry and the first armed one (a margin against rounding)
                     k_check = max(k + 1, min(int((min(t_end, P.due, nt) - 4 * eps) / h) - 2, k + bar_every))
@@ -784,10 +795,10 @@ class Master:
             R = P.runner = self._c_runner(P, every, t_end)
         s, h = R.s, self.h
         s.rec, s.nt = 0, -math.inf
-        chunk = PROGRESS_EVERY if bar is not None else C_CHUNK
         n, recorded, rec, stepping, hit = 0, False, False, False, False
         try:
             while True:
+                chunk = bar.chunk(C_CHUNK) if bar is not None else C_CHUNK
                 reason = R.run(k, rows, chunk)
                 n += s.steps
                 self.c_steps += s.steps
@@ -798,6 +809,7 @@ class Master:
                 elif reason == cstream.CHUNK:
                     if bar is not None:
                         bar.update(min(k * h, t_end) - bar.n)
+                        bar.check()  # the wall-clock limit (RunTimeout), between two calls
                 elif reason == cstream.FAIL:
                     inst, function, stepping = (R.recording if rec else R.plain).who[s.failed_op]
                     mark = len(self.log) - (self._log_count[0] - s.log_mark)  # the log before the call
@@ -899,7 +911,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
         stop_time: float | None = None, output: str | Path | None = None, fmu_dir: str | Path | None = None,
         progress: bool | None = None, override: Override | None = None, build: bool = True,
         check: bool = False, instances: Instances | None = None, stream: str | None = None,
-        fmus: str = "pythonfmu") -> Result:
+        fmus: str = "pythonfmu", timeout: float | None = None, fmi_logging=None, fmi_log=None) -> Result:
     """Run a scenario through the FMUs; returns the Result (also written as CSV to ``output``).
 
     step, algorithm, stop_time: override the scenario's. A failing FMU call ends the run
@@ -907,15 +919,25 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     last completed communication point; check: raise RunError instead (after writing
     ``output``), as ``raise_for_status()`` does. The step and the number of rows are checked
     against the limits (scenario.check_grid) before any FMU is loaded.
-    progress: None shows a bar on long runs when stderr is a terminal.
+    progress: None shows a bar on long runs when stderr is a terminal; True or "bar" a bar, False or
+    "none" nothing, "json" one JSON object per line on stderr (``railcart.cosim.watch``).
+    timeout: a wall-clock limit in s (from the call), checked between communication steps (the C
+    stream's calls are shortened to about 0.1 s each to see it): past it the run stops cleanly,
+    ``status == "timeout"``, the rows so far kept, the FMUs terminated and freed.
+    fmi_logging: None (default) keeps the FMUs' messages in the result only; a list of log
+    categories (empty: all) switches them on with fmi2SetDebugLogging and writes every message as
+    ``[instance] category: message`` to fmi_log (a text stream, default stderr) as it arrives
+    (``Master``'s fmi_logging).
     instances: a pool (``fmus.Instances``) to take the FMU instances from and give them back
     to, reset, after the run (for many runs in one process); None: loaded and freed here.
     stream: how the plain stretches run, "c" or "python" (None: $RAILCART_STREAM, else "c"; see
     Master); the same rows either way. fmus: the build, "pythonfmu" (fmu_dir) or "standalone"
     (fmu_dir/standalone: the FMUs in C, solver 0 only).
     """
+    started = _time.perf_counter()
     h = float(step if step is not None else scenario.step or DEFAULT_STEP)
     alg = normalize_algorithm(algorithm or scenario.algorithm)
+    timeout = check_timeout(timeout)
     t_end = float(stop_time if stop_time is not None else scenario.stop_time)
     if not (math.isfinite(h) and h > 0):
         raise ValueError(f"step = {h!r} s must be positive")
@@ -927,7 +949,6 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     every = max(1, int(round(interval / h))) if interval else 1
     notes = check_step(scenario, h, alg)
 
-    started = _time.perf_counter()
     rows = Rows(1)
     cols: list[str] = ["time"]
     status, message = "ok", ""
@@ -935,13 +956,19 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     bar = None
     loop_start, loop = None, (0.0, 0.0)
     try:
-        master = Master(scenario, fmus, h, alg, override, instances, stream)
-        cols = master.columns()
         n_total = int(math.ceil(t_end / h - 1e-9))
+        bar = watch(progress, timeout, n_total, t_end, h, scenario.name, started, PROGRESS_STEPS,
+                    PROGRESS_EVERY)
+        master = Master(scenario, fmus, h, alg, override, instances, stream, fmi_logging, fmi_log)
+        cols = master.columns()
         rows = Rows(len(cols), n_total // every + 2 + len(scenario.schedule))
+        if bar is not None:
+            bar.rows = rows
         master.initialize(t_end)
-        bar = _progress_bar(progress, n_total, t_end, scenario.name)
         loop_start = _time.perf_counter(), _time.process_time()
+        if bar is not None:
+            bar.start()
+            bar.check()
         k = 0  # index of the last grid point passed
         while True:
             events = None
@@ -971,15 +998,18 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
                 master.t = k * h  # no drift of the grid
             if bar is not None:
                 bar.update(min(master.t, t_end) - bar.n)
+                bar.check()  # the wall-clock limit (RunTimeout), between two steps
     except FMUCallError as exc:
         status, message = "failed", str(exc)
+    except RunTimeout as exc:
+        status, message = "timeout", str(exc)
     except KeyboardInterrupt:
         status, message = "interrupted", f"interrupted by the user at t = {master.t if master else 0:.6g} s"
     finally:
         if loop_start is not None:
             loop = _time.perf_counter() - loop_start[0], _time.process_time() - loop_start[1]
         if bar is not None:
-            bar.close()
+            bar.close(status, master.t if master else 0.0)
         units = master.units() if master else {}
         log = list(master.log) if master else []
         events = list(master.schedule.events) if master else []
@@ -1025,14 +1055,3 @@ def check_step(scenario: Scenario, h: float, algorithm: str) -> list[str]:
         return [f"step {h * 1e3:g} ms is above the stability limit {lim * 1e3:.3g} ms of the explicit "
                 f"motor coupling ({algorithm}) for this scenario's motors: expect growing oscillations"]
     return []
-
-
-def _progress_bar(progress: bool | None, n_total: int, t_end: float, name: str):
-    if progress is False or (progress is None and n_total < PROGRESS_STEPS):
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=t_end, desc=name, unit="s", unit_scale=False,
-                disable=None if progress is None else False,
-                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated "
-                           "[{elapsed}<{remaining}]")

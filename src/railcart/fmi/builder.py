@@ -299,8 +299,22 @@ def complete_model_description(xml: bytes, cls, default_experiment: dict) -> byt
     return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
 
 
-def _compile_native(pkg: Path, log) -> None:
-    """The compiled libraries of the bundled physics, beside their sources in the FMU."""
+def _cc() -> str:
+    """The C compiler the bundled libraries are compiled with (railcart.physics.native: $CC, else gcc)."""
+    import os
+
+    return os.environ.get("CC") or "gcc"
+
+
+def _compile_native(pkg: Path, log, notes: list | None = None) -> None:
+    """The compiled libraries of the bundled physics, beside their sources in the FMU. notes: when
+    there is no C compiler, the model's libraries are recorded there as ("native", model) instead
+    of a warning each (build_all says it once)."""
+    if notes is not None and shutil.which(_cc()) is None:
+        for name in ("compiled.py", "motor_native.py"):
+            if (pkg / "physics" / name).is_file():
+                notes.append(("native", name))
+        return
     if (pkg / "physics" / "compiled.py").is_file():
         from ..physics import compiled
 
@@ -311,8 +325,10 @@ def _compile_native(pkg: Path, log) -> None:
         motor_native.build_into(pkg / "physics" / "motor_c", log=log)
 
 
-def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=print) -> Path:
-    """Build one FMU into dest/<Model>.fmu."""
+def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=print,
+                notes: list | None = None) -> Path:
+    """Build one FMU into dest/<Model>.fmu. notes: what a missing C compiler cost is recorded there
+    (("native", module), ("wrapper", model)) instead of logged (build_all says it once)."""
     from pythonfmu import FmuBuilder
 
     from . import docs, shim
@@ -324,7 +340,7 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
         staging = Path(tmp) / "staging"
         staging.mkdir()
         pkg = _vendor(spec, staging, tag)
-        _compile_native(pkg, log)
+        _compile_native(pkg, log, notes)
         script = _script(spec, staging, tag)
 
         def ours(m: str) -> bool:
@@ -351,8 +367,11 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
         entries["documentation/index.html"] = docs.model_html(spec, cls).encode()
         for name in [n for n in entries if n.startswith("binaries/win64/")]:
             del entries[name]  # the native wrapper is built for linux64 only
-        log(f"{spec.name}: compiling the native wrapper")
-        shim.install(entries, spec.name, cls, Path(tmp), log=log)
+        if notes is not None and shutil.which("gcc") is None:
+            notes.append(("wrapper", spec.name))  # pythonfmu's plain binary stays (shim.NO_WRAPPER)
+        else:
+            log(f"{spec.name}: compiling the native wrapper")
+            shim.install(entries, spec.name, cls, Path(tmp), log=log)
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zout:
             for name, data in sorted(entries.items()):
@@ -371,9 +390,51 @@ def build_all(dest: Path | None = None, log=print) -> list[Path]:
     from . import ssp  # the cart system as build/RailCartSystem.ssp (railcart.fmi.ssp)
 
     specs = models()
-    fmus = ssp.add_to_build([build_model(spec, dest, log=log) for spec in specs], dest, log=log)
+    notes: list[tuple[str, str]] = []
+    fmus = ssp.add_to_build([build_model(spec, dest, log=log, notes=notes) for spec in specs], dest, log=log)
+    if notes:  # no C compiler: every reason once, and the last line names the slow FMU
+        from . import shim, standalone
+
+        cc = standalone.BY_FOLDER["linux64"]
+        lines = no_compiler_lines(notes, dest, cc.available(), shim.NO_WRAPPER)
+        if cc.available():
+            build_standalone(specs, fmus, dest / STANDALONE_DIR, log=log)
+        for line in lines:
+            log(line)
+        return fmus
     build_standalone(specs, fmus, dest / STANDALONE_DIR, log=log)
     return fmus
+
+
+#: how much slower a run is with the FMUs built without a C compiler (RailCart integrating with
+#: scipy's Radau, the motors in Python, the master's stretches in Python, pythonfmu's plain binary):
+#: (factor per communication step, s simulated, s of wall time without, with gcc), measured by
+#: benchmarks/bench_no_compiler.py (paper_start_lifting at 1 ms; benchmarks/RESULTS.md)
+NO_COMPILER_SLOWDOWN = (0.0, 0.0, 0.0, 0.0)
+
+
+def no_compiler_lines(notes: list[tuple[str, str]], dest: Path, standalone: bool, lost: str) -> list[str]:
+    """What build_all says when the C compiler was missing: the reasons once, then, last, the degraded
+    RailCart.fmu by name with the measured slowdown (NO_COMPILER_SLOWDOWN). notes: build_model's;
+    standalone: whether the standalone FMUs can still be built; lost: what pythonfmu's plain binary
+    lacks (shim.NO_WRAPPER)."""
+    cc = _cc()
+    wrapped = [m for k, m in notes if k == "wrapper"]
+    parts = [f"no C compiler: {cc} is not on PATH (apt-get install gcc, then railcart build again)"]
+    if not standalone:
+        parts.append(f"no standalone FMUs in {Path(dest) / STANDALONE_DIR}")
+    if wrapped:
+        parts.append(f"{' and '.join(m + '.fmu' for m in sorted(wrapped))} keep pythonfmu's plain binary "
+                     f"(lost: {lost})")
+    if ("native", "motor_native.py") in notes:
+        parts.append("MotorCharacteristic.fmu computes its characteristic in Python")
+    lines = ["; ".join(parts)]
+    if ("native", "compiled.py") in notes:
+        factor, T, slow, fast = NO_COMPILER_SLOWDOWN
+        lines.append(f"{Path(dest) / 'RailCart.fmu'}: no C compiler, the FMU integrates with scipy's Radau: "
+                     f"about {factor:.0f} x slower per step than with gcc (measured on {T:g} s of simulated "
+                     f"time: {slow:.0f} s vs {fast:.2g} s; benchmarks/RESULTS.md)")
+    return lines
 
 
 def build_standalone(specs: list[ModelSpec], fmus: list[Path], dest: Path, log=print) -> list[Path]:

@@ -75,6 +75,13 @@ def compile_wrapper(header: str, out: Path, workdir: Path, cc: str = "gcc") -> P
     return Path(out)
 
 
+#: what an FMU built without gcc lacks: it keeps pythonfmu's plain binary
+NO_WRAPPER = ("fmi2Error statuses (errors come back as fmi2Discard or fmi2Fatal), error messages when "
+              "logging is off, the FMI state machine and fmi2Set* checks, the native hot path, checks of the "
+              "resource location (pythonfmu crashes the host on an unusual one) and running in native hosts "
+              "(e.g. ecos segfaults)")
+
+
 def install(entries: dict, model: str, cls, tmp, log=print, *, cc: str = "gcc",
             soname: str | None = None) -> None:
     """Replace binaries/linux64/<model>.so by the wrapper; keep pythonfmu's inside.
@@ -85,11 +92,8 @@ def install(entries: dict, model: str, cls, tmp, log=print, *, cc: str = "gcc",
     if so not in entries:
         raise FileNotFoundError(f"{so} not in the FMU built by pythonfmu")
     if shutil.which(cc) is None:
-        log(f"WARNING: {cc} not found: {model}.fmu keeps pythonfmu's plain binary. Lost: fmi2Error "
-            "statuses (errors come back as fmi2Discard or fmi2Fatal), error messages when logging is off, "
-            "the FMI state machine and fmi2Set* checks, the native hot path, checks of the resource "
-            "location (pythonfmu crashes the host on an unusual one) and running in native hosts (e.g. "
-            "ecos segfaults). Install gcc (apt-get install gcc) and rebuild.")
+        log(f"WARNING: {cc} not found: {model}.fmu keeps pythonfmu's plain binary. Lost: {NO_WRAPPER}. "
+            "Install gcc (apt-get install gcc) and rebuild.")
         return
     from ..runtime.register_python import libpython
 
