@@ -28,7 +28,7 @@ import json, sys
 from railcart.cosim import load, run
 res = run(load("paper_start_lifting"), stop_time=float(sys.argv[2]), fmu_dir=sys.argv[1], check=True,
           build=False)
-print(json.dumps({"loop": res.loop[0], "steps": res.steps}))
+print(json.dumps({"loop": res.loop[0], "steps": res.steps, "elapsed": res.elapsed}))
 """
 
 
@@ -72,7 +72,8 @@ def main() -> None:
     per = {k: r["loop"] / r["steps"] for k, r in (("gcc", with_cc), ("no compiler", without))}
     print(f"paper_start_lifting, {T:g} s simulated at 1 ms ({with_cc['steps']} steps), stepping loop only:")
     for k, r in (("gcc", with_cc), ("no compiler", without)):
-        print(f"  {k:12s} {r['loop']:8.2f} s  ({per[k] * 1e6:9.0f} us per step)")
+        print(f"  {k:12s} {r['loop']:8.3f} s  ({per[k] * 1e6:9.0f} us per step; the whole run() "
+              f"{r['elapsed']:.2f} s)")
     print(f"  slowdown: {per['no compiler'] / per['gcc']:.0f} x")
 
 

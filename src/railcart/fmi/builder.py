@@ -408,9 +408,9 @@ def build_all(dest: Path | None = None, log=print) -> list[Path]:
 
 #: how much slower a run is with the FMUs built without a C compiler (RailCart integrating with
 #: scipy's Radau, the motors in Python, the master's stretches in Python, pythonfmu's plain binary):
-#: (factor per communication step, s simulated, s of wall time without, with gcc), measured by
-#: benchmarks/bench_no_compiler.py (paper_start_lifting at 1 ms; benchmarks/RESULTS.md)
-NO_COMPILER_SLOWDOWN = (0.0, 0.0, 0.0, 0.0)
+#: (factor per communication step, s simulated, s of wall time of the stepping loop without, with gcc),
+#: measured by benchmarks/bench_no_compiler.py (paper_start_lifting at 1 ms; benchmarks/RESULTS.md)
+NO_COMPILER_SLOWDOWN = (900, 2.0, 21.0, 0.023)
 
 
 def no_compiler_lines(notes: list[tuple[str, str]], dest: Path, standalone: bool, lost: str) -> list[str]:
@@ -433,7 +433,7 @@ def no_compiler_lines(notes: list[tuple[str, str]], dest: Path, standalone: bool
         factor, T, slow, fast = NO_COMPILER_SLOWDOWN
         lines.append(f"{Path(dest) / 'RailCart.fmu'}: no C compiler, the FMU integrates with scipy's Radau: "
                      f"about {factor:.0f} x slower per step than with gcc (measured on {T:g} s of simulated "
-                     f"time: {slow:.0f} s vs {fast:.2g} s; benchmarks/RESULTS.md)")
+                     f"time: {slow:.0f} s vs {fast:.2g} s of stepping; benchmarks/RESULTS.md)")
     return lines
 
 
