@@ -215,3 +215,38 @@ def test_without_a_c_compiler_the_build_says_each_reason_once_and_names_the_slow
     assert not (tmp_path / "standalone").exists()
     results = (Path(__file__).resolve().parents[1] / "benchmarks" / "RESULTS.md").read_text()
     assert "bench_no_compiler.py" in results
+
+
+# ---- railcart sweep: a timeout per run, JSON lines per finished run -----------------------------
+TIMED_STUDY = """
+name = "timed"
+scenario = "paper_start_lifting"
+[base.simulation]
+stop_time = 6.0
+[parameters]
+cart.solver = [0, 1]
+"""
+
+
+def test_a_study_records_a_run_past_its_timeout_as_failed_and_goes_on(fmu_dir, tmp_path):
+    """solver 0 (C) takes well under a second for 6 s, solver 1 (scipy's Radau) about a minute:
+    with --timeout 5 the second is recorded as failed with where it stopped, the first as ok."""
+    import pandas as pd
+
+    path = tmp_path / "timed.toml"
+    path.write_text(TIMED_STUDY)
+    out = tmp_path / "study"
+    res = _cli("sweep", str(path), "--workers", "1", "--timeout", "5", "--progress", "json", "--no-plots",
+               "--fmu-dir", str(fmu_dir), "-o", str(out), timeout=600)
+    assert res.returncode == 0, res.stderr
+    df = pd.read_parquet(out / "runs.parquet").set_index("run").sort_index()
+    assert list(df["status"]) == ["ok", "failed"], df[["status", "message"]]
+    assert re.fullmatch(r"run stopped by --timeout 5 s at t = [0-9.]+ s of 6 s \(wall [5-6]\.\d s\)",
+                        df["message"][1]), df["message"][1]
+    assert 0 < df["t_end"][1] < 6 and df["t_end"][0] == 6
+    lines = _progress_lines(res.stderr)
+    assert [line.get("run") for line in lines[:-1]] == [0, 1]  # solver 0 finishes first
+    assert [(line["done"], line["total"], line["failed"]) for line in lines] == \
+        [(1, 2, 0), (2, 2, 1), (2, 2, 1)]
+    assert [line["status"] for line in lines[:-1]] == ["ok", "failed"]
+    assert lines[-1]["end"] is True and all(line["progress"] == "study" for line in lines)

@@ -69,6 +69,17 @@ class CommandFailed(Exception):
 TIMEOUT_STATUS = 124
 
 
+def study_run_options(p: argparse.ArgumentParser, what: str) -> None:
+    """--timeout (per run) and --progress of railcart sweep and optimize."""
+    p.add_argument("--timeout", type=positive, metavar="SECONDS",
+                   help=f"wall-clock limit of each {what}: one past it is recorded as failed with the reason "
+                        "(where it stopped), the others go on")
+    p.add_argument("--progress", choices=("bar", "json", "none"),
+                   help=f"bar: a progress bar on stderr (default, on a terminal); json: one JSON object per "
+                        f"line on stderr for each finished {what} ({{\"run\", \"status\", \"done\", "
+                        "\"total\", \"failed\", \"wall\"}) and a last one with \"end\": true; none: nothing")
+
+
 def run_options(p: argparse.ArgumentParser) -> None:
     """--timeout, --progress and --fmi-logging (railcart simulate)."""
     p.add_argument("--timeout", type=positive, metavar="SECONDS",

@@ -1,6 +1,6 @@
 """railcart optimize: a multi-objective design optimization on Dask (railcart.study.optimize.optimize)."""
 
-from .common import fmu_dir_option, overwrite_option
+from .common import fmu_dir_option, overwrite_option, study_run_options
 from .sweep import _workers
 
 NAME = "optimize"
@@ -26,6 +26,7 @@ def add(sub) -> None:
     s.add_argument("--no-plots", action="store_true", help="write no PNG plot of the front")
     overwrite_option(s)
     fmu_dir_option(s, built=True)
+    study_run_options(s, "evaluation")
 
 
 def run(args) -> int:
@@ -35,5 +36,5 @@ def run(args) -> int:
         raise ValueError("--workers sets the size of the LocalCluster; the --scheduler's cluster has its own")
     front = optimize(args.optimization, output=args.output, budget=args.budget, scheduler=args.scheduler,
                      workers=args.workers, fresh=args.fresh, fmu_dir=args.fmu_dir, plots=not args.no_plots,
-                     overwrite=args.overwrite)
+                     overwrite=args.overwrite, timeout=args.timeout, progress=args.progress)
     return 0 if len(front) else 1

@@ -1,6 +1,6 @@
 """railcart sweep: a parameter study on Dask (railcart.study.sweep.sweep)."""
 
-from .common import fmu_dir_option, overwrite_option
+from .common import fmu_dir_option, overwrite_option, study_run_options
 
 NAME = "sweep"
 
@@ -34,6 +34,7 @@ def add(sub) -> None:
     s.add_argument("--no-plots", action="store_true", help="write no PNG plots")
     overwrite_option(s)
     fmu_dir_option(s, built=True)
+    study_run_options(s, "run")
 
 
 def run(args) -> int:
@@ -43,5 +44,5 @@ def run(args) -> int:
         raise ValueError("--workers sets the size of the LocalCluster; the --scheduler's cluster has its own")
     df = sweep(args.study, output=args.output, scheduler=args.scheduler, workers=args.workers,
                fresh=args.fresh, fmu_dir=args.fmu_dir, plots=not args.no_plots,
-               overwrite=args.overwrite)
+               overwrite=args.overwrite, timeout=args.timeout, progress=args.progress)
     return 0 if len(df) and df.attrs.get("summary", {}).get("complete") else 1

@@ -176,3 +176,41 @@ def watch(progress, timeout: float | None, n_total: int, t_end: float, h: float,
     if bar is None and stream is None and timeout is None:
         return None
     return Watch(t_end, h, name, bar, stream, timeout, started, every)
+
+
+class StudyLines:
+    """JSON progress of a study (``railcart sweep`` / ``railcart optimize --progress json``), in place
+    of its tqdm bar: a line per finished run, ``{"progress": "study", "name": ..., "run": 17,
+    "status": "ok", "done": 18, "total": 40, "failed": 1, "wall": 12.3}`` (done: runs recorded,
+    those of an earlier call included; wall: s since this call began), and a last line with
+    ``"end": true``. The bar's interface as the studies use it: ``update(n)``, ``set_postfix_str``,
+    ``close()``; ``run`` = (run, status, failed) of the run that ``update`` reports (else the line
+    has no run)."""
+
+    def __init__(self, kind: str, name: str, total: int, done: int = 0, failed: int = 0, stream=None):
+        self.kind, self.name, self.total, self.n, self.failed = kind, name, int(total), int(done), int(failed)
+        self.stream = stream or sys.stderr
+        self.started = time.perf_counter()
+        self.run: tuple | None = None
+
+    def set_postfix_str(self, text: str, refresh: bool = True) -> None:
+        """(the bar's failure count: the JSON lines carry "failed")"""
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        line = {}
+        if self.run is not None:
+            run, status, failed = self.run  # failed None: counted here
+            self.failed = failed if failed is not None else self.failed + (status != "ok")
+            line = {"run": int(run), "status": status}
+            self.run = None
+        self._emit({**line, "done": self.n, "total": self.total, "failed": self.failed})
+
+    def close(self) -> None:
+        self._emit({"end": True, "done": self.n, "total": self.total, "failed": self.failed})
+
+    def _emit(self, data: dict) -> None:
+        line = {"progress": self.kind, "name": self.name, **data,
+                "wall": round(time.perf_counter() - self.started, 3)}
+        self.stream.write(json.dumps(line, allow_nan=False) + "\n")
+        self.stream.flush()

@@ -287,4 +287,4 @@ class Library:
                 refused(str(exc))
             except (OSError, RuntimeError, AttributeError) as exc:
                 errors.append(str(exc))
-        return None, "; ".join(errors) or f"no place to compile {name}"
+        return None, "; ".join(dict.fromkeys(errors)) or f"no place to compile {name}"  # each reason once

@@ -346,10 +346,10 @@ class DaskEvaluator:
     """Runs candidates on the Dask workers of ``railcart sweep`` (its plugin and run_one); yields
     (id, row) as each arrives."""
 
-    def __init__(self, client, sha: str, data: dict, name: str):
+    def __init__(self, client, sha: str, data: dict, name: str, timeout: float | None = None):
         from . import worker
 
-        self.client, self.sha, self.name = client, sha, name
+        self.client, self.sha, self.name, self.timeout = client, sha, name, timeout
         client.register_plugin(worker.FMUPlugin(sha, data), name=worker.plugin_name(sha))
         self.lost = 0
 
@@ -360,7 +360,8 @@ class DaskEvaluator:
         from . import worker
 
         futures = {self.client.submit(worker.run_one, self.sha, i, sc, key=f"railcart-opt-{self.name}-{i}-"
-                                      f"{time.time_ns()}", pure=False): i for i, _values, sc in batch}
+                                      f"{time.time_ns()}", pure=False, timeout=self.timeout): i
+                   for i, _values, sc in batch}
         try:
             for fut in as_completed(list(futures)):
                 i = futures.pop(fut)
@@ -496,7 +497,8 @@ def simulate_line(op: Optimization, row) -> str:
 def optimize(optimization: str | Path | dict | Optimization, *, output: str | Path | None = None,
              budget: int | None = None, scheduler: Any = None, workers: int | None = None,
              fresh: bool = False, fmu_dir: str | Path | None = None, progress: bool | None = None,
-             plots: bool = True, log=print, overwrite: bool = False, evaluate: Evaluate | None = None):
+             plots: bool = True, log=print, overwrite: bool = False, evaluate: Evaluate | None = None,
+             timeout: float | None = None):
     """Run an optimization; returns its Pareto set (pandas DataFrame, one row per point).
 
     optimization: a file, a shipped optimization's name (examples/optimizations/), a dict in the
@@ -504,7 +506,9 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
     ``evaluations.parquet`` (every evaluation, as it arrives), ``pareto.csv``, ``pareto.parquet``,
     ``pareto.png``. budget: evaluations in all (default: the file's), those recorded included:
     a rerun with the same budget runs nothing, a larger one goes on. scheduler and workers as
-    ``railcart.sweep``; evaluate: an evaluator in place of Dask (``function_evaluator``).
+    ``railcart.sweep``; evaluate: an evaluator in place of Dask (``function_evaluator``); timeout:
+    each candidate run's wall-clock limit in s (past it: failed, with the reason); progress as
+    ``railcart.sweep`` ("json": a line per evaluation, ``railcart.cosim.watch.StudyLines``).
 
     The DataFrame's attrs: folder, evaluations (the whole table), ran (by this call),
     recorded_before, files, commands (the simulate line of each Pareto point).
@@ -560,7 +564,7 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
     used = ran = 0
     started = time.perf_counter()
     try:
-        with _evaluator(evaluate, scheduler, workers, fmu_dir, op, log) as ev:
+        with _evaluator(evaluate, scheduler, workers, fmu_dir, op, log, timeout) as ev:
             generation = 0
             while used < budget:
                 pop = algorithm.ask()
@@ -594,6 +598,7 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
                     cache[_key(t[1], names)] = rows[t[4]] = row
                     ran += 1
                     if bar is not None:
+                        bar.run = i, row.get("status", "ok"), None  # (for JSON lines: which run finished)
                         bar.update(1)
                 if any(r is None for r in rows):
                     raise StudyError("an evaluation did not come back; the recorded ones stay: run the same "
@@ -665,9 +670,10 @@ class _evaluator:
     built if missing) only when a candidate is not recorded yet (a finished optimization's rerun
     starts none)."""
 
-    def __init__(self, evaluate, scheduler, workers, fmu_dir, op, log):
+    def __init__(self, evaluate, scheduler, workers, fmu_dir, op, log, timeout=None):
         self.given, self.scheduler, self.workers, self.fmu_dir, self.op, self.log = \
             evaluate, scheduler, workers, fmu_dir, op, log
+        self.timeout = timeout
         self._cm = self._dask = None
 
     def __enter__(self):
@@ -683,7 +689,7 @@ class _evaluator:
             paths = ensure(Path(self.fmu_dir) if self.fmu_dir else None, log=self.log, stale_ok=True)
             sha, data = worker.payload(paths)
             self._cm = sw._client(self.scheduler, self.workers, self.log)
-            self._dask = DaskEvaluator(self._cm.__enter__(), sha, data, self.op.name)
+            self._dask = DaskEvaluator(self._cm.__enter__(), sha, data, self.op.name, self.timeout)
         return self._dask(batch)
 
     def __exit__(self, *exc):
@@ -693,8 +699,14 @@ class _evaluator:
 
 
 def _bar(progress, op: Optimization, budget: int):
-    if progress is False:
+    """A tqdm bar of the evaluations (progress None: on a terminal; True or "bar": always), JSON lines
+    ("json": ``railcart.cosim.watch.StudyLines`` on stderr) or None (False, "none")."""
+    if progress is False or progress == "none":
         return None
+    if progress == "json":
+        from railcart.cosim.watch import StudyLines
+
+        return StudyLines("optimize", op.name, budget)
     from tqdm import tqdm
 
     return tqdm(total=budget, desc=op.name, unit="eval", disable=None if progress is None else False,

@@ -43,7 +43,8 @@ CLIENT_TIMEOUT = 10.0
 
 def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None, scheduler: Any = None,
           workers: int | None = None, fresh: bool = False, fmu_dir: str | Path | None = None,
-          progress: bool | None = None, plots: bool = True, log=print, overwrite: bool = False):
+          progress: bool | str | None = None, plots: bool = True, log=print, overwrite: bool = False,
+          timeout: float | None = None):
     """Run a study; returns its table (pandas DataFrame, one row per run, sorted by run).
 
     study: a study file or a shipped study's name (examples/studies/), a dict in the file's
@@ -96,7 +97,7 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
             paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
             sha, data = worker.payload(paths)
             with _client(scheduler, workers, log) as client:
-                n, lost, instances = _run(client, st, todo, store, sha, data, progress, log)
+                n, lost, instances = _run(client, st, todo, store, sha, data, progress, log, timeout)
                 ran += n
             if lost:
                 store.flush()
@@ -259,8 +260,10 @@ def _client(scheduler, workers: int | None, log):
         client.close()
 
 
-def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, progress, log):
-    """Submit the runs, record each result as it arrives; (runs recorded, runs lost, pool stats)."""
+def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, progress, log,
+         timeout: float | None = None):
+    """Submit the runs, record each result as it arrives; (runs recorded, runs lost, pool stats).
+    timeout: each run's wall-clock limit in s (a run past it is recorded as failed, with the reason)."""
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
 
@@ -269,7 +272,7 @@ def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, p
     client.register_plugin(worker.FMUPlugin(sha, data), name=worker.plugin_name(sha))
     fp = st.fingerprint()[:12]
     futures = {client.submit(worker.run_one, sha, r.id, r.scenario, key=f"railcart-{st.name}-{fp}-run-{r.id}",
-                             pure=False): r for r in todo}
+                             pure=False, timeout=timeout): r for r in todo}
     failed = store.failed  # rows recorded with a status other than ok (also before this call)
     bar = _bar(progress, st, len(store.done), failed)
     recorded = lost = 0
@@ -298,6 +301,7 @@ def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, p
             failed = store.failed
             if bar is not None:
                 bar.set_postfix_str(f"{failed} failed", refresh=False)
+                bar.run = r.id, row.get("status", "ok"), failed  # (for JSON lines: which run finished)
                 bar.update(1)
     except KeyboardInterrupt:
         store.flush()
@@ -317,8 +321,14 @@ def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, p
 
 
 def _bar(progress, st: Study, done: int, failed: int):
-    if progress is False:
+    """A tqdm bar of the runs (progress None: on a terminal; True or "bar": always), JSON lines
+    ("json": ``railcart.cosim.watch.StudyLines`` on stderr) or None (False, "none")."""
+    if progress is False or progress == "none":
         return None
+    if progress == "json":
+        from railcart.cosim.watch import StudyLines
+
+        return StudyLines("study", st.name, len(st.runs), done, failed)
     from tqdm import tqdm
 
     bar = tqdm(total=len(st.runs), initial=done, desc=st.name, unit="run", disable=None if progress is None

@@ -116,8 +116,9 @@ def where() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def run_one(sha: str, run_id: int, sc: Scenario) -> dict:
+def run_one(sha: str, run_id: int, sc: Scenario, timeout: float | None = None) -> dict:
     """One run of a study on this worker: its figures, status, message and wall time (s).
+    timeout: the run's wall-clock limit in s (past it: failed, the message says where it stopped).
 
     Never raises for a failing run (an FMU error, an invalid value: recorded as failed / invalid);
     raises NotRecorded when the FMUs were not installed here, and for a run interrupted on the
@@ -134,7 +135,7 @@ def run_one(sha: str, run_id: int, sc: Scenario) -> dict:
     row = {"run": run_id, "status": "ok", "message": "", "t_end": math.nan,
            **dict.fromkeys(FIGURES, math.nan)}
     try:
-        res = run(sc, fmu_dir=inst.folder, build=False, progress=False, instances=inst.pool)
+        res = run(sc, fmu_dir=inst.folder, build=False, progress=False, instances=inst.pool, timeout=timeout)
         row["t_end"] = res.t_end
         if res.status == "interrupted":
             raise NotRecorded(f"run {run_id} was interrupted on worker {where()}: {res.message}")
