@@ -42,7 +42,7 @@ def _check_progress(lines: list[dict], stop_time: float) -> None:
         assert b["wall"] >= a["wall"]
     for line in lines:
         assert line["progress"] == "run" and line["stop_time"] == stop_time
-        assert line["fraction"] == pytest.approx(line["t"] / stop_time)
+        assert line["fraction"] == pytest.approx(line["t"] / stop_time, abs=1e-6)
     assert lines[-1]["done"] is True and all("done" not in line for line in lines[:-1])
 
 

@@ -152,6 +152,8 @@ class Watch:
         return len(self.rows) if self.rows is not None else 0
 
     def _emit(self, data: dict) -> None:
+        for key, digits in (("t", 9), ("fraction", 6), ("wall", 3)):  # (rounding keeps the order)
+            data[key] = round(float(data[key]), digits)
         line = {"progress": "run", **({"name": self.name} if self.name else {}), **data}
         self.json.write(json.dumps(line, allow_nan=False) + "\n")
         self.json.flush()
