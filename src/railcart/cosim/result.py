@@ -20,7 +20,8 @@ class Result:
     """Recorded signals (``table``: numpy structured array; ``result["v_cart"]`` a column).
 
     status: "ok", "failed" (an FMU call failed; ``message`` is the FMU's message and
-    the table ends at the last completed communication point) or "interrupted".
+    the table ends at the last completed communication point), "interrupted" or "timeout"
+    (past ``run``'s wall-clock limit; ``message`` says where it stopped, the rows up to then kept).
     """
 
     table: np.ndarray
