@@ -247,6 +247,7 @@ class CtypesSlave:
         if inputs:
             inst.set(inputs)
         inst.call("fmi2ExitInitializationMode", inst.fmu.exitInitializationMode)
+        inst.stepping = True  # close() terminates, then frees
 
     def close(self) -> None:
         self.inst.close()

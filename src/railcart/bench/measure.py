@@ -312,6 +312,7 @@ def _bare_system(fmu_dir: Path, t_end: float, log: list, opened: list):
         cart.set({"M1": M[0], "M2": M[1], "M1st": 0.0, "M2st": 0.0})
         for inst in opened:
             inst.call("fmi2ExitInitializationMode", inst.fmu.exitInitializationMode)
+            inst.stepping = True  # close() terminates, then frees
         keep = (cart.vr_array(["dq[1]", "dq[5]", "rope_length"]), (c_double * 3)(), tr.vr_array(["w"]),
                 tr.vr_array(["M"]), cart.vr_array(["M1", "M2"]), (c_double * 2)(*M),
                 ho.vr_array(["direction"]), (c_int * 1)(0), cart.vr_array(["M2st"]), (c_double * 1)(20000.0))
