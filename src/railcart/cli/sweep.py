@@ -1,6 +1,6 @@
 """railcart sweep: a parameter study on Dask (railcart.study.sweep.sweep)."""
 
-from .common import fmu_dir_option, overwrite_option
+from .common import fmu_dir_option, overwrite_option, study_run_options
 
 NAME = "sweep"
 
@@ -55,6 +55,7 @@ def add(sub) -> None:
                         "run on its own FMUs) or an .ssv parameter set on the build's RailCartSystem.ssp")
     overwrite_option(s)
     fmu_dir_option(s, built=True)
+    study_run_options(s, "run")
 
 
 def run(args) -> int:
@@ -78,5 +79,5 @@ def run(args) -> int:
         raise ValueError("--workers sets the size of the LocalCluster; the --scheduler's cluster has its own")
     df = sweep(study, output=args.output, scheduler=args.scheduler, workers=args.workers,
                fresh=args.fresh, fmu_dir=args.fmu_dir, plots=not args.no_plots,
-               overwrite=args.overwrite)
+               overwrite=args.overwrite, timeout=args.timeout, progress=args.progress)
     return 0 if len(df) and df.attrs.get("summary", {}).get("complete") else 1
