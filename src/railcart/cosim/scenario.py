@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from railcart import quantity
 from railcart.physics import cart as cart_model
 from railcart.physics import motor
 from railcart.physics import parameters as par
@@ -53,7 +54,7 @@ CHARACTERISTIC_WORDS = {"linear": motor.LINEAR, "kloss": motor.KLOSS,
                         "kloss_nameplate": motor.KLOSS_NAMEPLATE, "table": motor.TABLE}
 _OPS = {"<=": lambda a, b: a <= b, ">=": lambda a, b: a >= b, "<": lambda a, b: a < b,
         ">": lambda a, b: a > b}
-_CONDITION = re.compile(r"^\s*([A-Za-z_][\w.\[\]]*)\s*(<=|>=|<|>)\s*(\S+)\s*$")
+_CONDITION = re.compile(r"^\s*([A-Za-z_][\w.\[\]]*)\s*(<=|>=|<|>)\s*(\S.*?)\s*$")
 
 
 class ScenarioError(ValueError):
@@ -360,16 +361,25 @@ class _Reader:
             raise self.fail(where + key, value, "must be a table ([" + key + "])")
         return value
 
-    def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False) -> float:
+    def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False,
+               unit: str | None = None) -> float:
+        """value as a float; with unit, a text with a unit ("5 t") is converted to it (``railcart.quantity``)."""
+        shown = value
+        if unit is not None and isinstance(value, str):
+            try:
+                value = quantity.in_unit(value, unit, key)
+            except quantity.QuantityError as exc:
+                raise self.fail(key, value, str(exc)) from None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, value, "must be a number")
+            raise self.fail(key, value, "must be a number" + (f" (in {unit}, or with a unit, e.g. '5 t')"
+                                                               if unit not in (None, "1") else ""))
         x = float(value)
         if not math.isfinite(x):
-            raise self.fail(key, value, "must be finite")
+            raise self.fail(key, shown, "must be finite")
         if positive and not x > 0:
-            raise self.fail(key, value, "must be > 0")
+            raise self.fail(key, shown, "must be > 0")
         if nonneg and x < 0:
-            raise self.fail(key, value, "must be >= 0")
+            raise self.fail(key, shown, "must be >= 0")
         return x
 
 
@@ -380,6 +390,27 @@ def _show(value: Any) -> str:
 
 TOP_KEYS = ("name", "description", "simulation", "cart", "initial", "motors", "schedule")
 SIMULATION_KEYS = ("stop_time", "step", "algorithm", "tolerance", "output_interval", "outputs")
+#: the unit of each numeric simulation setting
+SIMULATION_UNITS = {"stop_time": "s", "step": "s", "output_interval": "s", "tolerance": "1"}
+
+
+def unit_of(section: str, key: str) -> str | None:
+    """The declared unit of a numeric key of a scenario file (``cart``, ``m2`` -> ``kg``; ``motors``,
+    ``n_0`` -> ``rpm``; ``schedule``, ``travel_brake`` -> ``N.m``), None for a key that is not a number
+    in a unit (a preset, a direction, a condition, a switch): a text with a unit is converted to it."""
+    if section == "cart":
+        p = par.BY_NAME.get(key) or SCENARIO_CART.get(key)
+        return p.unit if p is not None else None
+    if section == "initial":
+        return par.START_BOUNDS[key][2] if key in par.START_BOUNDS else None
+    if section == "simulation":
+        return SIMULATION_UNITS.get(key)
+    if section == "motors":
+        p = motor.REAL_BY_NAME.get(key)
+        return p.unit if p is not None else ("N.m" if key == "torque" else None)
+    if section == "schedule":
+        return {"at": "s", "travel_brake": "N.m", "hoist_brake": "N.m"}.get(key)
+    return None
 
 
 def parse(data: dict, path: Path) -> Scenario:
@@ -402,17 +433,17 @@ def parse(data: dict, path: Path) -> Scenario:
     rd.unknown(sim, SIMULATION_KEYS, "simulation.")
     if "stop_time" not in sim:
         raise ScenarioError(f"{rd.file}: simulation.stop_time is missing (the run's end time in s)")
-    stop_time = rd.number("simulation.stop_time", sim["stop_time"], positive=True)
-    step = rd.number("simulation.step", sim["step"], positive=True) if "step" in sim else None
+    stop_time = rd.number("simulation.stop_time", sim["stop_time"], positive=True, unit="s")
+    step = rd.number("simulation.step", sim["step"], positive=True, unit="s") if "step" in sim else None
     algorithm = _algorithm(rd, sim.get("algorithm", "gauss-seidel"), "simulation.algorithm")
     tolerance = None
     if "tolerance" in sim:
-        tolerance = rd.number("simulation.tolerance", sim["tolerance"], positive=True)
+        tolerance = rd.number("simulation.tolerance", sim["tolerance"], positive=True, unit="1")
         if not tolerance < 1:
             raise rd.fail("simulation.tolerance", sim["tolerance"], "must lie in (0, 1)")
     interval = None
     if "output_interval" in sim:
-        interval = rd.number("simulation.output_interval", sim["output_interval"], positive=True)
+        interval = rd.number("simulation.output_interval", sim["output_interval"], positive=True, unit="s")
     outputs = None
     if "outputs" in sim:
         outs = sim["outputs"]
@@ -430,7 +461,7 @@ def parse(data: dict, path: Path) -> Scenario:
         if key not in CART_START:
             raise rd.fail(f"initial.{key}", value, "unknown start value; known: q[1]..q[6], dq[1]..dq[6] "
                                                    "(quote them in TOML: \"q[6]\" = 0.05)")
-        initial[key] = rd.number(f'initial."{key}"', value)
+        initial[key] = rd.number(f'initial."{key}"', value, unit=unit_of("initial", key))
     _check_start(rd, cart, initial)
 
     motors = rd.table(data, "motors")
@@ -545,10 +576,10 @@ def _cart(rd: _Reader, table: dict) -> dict:
                 if problem:
                     raise rd.fail(f"cart.{key}", value, problem)
             else:
-                value = rd.number(f"cart.{key}", value, positive=True)
+                value = rd.number(f"cart.{key}", value, positive=True, unit=unit_of("cart", key))
             out[key] = value
         else:
-            out[key] = rd.number(f"cart.{key}", value)
+            out[key] = rd.number(f"cart.{key}", value, unit=unit_of("cart", key))
             if key in SCENARIO_CART:
                 problem = SCENARIO_CART[key].problem(out[key])
                 if problem:
@@ -604,7 +635,7 @@ def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
     if "torque" in table:
         if len(table) > 1:
             raise rd.fail(where, table, "a constant torque source takes no other keys")
-        return DriveSetting(role, torque=rd.number(f"{where}.torque", table["torque"]))
+        return DriveSetting(role, torque=rd.number(f"{where}.torque", table["torque"], unit="N.m"))
     if "preset" not in table:
         raise ScenarioError(f"{rd.file}: {where}.preset is missing; choose one of "
                             f"{', '.join(motor.PRESETS)} (or give torque = ... N.m)")
@@ -633,7 +664,7 @@ def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
             elif not isinstance(value, str):
                 raise rd.fail(k, value, "must be 'n:M, n:M, ...' or [[n, M], ...] (motor rpm, motor N.m)")
         else:
-            value = rd.number(k, value)
+            value = rd.number(k, value, unit=unit_of("motors", key))
         overrides[key] = value
     values = motor.PRESETS[preset].values_with(**overrides)
     for msg in motor.problems(values):
@@ -668,7 +699,7 @@ def _entry(rd: _Reader, k: int, e: dict) -> Entry:
                             "when = \"<output> <op> <value>\" (e.g. when = \"q[4] >= 10\")")
     at = when = None
     if "at" in e:
-        at = rd.number(f"{where}.at", e["at"], nonneg=True)
+        at = rd.number(f"{where}.at", e["at"], nonneg=True, unit="s")
     else:
         when = parse_condition(e["when"], lambda problem: rd.fail(f"{where}.when", e["when"], problem))
     after = e.get("after")
@@ -687,7 +718,7 @@ def _entry(rd: _Reader, k: int, e: dict) -> Entry:
                 raise rd.fail(f"{where}.{role}", v, f"must be one of {', '.join(words)} (or -1, 0, 1)")
     for key in ("travel_brake", "hoist_brake"):
         if key in e:
-            kw[key] = rd.number(f"{where}.{key}", e[key], nonneg=True)
+            kw[key] = rd.number(f"{where}.{key}", e[key], nonneg=True, unit="N.m")
     if not kw:
         raise ScenarioError(f"{rd.file}: {where}: switches nothing; give travel, hoist, travel_brake "
                             "or hoist_brake")
@@ -695,7 +726,8 @@ def _entry(rd: _Reader, k: int, e: dict) -> Entry:
 
 
 def parse_condition(text: Any, fail=None) -> Condition:
-    """``signal op value`` (op one of <=, >=, <, >); fail(problem) makes the error."""
+    """``signal op value`` (op one of <=, >=, <, >; the value a number in the signal's unit, or with a
+    unit: ``q[4] >= 600 cm``, ``swing_deg < 0.01 rad``); fail(problem) makes the error."""
     fail = fail or (lambda problem: ScenarioError(f"condition {text!r}: {problem}"))
     if not isinstance(text, str):
         raise fail("must be a string \"<output> <op> <value>\", e.g. \"q[4] >= 10\"")
@@ -707,8 +739,16 @@ def parse_condition(text: Any, fail=None) -> Condition:
         raise fail(f"unknown output {signal!r}" + _suggest(signal))
     try:
         x = float(value)
-    except ValueError:
-        raise fail(f"{value!r} is not a number") from None
+    except ValueError:  # a value with a unit: in the signal's unit ("q[4] >= 600 cm")
+        from .formats import known_units
+
+        unit = known_units(motors=True).get(signal)
+        if unit is None:
+            raise fail(f"{value!r} is not a number") from None
+        try:
+            x = quantity.in_unit(value, unit, signal)
+        except quantity.QuantityError as exc:
+            raise fail(str(exc)) from None
     if not math.isfinite(x):
         raise fail(f"{value!r} is not finite")
     return Condition(signal, op, x)
