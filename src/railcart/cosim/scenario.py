@@ -363,7 +363,7 @@ class _Reader:
 
     def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False,
                unit: str | None = None) -> float:
-        """value as a float; with unit, a text with a unit ("5 t") is converted to it (``railcart.quantity``)."""
+        """value as a float; with unit, a text with a unit ("5 t") converted to it (railcart.quantity)."""
         shown = value
         if unit is not None and isinstance(value, str):
             try:

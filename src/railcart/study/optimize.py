@@ -260,7 +260,7 @@ def parse(data: dict, path: Path) -> Optimization:
         rd.unknown(rng, BOUND_KEYS, key + ".")
         if set(rng) != set(BOUND_KEYS):
             raise rd.fail(key, rng, "a range needs min and max")
-        lo, hi = (rd.number(f"{key}.{k}", rng[k]) for k in BOUND_KEYS)
+        lo, hi = (rd.number(f"{key}.{k}", rng[k], p.unit) for k in BOUND_KEYS)
         if not lo < hi:
             raise rd.fail(key + ".max", rng["max"], f"must be > min = {rng['min']!r}")
         maker = spec._RunMaker(dataclasses.replace(st, params=[p]), rd)
@@ -293,7 +293,7 @@ def parse(data: dict, path: Path) -> Optimization:
         if not isinstance(bounds, dict) or not bounds:
             raise rd.fail(key, bounds, "must be a bound, e.g. {max = 0.5} or {min = 0.1, max = 0.5}")
         rd.unknown(bounds, BOUND_KEYS, key + ".")
-        b = {k: rd.number(f"{key}.{k}", v) for k, v in bounds.items()}
+        b = {k: rd.number(f"{key}.{k}", v, FIGURES[f][0]) for k, v in bounds.items()}
         if "min" in b and "max" in b and not b["min"] < b["max"]:
             raise rd.fail(key + ".max", bounds["max"], f"must be > min = {bounds['min']!r}")
         constraints.append(Constraint(f, b.get("min"), b.get("max")))

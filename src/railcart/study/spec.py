@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from railcart import quantity
 from railcart.cosim import scenario as scn
 from railcart.cosim.report import FIGURES
 from railcart.cosim.scenario import Scenario, ScenarioError
@@ -66,11 +67,18 @@ class _Reader:
                     f"; known keys: {', '.join(sorted(allowed))}"
                 raise self.fail(f"{where}{key}", table[key], "unknown key" + hint)
 
-    def number(self, key: str, value: Any) -> float:
+    def number(self, key: str, value: Any, unit: str | None = None) -> float:
+        """value as a float; with unit, a text with a unit ("5 t") in that unit (``railcart.quantity``)."""
+        shown = value
+        if unit is not None and isinstance(value, str):
+            try:
+                value = quantity.in_unit(value, unit, key)
+            except quantity.QuantityError as exc:
+                raise self.fail(key, shown, str(exc)) from None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, value, "must be a number")
+            raise self.fail(key, shown, "must be a number")
         if not math.isfinite(float(value)):
-            raise self.fail(key, value, "must be finite")
+            raise self.fail(key, shown, "must be finite")
         return float(value)
 
     def integer(self, key: str, value: Any, lo: int, hi: int) -> int:
@@ -106,6 +114,21 @@ class Param:
             if self.key in ("at", "when"):
                 entry.pop("when" if self.key == "at" else "at", None)
             entry[self.key] = value
+
+    @property
+    def unit(self) -> str | None:
+        """The declared unit of its values (``scenario.unit_of``); None: not a number in a unit."""
+        return scn.unit_of(self.section, self.key) if self.numeric_kind else None
+
+    def typed(self, value: Any, fail) -> Any:
+        """A value as the study records it: a text with a unit ("10t") as the float in ``unit``,
+        anything else as it is; fail(problem) makes the error."""
+        if self.unit is None or not isinstance(value, str):
+            return value
+        try:
+            return quantity.in_unit(value, self.unit, self.name)
+        except quantity.QuantityError as exc:
+            raise fail(str(exc)) from None
 
     @property
     def numeric_kind(self) -> bool:
@@ -238,10 +261,10 @@ class Distribution:
 DIST_KEYS = ("distribution", "min", "max", "mean", "std", "percent")
 
 
-def distribution(rd: _Reader, key: str, spec: Any, base: Any) -> Distribution:
+def distribution(rd: _Reader, key: str, spec: Any, base: Any, unit: str | None = None) -> Distribution:
     """A distribution table: {distribution = "uniform", min, max} or {..., percent} (+-percent of
     the base value), {distribution = "normal", mean (default: the base value), std} or {...,
-    percent} (std in percent of the mean)."""
+    percent} (std in percent of the mean). min, max, mean and std may carry a unit ("8 t"): in unit."""
     if not isinstance(spec, dict) or "distribution" not in spec:
         raise rd.fail(key, spec, 'must be a distribution, e.g. {distribution = "uniform", percent = 10} '
                                  'or {distribution = "normal", mean = 2000.0, std = 200.0}')
@@ -249,7 +272,8 @@ def distribution(rd: _Reader, key: str, spec: Any, base: Any) -> Distribution:
     kind = spec["distribution"]
     if kind not in DISTRIBUTIONS:
         raise rd.fail(key + ".distribution", kind, f"must be one of {', '.join(DISTRIBUTIONS)}")
-    nums = {k: rd.number(f"{key}.{k}", v) for k, v in spec.items() if k != "distribution"}
+    nums = {k: rd.number(f"{key}.{k}", v, None if k == "percent" else unit)
+            for k, v in spec.items() if k != "distribution"}
     if "percent" in nums:
         if not 0 < nums["percent"] <= 100:
             raise rd.fail(key + ".percent", spec["percent"], "must lie in (0, 100]")
@@ -468,7 +492,7 @@ def parse(data: dict, path: Path) -> Study:
             key = f"parameters.{pname}"
             if not p.numeric_kind:
                 raise rd.fail(key, spec, "only numeric parameters can be sampled; vary it in a grid")
-            study.distributions[pname] = d = distribution(rd, key, spec, base_value(p, base))
+            study.distributions[pname] = d = distribution(rd, key, spec, base_value(p, base), p.unit)
             if d.kind == "uniform":  # the ends of the range are values the user gave: must be valid
                 for end, x in (("min", d.a), ("max", d.b)):
                     maker.check_single(p, x, f"{key} (the range's {end}, {x:.6g})", spec)
@@ -493,10 +517,14 @@ def parse(data: dict, path: Path) -> Study:
         if not isinstance(values, list) or not values:
             raise rd.fail(key, values, "a grid parameter takes a non-empty list of values, e.g. "
                                        "[5000.0, 10000.0]")
+        typed = []
         for j, v in enumerate(values):
             if isinstance(v, (dict, list)):
                 raise rd.fail(f"{key}[{j}]", v, "must be a number, string or boolean")
-            maker.check_single(params[pname], v, f"{key}[{j}]", v)
+            x = params[pname].typed(v, lambda problem, k=f"{key}[{j}]", v=v: rd.fail(k, v, problem))
+            maker.check_single(params[pname], x, f"{key}[{j}]", v)
+            typed.append(x)
+        values = typed
         if len(set(map(repr, values))) != len(values):
             raise rd.fail(key, values, "lists a value twice")
         grid[pname] = values
@@ -540,7 +568,7 @@ def _cases(rd: _Reader, cases: Any, base_data: dict, study: Study, maker: _RunMa
                 raise rd.fail(key, v, "a case gives one value per parameter")
             if p not in study.params:
                 study.params.append(p)
-            values[pname] = v
+            values[pname] = p.typed(v, lambda problem, key=key, v=v: rd.fail(key, v, problem))
         if not values:
             raise StudyError(f"{rd.file}: cases[{k}] ('{name}'): changes nothing; give parameters, e.g. "
                              "motors.travel.preset = \"travel_kloss\"")
