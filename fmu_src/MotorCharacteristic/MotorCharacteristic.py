@@ -6,6 +6,7 @@ initialization, so a Gauss-Seidel master can read M right after setting w.
 Equations: readme.md beside this file; physics in ``railcart.physics.motor``.
 """
 
+import dataclasses
 import math
 
 from railcart.physics import motor, motor_layout, motor_native
@@ -14,6 +15,8 @@ from railcart.runtime.slave import ERROR, OK, WARNING, Slave, Var
 
 #: loaded now, from this FMU's resources (see RailCart.py: a later extraction may be gone by then)
 motor_native.load(quiet=True)
+#: the units a tool shows them in (a DisplayUnit of their unit: railcart.fmi.units.DISPLAY_UNITS)
+DISPLAY = {"P_n": "kW", "w": "rpm", "P": "kW"}
 
 
 def _interface():
@@ -41,7 +44,7 @@ def _interface():
         Var("P", initial="calculated", unit="W", depends=("w", "direction"),
             description="power delivered to the driven shaft, M w (< 0: the shaft drives the motor)"),
     ]
-    return tuple(out)
+    return tuple(dataclasses.replace(v, display_unit=DISPLAY.get(v.name)) for v in out)
 
 
 class MotorCharacteristic(Slave):

@@ -5,6 +5,7 @@ in ``railcart.physics`` (equations: readme.md beside this file). Built by
 ``railcart build``, which bundles the physics under a versioned name.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -31,6 +32,11 @@ _COORD = (("rad", "motor rotor + coupling driving disk"), ("rad", "coupling driv
           ("rad", "gear stage II"), ("m", "cart travel"), ("rad", "hoisting drum (> 0 lifts)"),
           ("rad", "payload swing angle"))
 _RATE = {"rad": "rad/s", "m": "m/s"}
+#: the units a tool shows them in (a DisplayUnit of their unit: railcart.fmi.units.DISPLAY_UNITS)
+DISPLAY = {"m1": "t", "m2": "t", "W": "kN", "M1": "kN.m", "M2": "kN.m", "M1st": "kN.m", "M2st": "kN.m",
+           "q[6]": "deg", **{f"dq[{i}]": "rpm" for i in (1, 2, 3, 5)}, "dq[6]": "deg/s",
+           "M_coupling": "kN.m", "M_shaft2": "kN.m", "M_shaft3": "kN.m", "M_brake": "kN.m",
+           "M_hoist_brake": "kN.m", "F_traction": "kN", "F_resistance": "kN", "rope_tension": "kN"}
 
 
 def _interface():
@@ -68,7 +74,7 @@ def _interface():
         else:
             out.append(Var(name, causality="output", variability="continuous", initial="calculated",
                            unit=unit, description=desc))
-    return tuple(out)
+    return tuple(dataclasses.replace(v, display_unit=DISPLAY.get(v.name)) for v in out)
 
 
 class RailCart(Slave):

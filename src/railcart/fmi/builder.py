@@ -34,7 +34,7 @@ from xml.etree import ElementTree as ET
 
 from .. import paths
 from ..files import make_folder, write_bytes
-from .units import UNITS
+from .units import DISPLAY_UNITS, UNITS
 
 PACKAGE_DIR = paths.PACKAGE_DIR  # src/railcart of the checkout, or the installed package
 #: the standalone FMUs (no Python; railcart.fmi.standalone) go to <build>/standalone/
@@ -246,6 +246,11 @@ def complete_model_description(xml: bytes, cls, default_experiment: dict) -> byt
                     raise ValueError(f"{cls.__name__}.{name}: unit {var.unit!r} not in units.UNITS")
                 typ.set("unit", var.unit)
                 used_units.add(var.unit)
+            if var.display_unit:
+                if var.display_unit not in DISPLAY_UNITS.get(var.unit or "", {}):
+                    raise ValueError(f"{cls.__name__}.{name}: display unit {var.display_unit!r} is not a "
+                                     f"DisplayUnit of {var.unit!r} in units.DISPLAY_UNITS")
+                typ.set("displayUnit", var.display_unit)
         if var.type == "Real" and typ.get("start") is not None:
             typ.set("start", repr(float(var.start)))  # pythonfmu writes .16g: 0.94 -> 0.9399999999999999
         if var.type in ("Real", "Integer"):
@@ -264,6 +269,8 @@ def complete_model_description(xml: bytes, cls, default_experiment: dict) -> byt
         if factor != 1.0:
             attrs["factor"] = repr(factor)
         ET.SubElement(unit, "BaseUnit", attrs)
+        for shown, f in DISPLAY_UNITS.get(u, {}).items():
+            ET.SubElement(unit, "DisplayUnit", name=shown, factor=repr(f))
     if used_units:
         root.insert(list(root).index(cs) + 1, ud)
     # DefaultExperiment before ModelVariables

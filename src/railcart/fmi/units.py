@@ -1,4 +1,4 @@
-"""Units used by the project's FMUs, as FMI 2.0 BaseUnit exponents and factor."""
+"""Units used by the project's FMUs, as FMI 2.0 BaseUnit exponents and factor, and their DisplayUnits."""
 
 import math
 
@@ -22,4 +22,19 @@ UNITS: dict[str, tuple[dict[str, int], float]] = {
     "kg.m2": ({"kg": 1, "m": 2}, 1.0),
     "N.m/rad": ({"kg": 1, "m": 2, "s": -2, "rad": -1}, 1.0),
     "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, 1.0),
+}
+
+#: unit -> {display unit: factor}: DisplayUnit_value = factor * Unit_value (FMI 2.0, fmi2Unit.xsd;
+#: offset 0 for all). Every DisplayUnit of a unit an FMU uses is declared; a variable's ``displayUnit``
+#: picks one (``Var.display_unit``). Checked against pint's conversions in tests/test_units.py.
+DISPLAY_UNITS: dict[str, dict[str, float]] = {
+    "rad": {"deg": 180 / math.pi},
+    "rad/s": {"rpm": 30 / math.pi, "deg/s": 180 / math.pi},
+    "kg": {"t": 1e-3},
+    "m": {"mm": 1e3},
+    "m/s": {"km/h": 3.6},
+    "N": {"kN": 1e-3},
+    "N.m": {"kN.m": 1e-3},
+    "W": {"kW": 1e-3},
+    "J": {"kJ": 1e-3},
 }

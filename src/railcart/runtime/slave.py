@@ -79,6 +79,8 @@ class Var:
     description: str = ""
     min: float | None = None
     max: float | None = None
+    #: the unit a tool shows it in (a DisplayUnit of ``unit`` in railcart.fmi.units.DISPLAY_UNITS)
+    display_unit: str | None = None
     #: outputs: the inputs it depends on at the same communication point (ModelStructure)
     depends: tuple[str, ...] = ()
 
