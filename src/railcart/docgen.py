@@ -57,7 +57,10 @@ def variables_markdown(cls, causalities=("input", "output"), full=False) -> str:
     for v in cls.VARIABLES:
         if v.causality not in causalities:
             continue
-        cells = [f"`{v.name}`", v.causality, v.type, v.unit or ("1" if v.type == "Real" else "")]
+        unit = v.unit or ("1" if v.type == "Real" else "")
+        if getattr(v, "display_unit", None):  # the DisplayUnit a tool shows it in
+            unit += f" (shown in {v.display_unit})"
+        cells = [f"`{v.name}`", v.causality, v.type, unit]
         if full:
             cells += ["" if v.start is None else repr(v.start), "" if v.min is None else repr(v.min),
                       "" if v.max is None else repr(v.max)]

@@ -8,6 +8,7 @@ SET_HELP = """change a parameter or start value for this run (repeatable), named
 files: a cart parameter (m2=5000, cart.L=9), a motor parameter (travel.lambda_k=2.2,
 hoist.M_start=150; travel.preset=NAME, travel.torque=N.m), a start value ('q[6]=0.05'), a run
 setting (simulation.tolerance=1e-8), a schedule entry's value ('schedule.travel stop.travel_brake=2500');
+a value may carry a unit, converted to the declared one (m2=5t, cart.L=600cm, travel.n_0=1500rpm);
 checked like a scenario file before anything runs"""
 
 
