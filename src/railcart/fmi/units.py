@@ -26,10 +26,11 @@ UNITS: dict[str, tuple[dict[str, int], float]] = {
 
 #: unit -> {display unit: factor}: DisplayUnit_value = factor * Unit_value (FMI 2.0, fmi2Unit.xsd;
 #: offset 0 for all). Every DisplayUnit of a unit an FMU uses is declared; a variable's ``displayUnit``
-#: picks one (``Var.display_unit``). Checked against pint's conversions in tests/test_units.py.
+#: picks one (``Var.display_unit``). The factors are the floats nearest to the exact ones (180/pi,
+#: 30/pi: ``30 / math.pi`` is one ulp above); tests/test_units.py checks them against pint's.
 DISPLAY_UNITS: dict[str, dict[str, float]] = {
-    "rad": {"deg": 180 / math.pi},
-    "rad/s": {"rpm": 30 / math.pi, "deg/s": 180 / math.pi},
+    "rad": {"deg": 57.29577951308232},
+    "rad/s": {"rpm": 9.54929658551372, "deg/s": 57.29577951308232},
     "kg": {"t": 1e-3},
     "m": {"mm": 1e3},
     "m/s": {"km/h": 3.6},
