@@ -85,6 +85,21 @@ def test_a_value_of_another_dimension_is_refused_naming_value_variable_and_unit(
         assert w in message, message
 
 
+@pytest.mark.parametrize("text", ["1e400 kg", "1e401 kg", "5 m**99999999", "5 kg**0.5", "5 (kg", "5 kg/0",
+                                  "5 kg; import os", "5 kg^2^3^4^5^6^7", "5 kg**1e308", "1" * 200 + " kg",
+                                  "5 kg\x00", "5 __class__", "nan kg", "5 kg**(9**9)"])
+def test_hostile_texts_are_refused_at_once_in_one_line(text):
+    """Neither a traceback nor a long computation (pint would raise 9 to the 9th to the ...)."""
+    import time
+
+    registry()  # built once per process (about 1 s): not the text's cost
+    started = time.perf_counter()
+    with pytest.raises(QuantityError) as info:
+        in_unit(text, "kg", "m2")
+    assert time.perf_counter() - started < 1.0
+    assert "\n" not in str(info.value) and "m2 is a mass in kg" in str(info.value), str(info.value)
+
+
 @pytest.mark.parametrize("text,unit,value", [
     ("3kN.m", "N.m", 3000.0), ("3 kN*m", "N.m", 3000.0), ("3 kN m", "N.m", 3000.0),
     ("2 kg.m2", "kg.m2", 2.0), ("2 kg*m**2", "kg.m2", 2.0), ("9.81 m/s2", "m/s2", 9.81),

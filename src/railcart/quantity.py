@@ -39,6 +39,11 @@ WORDS = {
     "rad/s2": "an angular acceleration", "m2": "an area", "m3": "a volume", "kg/m3": "a density",
 }
 _SAME = {"rpm": "rad/s", "J": "N.m", "kW": "W", "deg": "rad"}
+#: what a unit may be written with: names, powers of one or two digits, * . / ^ ( ) and spaces
+_UNIT_TEXT = re.compile(r"^[\w\s.*/^()%°-]*$")
+_POWER_TOWER = re.compile(r"(\*\*|\^)[^A-Za-z]*(\*\*|\^)")  # kg^2^3: pint would raise 2 to the 3rd first
+MAX_TEXT = 100  # characters of a value with its unit
+MAX_EXPONENT = 400  # |e| of a number's exponent (1e400 kg): beyond any float
 
 
 class QuantityError(ValueError):
@@ -82,24 +87,43 @@ def in_unit(value: Any, unit: str, name: str) -> Any:
         raise QuantityError(f"{value.strip()!r} is not a number with a unit (e.g. 5000, '5 t', '600 cm'); "
                             f"{name} is {_declared(unit)}")
     number, written = m[1], m[2]
+    _check_text(value, number, written, unit, name)
     ureg = registry()
-    import pint
-
-    try:
+    try:  # anything pint raises on a unit it cannot read (a syntax error, 1/0, an unknown name)
         given = ureg.Quantity(1, pint_form(written))
-    except (pint.PintError, AttributeError, TypeError, ValueError, SyntaxError) as exc:
+        f_given, root_given = ureg.get_root_units(given.units)
+    except Exception as exc:  # noqa: BLE001 - one clear line for every way a typed unit fails
         hint = "; write kN.m or kN*m for kilonewton metres" if re.search(r"Nm\b", written) else ""
         raise QuantityError(f"{value.strip()!r}: pint cannot read the unit {written!r} "
                             f"({type(exc).__name__}){hint}; {name} is {_declared(unit)}") from None
     target = ureg.Quantity(1, pint_form(unit))
-    f_given, root_given = ureg.get_root_units(given.units)
     f_target, root_target = ureg.get_root_units(target.units)
     if root_given != root_target:
         hint = "; write kN.m or kN*m for kilonewton metres" if re.search(r"Nm\b", written) else ""
         raise QuantityError(f"{number} {written} is {_word(ureg, root_given, given)}; {name} is "
                             f"{_declared(unit)}{hint}")
     exact = Fraction(number) * Fraction(f_given) / Fraction(f_target)
-    return float(exact)
+    try:
+        return float(exact)
+    except OverflowError:
+        raise QuantityError(f"{value.strip()!r} is too large for a number in {unit}; {name} is "
+                            f"{_declared(unit)}") from None
+
+
+def _check_text(value: str, number: str, written: str, unit: str, name: str) -> None:
+    """Refuse what no unit needs and pint would take long over (QuantityError)."""
+    problem = None
+    exponent = re.search(r"[eE]([-+]?\d+)$", number)
+    if len(value) > MAX_TEXT:
+        problem = f"is longer than {MAX_TEXT} characters"
+    elif exponent and abs(int(exponent[1])) > MAX_EXPONENT:
+        problem = f"has an exponent beyond +-{MAX_EXPONENT}"
+    elif not _UNIT_TEXT.match(written) or re.search(r"\d{3}|\d\.\d|\d[eE]", written) \
+            or _POWER_TOWER.search(pint_form(written)):
+        problem = ("has a unit written with more than names, * . / ( ) and powers of one or two "
+                   "digits (kg*m**2, m/s2)")
+    if problem:
+        raise QuantityError(f"{value.strip()[:40]!r} {problem}; {name} is {_declared(unit)}")
 
 
 def _declared(unit: str) -> str:
