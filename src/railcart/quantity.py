@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import functools
 import re
-from fractions import Fraction
 from typing import Any
 
 #: a number at the start of a text, then (optionally) its unit
@@ -61,6 +60,8 @@ def pint_form(unit: str) -> str:
 @functools.lru_cache(maxsize=1)
 def registry():
     """pint's registry with exact rational factors (about 1 s to build: only when a value has a unit)."""
+    from fractions import Fraction
+
     import pint
 
     return pint.UnitRegistry(non_int_type=Fraction)
@@ -102,6 +103,8 @@ def in_unit(value: Any, unit: str, name: str) -> Any:
         hint = "; write kN.m or kN*m for kilonewton metres" if re.search(r"Nm\b", written) else ""
         raise QuantityError(f"{number} {written} is {_word(ureg, root_given, given)}; {name} is "
                             f"{_declared(unit)}{hint}")
+    from fractions import Fraction
+
     exact = Fraction(number) * Fraction(f_given) / Fraction(f_target)
     try:
         return float(exact)

@@ -4,7 +4,8 @@ Every problem raises ``ScenarioError`` naming the file, the key and the value; a
 FMUs would refuse is refused here, before any FMU is loaded (the ranges are those of
 ``railcart.physics.parameters`` and ``railcart.physics.motor``). The name of a scenario
 names its output files, so it must be a plain file name (``name_problem``).
-Times in s, torques in N·m reduced to the driven shaft, as in the FMUs.
+Times in s, torques in N·m reduced to the driven shaft, as in the FMUs; a value may be a string
+with a unit (``m2 = "10 t"``), converted to the key's unit (``unit_of``, ``railcart.quantity``).
 """
 
 from __future__ import annotations

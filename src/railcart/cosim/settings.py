@@ -15,9 +15,11 @@ Names as the scenario files and docs/parameters.md give them:
                              replaces the entry's ``when`` and the other way round)
 
 Values are read by ``railcart.fmi.ssp.parse_value`` (true/false, an integer, a float), else
-kept as text (a preset, a table, an algorithm). The changed scenario is validated exactly as a
-file is (``scenario.checked``): a bad name or value raises ScenarioError naming the ``--set``
-item, the key, the value and the allowed range, before anything runs.
+kept as text (a preset, a table, an algorithm, a value with a unit: ``m2=5t``, ``cart.L=600cm``,
+``travel.n_0=1500rpm``, which the scenario reader converts to the key's unit,
+``railcart.quantity``). The changed scenario is validated exactly as a file is
+(``scenario.checked``): a bad name or value raises ScenarioError naming the ``--set`` item, the
+key, the value and the allowed range, before anything runs.
 """
 
 from __future__ import annotations
