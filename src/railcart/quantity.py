@@ -1,8 +1,8 @@
 """Values a user types with a unit (``5t``, ``600cm``, ``1500rpm``, ``3kN.m``), as numbers in a
 variable's declared unit (the FMUs' units: kg, m, rad, rad/s, rpm, N.m, ...).
 
-``in_unit(value, unit, name)``: a number (int, float) or a text without a unit comes back as the
-float it is, unchanged to the bit; a text with a unit is read by pint (imported only then) and
+``in_unit(value, unit, name)``: a number (int, float) comes back as it is, a text without a unit
+as the float it spells (unchanged to the bit); a text with a unit is read by pint (imported only then) and
 converted to ``unit``; a dimension that does not match raises ``QuantityError`` with one line
 naming the value, its dimension, the variable and its unit: ``5 m is a length; m2 is a mass in kg``.
 
