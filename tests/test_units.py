@@ -74,7 +74,7 @@ def test_factors_with_pi_give_the_float_nearest_to_the_exact_value():
     ("1e7 N.m", "N.m/rad", ("a torque", "a torsional stiffness in N.m/rad")),
     ("3kNm", "N.m", ("write kN.m or kN*m",)),
     ("5 furlongs_per_pint", "kg", ("pint cannot read the unit",)),
-    ("heavy", "kg", ("is not a number with a unit",)),
+    ("heavy", "kg", ("must be a number or a number with a unit",)),
 ])
 def test_a_value_of_another_dimension_is_refused_naming_value_variable_and_unit(text, unit, words):
     with pytest.raises(QuantityError) as info:

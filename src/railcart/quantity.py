@@ -85,7 +85,7 @@ def in_unit(value: Any, unit: str, name: str) -> Any:
         return plain
     m = _NUMBER.match(value)
     if m is None:
-        raise QuantityError(f"{value.strip()!r} is not a number with a unit (e.g. 5000, '5 t', '600 cm'); "
+        raise QuantityError(f"must be a number or a number with a unit (e.g. 5000, '5 t', '600 cm'); "
                             f"{name} is {_declared(unit)}")
     number, written = m[1], m[2]
     _check_text(value, number, written, unit, name)
