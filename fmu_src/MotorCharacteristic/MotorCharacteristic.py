@@ -1,16 +1,18 @@
 """MotorCharacteristic: static torque-speed characteristic of a drive motor behind a gear.
 
-FMI 2.0 co-simulation slave without state: the outputs follow directly from the
-inputs (direct feedthrough) and are recomputed whenever an input is set after
-initialization, so a Gauss-Seidel master can read M right after setting w.
+FMI 2.0 co-simulation slave. With control = 0 (a contactor) it has no state: the outputs
+follow directly from the inputs (direct feedthrough) and are recomputed whenever an input is
+set after initialization, so a Gauss-Seidel master can read M right after setting w. With
+control = 1 (a frequency converter, physics.vfd) the outputs are a function of the inputs and
+of the converter's state, which fmi2DoStep advances and the FMU state saves.
 Equations: readme.md beside this file; physics in ``railcart.physics.motor``.
 """
 
 import math
 
-from railcart.physics import motor, motor_layout, motor_native
+from railcart.physics import motor, motor_layout, motor_native, vfd
 from railcart.runtime.plan import Native, function_address
-from railcart.runtime.slave import ERROR, OK, WARNING, Slave, Var
+from railcart.runtime.slave import ERROR, OK, WARNING, Slave, SlaveError, Var
 
 #: loaded now, from this FMU's resources (see RailCart.py: a later extraction may be gone by then)
 motor_native.load(quiet=True)
@@ -19,7 +21,11 @@ motor_native.load(quiet=True)
 def _interface():
     out = [Var("characteristic", "Integer", "parameter", "fixed", "exact", motor.DEFAULT_CHARACTERISTIC,
                description=motor.NON_REAL["characteristic"][0], min=min(motor.CHARACTERISTICS),
-               max=max(motor.CHARACTERISTICS))]
+               max=max(motor.CHARACTERISTICS)),
+           Var("control", "Integer", "parameter", "fixed", "exact", motor.CONTACTOR,
+               description=motor.NON_REAL["control"][0], min=min(motor.CONTROLS), max=max(motor.CONTROLS)),
+           Var("shaper", "Integer", "parameter", "fixed", "exact", 0,
+               description=motor.NON_REAL["shaper"][0], min=0, max=3)]
     out += [Var(p.name, causality="parameter", variability="fixed", initial="exact", start=p.default,
                 unit=p.unit, description=p.description, min=p.min, max=p.max)
             for p in motor.REAL_PARAMETERS]
@@ -37,7 +43,8 @@ def _interface():
             description="torque at the motor shaft"),
         Var("n_motor", initial="calculated", unit="rpm", depends=("w",), description="motor speed, i w"),
         Var("slip", initial="calculated", unit="1", depends=("w", "direction"),
-            description="1 - d n_motor/n_ref (n_ref: n_0 linear, n_s otherwise; forward field when off)"),
+            description="1 - d n_motor/n_ref (n_ref: n_0 linear, n_s otherwise; forward field when off); "
+                        "converter: speed error per rated speed (n_ref - n_motor)/n_n"),
         Var("P", initial="calculated", unit="W", depends=("w", "direction"),
             description="power delivered to the driven shaft, M w (< 0: the shaft drives the motor)"),
     ]
@@ -79,10 +86,13 @@ class MotorCharacteristic(Slave):
         #: (w, sign of w, direction) the outputs were computed for, with self.drive (the sign: -0.0
         #: == 0.0, but n_motor and P follow the sign of a zero w, as on the hot path)
         self._evaluated = None
+        self.converter = None  # vfd.Converter or vfd.NativeConverter when control = 1
 
     def parameter_values(self) -> dict:
         values = {p.name: float(self[p.name]) for p in motor.REAL_PARAMETERS}
         values["characteristic"] = int(self["characteristic"])
+        values["control"] = int(self["control"])
+        values["shaper"] = int(self["shaper"])
         values["table"] = self.string("table")
         return values
 
@@ -109,6 +119,13 @@ class MotorCharacteristic(Slave):
         self._evaluated = None
         self._drop_native()
         self.compiled = None
+        self.converter = None
+        if values["control"] == motor.CONVERTER:  # stateful: every call through Python, vfd.c's program
+            self.converter = vfd.converter(values)
+            kind = "in C" if isinstance(self.converter, vfd.NativeConverter) else "in Python"
+            self._log(OK, f"{motor.CONTROLS[motor.CONVERTER]} ({kind}), shaper "
+                          f"{motor.SHAPER_NAMES[values['shaper']]}")
+            return []
         if motor_native.available():  # the configuration built in C, as a standalone FMU builds it
             self.compiled = motor_native.NativeMotor.from_values(values, self.drive)
         else:
@@ -117,6 +134,8 @@ class MotorCharacteristic(Slave):
         return []
 
     def native(self):
+        if self.converter is not None:
+            return None
         m = self.compiled
         if m is None:
             return None
@@ -132,11 +151,41 @@ class MotorCharacteristic(Slave):
 
     def step(self, t, h):
         problem = self.input_problem()
-        return (ERROR, f"fmi2DoStep: {problem}") if problem else (OK, "")
+        if problem:
+            return ERROR, f"fmi2DoStep: {problem}"
+        if self.converter is not None:
+            problem = self.converter.step(t, h, float(self["w"]), float(int(self["direction"])))
+            if problem:
+                return ERROR, f"fmi2DoStep: {problem}"
+        return OK, ""
+
+    def model_state(self) -> dict:
+        return {"converter": self.converter.get_state()} if self.converter is not None else {}
+
+    def check_model_state(self, state, values):
+        if int(values["control"]) != motor.CONVERTER:
+            return
+        saved = state.get("converter")
+        if not isinstance(saved, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                  for x in saved):
+            raise SlaveError("the saved state lacks the converter's state")
+        problem = vfd.Converter.state_problem(None, [float(x) for x in saved])
+        if problem:
+            raise SlaveError(problem)
+
+    def load_model_state(self, state):
+        if self.converter is not None:
+            self.converter.set_state(state["converter"])
+            self._evaluated = None
+            self.update_outputs()
 
     def update_outputs(self):
         # called after every set and doStep: evaluate only when an input changed
         w, d = self.values.item(self._in_vrs[0]), int(self.values.item(self._in_vrs[1]))
+        if self.converter is not None:  # a function of the state too: always evaluated
+            for vr, value in zip(self._out_list, self.converter.output(self.time, w, float(d))):
+                self.values[vr] = value
+            return
         key = (w, math.copysign(1.0, w), d)
         if self._evaluated == key:
             return
@@ -166,7 +215,10 @@ class MotorCharacteristic(Slave):
         values = self.parameter_values()
         if motor.problems(values) or self.input_problem():
             return  # exitInitializationMode reports them
-        out = motor.drive(values).evaluate(float(self["w"]), int(self["direction"]))
+        if values["control"] == motor.CONVERTER:  # the converter at rest
+            out = vfd.converter(values).output(self.time, float(self["w"]), float(int(self["direction"])))
+        else:
+            out = motor.drive(values).evaluate(float(self["w"]), int(self["direction"]))
         for name, value in zip(self.OUTPUTS, out):
             self[name] = value
 

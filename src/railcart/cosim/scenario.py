@@ -22,6 +22,7 @@ from typing import Any
 from railcart.physics import cart as cart_model
 from railcart.physics import motor
 from railcart.physics import parameters as par
+from railcart.physics import shaping
 from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
@@ -49,6 +50,7 @@ DIRECTION_WORDS = {
     "travel": {"forward": 1, "on": 1, "reverse": -1, "off": 0},
     "hoist": {"lift": 1, "up": 1, "on": 1, "lower": -1, "down": -1, "off": 0},
 }
+CONTROL_WORDS = {"contactor": motor.CONTACTOR, "converter": motor.CONVERTER}
 CHARACTERISTIC_WORDS = {"linear": motor.LINEAR, "kloss": motor.KLOSS,
                         "kloss_nameplate": motor.KLOSS_NAMEPLATE, "table": motor.TABLE}
 _OPS = {"<=": lambda a, b: a <= b, ">=": lambda a, b: a >= b, "<": lambda a, b: a < b,
@@ -439,6 +441,8 @@ def parse(data: dict, path: Path) -> Scenario:
     for role in DRIVES:
         if role in motors:
             drives[role] = _drive(rd, role, motors[role])
+            if isinstance(motors[role], dict) and "shaper_omega" not in motors[role]:
+                drives[role] = _designed(drives[role], cart, initial)
 
     raw = data.get("schedule", [])
     if not isinstance(raw, list) or not raw or not all(isinstance(e, dict) for e in raw):
@@ -480,7 +484,9 @@ def to_data(sc: Scenario) -> dict:
             continue
         preset = d.preset or next((n for n, p in motor.PRESETS.items() if set(p.values) == set(d.values)),
                                   next(iter(motor.PRESETS)))
-        base = motor.PRESETS[preset].values if preset in motor.PRESETS else {}
+        base = dict(motor.PRESETS[preset].values) if preset in motor.PRESETS else {}
+        if int(d.values["control"]) == motor.CONVERTER:  # the design for the cart's rope: parse redoes it
+            base["shaper_omega"] = shaper_design_omega(sc.cart, sc.initial)
         data["motors"][role] = {"preset": preset,
                                 **{k: v for k, v in d.values.items() if k not in base or base[k] != v}}
     data["schedule"] = [_entry_data(e) for e in sc.schedule]
@@ -596,6 +602,21 @@ def _check_start(rd: _Reader, cart: dict, initial: dict) -> None:
 DRIVE_KEYS = ("preset", "torque", *motor.PARAMETER_NAMES)
 
 
+def shaper_design_omega(cart: dict, initial: dict) -> float:
+    """The input shaper's design frequency for a cart (rad/s): sqrt(g/l) of the rope length at the
+    start, l = L - R q5(0). A stiff speed loop prescribes the cart's motion, and a pendulum on a
+    prescribed support swings at sqrt(g/l) (fmu_src/MotorCharacteristic/readme.md)."""
+    v = {**par.DEFAULTS, **{k: float(x) for k, x in cart.items() if k in par.DEFAULTS}}
+    return shaping.pendulum_omega(v["L"] - v["R"] * float(initial.get("q[5]", 0.0)), v["g"])
+
+
+def _designed(d: DriveSetting, cart: dict, initial: dict) -> DriveSetting:
+    """A converter drive whose scenario gives no shaper_omega: designed for the cart's rope."""
+    if not d.is_motor or int(d.values["control"]) != motor.CONVERTER:
+        return d
+    return dataclasses.replace(d, values={**d.values, "shaper_omega": shaper_design_omega(cart, initial)})
+
+
 def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
     where = f"motors.{role}"
     if not isinstance(table, dict):
@@ -623,6 +644,15 @@ def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
                 value = CHARACTERISTIC_WORDS[value]
             elif isinstance(value, bool) or not isinstance(value, int):
                 raise rd.fail(k, value, f"must be one of {', '.join(CHARACTERISTIC_WORDS)} or 1..4")
+        elif key in ("control", "shaper"):
+            words = CONTROL_WORDS if key == "control" else shaping.SHAPERS
+            allowed = f"must be one of {', '.join(words)} or {min(words.values())}..{max(words.values())}"
+            if isinstance(value, str):
+                if value not in words:
+                    raise rd.fail(k, value, allowed)
+                value = words[value]
+            elif isinstance(value, bool) or not isinstance(value, int):
+                raise rd.fail(k, value, allowed)
         elif key == "table":
             if isinstance(value, list):
                 try:

@@ -44,9 +44,9 @@ DATA_FILES = {
     "physics/compiled.py": tuple(f"physics/cart_c/{n}" for n in (
         "cart.c", "stepper.c", "setup.c", "generated.c", "layout.h", "checks.h", "rc_math.h"))
     + ("physics/pyrepr.h",),
-    "physics/motor_native.py": ("physics/motor_c/motor.c", "physics/motor_c/setup.c",
-                                "physics/motor_c/motor.h", "physics/motor_c/params.h",
-                                "physics/motor_c/pyunicode.h", "physics/pyrepr.h"),
+    "physics/motor_native.py": tuple(f"physics/motor_c/{n}" for n in (
+        "motor.c", "setup.c", "vfd.c", "motor.h", "gear.h", "params.h", "pyunicode.h"))
+    + ("physics/pyrepr.h",),
     "runtime/slave.py": ("runtime/plan.h",),
 }
 #: always bundled: how the FMU's code enters the host (railcart.runtime.loader)

@@ -18,6 +18,11 @@ Reduction to the driven shaft (w, rad/s): n = i w 30/pi and
   M_shaft = i M / eta when M n < 0  (the load drives the motor: generator braking,
                                        plugging).
 All functions take floats or numpy arrays.
+
+control = 1 (CONVERTER) replaces the contactor by a frequency converter with speed control: a
+stateful drive (ramp generator, input shaper, PI speed controller with the torque limit M_max);
+its equations are in fmu_src/MotorCharacteristic/readme.md, its program in motor_c/vfd.c and its
+Python interpretation in ``railcart.physics.vfd``. The parameters are here with the others.
 """
 
 from __future__ import annotations
@@ -234,6 +239,18 @@ class DriveOutput(NamedTuple):
     P: float  # power delivered to the driven shaft, M w (W)
 
 
+def gear_reduce(i: float, eta: float, M_motor: float, n: float) -> float:
+    """Drive.reduce of one float: the shaft torque (N·m) of M_motor (N·m) at motor speed n (rpm)
+    through the gear i, eta (in C: motor_c/gear.h)."""
+    x = n if M_motor > 0.0 else (-n if M_motor < 0.0 else 0.0)  # rpm, >= 0: the motor drives
+    if x >= 0.0:
+        return i * eta * M_motor
+    if x <= -N_SMOOTH:
+        return i * M_motor / eta
+    share = 1.0 + x / N_SMOOTH
+    return i * M_motor * (share * eta + (1.0 - share) / eta)
+
+
 @dataclass(frozen=True)
 class Drive:
     """A characteristic behind a gear of ratio i (motor/shaft speed) and efficiency eta."""
@@ -290,14 +307,7 @@ class Drive:
             M_motor = d * self.characteristic.torque_scalar(d * n)
         else:
             raise ValueError(f"direction = {direction!r} must be -1, 0 or +1")
-        x = n if M_motor > 0.0 else (-n if M_motor < 0.0 else 0.0)  # rpm, >= 0: the motor drives
-        if x >= 0.0:
-            M = self.i * self.eta * M_motor
-        elif x <= -N_SMOOTH:
-            M = self.i * M_motor / self.eta
-        else:
-            share = 1.0 + x / N_SMOOTH
-            M = self.i * M_motor * (share * self.eta + (1.0 - share) / self.eta)
+        M = gear_reduce(self.i, self.eta, M_motor, n)
         slip = 1.0 - (1 if d == 0 else d) * n / self.characteristic.n_ref
         return DriveOutput(M, M_motor, n, slip, M * w)
 
@@ -338,6 +348,35 @@ REAL_PARAMETERS = (
               "travel gearbox i1 i2 = 7.5 x 10 of the cart parameters", min=0.01, max=1e4),
     Parameter("eta", 0.94, "1", "gear efficiency, in (0, 1]",
               "two-stage helical gearbox, 0.97 per stage", min=0.01, max=1.0),
+    # ---- the frequency converter (control = 1) ----
+    Parameter("ramp_time", 2.0, "s", "converter: time of the speed reference from standstill to rated speed n_n",
+              "the converter's usual default acceleration time; 0.25 m/s2 for the cart's 0.5 m/s, within "
+              "what 1.5 M_n accelerates (16 t x 0.25 m/s2 + W = 7.1 kN, 25 N.m at the motor)",
+              min=0.0, min_inclusive=False, max=1e4),
+    Parameter("jerk_time", 0.0, "s", "converter: S-curve rounding of the ramp (0: linear ramp; at most "
+              "ramp_time/2); the acceleration rises and falls over jerk_time",
+              "linear ramp by default, as the input-shaping theory assumes nothing about the command",
+              min=0.0, max=1e4),
+    Parameter("K_p", 4.0, "N.m.s/rad", "converter: proportional gain of the PI speed controller, motor "
+              "torque per rad/s of motor speed error",
+              "omega_c J = 20 rad/s x 0.19 kg.m2: J is the cart with payload, 1078 kg.m2 at the slow-speed "
+              "shaft, / i^2; a speed-loop bandwidth of 20 rad/s is 16 x the swing frequency 1.28 rad/s, so "
+              "the cart follows the reference (prescribed motion), and far below the driveline modes "
+              "(> 100 rad/s)", min=0.0, min_inclusive=False, max=1e6),
+    Parameter("T_i", 0.2, "s", "converter: integral time of the PI speed controller",
+              "4/omega_c: the integrator acts below the loop bandwidth (a phase margin of about 75 deg) "
+              "and removes the steady error that the travel resistance W leaves",
+              min=1e-4, max=1e4),
+    Parameter("M_max", 30.0, "N.m", "converter: torque limit at the motor shaft (the PI output is limited to "
+              "+-M_max, the integrator stops there: anti-windup)",
+              "1.5 M_n of the 3 kW motor: the usual heavy-duty overload of a converter (150 % for 60 s), "
+              "below the breakdown torque 2.5 M_n that a vector-controlled motor could give",
+              min=0.0, min_inclusive=False, max=1e9),
+    Parameter("shaper_omega", round(math.sqrt(9.81 / 6.0), 6), "rad/s",
+              "converter: design frequency of the input shaper (a scenario sets sqrt(g/L) of its cart)",
+              "the swing frequency sqrt(g/l) of the default 6 m rope: with a stiff speed loop the cart's "
+              "motion is prescribed and the payload is a pendulum on a moving support",
+              min=1e-3, max=1e3),
 )
 REAL_BY_NAME = {p.name: p for p in REAL_PARAMETERS}
 
@@ -346,16 +385,31 @@ REAL_BY_NAME = {p.name: p for p in REAL_PARAMETERS}
 TRAVEL_TABLE = "0:44, 400:39, 800:42, 1165:50.1, 1300:44, 1400:27.4, 1430:20, 1500:0"
 DEFAULT_CHARACTERISTIC = KLOSS_NAMEPLATE
 DEFAULT_DIRECTION = 1
+#: the drive's control (the Integer parameter control): a contactor on the static characteristic,
+#: or a frequency converter with speed control (stateful; physics.vfd, motor_c/vfd.c)
+CONTACTOR, CONVERTER = 0, 1
+CONTROLS = {CONTACTOR: "contactor: the static characteristic, switched by direction",
+            CONVERTER: "frequency converter: ramped (and shaped) speed reference, PI speed control "
+                       "with the torque limit M_max"}
+#: input shapers of the converter's speed reference (physics.shaping.SHAPERS, the Integer shaper)
+SHAPER_NAMES = {0: "none", 1: "zv", 2: "zvd", 3: "ei"}
+#: the real parameters the converter uses (besides i and eta), in the order problems() checks them
+CONVERTER_PARAMETERS = ("n_n", "ramp_time", "jerk_time", "K_p", "T_i", "M_max", "shaper_omega")
 NON_REAL = {
     "characteristic": ("which characteristic: " + "; ".join(f"{k} {v}" for k, v in CHARACTERISTICS.items()),
                        "the nameplate form needs only catalogue data and gives the breakdown point"),
     "table": ("torque-speed curve 'n:M, n:M, ...' (motor rpm : motor N.m, speeds increasing; "
               "characteristic 4)", "catalogue-like curve of the 3 kW travel motor: locked-rotor 2.2 M_n, "
                                     "pull-up 1.95 M_n, breakdown and working section by Kloss"),
+    "control": ("drive control: " + "; ".join(f"{k} {v}" for k, v in CONTROLS.items()),
+                "a contactor, as the paper's drive; the converter presets (travel_vfd, hoist_vfd) set 1"),
+    "shaper": ("converter: input shaper of the speed reference: "
+               + ", ".join(f"{k} {v}" for k, v in SHAPER_NAMES.items()) + " (designed for shaper_omega)",
+               "none by default: shaping delays the reference by half a swing period (zv) or one (zvd, ei)"),
 }
 DEFAULTS: dict[str, float | int | str] = {
-    "characteristic": DEFAULT_CHARACTERISTIC, **{p.name: p.default for p in REAL_PARAMETERS},
-    "table": TRAVEL_TABLE,
+    "characteristic": DEFAULT_CHARACTERISTIC, "control": CONTACTOR, "shaper": 0,
+    **{p.name: p.default for p in REAL_PARAMETERS}, "table": TRAVEL_TABLE,
 }
 PARAMETER_NAMES = tuple(DEFAULTS)
 #: the real parameters each characteristic uses besides i and eta, in the order problems() checks them
@@ -395,6 +449,44 @@ def problems(values: dict) -> list[str]:
             parse_table(v["table"])
         except ValueError as exc:
             out.append(f"parameter table = {v['table']!r}: {exc}")
+    out += converter_problems(v)
+    return out
+
+
+def _integer(x) -> int | None:
+    """x as an FMI Integer's int, or None."""
+    if isinstance(x, bool):
+        return None
+    if isinstance(x, (int, np.integer)) or (isinstance(x, float) and x.is_integer()):
+        return int(x)
+    return None
+
+
+def converter_problems(v: dict) -> list[str]:
+    """Problems with control, and with the converter's parameters when control = 1 (messages as
+    motor_c/setup.c writes them)."""
+    ctl = _integer(v["control"])
+    if ctl not in CONTROLS:
+        return [f"parameter control = {v['control']!r} must be one of {sorted(CONTROLS)}"]
+    if ctl == CONTACTOR:
+        return []
+    out = []
+    for name in CONVERTER_PARAMETERS:
+        try:
+            value = float(v[name])
+        except (TypeError, ValueError):
+            out.append(f"parameter {name} = {v[name]!r} is not a number")
+            continue
+        msg = REAL_BY_NAME[name].problem(value)
+        if msg:
+            out.append(msg)
+    sh = _integer(v["shaper"])
+    if sh not in SHAPER_NAMES:
+        out.append(f"parameter shaper = {v['shaper']!r} must be one of {sorted(SHAPER_NAMES)} "
+                   f"({', '.join(SHAPER_NAMES.values())})")
+    if not out and not float(v["jerk_time"]) <= 0.5 * float(v["ramp_time"]):
+        out.append(f"parameter jerk_time = {float(v['jerk_time'])!r} s must be <= ramp_time/2 = "
+                   f"{0.5 * float(v['ramp_time'])!r} s (the S-curve rounds both ends of the ramp)")
     return out
 
 
@@ -461,6 +553,8 @@ _HOIST_VALUES = {
     "M_k": round(_HOIST.M_k, 1), "s_k": round(_HOIST.s_k, 4),
     "M_start": round(_HOIST.M_n / _HOIST.s_n, 0), "n_0": 1500.0,
     "table": None, "i": 150.0, "eta": 0.92,
+    "control": CONTACTOR, "shaper": 0, "ramp_time": 2.0, "jerk_time": 0.0, "K_p": 3.0, "T_i": 0.2,
+    "M_max": 151.0, "shaper_omega": round(math.sqrt(9.81 / 6.0), 6),
 }
 _HOIST_VALUES["table"] = kloss_table(Kloss(_HOIST.M_k, _HOIST.s_k, 1500.0),
                                      (0, 300, 600, 900, 1067, 1200, 1350, 1420, 1500))
@@ -479,6 +573,13 @@ _HOIST_WHY = {
     "i": "hoist gear ratio 150: 1420 rpm gives 9.5 rpm at the drum, 0.1 m/s of hook speed with R = 0.1 m",
     "eta": "three-stage gearbox 0.98^3 = 0.94 times drum bearings and 2-fall reeving 0.98",
     "characteristic": "Kloss from the nameplate",
+    "control": "a contactor", "shaper": "none: shaping acts on the travel motion, not on hoisting",
+    "ramp_time": "the converter's usual 2 s to 0.1 m/s of hook speed (0.05 m/s2)",
+    "jerk_time": "linear ramp",
+    "K_p": "omega_c J = 20 rad/s x 0.156 kg.m2 (J4 + m2 R^2 = 3500 kg.m2 at the drum, / i^2)",
+    "T_i": "4/omega_c, as the travel drive",
+    "M_max": "1.5 M_n = 1.5 x 100.9 N.m: the converter's heavy-duty overload",
+    "shaper_omega": "not used (shaper none)",
 }
 
 PRESETS: dict[str, Preset] = {
@@ -511,6 +612,18 @@ PRESETS: dict[str, Preset] = {
         "hoist_kloss", "hoist drive: 4-pole 15 kW crane motor by Kloss's formula from its nameplate, "
         "i = 150 to the drum (M2 from dq[5]); static drum torque m2 g R = 9810 N.m",
         {"characteristic": KLOSS_NAMEPLATE, **_HOIST_VALUES}, _HOIST_WHY),
+    "travel_vfd": Preset(
+        "travel_vfd", "travel drive: the same 3 kW motor on a frequency converter with speed control: "
+        "the speed reference ramps to n_n in ramp_time, a PI speed controller limited to M_max = 1.5 M_n",
+        {**DEFAULTS, "control": CONVERTER},
+        {**_TRAVEL_WHY, "control": "a converter: the ramp and the speed loop make the start and the stop "
+                                   "independent of the load and allow an input shaper"}),
+    "hoist_vfd": Preset(
+        "hoist_vfd", "hoist drive: the 15 kW crane motor on a frequency converter with speed control "
+        "(M_max = 1.5 M_n = 151 N.m, 2.1 x the static drum torque at the motor)",
+        {"characteristic": KLOSS_NAMEPLATE, **_HOIST_VALUES, "control": CONVERTER},
+        {**_HOIST_WHY, "control": "a converter: a soft start and stop of the hoist, independent of "
+                                  "the load"}),
     "hoist_linear": Preset(
         "hoist_linear", "hoist drive, linearized working section of the same motor",
         {"characteristic": LINEAR, **_HOIST_VALUES},

@@ -40,8 +40,8 @@ log = logging.getLogger("railcart")
 
 SOURCE_DIR = Path(__file__).with_name("motor_c")
 #: what the library is built from (hashed), relative to SOURCE_DIR; COMPILE: the files compiled
-SOURCES = ("motor.c", "setup.c", "motor.h", "params.h", "pyunicode.h", "../pyrepr.h")
-COMPILE = ("motor.c", "setup.c")
+SOURCES = ("motor.c", "setup.c", "vfd.c", "motor.h", "gear.h", "params.h", "pyunicode.h", "../pyrepr.h")
+COMPILE = ("motor.c", "setup.c", "vfd.c")
 CFLAGS = native.CFLAGS
 
 #: fields of rc_motor_new's cfg array, in order (motor.c's RC_MOTOR_CFG); the table's
@@ -85,7 +85,7 @@ def library_name() -> str:
 
 
 def compile_library(dest: Path, cc: str | None = None) -> Path:
-    """Compile motor.c and setup.c into dest/railcart_motor_<hash>.so (atomically); its path."""
+    """Compile motor.c, setup.c and vfd.c into dest/railcart_motor_<hash>.so (atomically); its path."""
     return library().compile_into(Path(dest), cc)
 
 

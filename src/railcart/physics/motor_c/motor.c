@@ -29,6 +29,7 @@
 #include <string.h>
 
 #include "motor.h"
+#include "gear.h"
 #include "params.h"
 #ifndef RAILCART_PYREPR_H
 #include "../pyrepr.h"
@@ -218,17 +219,7 @@ RC_API int rc_motor_update(rc_motor_t *m)
         return RC_MOTOR_ERROR;
     const double n = m->i * w / RC_MOTOR_RPM;
     const double M_motor = d == 0.0 ? 0.0 : d * rcm_torque(m, d * n);
-    /* rpm, >= 0: the motor drives */
-    const double x = M_motor > 0.0 ? n : (M_motor < 0.0 ? -n : 0.0);
-    double M;
-    if (x >= 0.0) {
-        M = m->i * m->eta * M_motor;
-    } else if (x <= -m->n_smooth) {
-        M = m->i * M_motor / m->eta;
-    } else {
-        const double share = 1.0 + x / m->n_smooth;
-        M = m->i * M_motor * (share * m->eta + (1.0 - share) / m->eta);
-    }
+    const double M = rc_gear_reduce(m->i, m->eta, m->n_smooth, M_motor, n);
     double *out = m->out;
     out[RCM_OUT_M] = M;
     out[RCM_OUT_M_MOTOR] = M_motor;

@@ -92,4 +92,29 @@ RC_API int rc_motor_configure(const double *params, const char *table, double *c
 RC_API size_t rc_motor_cfg_capacity(const char *table);
 RC_API size_t rc_motor_msg_capacity(const char *table);
 
+/* ---- vfd.c: the frequency converter with speed control (control = 1) --------------------- */
+#define RC_VFD_QUEUE 16 /* pending changes of the speed reference at most */
+enum { RC_VFD_INTEGRATOR = 0, RC_VFD_BASE, RC_VFD_TARGET, RC_VFD_COUNT, RC_VFD_TIMES,
+       RC_VFD_SIZES = RC_VFD_TIMES + RC_VFD_QUEUE, RC_VFD_STATE_LEN = RC_VFD_SIZES + RC_VFD_QUEUE };
+typedef struct {
+    double i, eta, w_n, T_a, T_j, K_p, K_i, M_max, span;
+    int n_imp;
+    double A[3], t[3];
+    double state[RC_VFD_STATE_LEN];
+} rc_vfd_t;
+/* the shaper's impulses (shaping.design): their number, 0 for a kind, omega or zeta refused */
+RC_API int rc_vfd_shaper(int kind, double omega, double zeta, double *A, double *t);
+/* the converter of params[RC_MP_LEN] (checked by rc_motor_configure), at rest: 0, else RC_MOTOR_ERROR */
+RC_API int rc_vfd_init(rc_vfd_t *v, const double *params);
+/* the (shaped) speed reference at the motor (rad/s) at time (s) */
+RC_API double rc_vfd_reference(const rc_vfd_t *v, double time);
+/* out[5]: M (N.m, shaft), M_motor (N.m), n_motor (rpm), slip (speed error per rated speed), P (W) */
+RC_API void rc_vfd_output(const rc_vfd_t *v, double time, double w, double direction, double *out);
+/* advance the state over [time, time + h] with the inputs held: 0 or RC_MOTOR_ERROR (msg) */
+RC_API int rc_vfd_step(rc_vfd_t *v, double time, double h, double w, double direction, char *msg,
+                       size_t msg_len);
+RC_API int rc_vfd_state_problem(const rc_vfd_t *v, const double *state, char *why, size_t n);
+RC_API double *rc_vfd_state(rc_vfd_t *v);
+RC_API size_t rc_vfd_size(void);
+
 #endif

@@ -6,17 +6,25 @@
    motor.REAL_PARAMETERS in order (motor_layout.PARAMS) */
 enum {
     RC_MP_characteristic = 0,
-    RC_MP_P_n = 1,
-    RC_MP_n_n = 2,
-    RC_MP_n_s = 3,
-    RC_MP_lambda_k = 4,
-    RC_MP_M_k = 5,
-    RC_MP_s_k = 6,
-    RC_MP_M_start = 7,
-    RC_MP_n_0 = 8,
-    RC_MP_i = 9,
-    RC_MP_eta = 10,
-    RC_MP_LEN = 11
+    RC_MP_control = 1,
+    RC_MP_shaper = 2,
+    RC_MP_P_n = 3,
+    RC_MP_n_n = 4,
+    RC_MP_n_s = 5,
+    RC_MP_lambda_k = 6,
+    RC_MP_M_k = 7,
+    RC_MP_s_k = 8,
+    RC_MP_M_start = 9,
+    RC_MP_n_0 = 10,
+    RC_MP_i = 11,
+    RC_MP_eta = 12,
+    RC_MP_ramp_time = 13,
+    RC_MP_jerk_time = 14,
+    RC_MP_K_p = 15,
+    RC_MP_T_i = 16,
+    RC_MP_M_max = 17,
+    RC_MP_shaper_omega = 18,
+    RC_MP_LEN = 19
 };
 
 /* motor.CHARACTERISTICS */
@@ -34,6 +42,8 @@ typedef struct {
 
 static const rc_motor_param rc_motor_params[RC_MP_LEN] = {
     {"characteristic", "", 0.0, 0.0, 0, 0, "", "", ""}, /* an Integer: setup.c checks it */
+    {"control", "", 0.0, 0.0, 0, 0, "", "", ""}, /* an Integer: setup.c checks it */
+    {"shaper", "", 0.0, 0.0, 0, 0, "", "", ""}, /* an Integer: setup.c checks it */
     {"P_n", " W", 0.0, 100000000.0, 0, 1, "(0, 1e+08] W", "must be > 0", "must be <= 1e+08"},
     {"n_n", " rpm", 1.0, 100000.0, 1, 1, "[1, 100000] rpm", "must be >= 1", "must be <= 100000"},
     {"n_s", " rpm", 1.0, 100000.0, 1, 1, "[1, 100000] rpm", "must be >= 1", "must be <= 100000"},
@@ -44,6 +54,12 @@ static const rc_motor_param rc_motor_params[RC_MP_LEN] = {
     {"n_0", " rpm", 1.0, 100000.0, 1, 1, "[1, 100000] rpm", "must be >= 1", "must be <= 100000"},
     {"i", "", 0.01, 10000.0, 1, 1, "[0.01, 10000]", "must be >= 0.01", "must be <= 10000"},
     {"eta", "", 0.01, 1.0, 1, 1, "[0.01, 1]", "must be >= 0.01", "must be <= 1"},
+    {"ramp_time", " s", 0.0, 10000.0, 0, 1, "(0, 10000] s", "must be > 0", "must be <= 10000"},
+    {"jerk_time", " s", 0.0, 10000.0, 1, 1, "[0, 10000] s", "must be >= 0", "must be <= 10000"},
+    {"K_p", " N.m.s/rad", 0.0, 1000000.0, 0, 1, "(0, 1e+06] N.m.s/rad", "must be > 0", "must be <= 1e+06"},
+    {"T_i", " s", 0.0001, 10000.0, 1, 1, "[0.0001, 10000] s", "must be >= 0.0001", "must be <= 10000"},
+    {"M_max", " N.m", 0.0, 1000000000.0, 0, 1, "(0, 1e+09] N.m", "must be > 0", "must be <= 1e+09"},
+    {"shaper_omega", " rad/s", 0.001, 1000.0, 1, 1, "[0.001, 1000] rad/s", "must be >= 0.001", "must be <= 1000"},
 };
 
 /* motor.USED_PARAMETERS: per characteristic, the parameters checked before i and eta, -1 ends */
@@ -55,6 +71,14 @@ static const signed char rc_motor_used[5][5] = {
     {RC_MP_n_s, -1}
 };
 
+/* motor.CONVERTER_PARAMETERS: the real parameters control 1 checks before i and eta, -1 ends */
+static const signed char rc_motor_converter_used[] = {RC_MP_n_n, RC_MP_ramp_time, RC_MP_jerk_time, RC_MP_K_p, RC_MP_T_i, RC_MP_M_max, RC_MP_shaper_omega, -1};
+/* motor.CONTROLS, motor.SHAPER_NAMES */
+enum { RC_CONTROL_CONTACTOR = 0, RC_CONTROL_CONVERTER = 1 };
+#define RC_MOTOR_CONTROLS_TEXT "[0, 1]"
+#define RC_MOTOR_SHAPERS_TEXT "[0, 1, 2, 3] (none, zv, zvd, ei)"
+#define RC_VFD_EI_TOLERANCE 0.05 /* shaping.EI_TOLERANCE */
+
 /* constants of motor.py */
 #define RC_MOTOR_N_SMOOTH 10.0 /* rpm, motor.N_SMOOTH */
 #define RC_MOTOR_RPM 0.10471975511965977 /* rad/s per rpm, motor.RPM = math.pi / 30 */
@@ -65,6 +89,6 @@ static const signed char rc_motor_used[5][5] = {
 #define RC_MOTOR_W_MIN (-10000000.0)
 #define RC_MOTOR_W_MAX 10000000.0
 
-#define RC_MOTOR_PARAMS_SIGNATURE "params=characteristic,P_n,n_n,n_s,lambda_k,M_k,s_k,M_start,n_0,i,eta;P_n=W(0.0 100000000.0];n_n=rpm[1.0 100000.0];n_s=rpm[1.0 100000.0];lambda_k=(1.0 100.0];M_k=N.m(0.0 1000000000.0];s_k=[1e-06 10.0];M_start=N.m(0.0 1000000000.0];n_0=rpm[1.0 100000.0];i=[0.01 10000.0];eta=[0.01 1.0];characteristics=1,2,3,4;used=1:M_start,n_0|2:M_k,s_k,n_s|3:P_n,n_n,n_s,lambda_k|4:n_s;n_smooth=10.0;rpm=0.10471975511965977;table=1000000.0,1000000000.0;w=-10000000.0,10000000.0"
+#define RC_MOTOR_PARAMS_SIGNATURE "params=characteristic,control,shaper,P_n,n_n,n_s,lambda_k,M_k,s_k,M_start,n_0,i,eta,ramp_time,jerk_time,K_p,T_i,M_max,shaper_omega;P_n=W(0.0 100000000.0];n_n=rpm[1.0 100000.0];n_s=rpm[1.0 100000.0];lambda_k=(1.0 100.0];M_k=N.m(0.0 1000000000.0];s_k=[1e-06 10.0];M_start=N.m(0.0 1000000000.0];n_0=rpm[1.0 100000.0];i=[0.01 10000.0];eta=[0.01 1.0];ramp_time=s(0.0 10000.0];jerk_time=s[0.0 10000.0];K_p=N.m.s/rad(0.0 1000000.0];T_i=s[0.0001 10000.0];M_max=N.m(0.0 1000000000.0];shaper_omega=rad/s[0.001 1000.0];characteristics=1,2,3,4;used=1:M_start,n_0|2:M_k,s_k,n_s|3:P_n,n_n,n_s,lambda_k|4:n_s;controls=0,1;converter=n_n,ramp_time,jerk_time,K_p,T_i,M_max,shaper_omega;shapers=0:none,1:zv,2:zvd,3:ei;ei=0.05;n_smooth=10.0;rpm=0.10471975511965977;table=1000000.0,1000000000.0;w=-10000000.0,10000000.0"
 
 #endif

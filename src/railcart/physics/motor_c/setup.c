@@ -615,6 +615,48 @@ static void rcs_param(const double *params, int idx, rcs_out *o, int *count)
     rcs_str(o, why);
 }
 
+/* an FMI Integer's value as Python shows it (an int), else the double */
+static void rcs_integer(rcs_out *o, double c)
+{
+    if (c == floor(c) && c >= -2147483648.0 && c <= 2147483647.0)
+        rcs_int(o, (long long)c);
+    else
+        rcs_double(o, c);
+}
+
+/* motor.converter_problems: control, and the converter's parameters when control = 1 */
+static void rcs_converter(const double *params, rcs_out *o, int *count)
+{
+    const double c = params[RC_MP_control];
+    if (!(c == RC_CONTROL_CONTACTOR || c == RC_CONTROL_CONVERTER)) {
+        rcs_next_message(o, count);
+        rcs_str(o, "parameter control = ");
+        rcs_integer(o, c);
+        rcs_str(o, " must be one of " RC_MOTOR_CONTROLS_TEXT);
+        return;
+    }
+    if (c == RC_CONTROL_CONTACTOR)
+        return;
+    const int before = *count;
+    for (const signed char *u = rc_motor_converter_used; *u >= 0; u++)
+        rcs_param(params, *u, o, count);
+    const double sh = params[RC_MP_shaper];
+    if (!(sh == 0.0 || sh == 1.0 || sh == 2.0 || sh == 3.0)) {
+        rcs_next_message(o, count);
+        rcs_str(o, "parameter shaper = ");
+        rcs_integer(o, sh);
+        rcs_str(o, " must be one of " RC_MOTOR_SHAPERS_TEXT);
+    }
+    if (*count == before && !(params[RC_MP_jerk_time] <= 0.5 * params[RC_MP_ramp_time])) {
+        rcs_next_message(o, count);
+        rcs_str(o, "parameter jerk_time = ");
+        rcs_double(o, params[RC_MP_jerk_time]);
+        rcs_str(o, " s must be <= ramp_time/2 = ");
+        rcs_double(o, 0.5 * params[RC_MP_ramp_time]);
+        rcs_str(o, " s (the S-curve rounds both ends of the ramp)");
+    }
+}
+
 RC_API size_t rc_motor_cfg_capacity(const char *table)
 {
     size_t pieces = 1;
@@ -675,6 +717,7 @@ RC_API int rc_motor_configure(const double *params, const char *table, double *c
             rcs_table(table, cfg_len > RC_CFG_HEADER ? cfg + RC_CFG_HEADER : NULL, cap, &N, &o, &count);
         }
     }
+    rcs_converter(params, &o, &count);
     if (count)
         return count;
     *cfg_used = RC_CFG_HEADER + 2 * N;
