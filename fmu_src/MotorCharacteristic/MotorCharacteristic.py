@@ -175,9 +175,7 @@ class MotorCharacteristic(Slave):
 
     def load_model_state(self, state):
         if self.converter is not None:
-            self.converter.set_state(state["converter"])
-            self._evaluated = None
-            self.update_outputs()
+            self.converter.set_state(state["converter"])  # the saved outputs are the values restored
 
     def update_outputs(self):
         # called after every set and doStep: evaluate only when an input changed

@@ -2,21 +2,26 @@
  *
  * Physics only through the motor's C core (src/railcart/physics/motor_c: setup.c builds the
  * characteristic from the FMU's parameters with motor.problems' messages, motor.c evaluates it),
- * which the pythonfmu build's native path runs too. Direct feedthrough and no state: the outputs
- * follow the inputs w and direction at every set and step. The interface is the generated
+ * which the pythonfmu build's native path runs too. Direct feedthrough: the outputs follow the
+ * inputs w and direction at every set and step; with control = 1 (the frequency converter,
+ * motor_c/vfd.c, which the pythonfmu build runs too) also the converter's state, which doStep
+ * advances and the FMU state saves (MODEL_STATE_LEN doubles; zeros for a contactor). The interface is the generated
  * config.h (VR_<name>; rc_params_vr in the order of motor_c/params.h, rc_in_vr, rc_out_vr).
  * Equations: readme.md beside this file.
  */
 #include "motor.c"
 #include "setup.c"
+#include "vfd.c"
 
 struct rc_model {
     rc_motor_t *h;  /* the characteristic (rc_motor_new), NULL before setup */
     double in[2];   /* w (rad/s), direction */
     double out[5];  /* M, M_motor, n_motor, slip, P */
+    int converter;  /* control = 1: the outputs from vfd */
+    rc_vfd_t vfd;
 };
 
-#define MODEL_STATE_LEN 0
+#define MODEL_STATE_LEN RC_VFD_STATE_LEN
 
 static void model_free(rc_model *M)
 {
@@ -59,12 +64,26 @@ static rc_motor_t *rc_build(const rc_sa *I, rc_model *M, char *msg, size_t n, in
     return h;
 }
 
-static void rc_evaluate(rc_sa *I, rc_model *M, rc_motor_t *h)
+/* the outputs at time (the converter's reference depends on it) */
+static void rc_evaluate(rc_sa *I, rc_model *M, rc_motor_t *h, double time)
 {
     M->in[0] = I->v[rc_in_vr[0]];
     M->in[1] = I->v[rc_in_vr[1]];
-    if (rc_motor_update(h) == RC_MOTOR_OK)
+    if (M->converter) {
+        rc_vfd_output(&M->vfd, time, M->in[0], M->in[1], M->out);
         for (int k = 0; k < 5; k++) I->v[rc_out_vr[k]] = M->out[k];
+    } else if (rc_motor_update(h) == RC_MOTOR_OK) {
+        for (int k = 0; k < 5; k++) I->v[rc_out_vr[k]] = M->out[k];
+    }
+}
+
+/* the converter of the current parameters (checked), at rest; 0 or 1 for a contactor */
+static int rc_converter(const rc_sa *I, rc_vfd_t *v)
+{
+    double params[RC_MP_LEN];
+    for (int k = 0; k < RC_MP_LEN; k++) params[k] = I->v[rc_params_vr[k]];
+    if (params[RC_MP_control] != RC_CONTROL_CONVERTER) return 1;
+    return rc_vfd_init(v, params) == 0 ? 0 : 1;
 }
 
 /* MotorCharacteristic.setup: motor.problems, then the start values of the inputs */
@@ -88,7 +107,8 @@ static int model_setup(rc_sa *I, rc_model *M)
     free(msg);
     model_free(M);
     M->h = h;
-    rc_evaluate(I, M, h);
+    M->converter = rc_converter(I, &M->vfd) == 0;
+    rc_evaluate(I, M, h, I->time);
     return 0;
 }
 
@@ -100,7 +120,14 @@ static fmi2Status model_step(rc_sa *I, rc_model *M, double t, double h)
         rc_say(I, fmi2Error, NULL, "fmi2DoStep: %s", problem);
         return fmi2Error;
     }
-    rc_evaluate(I, M, M->h);
+    if (M->converter) {
+        char why[512];
+        if (rc_vfd_step(&M->vfd, t, h, I->v[rc_in_vr[0]], I->v[rc_in_vr[1]], why, sizeof why)) {
+            rc_say(I, fmi2Error, NULL, "fmi2DoStep: %s", why);
+            return fmi2Error;
+        }
+    }
+    rc_evaluate(I, M, M->h, t + h); /* the adapter sets I->time = t + h after this */
     return fmi2OK;
 }
 
@@ -112,7 +139,7 @@ static void model_changed(rc_sa *I, rc_model *M)
         rc_say(I, fmi2Warning, NULL, "%s: outputs not updated, the next fmi2DoStep fails", problem);
         return;
     }
-    rc_evaluate(I, M, M->h);
+    rc_evaluate(I, M, M->h, I->time);
 }
 
 /* MotorCharacteristic._preview: before initialization, the outputs of valid parameters and inputs */
@@ -127,17 +154,29 @@ static void model_preview(rc_sa *I, rc_model *M)
     rc_motor_t *h = rc_build(I, M, msg, n, &count);
     free(msg);
     if (h == NULL) return;
-    rc_evaluate(I, M, h);
+    /* the converter at rest, on a copy (M belongs to the last setup) */
+    rc_model tmp = *M;
+    tmp.converter = rc_converter(I, &tmp.vfd) == 0;
+    rc_evaluate(I, &tmp, h, I->time);
     rc_motor_free(h);
 }
 
-static void model_save(const rc_model *M, double *buf) { (void)M, (void)buf; }
-
-static int model_check(rc_sa *I, const rc_model *M, const double *buf, const double *v, char *why, size_t n)
+static void model_save(const rc_model *M, double *buf)
 {
-    (void)I, (void)M, (void)buf, (void)v, (void)why, (void)n;
-    return 0;
+    if (M->converter) memcpy(buf, M->vfd.state, sizeof M->vfd.state);
 }
 
-/* the saved outputs are the values restored (MotorCharacteristic keeps no state of its own) */
-static void model_load(rc_sa *I, rc_model *M, const double *buf) { (void)I, (void)M, (void)buf; }
+/* MotorCharacteristic.check_model_state: a converter's saved state must be one it can continue */
+static int model_check(rc_sa *I, const rc_model *M, const double *buf, const double *v, char *why, size_t n)
+{
+    (void)I;
+    if (v[VR_control] != RC_CONTROL_CONVERTER) return 0;
+    return rc_vfd_state_problem(&M->vfd, buf, why, n);
+}
+
+/* the saved outputs are the values restored; a converter continues from its saved state */
+static void model_load(rc_sa *I, rc_model *M, const double *buf)
+{
+    (void)I;
+    if (M->converter) memcpy(M->vfd.state, buf, sizeof M->vfd.state);
+}

@@ -20,9 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from railcart.physics import cart as cart_model
-from railcart.physics import motor
+from railcart.physics import motor, shaping
 from railcart.physics import parameters as par
-from railcart.physics import shaping
 from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS
 
 ALGORITHMS = ("gauss-seidel", "jacobi")

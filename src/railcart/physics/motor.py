@@ -349,7 +349,8 @@ REAL_PARAMETERS = (
     Parameter("eta", 0.94, "1", "gear efficiency, in (0, 1]",
               "two-stage helical gearbox, 0.97 per stage", min=0.01, max=1.0),
     # ---- the frequency converter (control = 1) ----
-    Parameter("ramp_time", 2.0, "s", "converter: time of the speed reference from standstill to rated speed n_n",
+    Parameter("ramp_time", 2.0, "s",
+              "converter: time of the speed reference from standstill to rated speed n_n",
               "the converter's usual default acceleration time; 0.25 m/s2 for the cart's 0.5 m/s, within "
               "what 1.5 M_n accelerates (16 t x 0.25 m/s2 + W = 7.1 kN, 25 N.m at the motor)",
               min=0.0, min_inclusive=False, max=1e4),

@@ -118,13 +118,14 @@ def params_header() -> str:
               "-1 ends */",
               f"static const signed char rc_motor_used[5][{width}] = {{\n    " + ",\n    ".join(rows)
               + "\n};", "",
-              "/* motor.CONVERTER_PARAMETERS: the real parameters control 1 checks before i and eta, -1 ends */",
+              "/* motor.CONVERTER_PARAMETERS: the real parameters control 1 checks, -1 ends */",
               "static const signed char rc_motor_converter_used[] = {"
               + ", ".join([f"RC_MP_{n}" for n in motor.CONVERTER_PARAMETERS] + ["-1"]) + "};",
               "/* motor.CONTROLS, motor.SHAPER_NAMES */",
               "enum { RC_CONTROL_CONTACTOR = 0, RC_CONTROL_CONVERTER = 1 };",
               f"#define RC_MOTOR_CONTROLS_TEXT {_c_string(str(sorted(motor.CONTROLS)))}",
-              f"#define RC_MOTOR_SHAPERS_TEXT {_c_string(str(sorted(motor.SHAPER_NAMES)) + ' (' + ', '.join(motor.SHAPER_NAMES.values()) + ')')}",
+              "#define RC_MOTOR_SHAPERS_TEXT " + _c_string(
+                  f"{sorted(motor.SHAPER_NAMES)} ({', '.join(motor.SHAPER_NAMES.values())})"),
               f"#define RC_VFD_EI_TOLERANCE {_c_double(shaping.EI_TOLERANCE)} /* shaping.EI_TOLERANCE */", "",
               "/* constants of motor.py */",
               f"#define RC_MOTOR_N_SMOOTH {_c_double(motor.N_SMOOTH)} /* rpm, motor.N_SMOOTH */",

@@ -71,7 +71,7 @@ static const signed char rc_motor_used[5][5] = {
     {RC_MP_n_s, -1}
 };
 
-/* motor.CONVERTER_PARAMETERS: the real parameters control 1 checks before i and eta, -1 ends */
+/* motor.CONVERTER_PARAMETERS: the real parameters control 1 checks, -1 ends */
 static const signed char rc_motor_converter_used[] = {RC_MP_n_n, RC_MP_ramp_time, RC_MP_jerk_time, RC_MP_K_p, RC_MP_T_i, RC_MP_M_max, RC_MP_shaper_omega, -1};
 /* motor.CONTROLS, motor.SHAPER_NAMES */
 enum { RC_CONTROL_CONTACTOR = 0, RC_CONTROL_CONVERTER = 1 };
