@@ -46,7 +46,7 @@ def test_the_c_shaper_gives_the_impulses_of_shaping_design(kind):
 def _sequence(conv, rng, n=3000):
     """Drive a converter with random shaft speeds, direction changes and steps; the rows."""
     t, rows, d = 0.0, [], 0
-    for k in range(n):
+    for _ in range(n):
         if rng.random() < 0.004:
             d = int(rng.choice([-1, 0, 1]))
         w = float(rng.normal(0.0, 2.0))

@@ -55,6 +55,12 @@ def reference(scenario: Scenario, step: float, stop_time: float | None = None,
     t_end = float(stop_time or scenario.stop_time)
     if not (math.isfinite(step) and step > 0):
         raise ValueError(f"step = {step!r} s must be positive")
+    for role, d in scenario.drives().items():
+        if d.is_motor and int(d.values.get("control", 0)) != 0:
+            raise ValueError(f"{scenario.name}: motors.{role}.control = {d.values['control']!r}: the "
+                             "monolithic reference models only contactor drives (control = 0), not "
+                             "the frequency converter; compare the two FMU builds instead "
+                             "(railcart simulate --fmus)")
     names = {e.name for e in scenario.schedule}
     conditions = {e.name for e in scenario.schedule if e.when is not None}
     replay = None
