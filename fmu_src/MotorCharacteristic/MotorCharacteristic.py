@@ -135,7 +135,7 @@ class MotorCharacteristic(Slave):
 
     def native(self):
         if self.converter is not None:
-            return None
+            return self._native_converter()
         m = self.compiled
         if m is None:
             return None
@@ -145,6 +145,19 @@ class MotorCharacteristic(Slave):
         return Native(ctx=m.handle, step=function_address(lib.rc_motor_step),
                       update=function_address(lib.rc_motor_update),
                       message=function_address(lib.rc_motor_message), inp=m.inp, out=m.out)
+
+    def _native_converter(self):
+        """The converter's plan: vfd.c's rc_vfd_plan_* on the same converter the Python calls use."""
+        c = self.converter
+        if not isinstance(c, vfd.NativeConverter):
+            return None
+        c.set_time(self.time)  # the plan's time follows the slave's (set, restored, stepped)
+        if self._attached is not None and self._attached.ctx == c.handle:
+            return self._attached
+        lib = c.lib
+        return Native(ctx=c.handle, step=function_address(lib.rc_vfd_plan_step),
+                      update=function_address(lib.rc_vfd_plan_update),
+                      message=function_address(lib.rc_vfd_plan_message), inp=c.inp, out=c.out)
 
     def pulled(self):
         self._evaluated = None  # the outputs came from the C code

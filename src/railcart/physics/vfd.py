@@ -147,6 +147,9 @@ def _configure(lib: ctypes.CDLL) -> None:
     lib.rc_vfd_state.argtypes, lib.rc_vfd_state.restype = [vp], ctypes.c_void_p
     lib.rc_vfd_shaper.argtypes = [ctypes.c_int, d, d, vp, vp]
     lib.rc_vfd_shaper.restype = ctypes.c_int
+    lib.rc_vfd_plan_size.argtypes, lib.rc_vfd_plan_size.restype = [], ctypes.c_size_t
+    lib.rc_vfd_bind.argtypes, lib.rc_vfd_bind.restype = [vp, vp, vp], None
+    lib.rc_vfd_set_time.argtypes, lib.rc_vfd_set_time.restype = [vp, d], None
 
 
 def library() -> ctypes.CDLL | None:
@@ -177,10 +180,14 @@ class NativeConverter:
         if params is None or motor.problems(values):
             raise ValueError(f"converter parameters refused: {motor.problems(values)}")
         self._params = np.ascontiguousarray(params, float)
-        self._buf = ctypes.create_string_buffer(self.lib.rc_vfd_size())
-        self._h = ctypes.addressof(self._buf)
+        # an rc_vfd_plan_t: the converter, then what the wrapper's native path needs (inp, out, time)
+        self._buf = ctypes.create_string_buffer(self.lib.rc_vfd_plan_size())
+        self._h = self.handle = ctypes.addressof(self._buf)
         if self.lib.rc_vfd_init(self._h, self._params.ctypes.data):
             raise ValueError("rc_vfd_init refused the converter's parameters")
+        self.inp = np.zeros(motor_native.N_IN)  # w (rad/s), direction: what the native path reads
+        self.out = np.zeros(motor_native.N_OUT)  # the outputs it writes
+        self.lib.rc_vfd_bind(self._h, self.inp.ctypes.data, self.out.ctypes.data)
         self._state = np.ctypeslib.as_array((ctypes.c_double * STATE_LEN).from_address(
             self.lib.rc_vfd_state(self._h)))
         self._out = np.zeros(5)
@@ -189,6 +196,10 @@ class NativeConverter:
     @property
     def state(self) -> list[float]:
         return self._state.tolist()
+
+    def set_time(self, time: float) -> None:
+        """The FMU's time (s) for the native path's outputs (rc_vfd_plan_update)."""
+        self.lib.rc_vfd_set_time(self._h, time)
 
     def reference(self, time: float) -> float:
         return self.lib.rc_vfd_reference(self._h, time)

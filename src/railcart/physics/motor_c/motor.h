@@ -116,5 +116,19 @@ RC_API int rc_vfd_step(rc_vfd_t *v, double time, double h, double w, double dire
 RC_API int rc_vfd_state_problem(const rc_vfd_t *v, const double *state, char *why, size_t n);
 RC_API double *rc_vfd_state(rc_vfd_t *v);
 RC_API size_t rc_vfd_size(void);
+/* the converter on the pythonfmu wrapper's native plan (runtime/plan.h): step, update, message */
+typedef struct {
+    rc_vfd_t v; /* first: the rc_vfd_* functions take the plan's address */
+    const double *in; /* w (rad/s), direction */
+    double *out;      /* M, M_motor, n_motor, slip, P */
+    double time;      /* s */
+    char msg[512];
+} rc_vfd_plan_t;
+RC_API size_t rc_vfd_plan_size(void);
+RC_API void rc_vfd_bind(rc_vfd_plan_t *p, const double *in, double *out);
+RC_API void rc_vfd_set_time(rc_vfd_plan_t *p, double time);
+RC_API int rc_vfd_plan_update(void *ctx);
+RC_API int rc_vfd_plan_step(void *ctx, double t, double h);
+RC_API const char *rc_vfd_plan_message(void *ctx);
 
 #endif

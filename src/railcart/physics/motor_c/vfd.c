@@ -221,3 +221,43 @@ RC_API int rc_vfd_state_problem(const rc_vfd_t *v, const double *state, char *wh
 
 RC_API double *rc_vfd_state(rc_vfd_t *v) { return v->state; }
 RC_API size_t rc_vfd_size(void) { return sizeof(rc_vfd_t); }
+
+/* ---- the pythonfmu wrapper's native hot path (runtime/plan.h) -----------------------------------
+ * ctx: an rc_vfd_plan_t (its converter first, so the rc_vfd_* functions take the same address),
+ * reading in[2] (w, direction) and writing out[5]; time: the FMU's, set by the Python slave
+ * whenever it hands the plan over, advanced by a step. A call this path does not complete (an
+ * input outside its range, a full queue) changes nothing and returns RC_MOTOR_ERROR: the wrapper
+ * lets Python redo it, which reports it with its message. */
+RC_API size_t rc_vfd_plan_size(void) { return sizeof(rc_vfd_plan_t); }
+
+RC_API void rc_vfd_bind(rc_vfd_plan_t *p, const double *in, double *out)
+{
+    p->in = in;
+    p->out = out;
+}
+
+RC_API void rc_vfd_set_time(rc_vfd_plan_t *p, double time) { p->time = time; }
+
+RC_API int rc_vfd_plan_update(void *ctx)
+{
+    rc_vfd_plan_t *p = ctx;
+    if (rc_motor_input_problem(p->in[0], p->in[1], p->msg, sizeof p->msg))
+        return RC_MOTOR_ERROR;
+    rc_vfd_output(&p->v, p->time, p->in[0], p->in[1], p->out);
+    return RC_MOTOR_OK;
+}
+
+RC_API int rc_vfd_plan_step(void *ctx, double t, double h)
+{
+    rc_vfd_plan_t *p = ctx;
+    if (!(h > 0.0 && h < INFINITY) || !isfinite(t) || t + h == t
+        || rc_motor_input_problem(p->in[0], p->in[1], p->msg, sizeof p->msg))
+        return RC_MOTOR_ERROR;
+    if (rc_vfd_step(&p->v, t, h, p->in[0], p->in[1], p->msg, sizeof p->msg))
+        return RC_MOTOR_ERROR;
+    p->time = t + h;
+    rc_vfd_output(&p->v, p->time, p->in[0], p->in[1], p->out);
+    return RC_MOTOR_OK;
+}
+
+RC_API const char *rc_vfd_plan_message(void *ctx) { return ((rc_vfd_plan_t *)ctx)->msg; }
