@@ -486,8 +486,9 @@ CORNERS = {
 
 
 def _cases() -> dict[str, dict]:
-    out = {f"{name}-char{c}": preset.values_with(characteristic=c)
-           for name, preset in motor.PRESETS.items() for c in sorted(motor.CHARACTERISTICS)}
+    out = {f"{name}-char{c}": preset.values_with(characteristic=c)  # the converter's: tests/test_vfd.py
+           for name, preset in motor.PRESETS.items() for c in sorted(motor.CHARACTERISTICS)
+           if preset.values["control"] == motor.CONTACTOR}
     return {**out, **CORNERS}
 
 

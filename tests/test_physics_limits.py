@@ -194,6 +194,8 @@ def test_simulate_refuses_bad_start_values_and_numerics():
 # ---- motor parameters ----------------------------------------------------------------------
 _USES = {"P_n": 3, "n_n": 3, "n_s": 3, "lambda_k": 3, "M_k": 2, "s_k": 2, "M_start": 1, "n_0": 1,
          "i": 3, "eta": 3}
+#: the frequency converter's parameters, checked with control = 1
+_CONVERTER = {name: 3 for name in motor.CONVERTER_PARAMETERS if name != "n_n"}
 
 
 def test_motor_parameters_have_finite_ranges_and_overflow_is_named():
@@ -202,13 +204,14 @@ def test_motor_parameters_have_finite_ranges_and_overflow_is_named():
         assert p.problem(p.default) is None, p.name
     for name, preset in motor.PRESETS.items():
         assert motor.problems(preset.values) == [], name
-    assert set(_USES) == set(motor.REAL_BY_NAME)
-    for name, c in _USES.items():
+    assert set(_USES) | set(_CONVERTER) == set(motor.REAL_BY_NAME)
+    for name, c in {**_USES, **_CONVERTER}.items():
+        extra = {"control": motor.CONVERTER} if name in _CONVERTER else {}
         for bad in (1e300, -1e300, math.nan):
-            msgs = motor.problems({"characteristic": c, name: bad})
+            msgs = motor.problems({"characteristic": c, **extra, name: bad})
             assert msgs and f"parameter {name} = {bad!r}" in msgs[0], (name, bad, msgs)
             with pytest.raises(ValueError, match=name):
-                motor.drive({"characteristic": c, name: bad})
+                motor.drive({"characteristic": c, **extra, name: bad})
     m = motor.problems({"characteristic": 4, "table": "0:1e300, 1500:0"})
     assert m and "1e+300" in m[0] and "table" in m[0]
 

@@ -170,8 +170,8 @@ def sweep(scenario: Scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "
         if abs(h / h_ref - round(h / h_ref)) > 1e-6:
             raise ValueError(f"step {h:g} s is not a multiple of the smallest step {h_ref:g} s")
     drives = scenario.drives()
-    tr = drives["travel"].physics() if "travel" in drives else None
-    ho = drives["hoist"].physics() if "hoist" in drives else None
+    tr = drives["travel"].coupling() if "travel" in drives else None
+    ho = drives["hoist"].coupling() if "hoist" in drives else None
     lim = stability.limit(scenario.cart_values(), tr, ho)
     out = Sweep(scenario.name, t_end, limits={"gauss-seidel": lim.gauss_seidel, "jacobi": lim.jacobi})
     refs: dict[tuple, Result] = {}

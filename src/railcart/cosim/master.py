@@ -1014,8 +1014,8 @@ def fmu_paths(fmu_dir: str | Path | None = None, build: bool = True,
 def check_step(scenario: Scenario, h: float, algorithm: str) -> list[str]:
     """Notes when h is at or above the stability limit of the scenario's motors."""
     drives = scenario.drives()
-    travel = drives["travel"].physics() if "travel" in drives else None
-    hoist = drives["hoist"].physics() if "hoist" in drives else None
+    travel = drives["travel"].coupling() if "travel" in drives else None
+    hoist = drives["hoist"].coupling() if "hoist" in drives else None
     if travel is None and hoist is None:
         return []
     directions = {e.action.hoist for e in scenario.schedule if e.action.hoist}

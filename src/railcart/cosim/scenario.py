@@ -162,6 +162,20 @@ class DriveSetting:
         """The same characteristic in-process (for the monolithic reference); None for a torque."""
         return motor.drive(self.values) if self.is_motor else None
 
+    @property
+    def is_converter(self) -> bool:
+        return self.is_motor and int(self.values.get("control", motor.CONTACTOR)) == motor.CONVERTER
+
+    def coupling(self) -> motor.Drive | None:
+        """What the stability limits of the explicit coupling see: the characteristic, or for a
+        converter its feedthrough dM_motor/dw_m = -K_p as the line M_start (1 - n/n_n) with
+        M_start = K_p n_n pi/30 (the integrator and the torque limit left out)."""
+        if not self.is_converter:
+            return self.physics()
+        v = self.values
+        line = motor.Linear(float(v["K_p"]) * float(v["n_n"]) * motor.RPM, float(v["n_n"]))
+        return motor.Drive(line, float(v["i"]), float(v["eta"]))
+
     def torque_at(self, w: float, direction: int) -> float:
         """Torque at the driven shaft (N·m) at shaft speed w (rad/s)."""
         if direction == 0:
@@ -173,8 +187,13 @@ class DriveSetting:
     def describe(self) -> str:
         if not self.is_motor:
             return f"constant torque {self.torque:g} N.m"
-        d = self.physics()
         name = self.preset or "motor"
+        if self.is_converter:
+            v = self.values
+            return (f"{name}: {motor.CONTROLS[motor.CONVERTER]}: ramp_time {v['ramp_time']:g} s, M_max "
+                    f"{v['M_max']:g} N.m, shaper {motor.SHAPER_NAMES[int(v['shaper'])]} (omega "
+                    f"{v['shaper_omega']:.4g} rad/s)")
+        d = self.physics()
         return f"{name}: {motor.CHARACTERISTICS[int(self.values['characteristic'])]}; {motor.summary(d)}"
 
 
