@@ -299,8 +299,9 @@ def test_library_imports_nothing_of_python():
                          capture_output=True, text=True, check=True).stdout
     used = {line.split()[-1].split("@")[0] for line in out.splitlines() if line.split()[0] == "U"}
     assert used and not {s for s in used if s.startswith(("Py", "_Py"))}
-    # no printf or strtod (their locale would change a message); pow: Python's lambda_k**2
-    assert used <= {"malloc", "free", "memcpy", "memset", "strlen", "floor", "pow"}, used
+    # no printf or strtod (their locale would change a message); pow: Python's lambda_k**2; exp: the
+    # damped shaper's K = exp(-zeta pi / sqrt(1 - zeta^2)) (vfd.c, as shaping.design)
+    assert used <= {"malloc", "free", "memcpy", "memset", "strlen", "floor", "pow", "exp"}, used
 
 
 HARNESS = r"""

@@ -75,8 +75,9 @@ def test_the_generated_headers_are_current():
     assert text == motor_layout.unicode_header(), "python -m railcart.physics.motor_layout"
 
 
-def test_params_order_is_the_characteristic_then_the_real_parameters():
-    assert motor_layout.PARAMS == ("characteristic", *(p.name for p in motor.REAL_PARAMETERS))
+def test_params_order_is_the_integers_then_the_real_parameters():
+    integers = ("characteristic", "control", "shaper")
+    assert motor_layout.PARAMS == (*integers, *(p.name for p in motor.REAL_PARAMETERS))
     assert mn.load().rc_motor_params_signature().decode() == motor_layout.signature()
 
 
@@ -451,15 +452,23 @@ void free(void *p) { n_alloc += counting; __libc_free(p); }
 int main(void) {
     static const char *tables[] = {"0:44, 400:39, 800:42, 1165:50.1, 1500:0", "0:1, x:2", "", "0:nan, 1:2",
                                    "1_0:2, \xd9\xa3:3, 99:1e999", "0:0, 1:1234567890123456789e-10"};
-    double params[RC_MP_LEN] = {4, 3000, 1430, 1500, 2.5, 50, 0.2, 400, 1500, 75, 0.94};
+    double params[RC_MP_LEN] = {0};
+    params[RC_MP_P_n] = 3000, params[RC_MP_n_n] = 1430, params[RC_MP_n_s] = 1500;
+    params[RC_MP_lambda_k] = 2.5;
+    params[RC_MP_M_k] = 50, params[RC_MP_s_k] = 0.2, params[RC_MP_M_start] = 400, params[RC_MP_n_0] = 1500;
+    params[RC_MP_i] = 75, params[RC_MP_ramp_time] = 2, params[RC_MP_K_p] = 4, params[RC_MP_T_i] = 0.2;
+    params[RC_MP_M_max] = 30, params[RC_MP_shaper_omega] = 1.28;
     double cfg[64];
     char msg[512];
     size_t used;
     long ok = 0, bad = 0;
     counting = 1;
     for (int k = 0; k < 3000; k++) {
-        params[0] = 1 + k % 5;
-        params[10] = k % 7 ? 0.94 : 2.0;
+        params[RC_MP_characteristic] = 1 + k % 5;
+        params[RC_MP_eta] = k % 7 ? 0.94 : 2.0;
+        params[RC_MP_control] = k % 3; /* 2: refused */
+        params[RC_MP_shaper] = k % 11 ? k % 4 : 7;
+        params[RC_MP_jerk_time] = k % 13 ? 0.0 : 1.5;
         int rc = rc_motor_configure(params, tables[k % 6], cfg, 64, &used, msg, sizeof msg);
         ok += rc == 0;
         bad += rc > 0;
@@ -486,8 +495,8 @@ def test_no_allocation(tmp_path):
 def test_builds_without_warnings_as_files_and_as_one_translation_unit(cc, tmp_path):
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} not installed")
-    (tmp_path / "one.c").write_text('#include "motor.c"\n#include "setup.c"\n')
-    for src in (mn.SOURCE_DIR / "motor.c", mn.SOURCE_DIR / "setup.c", tmp_path / "one.c"):
+    (tmp_path / "one.c").write_text('#include "motor.c"\n#include "setup.c"\n#include "vfd.c"\n')
+    for src in (*(mn.SOURCE_DIR / n for n in ("motor.c", "setup.c", "vfd.c")), tmp_path / "one.c"):
         res = subprocess.run([cc, "-O2", *WARNINGS, "-Wpedantic", "-I", str(mn.SOURCE_DIR), "-c", "-o",
                               str(tmp_path / "x.o"), str(src)], capture_output=True, text=True)
         assert res.returncode == 0 and res.stderr == "", (src.name, res.stderr)

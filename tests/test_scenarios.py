@@ -35,6 +35,8 @@ def test_scenario_file_parses_and_runs(path, fmu_dir):
     assert sc.stop_time > 1.0 and sc.description
     for drive in sc.drives().values():
         assert drive.preset in motor.PRESETS
+        if drive.is_converter:  # stateful: tests/test_vfd.py
+            continue
         # the torque the master will apply at standstill is the preset's formula, reduced
         d = drive.physics()
         M0 = float(d.characteristic.torque(0.0))
