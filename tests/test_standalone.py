@@ -450,7 +450,7 @@ def _motor_sweep(path: Path, values: dict) -> list:
     for name, value in values.items():
         if name == "table":
             s.setString([f.vr[name]], [value])
-        elif name == "characteristic":
+        elif name in ("characteristic", "control", "shaper"):  # the Integers
             s.setInteger([f.vr[name]], [int(value)])
         else:
             s.setReal([f.vr[name]], [float(value)])
@@ -471,7 +471,7 @@ def _motor_sweep(path: Path, values: dict) -> list:
 
 
 @pytest.mark.parametrize("preset", ["travel_kloss", "travel_linear", "travel_table", "travel_linear_soft",
-                                    "hoist_kloss", "hoist_linear"])
+                                    "hoist_kloss", "hoist_linear", "travel_vfd", "hoist_vfd"])
 def test_every_motor_preset_gives_the_pythonfmu_fmus_numbers_to_the_bit(fmu_dir, preset):
     from railcart.physics import motor
 
@@ -722,7 +722,7 @@ def test_the_motor_on_every_platform(fmi_hosts, fmu_dir, platform, tmp_path):
         s.instantiate(preset)
         s.setup(None, 0.0)
         s.enter_init()
-        s.set({k: (int(v) if k == "characteristic" else v) for k, v in values.items()})
+        s.set({k: (int(v) if k in ("characteristic", "control", "shaper") else v) for k, v in values.items()})
         s.exit_init()
         t = 0.0
         for d in (1, -1):

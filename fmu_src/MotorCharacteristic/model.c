@@ -154,10 +154,20 @@ static void model_preview(rc_sa *I, rc_model *M)
     rc_motor_t *h = rc_build(I, M, msg, n, &count);
     free(msg);
     if (h == NULL) return;
-    /* the converter at rest, on a copy (M belongs to the last setup) */
-    rc_model tmp = *M;
-    tmp.converter = rc_converter(I, &tmp.vfd) == 0;
-    rc_evaluate(I, &tmp, h, I->time);
+    /* h reads M->in and writes M->out; a converter of these parameters at rest on the stack (M's
+       belongs to the last setup) */
+    M->in[0] = I->v[rc_in_vr[0]];
+    M->in[1] = I->v[rc_in_vr[1]];
+    rc_vfd_t v;
+    int done;
+    if (rc_converter(I, &v) == 0) {
+        rc_vfd_output(&v, I->time, M->in[0], M->in[1], M->out);
+        done = 1;
+    } else {
+        done = rc_motor_update(h) == RC_MOTOR_OK;
+    }
+    if (done)
+        for (int k = 0; k < 5; k++) I->v[rc_out_vr[k]] = M->out[k];
     rc_motor_free(h);
 }
 

@@ -111,7 +111,7 @@ class Param:
     def numeric_kind(self) -> bool:
         """Whether its values are numbers (not a preset, algorithm, condition or direction)."""
         if self.section == "motors":
-            return self.key not in ("preset", "characteristic", "table")
+            return self.key not in ("preset", "characteristic", "table", "control", "shaper")
         if self.section == "simulation":
             return self.key != "algorithm"
         if self.section == "schedule":
