@@ -316,3 +316,22 @@ def test_the_scenario_takes_the_converter_words_and_designs_for_the_rope(fmu_dir
 
     with pytest.raises(ScenarioError, match="shaper.*must be one of none, zv, zvd, ei"):
         apply(sc, ["travel.shaper=zx"])
+
+
+def test_the_hot_path_and_the_python_path_of_the_pythonfmu_build_give_the_same_rows(fmu_dir, tmp_path):
+    """RAILCART_HOT_PATH=0: every FMI call through the Python slave (its converter calls vfd.c by
+    ctypes); 1: the wrapper's native plan (rc_vfd_plan_*) without Python. The same CSV."""
+    import os
+    import subprocess
+    import sys
+
+    out = {}
+    for hot in ("1", "0"):
+        path = tmp_path / f"hot{hot}.csv"
+        res = subprocess.run([sys.executable, "-m", "railcart", "simulate", "vfd_start_stop", "--fmu-dir",
+                              str(fmu_dir), "--set", "travel.shaper=ei", "--stop-time", "8", "-o", str(path)],
+                             capture_output=True, text=True, env={**os.environ, "RAILCART_HOT_PATH": hot},
+                             timeout=600)
+        assert res.returncode == 0, res.stderr
+        out[hot] = path.read_bytes()
+    assert out["1"] == out["0"] and len(out["1"]) > 1e6
