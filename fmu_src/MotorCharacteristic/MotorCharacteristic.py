@@ -182,7 +182,7 @@ class MotorCharacteristic(Slave):
         if not isinstance(saved, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
                                                   for x in saved):
             raise SlaveError("the saved state lacks the converter's state")
-        problem = vfd.Converter.state_problem(None, [float(x) for x in saved])
+        problem = vfd.state_problem([float(x) for x in saved])
         if problem:
             raise SlaveError(problem)
 

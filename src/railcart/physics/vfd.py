@@ -123,15 +123,19 @@ class Converter:
         self.state = [float(x) for x in state]
 
     def state_problem(self, state) -> str | None:
-        """Why state cannot be continued from (vfd.c's rc_vfd_state_problem), or None."""
-        if len(state) != STATE_LEN:
-            return f"the converter's saved state has {len(state)} values, not {STATE_LEN}"
-        if not all(math.isfinite(x) for x in state):
-            return "the converter's saved state is not finite"
-        c = state[COUNT]
-        if not (0.0 <= c <= QUEUE and c == math.floor(c)):
-            return f"the converter's saved number of pending changes is not in 0..{QUEUE}"
-        return None
+        return state_problem(state)
+
+
+def state_problem(state) -> str | None:
+    """Why a saved converter state cannot be continued from (vfd.c's rc_vfd_state_problem), or None."""
+    if len(state) != STATE_LEN:
+        return f"the converter's saved state has {len(state)} values, not {STATE_LEN}"
+    if not all(math.isfinite(x) for x in state):
+        return "the converter's saved state is not finite"
+    c = state[COUNT]
+    if not (0.0 <= c <= QUEUE and c == math.floor(c)):
+        return f"the converter's saved number of pending changes is not in 0..{QUEUE}"
+    return None
 
 
 def _configure(lib: ctypes.CDLL) -> None:
@@ -147,6 +151,11 @@ def _configure(lib: ctypes.CDLL) -> None:
     lib.rc_vfd_state.argtypes, lib.rc_vfd_state.restype = [vp], ctypes.c_void_p
     lib.rc_vfd_shaper.argtypes = [ctypes.c_int, d, d, vp, vp]
     lib.rc_vfd_shaper.restype = ctypes.c_int
+    lib.rc_vfd_queue.argtypes, lib.rc_vfd_queue.restype = [], ctypes.c_int
+    lib.rc_vfd_state_len.argtypes, lib.rc_vfd_state_len.restype = [], ctypes.c_int
+    if (lib.rc_vfd_queue(), lib.rc_vfd_state_len()) != (QUEUE, STATE_LEN):
+        raise RuntimeError(f"vfd.c holds {lib.rc_vfd_queue()} changes and {lib.rc_vfd_state_len()} state "
+                           f"values, railcart.physics.vfd {QUEUE} and {STATE_LEN}")
     lib.rc_vfd_plan_size.argtypes, lib.rc_vfd_plan_size.restype = [], ctypes.c_size_t
     lib.rc_vfd_bind.argtypes, lib.rc_vfd_bind.restype = [vp, vp, vp], None
     lib.rc_vfd_set_time.argtypes, lib.rc_vfd_set_time.restype = [vp, d], None

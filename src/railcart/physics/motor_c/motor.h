@@ -116,6 +116,8 @@ RC_API int rc_vfd_step(rc_vfd_t *v, double time, double h, double w, double dire
 RC_API int rc_vfd_state_problem(const rc_vfd_t *v, const double *state, char *why, size_t n);
 RC_API double *rc_vfd_state(rc_vfd_t *v);
 RC_API size_t rc_vfd_size(void);
+RC_API int rc_vfd_queue(void);     /* RC_VFD_QUEUE */
+RC_API int rc_vfd_state_len(void); /* RC_VFD_STATE_LEN */
 /* the converter on the pythonfmu wrapper's native plan (runtime/plan.h): step, update, message */
 typedef struct {
     rc_vfd_t v; /* first: the rc_vfd_* functions take the plan's address */

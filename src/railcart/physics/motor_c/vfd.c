@@ -35,6 +35,8 @@
 #endif
 
 #define RC_VFD_PI 3.141592653589793 /* math.pi */
+#define RCV_STR2(x) #x
+#define RCV_STR(x) RCV_STR2(x)
 
 /* the shaper's impulses for kind (0 none, 1 zv, 2 zvd, 3 ei) at omega (rad/s), zeta (1):
  * shaping.design's closed forms; the number of impulses, 0 for a kind, omega or zeta it refuses */
@@ -153,9 +155,10 @@ RC_API int rc_vfd_step(rc_vfd_t *v, double time, double h, double w, double dire
         if (n >= RC_VFD_QUEUE) {
             char a[RC_REPR_LEN];
             size_t len = 0;
-            const char *parts[] = {"input direction changed at t = ", a, " s while ", "16",
+            const char *parts[] = {"input direction changed at t = ", a, " s while ", RCV_STR(RC_VFD_QUEUE),
                                    " changes of the speed reference are still ramping (the converter "
-                                   "holds at most 16; wait ramp_time plus the shaper's duration)"};
+                                   "holds at most " RCV_STR(RC_VFD_QUEUE) "; wait ramp_time plus the shaper's "
+                                   "duration)"};
             rc_repr(time, a);
             for (size_t p = 0; p < sizeof parts / sizeof *parts; p++)
                 for (const char *c = parts[p]; *c && len + 1 < msg_len; c++)
@@ -218,6 +221,10 @@ RC_API int rc_vfd_state_problem(const rc_vfd_t *v, const double *state, char *wh
         why[len] = '\0';
     return 1;
 }
+
+/* what railcart.physics.vfd checks at load: QUEUE, STATE_LEN */
+RC_API int rc_vfd_queue(void) { return RC_VFD_QUEUE; }
+RC_API int rc_vfd_state_len(void) { return RC_VFD_STATE_LEN; }
 
 RC_API double *rc_vfd_state(rc_vfd_t *v) { return v->state; }
 RC_API size_t rc_vfd_size(void) { return sizeof(rc_vfd_t); }
