@@ -97,6 +97,12 @@
         <InitialValue variable="characteristic">
           <Integer value="3"/>
         </InitialValue>
+        <InitialValue variable="control">
+          <Integer value="0"/>
+        </InitialValue>
+        <InitialValue variable="shaper">
+          <Integer value="0"/>
+        </InitialValue>
         <InitialValue variable="P_n">
           <Real value="3000.0"/>
         </InitialValue>
@@ -127,6 +133,24 @@
         <InitialValue variable="eta">
           <Real value="0.94"/>
         </InitialValue>
+        <InitialValue variable="ramp_time">
+          <Real value="2.0"/>
+        </InitialValue>
+        <InitialValue variable="jerk_time">
+          <Real value="0.0"/>
+        </InitialValue>
+        <InitialValue variable="K_p">
+          <Real value="4.0"/>
+        </InitialValue>
+        <InitialValue variable="T_i">
+          <Real value="0.2"/>
+        </InitialValue>
+        <InitialValue variable="M_max">
+          <Real value="30.0"/>
+        </InitialValue>
+        <InitialValue variable="shaper_omega">
+          <Real value="1.278671"/>
+        </InitialValue>
         <InitialValue variable="direction">
           <Integer value="1"/>
         </InitialValue>
@@ -136,6 +160,12 @@
       <InitialValues>
         <InitialValue variable="characteristic">
           <Integer value="3"/>
+        </InitialValue>
+        <InitialValue variable="control">
+          <Integer value="0"/>
+        </InitialValue>
+        <InitialValue variable="shaper">
+          <Integer value="0"/>
         </InitialValue>
         <InitialValue variable="P_n">
           <Real value="15000.0"/>
@@ -166,6 +196,24 @@
         </InitialValue>
         <InitialValue variable="eta">
           <Real value="0.92"/>
+        </InitialValue>
+        <InitialValue variable="ramp_time">
+          <Real value="2.0"/>
+        </InitialValue>
+        <InitialValue variable="jerk_time">
+          <Real value="0.0"/>
+        </InitialValue>
+        <InitialValue variable="K_p">
+          <Real value="3.0"/>
+        </InitialValue>
+        <InitialValue variable="T_i">
+          <Real value="0.2"/>
+        </InitialValue>
+        <InitialValue variable="M_max">
+          <Real value="151.0"/>
+        </InitialValue>
+        <InitialValue variable="shaper_omega">
+          <Real value="1.278671"/>
         </InitialValue>
         <InitialValue variable="direction">
           <Integer value="1"/>
