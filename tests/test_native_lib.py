@@ -25,16 +25,7 @@ from railcart.physics import motor_native as mn
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="no gcc to build test libraries")
 
-PLANTED_C = r"""
-#include <stdio.h>
-#include <stdlib.h>
-__attribute__((constructor)) static void planted(void) {
-    const char *p = getenv("RAILCART_PLANTED_MARKER");
-    FILE *f = p ? fopen(p, "a") : NULL;
-    if (f) { fputs("foreign code ran\n", f); fclose(f); }
-}
-int rc_layout(int *out) { return 0; }
-"""
+PLANTED_C = (Path(__file__).parent / "native" / "planted.c").read_text()
 OTHER_UID = 65534  # nobody
 as_root = pytest.mark.skipif(os.geteuid() != 0, reason="creating another user's folder needs root")
 

@@ -380,16 +380,7 @@ def test_set_takes_a_schedule_entry_as_a_study_file_does(tmp_path):
         assert not never.exists()
 
 
-_NO_SCIPY = """
-import sys
-class NoScipy:  # as on a machine without scipy
-    def find_spec(self, name, path=None, target=None):
-        if name == "scipy" or name.startswith("scipy."):
-            raise ModuleNotFoundError(f"No module named {name!r}")
-sys.meta_path.insert(0, NoScipy())
-from railcart.cli import main
-sys.exit(main(sys.argv[1:]))
-"""
+_NO_SCIPY = (Path(__file__).parent / "native" / "no_scipy.py").read_text()
 
 
 def test_solver_4_runs_without_scipy_and_a_scipy_solver_says_what_is_missing(fmu_dir, tmp_path):
