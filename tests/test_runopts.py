@@ -215,6 +215,21 @@ def test_without_a_c_compiler_the_build_says_each_reason_once_and_names_the_slow
     assert not (tmp_path / "standalone").exists()
     results = (Path(__file__).resolve().parents[1] / "benchmarks" / "RESULTS.md").read_text()
     assert "bench_no_compiler.py" in results
+    # a run of it on a machine without a compiler (a PATH of this Python's folder only, an empty cache)
+    # says so once, among the run's notes: the FMU's warning, shown without --fmi-logging too
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PATH": str(Path(sys.executable).parent),
+           "RAILCART_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("CC", None)
+    out = subprocess.run([Path(sys.executable).parent / "railcart", "simulate", "paper_start_lifting",
+                          "--stop-time", "0.005", "--fmu-dir", str(tmp_path), "-o", str(tmp_path / "r.csv")],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    warned = [line for line in out.stdout.splitlines() if "FMU warning: [cart] solver = 0:" in line]
+    assert len(warned) == 1 and warned[0].endswith("using solver = 1 (scipy Radau) instead"), out.stdout
 
 
 # ---- railcart sweep: a timeout per run, JSON lines per finished run -----------------------------

@@ -49,7 +49,7 @@ import numpy as np
 from railcart.system import CART_INPUTS, DEFAULT_STEP, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT
 
 from . import stability
-from .fmus import EchoLog, FMUCallError, Instance, Instances, LogRecord, ensure
+from .fmus import WARNING, EchoLog, FMUCallError, Instance, Instances, LogRecord, ensure
 from .result import Result, Rows, table_from_columns
 from .scenario import _OPS, SIGNALS, Scenario, check_grid, normalize_algorithm
 from .schedule import TIME_EPS, Schedule
@@ -1016,6 +1016,8 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
         n_steps = master.steps if master else 0
         if master is not None:
             master.close()
+    if fmi_logging is None:  # not echoed as they came: each warning of the FMUs once, as a note
+        notes = [*notes, *fmu_warnings(log)]
     wanted = ["time", *scenario.outputs] if scenario.outputs else cols
     data = rows.array() if len(rows) else np.empty((0, len(cols)))
     table = table_from_columns({c: data[:, cols.index(c)] for c in wanted if c in cols})
@@ -1027,6 +1029,22 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
         if not res.ok:
             res.notes.append(f"partial result ({len(res)} rows to t = {res.t_end:.6g} s) written to {output}")
     return res.raise_for_status() if check else res
+
+
+#: the most FMU warnings a run's notes repeat (the rest counted)
+MAX_WARNINGS = 5
+
+
+def fmu_warnings(log) -> list[str]:
+    """Notes of the fmi2Warning messages in a run's log (LogRecords), each text once, at most
+    MAX_WARNINGS and a count of the rest: e.g. a RailCart.fmu built without a C compiler
+    integrating with scipy's Radau, an input outside its range."""
+    texts = list(dict.fromkeys(f"FMU warning: [{r.instance}] {r.message}"
+                               for r in log if r.status == WARNING))
+    if len(texts) > MAX_WARNINGS:
+        texts = [*texts[:MAX_WARNINGS], f"and {len(texts) - MAX_WARNINGS} more FMU warnings "
+                                        "(--fmi-logging shows every message)"]
+    return texts
 
 
 def fmu_paths(fmu_dir: str | Path | None = None, build: bool = True,
