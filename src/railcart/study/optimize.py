@@ -354,34 +354,14 @@ class DaskEvaluator:
         self.lost = 0
 
     def __call__(self, batch):
-        from distributed import as_completed
-        from distributed.scheduler import KilledWorker
+        from . import batches
 
-        from . import worker
-
-        futures = {self.client.submit(worker.run_one, self.sha, i, sc, key=f"railcart-opt-{self.name}-{i}-"
-                                      f"{time.time_ns()}", pure=False): i for i, _values, sc in batch}
-        try:
-            for fut in as_completed(list(futures)):
-                i = futures.pop(fut)
-                if fut.status == "finished":
-                    row = fut.result()
-                elif fut.status == "error":
-                    exc = fut.exception()
-                    if isinstance(exc, worker.NotRecorded):
-                        self.lost += 1
-                        continue
-                    what = "the run's worker died each time it ran it" if isinstance(exc, KilledWorker) else \
-                        type(exc).__name__
-                    row = {"status": "failed", "message": f"{what}: {exc}"}
-                else:
-                    self.lost += 1
-                    continue
-                fut.release()
-                yield i, row
-        finally:
-            if futures:
-                self.client.cancel(list(futures))
+        for i, row in batches.gather(self.client, self.sha, [(i, sc) for i, _values, sc in batch],
+                                     f"railcart-opt-{self.name}"):
+            if row is None:
+                self.lost += 1
+                continue
+            yield i, row
         if self.lost:
             raise StudyError(f"{self.lost} evaluation(s) did not finish (their worker or the scheduler was "
                              "lost); the recorded ones stay: run the same command again")

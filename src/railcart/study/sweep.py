@@ -1,8 +1,9 @@
 """Running a study on Dask: ``sweep(study)`` (``railcart.sweep``, ``railcart sweep STUDY``).
 
 The driver (this process) reads the study, builds the FMUs if needed (only here), sends them to
-the workers as a plugin, submits one task per run not yet recorded and writes each result into
-the study's Parquet dataset as it arrives (``store``). A run that fails is a row with its status
+the workers as a plugin, submits the runs not yet recorded in batches (``batches``: a task runs
+several in a row on one worker) and writes each result into the study's Parquet dataset as its
+batch arrives (``store``). A run that fails is a row with its status
 and message; a run lost with its worker is run again by Dask elsewhere (one that kills workers
 three times is recorded as failed); Ctrl-C, a killed scheduler or a killed driver leave every
 recorded row in place and the same call resumes with the runs not recorded.
@@ -260,49 +261,28 @@ def _client(scheduler, workers: int | None, log):
 
 
 def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, progress, log):
-    """Submit the runs, record each result as it arrives; (runs recorded, runs lost, pool stats)."""
-    from distributed import as_completed
-    from distributed.scheduler import KilledWorker
-
-    from . import worker
+    """Submit the runs (in batches: ``batches``), record each result as it arrives; (runs
+    recorded, runs lost, pool stats)."""
+    from . import batches, worker
 
     client.register_plugin(worker.FMUPlugin(sha, data), name=worker.plugin_name(sha))
-    fp = st.fingerprint()[:12]
-    futures = {client.submit(worker.run_one, sha, r.id, r.scenario, key=f"railcart-{st.name}-{fp}-run-{r.id}",
-                             pure=False): r for r in todo}
+    runs = {r.id: r for r in todo}
     failed = store.failed  # rows recorded with a status other than ok (also before this call)
     bar = _bar(progress, st, len(store.done), failed)
     recorded = lost = 0
     try:
-        for fut in as_completed(list(futures)):
-            r = futures.pop(fut)
-            row = None
-            if fut.status == "finished":
-                row = fut.result()
-            elif fut.status == "error":
-                exc = fut.exception()
-                if isinstance(exc, worker.NotRecorded):
-                    log(f"  note: run {r.id}: {exc}")
-                    lost += 1
-                elif isinstance(exc, KilledWorker):
-                    row = {"status": "failed", "message": f"the run's worker died each time it ran it: {exc}"}
-                else:
-                    row = {"status": "failed", "message": f"{type(exc).__name__}: {exc}"}
-            else:  # cancelled: the scheduler is gone
-                lost += 1
-            fut.release()
+        for run_id, row in batches.gather(client, sha, [(r.id, r.scenario) for r in todo],
+                                          f"railcart-{st.name}-{st.fingerprint()[:12]}",
+                                          note=lambda m: log(f"  note: {m}")):
             if row is None:
+                lost += 1
                 continue
-            store.add(row_of(r, row))
+            store.add(row_of(runs[run_id], row))
             recorded += 1
             failed = store.failed
             if bar is not None:
                 bar.set_postfix_str(f"{failed} failed", refresh=False)
                 bar.update(1)
-    except KeyboardInterrupt:
-        store.flush()
-        client.cancel(list(futures))
-        raise
     finally:
         store.flush()
         if bar is not None:

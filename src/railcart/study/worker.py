@@ -5,7 +5,8 @@ scheduler keeps it and installs it on every worker that joins, also one restarte
 so a worker needs railcart installed but builds nothing and needs no shared file system. The
 worker writes them into a private folder (0o700, removed at teardown), checks their SHA-256 and
 keeps one ``fmus.Instances`` pool: every run takes its instances from it and hands them back reset
-(fmi2Reset), so the FMUs are instantiated once per worker, not once per run.
+(fmi2Reset), so the FMUs are instantiated once per worker, not once per run. The driver sends runs in
+batches (``run_batch``: k runs in a row on one worker, ``batches``), each run as ``run_one``.
 """
 
 from __future__ import annotations
@@ -156,3 +157,35 @@ def run_one(sha: str, run_id: int, sc: Scenario) -> dict:
     row["cpu_time"] = time.process_time() - cpu  # of the worker process (all its threads)
     row["worker"] = where()
     return row
+
+
+def run_batch(sha: str, items: list[tuple[int, Scenario]]) -> list[dict]:
+    """The runs of a batch, in a row on this worker's kept instances (``run_one`` each): a row
+    per run, in order. A run that is not recorded (interrupted here, the FMUs missing) ends the
+    batch: it and the runs after it are rows ``{"run": id, "lost": reason}``, run again later."""
+    rows: list[dict] = []
+    for k, (run_id, sc) in enumerate(items):
+        if k and _cancelled():
+            reason = f"its batch was cancelled on worker {where()}"
+            return rows + [{"run": i, "lost": reason} for i, _ in items[k:]]
+        try:
+            rows.append(run_one(sha, run_id, sc))
+        except NotRecorded as exc:
+            rows.append({"run": run_id, "lost": str(exc)})
+            rows += [{"run": i, "lost": f"not run: its batch stopped at run {run_id} ({exc})"}
+                     for i, _ in items[k + 1:]]
+            return rows
+    return rows
+
+
+def _cancelled() -> bool:
+    """Whether the task this thread runs was cancelled (the driver gave up on it): a batch stops
+    early instead of running its remaining runs for nobody. False outside a Dask task."""
+    try:
+        from distributed import get_worker
+
+        w = get_worker()
+        ts = w.state.tasks.get(w.get_current_task())
+    except (ValueError, AttributeError, KeyError):
+        return False
+    return ts is None or ts.state in ("cancelled", "released", "forgotten")
