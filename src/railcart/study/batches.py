@@ -34,8 +34,10 @@ def slots(client) -> int:
 
 def plan(n: int, threads: int, per_slot: int = PER_SLOT, most: int = MAX_BATCH) -> list[int]:
     """Batch sizes (largest first) for n runs on ``threads`` worker threads; they sum to n."""
-    if n < 0 or threads < 1 or per_slot < 1 or most < 1:
-        raise ValueError(f"plan({n}, {threads}, {per_slot}, {most}): n >= 0, the others >= 1")
+    for name, value, least in (("runs", n, 0), ("threads", threads, 1), ("per_slot", per_slot, 1),
+                               ("most", most, 1)):
+        if not isinstance(value, int) or value < least:
+            raise ValueError(f"batch plan: {name} = {value!r}, must be an integer >= {least}")
     sizes, left = [], n
     while left:
         size = min(most, max(1, left // (threads * per_slot)))

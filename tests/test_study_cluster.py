@@ -1,0 +1,169 @@
+"""Studies at scale: the batches a study's runs are sent in (sizes, resumability), and a study and
+an optimization on a cluster started as a user with several machines starts one: `dask scheduler`
+and two `dask worker` processes, `--scheduler ADDRESS`, against a LocalCluster's results."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+from railcart.study import batches, spec
+
+ROOT = Path(__file__).resolve().parents[1]
+VOLATILE = ("wall_time", "cpu_time", "worker")  # columns that differ between two runs of a study
+#: 4 runs of 1 s (the paper's case cut short), a grid over the payload mass
+STUDY = """
+name = "cluster"
+scenario = "paper_start_lifting"
+[base.simulation]
+stop_time = 1.0
+[parameters]
+cart.m2 = [2000.0, 5000.0, 10000.0, 20000.0]
+"""
+START_TIMEOUT = 120.0  # s for the scheduler file and both workers (a loaded machine)
+STOP_TIMEOUT = 30.0  # s for a process group to end after SIGTERM (then SIGKILL)
+
+
+def same(a, b) -> bool:
+    cols = [c for c in a.columns if c not in VOLATILE]
+    a = a[cols].sort_values("run").reset_index(drop=True)
+    b = b[cols].sort_values("run").reset_index(drop=True)
+    return a.equals(b)
+
+
+# ---- batch sizes ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("n,threads", [(0, 1), (1, 1), (4, 2), (16, 2), (64, 1), (64, 2), (1000, 8), (7, 64)])
+def test_batches_cover_every_run_once_largest_first_and_end_in_single_runs(n, threads):
+    sizes = batches.plan(n, threads)
+    assert sum(sizes) == n and all(1 <= s <= batches.MAX_BATCH for s in sizes)
+    assert sizes == sorted(sizes, reverse=True)
+    if n:
+        assert sizes[-1] == 1  # the tail is short: the last batches are single runs
+        # each batch is at most the runs left when it starts over PER_SLOT x threads (every thread
+        # keeps PER_SLOT batches to take), or a single run
+        left = n
+        for s in sizes:
+            assert s == 1 or s <= left / (batches.PER_SLOT * threads)
+            left -= s
+
+
+def test_64_runs_on_two_workers_are_fewer_tasks_than_runs_and_balanced():
+    sizes = batches.plan(64, 2)
+    assert len(sizes) < 64 / 2
+    assert max(sizes) <= 64 / 2 / 4  # the largest batch: a quarter of a worker's share at most
+    with pytest.raises(ValueError, match="threads"):
+        batches.plan(4, 0)
+
+
+# ---- the cluster of separate processes -----------------------------------------------------------
+def dask_cli() -> str:
+    exe = Path(sys.executable).parent / "dask"
+    if not exe.is_file():
+        pytest.fail(f"{exe} is missing: distributed provides the `dask` command (pip install -e '.[test]')")
+    return str(exe)
+
+
+def gone(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return True
+    return state in ("Z", "X")  # a zombie has ended (its parent has not reaped it yet)
+
+
+@contextmanager
+def cluster(tmp_path: Path, workers: int = 2):
+    """`dask scheduler` on a free port and `workers` x `dask worker --nthreads 1`, each its own
+    process group started from an empty folder (no FMU, no build there); yields (address, the
+    worker processes' pids). On exit every group gets SIGTERM, then SIGKILL after STOP_TIMEOUT."""
+    from distributed import Client
+
+    exe = dask_cli()
+    file = tmp_path / "scheduler.json"
+    run_dir = tmp_path / "cwd"
+    run_dir.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    logs, procs = [], []
+
+    def start(*args):
+        log = (tmp_path / f"dask-{len(procs)}.log").open("w")
+        logs.append(log)
+        procs.append(subprocess.Popen([exe, *args], cwd=run_dir, env=env, stdout=log,
+                                      stderr=subprocess.STDOUT, start_new_session=True))
+
+    try:
+        start("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+              "--scheduler-file", str(file))
+        t0 = time.monotonic()
+        while not file.is_file() and time.monotonic() - t0 < START_TIMEOUT:
+            assert procs[0].poll() is None, (tmp_path / "dask-0.log").read_text()
+            time.sleep(0.1)
+        address = json.loads(file.read_text())["address"]
+        for _ in range(workers):
+            start("worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard",
+                  "--death-timeout", "60")
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(workers, timeout=START_TIMEOUT)
+            info = client.scheduler_info()["workers"]
+            assert [w["nthreads"] for w in info.values()] == [1] * workers
+            pids = sorted(client.run(os.getpid).values())
+        yield address, pids
+    finally:
+        for p in procs:
+            try:
+                os.killpg(p.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        for p in procs:
+            try:
+                p.wait(timeout=STOP_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=STOP_TIMEOUT)
+        for log in logs:
+            log.close()
+
+
+@pytest.mark.slow
+def test_a_study_and_an_optimization_on_dask_scheduler_and_two_dask_workers(fmu_dir, tmp_path):
+    import pandas as pd
+
+    import railcart
+    from railcart.cli import main
+    from railcart.study import optimize as opt
+
+    study = tmp_path / "cluster.toml"
+    study.write_text(STUDY)
+    optimization = tmp_path / "opt.toml"
+    optimization.write_text((ROOT / "examples" / "optimizations" / "soft_start_coupling.toml").read_text()
+                            .replace('name = "soft_start_coupling"', 'name = "cluster"')
+                            .replace("population = 12", "population = 4")
+                            .replace("budget = 96", "budget = 8"))
+    with cluster(tmp_path) as (address, pids):
+        assert main(["sweep", str(study), "--scheduler", address, "-o", str(tmp_path / "sweep"),
+                     "--fmu-dir", str(fmu_dir), "--no-plots"]) == 0
+        assert main(["optimize", str(optimization), "--budget", "8", "--scheduler", address,
+                     "-o", str(tmp_path / "opt"), "--fmu-dir", str(fmu_dir), "--no-plots"]) == 0
+    assert all(gone(pid) for pid in pids), "a worker process outlived its cluster"
+    ran = pd.read_parquet(tmp_path / "sweep" / "runs.parquet")
+    assert sorted(ran["run"]) == [0, 1, 2, 3] and set(ran["status"]) == {"ok"}
+    # run by the separate worker processes (host:pid), both of them
+    assert {int(w.rsplit(":", 1)[1]) for w in ran["worker"]} == set(pids)
+    local = railcart.sweep(spec.load(study), output=tmp_path / "local", workers=2, fmu_dir=fmu_dir,
+                           progress=False, plots=False, log=lambda *a: None)
+    assert same(ran, local)
+
+    evaluations = pd.read_parquet(tmp_path / "opt" / "evaluations.parquet")
+    assert sorted(evaluations["run"]) == list(range(8)) and set(evaluations["status"]) == {"ok"}
+    assert {int(w.rsplit(":", 1)[1]) for w in evaluations["worker"]} <= set(pids)
+    front = opt.optimize(optimization, output=tmp_path / "opt-local", workers=2, fmu_dir=fmu_dir,
+                         progress=False, plots=False, log=lambda *a: None)
+    assert same(evaluations, front.attrs["evaluations"])
