@@ -135,10 +135,12 @@ def cluster(tmp_path: Path, workers: int = 2):
 @pytest.mark.slow
 def test_a_study_and_an_optimization_on_dask_scheduler_and_two_dask_workers(fmu_dir, tmp_path):
     import pandas as pd
+    from distributed import Client
 
     import railcart
     from railcart.cli import main
     from railcart.study import optimize as opt
+    from railcart.study import worker
 
     study = tmp_path / "cluster.toml"
     study.write_text(STUDY)
@@ -152,7 +154,12 @@ def test_a_study_and_an_optimization_on_dask_scheduler_and_two_dask_workers(fmu_
                      "--fmu-dir", str(fmu_dir), "--no-plots"]) == 0
         assert main(["optimize", str(optimization), "--budget", "8", "--scheduler", address,
                      "-o", str(tmp_path / "opt"), "--fmu-dir", str(fmu_dir), "--no-plots"]) == 0
+        with Client(address, timeout="30s") as client:  # the study's FMU plugin kept: instances too
+            stats = [s for v in client.run(worker.pool_stats).values() for s in v.values()]
     assert all(gone(pid) for pid in pids), "a worker process outlived its cluster"
+    # one FMU set installed per worker for both commands: 4 + 8 runs, 3 instances opened at most
+    assert len(stats) == 2 and sum(s["runs"] for s in stats) == 4 + 8
+    assert all(s["opened"] <= 3 and s["resets"] == 3 * s["runs"] for s in stats), stats
     ran = pd.read_parquet(tmp_path / "sweep" / "runs.parquet")
     assert sorted(ran["run"]) == [0, 1, 2, 3] and set(ran["status"]) == {"ok"}
     # run by the separate worker processes (host:pid), both of them

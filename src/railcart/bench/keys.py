@@ -22,7 +22,7 @@ FMI_CALLS = "FMI calls alone"  # the same three FMUs: a step's FMI calls in a ba
 LIBCOSIM = "libcosim"  # the same system in libcosim; setting: see hosts.LIBCOSIM_SETTINGS
 BASELINE = "baseline"  # the monolithic reference at a tolerance, timed
 REFERENCE = "reference"  # the tight monolithic reference the errors are taken against
-STUDY = "study"  # a 16-run parameter study on Dask
+STUDY = "study"  # a 64-run parameter study of 10 s runs on 1 and 2 Dask workers (--quick: 4 of 1 s)
 
 
 def key(kind: str, h: float | None = None, path: str | None = None, setting: str | None = None) -> str:

@@ -16,7 +16,7 @@ before each measurement. What is measured (keys: ``railcart.bench.keys``):
 4. the monolithic baseline: ``railcart.cosim.reference`` timed at rtol 1e-6 (and coarser), and
    the accuracy of every run against it at rtol 1e-9;
 5. memory and cost per simulated second in fresh processes (10 s against 300 s);
-6. the speed-up of a 16-run parameter study on 1 and 2 Dask workers (``study_speedup``).
+6. the speed-up of a 64-run parameter study (10 s runs) on 1 and 2 Dask workers (``study_speedup``).
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ LOOSE_RTOLS = (1e-4, 1e-3)  # the baseline also at these, for the comparison at 
 GRID = 0.01  # s: the grid on which results are compared
 #: compared signals (cart outputs)
 ACCURACY_SIGNALS = ("q[4]", "v_cart", "dq[1]", "q[6]", "rope_length", "M_coupling")
-STUDY_RUNS, STUDY_WORKERS = 16, (1, 2)
+STUDY_RUNS, STUDY_WORKERS, STUDY_ROUNDS = 64, (1, 2), 2  # issue 17: >= 1.8 x on 2
 #: the stream comparison (key setting "streams"): (step s, output interval s or None) measured
 STREAM_CASES = ((1e-3, None), (1e-3, 1e-2), (1e-2, None))
 STREAMS = ("python", "c")  # railcart.cosim.master.STREAMS
@@ -557,21 +557,25 @@ def bench_memory(fmu_dir: Path, t_end: float, h: float, interval: float | None =
 
 # ---- 6. a parameter study on Dask ----------------------------------------------------------------
 def study_speedup(fmu_dir: Path, runs: int = STUDY_RUNS, workers=STUDY_WORKERS,
-                  stop_time: float = 10.0) -> dict:
-    """The speed-up of a parameter study of ``runs`` runs on 1 and 2 Dask workers.
+                  stop_time: float = 10.0, rounds: int = STUDY_ROUNDS) -> dict:
+    """The speed-up of a parameter study of ``runs`` runs of ``stop_time`` s on 1 and 2 Dask
+    workers, the shortest of ``rounds`` each.
 
     The measurement belongs to the parameter studies: ``railcart.study.speedup`` runs the same
-    study on a LocalCluster of each size; here its wall times (s per worker count), the cluster
-    start-up times and the load.
+    study on a LocalCluster of each size; here its wall times (s per worker count, the kept and
+    every round's), the cluster start-up times, the batches and the load before and after.
     """
     from railcart import study
 
     load_ = load_average()
     res = study.speedup(runs=runs, workers=tuple(workers), stop_time=stop_time, fmu_dir=fmu_dir,
-                        log=lambda *a: None)
-    return {"runs": runs, "walls": {int(n): float(w) for n, w in res.wall.items()},
-            "start": {int(n): float(w) for n, w in res.start.items()}, "load": load_,
-            "lines": res.lines()}
+                        rounds=rounds, log=lambda *a: None)
+    return {"runs": runs, "stop_time": float(stop_time),
+            "walls": {int(n): float(w) for n, w in res.wall.items()},
+            "rounds": {int(n): [float(w) for w in ws] for n, ws in res.walls.items()},
+            "start": {int(n): float(w) for n, w in res.start.items()},
+            "batches": {int(n): int(b) for n, b in res.batches.items()}, "load": load_,
+            "load_after": load_average(), "lines": res.lines()}
 
 
 # ---- the run -------------------------------------------------------------------------------------
@@ -640,9 +644,10 @@ def measure(cfg: Config, fmu_dir: str | Path | None = None, out=None) -> Report:
         _the_memory(rep, cfg, cosim_dir, pr)
 
         workers = " and ".join(map(str, STUDY_WORKERS))
-        runs, t_run = (4, 1.0) if cfg.quick else (STUDY_RUNS, 10.0)
-        pr.start(f"a {runs}-run parameter study on {workers} Dask workers")
-        rep.study = study_speedup(cosim_dir, runs, STUDY_WORKERS, t_run)
+        runs, t_run, rounds = (4, 1.0, 1) if cfg.quick else (STUDY_RUNS, 10.0, STUDY_ROUNDS)
+        pr.start(f"a {runs}-run parameter study ({t_run:g} s runs) on {workers} Dask workers, "
+                 f"best of {rounds}")
+        rep.study = study_speedup(cosim_dir, runs, STUDY_WORKERS, t_run, rounds)
         pr.done(rep.study.get("skipped", ""))
     rep.info["load_after"] = load_average()
     return rep

@@ -31,6 +31,9 @@ TARGET_INIT_MS = 1.0  # fmi2Instantiate to the end of fmi2ExitInitializationMode
 TARGET_STANDALONE_STEP = 1.1  # a step from a C host / the C stepper alone: at most
 TARGET_KB_PER_INSTANCE = 200.0  # resident memory an initialized instance adds: at most
 TARGET_FRESH_RUN = 0.6  # s, a fresh `railcart simulate paper_start_lifting --stop-time 0.01`: at most
+# targets of issue 17 (studies at scale)
+TARGET_STUDY_SPEEDUP = 1.8  # a 64-run study of 10 s runs, 2 workers against 1: at least
+TARGET_STUDY = (64, 10.0)  # the study the target is for (runs, s simulated each)
 
 
 @dataclass
@@ -60,7 +63,7 @@ class Report:
 
     def targets(self) -> dict[str, list[tuple[str, str, str]]]:
         return {"issue 5": verdicts_issue5(self), "issue 9": verdicts_issue9(self),
-                "issue 16": verdicts_issue16(self)}
+                "issue 16": verdicts_issue16(self), "issue 17": verdicts_issue17(self)}
 
     def to_json(self) -> dict:
         return {"info": self.info, "rows": {k: r.to_json() for k, r in self.rows.items()},
@@ -236,6 +239,22 @@ def verdicts_issue16(rep: Report) -> list[tuple[str, str, str]]:
     ]
 
 
+def verdicts_issue17(rep: Report) -> list[tuple[str, str, str]]:
+    """The target of issue 17: a 64-run study of 10 s runs on 2 Dask workers against 1."""
+    s = rep.study
+    what = (f"a {TARGET_STUDY[0]}-run study of {TARGET_STUDY[1]:g} s runs ({K.STUDY}) on 2 Dask workers "
+            f">= {TARGET_STUDY_SPEEDUP:g} x as fast as on 1")
+    w = {int(n): t for n, t in s.get("walls", {}).items()}
+    if 1 not in w or 2 not in w:
+        return [(what, "-", _verdict(None, ""))]
+    ratio = w[1] / w[2]
+    text = f"{ratio:.2f} x ({w[1]:.2f} s / {w[2]:.2f} s, {s['runs']} runs of {s.get('stop_time', 0):g} s)"
+    if (s["runs"], s.get("stop_time")) != TARGET_STUDY:
+        return [(what, text + ": another study (--quick)", _verdict(None, ""))]
+    short = f"{TARGET_STUDY_SPEEDUP / ratio:.2f} x short"
+    return [(what, text, _verdict(ratio >= TARGET_STUDY_SPEEDUP, short))]
+
+
 # ---- output -----------------------------------------------------------------------------------------
 def _f(x: float | None, fmt: str) -> str:
     return "-" if x is None or not math.isfinite(x) else format(x, fmt)
@@ -299,6 +318,9 @@ def table(rep: Report) -> str:
     lines += ["", "Targets (issue 16, the standalone FMUs; the pythonfmu FMU's figure in brackets):", "",
               "| target | measured | verdict |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in targets["issue 16"]]
+    lines += ["", "Targets (issue 17, studies at scale):", "", "| target | measured | verdict |",
+              "|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in targets["issue 17"]]
     lines += ["", *streams_table(rep), "", *paths_table(rep), "", *libcosim_table(rep), "", *study_lines(rep)]
     return "\n".join(lines)
 
@@ -439,14 +461,23 @@ def study_lines(rep: Report) -> list[str]:
         return []
     if "skipped" in s:
         return [f"Parameter study on Dask ({K.STUDY}): skipped: {s['skipped']}"]
-    w = s["walls"]
+    w = {int(n): t for n, t in s["walls"].items()}
     base = w.get(min(w))
-    parts = [f"{n} worker{'s' if n > 1 else ''} {t:.1f} s (speed-up {base / t:.2f})"
-             for n, t in sorted(w.items())]
-    start = s.get("start", {})
+    rounds = {int(n): r for n, r in s.get("rounds", {}).items()}
+    batches = {int(n): b for n, b in s.get("batches", {}).items()}
+
+    def one(n: int, t: float) -> str:
+        every = f", rounds {' / '.join(f'{x:.2f}' for x in rounds.get(n, []))} s" \
+            if len(rounds.get(n, [])) > 1 else ""
+        sent = f", {batches[n]} batches" if n in batches else ""
+        return f"{n} worker{'s' if n > 1 else ''} {t:.2f} s (speed-up {base / t:.2f}{sent}{every})"
+
+    start = {int(n): t for n, t in s.get("start", {}).items()}
     tail = f"; cluster start {', '.join(f'{start[n]:.1f} s' for n in sorted(start))}" if start else ""
-    head = f"Parameter study on Dask, {s['runs']} runs: "
-    return [head + ", ".join(parts) + tail + f" ({s.get('load', '')})"]
+    runs = f"{s['runs']} runs" + (f" of {s['stop_time']:g} s" if "stop_time" in s else "")
+    load = s.get("load", "") + (f"; after: {s['load_after']}" if s.get("load_after") else "")
+    return [f"Parameter study on Dask ({K.STUDY}), {runs}, the shortest of the rounds: "
+            + ", ".join(one(n, t) for n, t in sorted(w.items())) + tail + f" ({load})"]
 
 
 def header(rep: Report) -> str:

@@ -1,9 +1,12 @@
 """The speed-up of a study over Dask workers, for the benchmarks (``railcart bench``).
 
 ``speedup()`` runs the same study of ``runs`` runs (a grid over the payload mass on a shipped
-scenario) on a fresh LocalCluster of each number of workers and measures the study's wall time
-from the first submit to the last row written (the cluster's start is measured apart). Measured,
-not asserted: on a machine shared with other processes the ratio says more than the seconds.
+scenario) on a fresh LocalCluster of each number of workers and measures the study's wall time:
+the whole ``sweep`` call (FMUs sent to the workers, their first instantiation, the batches, the
+Parquet rows, the summary), the cluster's start measured apart and the driver's imports done
+before. With ``rounds`` > 1 the worker counts are measured in turn that many times and each
+one's shortest wall time kept (the least disturbed by other processes). Measured, not asserted:
+on a machine shared with other processes the ratio says more than the seconds.
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ class SpeedUp:
     start: dict[int, float] = field(default_factory=dict)  # starting the LocalCluster
     per_run: dict[int, float] = field(default_factory=dict)  # mean wall time of a run on its worker
     cpu_per_run: dict[int, float] = field(default_factory=dict)  # mean CPU time of a run (its worker)
+    batches: dict[int, int] = field(default_factory=dict)  # tasks the runs were sent in
+    walls: dict[int, list[float]] = field(default_factory=dict)  # every round's wall time (s)
 
     @property
     def speedup(self) -> dict[int, float]:
@@ -37,21 +42,28 @@ class SpeedUp:
         out = [f"study of {self.runs} runs ({self.scenario}, {self.stop_time:g} s each) on a LocalCluster:"]
         for n in sorted(self.wall):
             rt = self.runs * self.stop_time / self.wall[n]
-            out.append(f"  {n} worker(s): {self.wall[n]:.2f} s ({rt:.0f} x real time), speed-up "
-                       f"{self.speedup[n]:.2f}; a run {self.per_run[n]:.3f} s wall, "
-                       f"{self.cpu_per_run[n]:.3f} s CPU; cluster start {self.start[n]:.1f} s")
+            rounds = self.walls.get(n, [])
+            every = f" (rounds: {', '.join(f'{w:.2f}' for w in rounds)} s)" if len(rounds) > 1 else ""
+            out.append(f"  {n} worker(s): {self.wall[n]:.2f} s{every} ({rt:.0f} x real time), speed-up "
+                       f"{self.speedup[n]:.2f}; {self.batches.get(n, '?')} batches; a run "
+                       f"{self.per_run[n]:.3f} s wall, {self.cpu_per_run[n]:.3f} s CPU; cluster start "
+                       f"{self.start[n]:.1f} s")
         return out
 
 
-def speedup(runs: int = 16, workers: tuple[int, ...] = (1, 2), scenario: str = "paper_start_lifting",
-            stop_time: float = 10.0, fmu_dir: str | Path | None = None, log=print) -> SpeedUp:
+def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "paper_start_lifting",
+            stop_time: float = 10.0, fmu_dir: str | Path | None = None, rounds: int = 1,
+            log=print) -> SpeedUp:
     """Wall time of one study of ``runs`` runs (grid over m2 from 2 to 20 t on ``scenario``, cut
-    to ``stop_time`` s) on a LocalCluster of each number of ``workers``; returns a SpeedUp
-    (``.speedup[n]`` = wall(1) / wall(n)). fmu_dir: the FMUs (default build/, built if missing)."""
+    to ``stop_time`` s) on a LocalCluster of each number of ``workers``, the shortest of
+    ``rounds``; returns a SpeedUp (``.speedup[n]`` = wall(1) / wall(n)). fmu_dir: the FMUs
+    (default build/, built if missing)."""
+    import pandas  # noqa: F401 - imported by the first sweep otherwise: its wall time only
     from distributed import Client, LocalCluster
 
     from railcart.cosim.fmus import ensure
 
+    from . import analysis, batches  # noqa: F401 - the same
     from .sweep import _sigint_ignored, sweep
 
     paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
@@ -60,7 +72,7 @@ def speedup(runs: int = 16, workers: tuple[int, ...] = (1, 2), scenario: str = "
     study = {"name": "speedup", "scenario": scenario, "base": {"simulation": {"stop_time": float(stop_time)}},
              "parameters": {"cart": {"m2": masses}}}
     result = SpeedUp(runs, scenario, float(stop_time))
-    for n in workers:
+    for n in [n for _ in range(max(1, int(rounds))) for n in workers]:
         t0 = time.perf_counter()
         with _sigint_ignored():
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
@@ -68,24 +80,29 @@ def speedup(runs: int = 16, workers: tuple[int, ...] = (1, 2), scenario: str = "
         try:
             with Client(cluster) as client:
                 client.wait_for_workers(n)
-                result.start[n] = time.perf_counter() - t0
+                start = time.perf_counter() - t0
+                threads = batches.slots(client)
                 with tempfile.TemporaryDirectory(prefix="railcart-speedup-") as out:
                     t1 = time.perf_counter()
                     df = sweep(study, output=out, scheduler=client, fmu_dir=folder, progress=False,
                                plots=False, log=lambda *a: None)
-                    result.wall[n] = time.perf_counter() - t1
+                    wall = time.perf_counter() - t1
         finally:
             cluster.close()
         ok = df[df["status"] == "ok"]
         if len(ok) != runs:
             raise RuntimeError(f"speed-up study on {n} worker(s): {runs - len(ok)} run(s) failed: "
                                + "; ".join(df.loc[df["status"] != "ok", "message"].head(3)))
-        result.per_run[n] = float(ok["wall_time"].mean())
-        result.cpu_per_run[n] = float(ok["cpu_time"].mean())
-        log(f"  {n} worker(s): {result.wall[n]:.2f} s")
+        result.walls.setdefault(n, []).append(wall)
+        if wall <= min(result.walls[n]):  # the least disturbed round of n workers
+            result.wall[n], result.start[n] = wall, start
+            result.per_run[n] = float(ok["wall_time"].mean())
+            result.cpu_per_run[n] = float(ok["cpu_time"].mean())
+            result.batches[n] = len(batches.plan(runs, threads))
+        log(f"  {n} worker(s): {wall:.2f} s")
     return result
 
 
 if __name__ == "__main__":  # python -m railcart.study.bench
-    for line in speedup().lines():
+    for line in speedup(rounds=2).lines():
         print(line)

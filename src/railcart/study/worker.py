@@ -96,7 +96,11 @@ def pool_stats() -> dict[str, dict[str, int]]:
 
 
 class FMUPlugin(WorkerPlugin):
-    """Carries the FMUs to every worker of the cluster (installed at setup, removed at teardown)."""
+    """Carries the FMUs to every worker of the cluster (installed at setup, removed at teardown).
+    Idempotent: registered again (the next study on a cluster kept running), the scheduler keeps
+    the one it has and the workers keep their opened instances."""
+
+    idempotent = True
 
     def __init__(self, sha: str, data: dict[str, bytes]):
         self.sha, self.data = sha, data
@@ -111,6 +115,7 @@ class FMUPlugin(WorkerPlugin):
 
 def plugin_name(sha: str) -> str:
     return f"railcart-fmus-{sha[:16]}"
+
 
 
 def where() -> str:
