@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from railcart.cosim.report import FIGURES
 from railcart.study import batches, spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,6 +62,30 @@ def test_64_runs_on_two_workers_are_fewer_tasks_than_runs_and_balanced():
     assert max(sizes) <= 64 / 2 / 4  # the largest batch: a quarter of a worker's share at most
     with pytest.raises(ValueError, match="threads"):
         batches.plan(4, 0)
+
+
+def test_a_batch_runs_in_a_row_on_the_kept_instances_and_a_run_not_recorded_ends_it(fmu_dir):
+    from railcart.study import worker
+
+    st = spec.loads(STUDY, "cluster.toml")
+    items = [(r.id, r.scenario) for r in st.runs]
+    sha, data = worker.payload({m: fmu_dir / f"{m}.fmu" for m in ("RailCart", "MotorCharacteristic")})
+    # the FMUs not installed in this process: no run is recorded, each says why
+    lost = worker.run_batch(sha, items)
+    assert [r["run"] for r in lost] == [0, 1, 2, 3] and all(set(r) == {"run", "lost"} for r in lost)
+    assert "not installed" in lost[0]["lost"] and "stopped at run 0" in lost[1]["lost"]
+    worker.install(sha, data)
+    try:
+        rows = worker.run_batch(sha, items)
+        stats = worker.pool_stats()[sha[:12]]
+        alone = worker.run_one(sha, 2, st.runs[2].scenario)
+    finally:
+        worker.uninstall(sha)
+    assert [r["run"] for r in rows] == [0, 1, 2, 3] and {r["status"] for r in rows} == {"ok"}
+    assert stats["opened"] == 3 and stats["resets"] == 3 * 4 and stats["runs"] == 4  # instances kept
+    assert alone["status"] == "ok" and alone["t_end"] == rows[2]["t_end"]  # a batch's run, to the bit
+    assert {f: rows[2][f] for f in FIGURES} == pytest.approx({f: alone[f] for f in FIGURES}, rel=0, abs=0,
+                                                             nan_ok=True)
 
 
 # ---- the cluster of separate processes -----------------------------------------------------------
