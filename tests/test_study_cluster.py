@@ -199,3 +199,22 @@ def test_a_study_and_an_optimization_on_dask_scheduler_and_two_dask_workers(fmu_
     front = opt.optimize(optimization, output=tmp_path / "opt-local", workers=2, fmu_dir=fmu_dir,
                          progress=False, plots=False, log=lambda *a: None)
     assert same(evaluations, front.attrs["evaluations"])
+
+
+def test_the_bench_judges_the_speed_up_on_the_64_run_study_only():
+    from railcart.bench.report import TARGET_STUDY_SPEEDUP, Report, study_lines, verdicts_issue17
+
+    def verdict(runs, stop_time, one, two):
+        rep = Report(study={"runs": runs, "stop_time": stop_time, "walls": {"1": one, "2": two},
+                            "rounds": {"1": [one, one + 1], "2": [two, two + 1]},
+                            "batches": {"1": 17, "2": 27},
+                            "load": "load average 1.00, 1.00, 1.00"})
+        (what, measured, judged), = verdicts_issue17(rep)
+        return measured, judged, study_lines(rep)[0]
+
+    measured, judged, line = verdict(64, 10.0, 5.7, 3.0)
+    assert judged == "met" and measured.startswith("1.90 x (5.70 s / 3.00 s, 64 runs of 10 s)")
+    assert "2 workers 3.00 s (speed-up 1.90, 27 batches, rounds 3.00 / 4.00 s)" in line
+    assert verdict(64, 10.0, 5.7, 5.7 / (TARGET_STUDY_SPEEDUP - 0.01))[1].startswith("MISSED")
+    assert verdict(4, 1.0, 5.7, 3.0)[1] == "not measured"  # --quick: another study
+    assert verdicts_issue17(Report())[0][2] == "not measured"
