@@ -494,6 +494,10 @@ def test_an_interrupted_study_resumes_without_repeating_or_losing_a_run(fmu_dir,
     before = pd.read_parquet(out / "runs.parquet")
     assert 0 < len(before) < n, "interrupted too late: make the study longer"
     assert before["run"].is_unique
+    # one worker takes its batches (several runs each here) in order: the runs recorded are the first
+    from railcart.study import batches
+
+    assert sorted(before["run"]) == list(range(len(before))) and batches.plan(n, 1)[0] > 1
     df = railcart.sweep(path, output=out, workers=1, fmu_dir=fmu_dir, progress=False, plots=False,
                         log=lambda *a: None)
     assert df.attrs["recorded_before"] == len(before) and df.attrs["ran"] == n - len(before)
