@@ -117,7 +117,6 @@ def plugin_name(sha: str) -> str:
     return f"railcart-fmus-{sha[:16]}"
 
 
-
 def where() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
