@@ -1,5 +1,6 @@
 /* The pythonfmu envelope, part 1: loading pythonfmu's library and, in a host without Python, a
- * libpython (the user's runtime file, the trust rule, the exit-time finalization). Included by
+ * libpython (the user's runtime file, the trust rule, the exit-time finalization), and the pool of
+ * idle pythonfmu components an FMU binary keeps. Included by
  * wrapper.c (one translation unit); the standalone FMUs have none of this. */
 
 /* ------------------------------------------------------------------------- */
@@ -315,4 +316,62 @@ static int rc_load(void)
     pthread_mutex_unlock(&rc_load_lock);
     rc_register_at_exit();
     return 1;
+}
+
+/* ------------------------------------------------------------------------- */
+/* the pool of pythonfmu components                                           */
+
+/* a pythonfmu component and what must live as long as it */
+typedef struct {
+    fmi2Component c;
+    fmi2CallbackFunctions cb; /* given to pythonfmu; componentEnvironment: the rc_inst using it */
+    char *resources;          /* the folder it was created for */
+} rc_inner;
+
+static rc_inner *rc_pool[RC_POOL];
+static pthread_mutex_t rc_pool_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static rc_inner *rc_pool_take(const char *resources)
+{
+    rc_inner *found = NULL;
+    pthread_mutex_lock(&rc_pool_lock);
+    for (int i = 0; i < RC_POOL; i++) {
+        if (rc_pool[i] != NULL && strcmp(rc_pool[i]->resources, resources) == 0) {
+            found = rc_pool[i];
+            rc_pool[i] = NULL;
+            break;
+        }
+    }
+    pthread_mutex_unlock(&rc_pool_lock);
+    return found;
+}
+
+static void rc_inner_free(rc_inner *in)
+{
+    if (in == NULL) return;
+    if (in->c != NULL) F.FreeInstance(in->c);
+    free(in->resources);
+    free(in);
+}
+
+/* A component that served an instance: reset (a fresh Python object) and keep it, or free it. */
+static void rc_pool_give(rc_inner *in)
+{
+    in->cb.componentEnvironment = NULL;
+    if (F.Reset(in->c) != fmi2OK) {
+        /* pythonfmu's component may hold dangling pointers after a failed reset: leak it */
+        free(in->resources);
+        free(in);
+        return;
+    }
+    pthread_mutex_lock(&rc_pool_lock);
+    for (int i = 0; i < RC_POOL; i++) {
+        if (rc_pool[i] == NULL) {
+            rc_pool[i] = in;
+            in = NULL;
+            break;
+        }
+    }
+    pthread_mutex_unlock(&rc_pool_lock);
+    rc_inner_free(in); /* pool full */
 }

@@ -92,13 +92,6 @@
 /* ------------------------------------------------------------------------- */
 /* instances                                                                  */
 
-/* a pythonfmu component and what must live as long as it */
-typedef struct {
-    fmi2Component c;
-    fmi2CallbackFunctions cb; /* given to pythonfmu; componentEnvironment: the rc_inst using it */
-    char *resources;          /* the folder it was created for */
-} rc_inner;
-
 typedef struct {
     RC_BASE_FIELDS
     rc_inner *in;
@@ -220,57 +213,6 @@ static inline rc_plan *rc_hot(const rc_inst *I)
 static inline int rc_in_range(fmi2ValueReference v, double x)
 {
     return isfinite(x) && x >= rc_var_min[v] && x <= rc_var_max[v];
-}
-
-/* ------------------------------------------------------------------------- */
-/* the pool of pythonfmu components                                           */
-
-static rc_inner *rc_pool[RC_POOL];
-static pthread_mutex_t rc_pool_lock = PTHREAD_MUTEX_INITIALIZER;
-
-static rc_inner *rc_pool_take(const char *resources)
-{
-    rc_inner *found = NULL;
-    pthread_mutex_lock(&rc_pool_lock);
-    for (int i = 0; i < RC_POOL; i++) {
-        if (rc_pool[i] != NULL && strcmp(rc_pool[i]->resources, resources) == 0) {
-            found = rc_pool[i];
-            rc_pool[i] = NULL;
-            break;
-        }
-    }
-    pthread_mutex_unlock(&rc_pool_lock);
-    return found;
-}
-
-static void rc_inner_free(rc_inner *in)
-{
-    if (in == NULL) return;
-    if (in->c != NULL) F.FreeInstance(in->c);
-    free(in->resources);
-    free(in);
-}
-
-/* A component that served an instance: reset (a fresh Python object) and keep it, or free it. */
-static void rc_pool_give(rc_inner *in)
-{
-    in->cb.componentEnvironment = NULL;
-    if (F.Reset(in->c) != fmi2OK) {
-        /* pythonfmu's component may hold dangling pointers after a failed reset: leak it */
-        free(in->resources);
-        free(in);
-        return;
-    }
-    pthread_mutex_lock(&rc_pool_lock);
-    for (int i = 0; i < RC_POOL; i++) {
-        if (rc_pool[i] == NULL) {
-            rc_pool[i] = in;
-            in = NULL;
-            break;
-        }
-    }
-    pthread_mutex_unlock(&rc_pool_lock);
-    rc_inner_free(in); /* pool full */
 }
 
 /* ------------------------------------------------------------------------- */
