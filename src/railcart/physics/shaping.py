@@ -53,7 +53,7 @@ class Shaper(NamedTuple):
 def design(kind: str | int, omega: float, zeta: float = 0.0, tolerance: float = EI_TOLERANCE) -> Shaper:
     """The shaper ``kind`` ('none', 'zv', 'zvd', 'ei' or its code) for omega (rad/s), zeta (1)."""
     code = SHAPERS.get(kind, kind) if isinstance(kind, str) else kind
-    if code not in SHAPERS.values():
+    if isinstance(code, bool) or code not in SHAPERS.values():
         raise ValueError(f"shaper = {kind!r}: allowed are {', '.join(SHAPERS)}")
     if code == 0:
         return Shaper((1.0,), (0.0,))
