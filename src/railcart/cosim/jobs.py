@@ -18,7 +18,7 @@ from railcart.files import IMAGES, RESULTS, check_folder, check_outputs, write_t
 from .fmus import ensure
 from .formats import FORMATS, format_of, json_safe
 from .master import DEFAULT_STEP, check_step, run
-from .report import Summary, summarize
+from .report import SIGNALS, Summary, summarize
 from .result import Result
 from .scenario import Scenario, ScenarioError, check_grid, load, output_file
 
@@ -193,9 +193,9 @@ def run_parameters(sc: Scenario) -> dict[str, tuple[float, str, str]]:
 
 
 #: columns ``report.summarize`` needs (without them: no summary)
-_SUMMARY_COLUMNS = ("M_coupling", "swing_deg", "v_cart", "q[4]")
-#: and those it reads where they are (the stop, the brake, the energy)
-_SUMMARY_NEEDS = (*_SUMMARY_COLUMNS, "M1st", "brake_holding", "M_brake", "E_diss")
+_SUMMARY_COLUMNS = SIGNALS[:4]
+#: and those it reads where they are (the stop, the brake, the energy, the swing's amplitude)
+_SUMMARY_NEEDS = SIGNALS
 #: columns ``plots.overview`` draws
 _PLOT_COLUMNS = ("M_coupling", "v_cart", "swing_deg", "rope_length")
 

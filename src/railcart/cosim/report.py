@@ -44,6 +44,8 @@ class Summary:
     t_brake: float | None = None  # s, when the brake was first applied (M1st > 0)
     brake_position: float | None = None  # m, q4 then
     energy_dissipated: float | None = None  # J, E_diss at the end (dampers, brakes, travel resistance)
+    residual_amplitude: float | None = None  # deg, max phase-free swing amplitude after the stop
+    t_travel: float | None = None  # s, from the start to the cart staying within SETTLED of its end position
 
     @property
     def ratio(self) -> float:
@@ -63,6 +65,8 @@ class Summary:
             "v_max": self.v_max, "t_stop": self.t_stop, "stop_distance": stop_distance,
             "stop_position": self.stop_position, "brake_peak": self.brake_peak,
             "energy_dissipated": self.energy_dissipated, "swing_period": self.swing_period,
+            "residual_amplitude": self.residual_amplitude, "t_travel": self.t_travel,
+            "brake_held": None if self.brake_held is None else float(self.brake_held),
         }
         return {name: num(values[name]) for name in FIGURES}
 
@@ -108,7 +112,40 @@ FIGURES = {
     "energy_dissipated": ("J", "energy dissipated by dampers, brakes and travel resistance (E_diss at "
                                "the end)"),
     "swing_period": ("s", "swing period from successive extrema (nan with fewer than 3)"),
+    "residual_amplitude": ("deg", "swing amplitude after the stop, whatever its phase: max of "
+                                  "sqrt(q6^2 + (dq6/w)^2), w = sqrt(g/l) (brake holding)"),
+    "t_travel": ("s", "travel time: from the start until the cart stays within 0.01 m of its end "
+                      "position (nan unless it stays there over the last 1 s)"),
+    "brake_held": ("1", "1 if the brake holds the cart to the end, 0 if it slips (nan: never applied)"),
 }
+
+#: the signals ``summarize`` reads (what a study's runs record; the first four are required)
+SIGNALS = ("M_coupling", "swing_deg", "v_cart", "q[4]", "M1st", "brake_holding", "M_brake", "E_diss",
+           "q[6]", "dq[6]", "rope_length")
+#: the cart has arrived (t_travel) when it stays within SETTLED (m) of its end position ...
+SETTLED = 0.01
+#: ... and has stayed there over at least the last SETTLED_TIME (s) of the run
+SETTLED_TIME = 1.0
+
+
+def swing_amplitude(q6, dq6, rope_length, g: float):
+    """Amplitude (rad) of the payload's swing on a held support at each moment, whatever its
+    phase: sqrt(q6^2 + (dq6/w)^2) with w = sqrt(g/l) (rad/s), l the rope length (m). For the free
+    swing q6 = a cos(w t + p) it is a at every sample, where max |q6| over a window is a only if
+    a turning point falls inside it."""
+    w = np.sqrt(g / np.asarray(rope_length, float))
+    return np.hypot(np.asarray(q6, float), np.asarray(dq6, float) / w)
+
+
+def travel_time(t, q4) -> float | None:
+    """Time (s) from which the cart stays within SETTLED (m) of its end position q4(t_end);
+    None when it has not stayed there over the last SETTLED_TIME (s): still travelling."""
+    t, q4 = np.asarray(t, float), np.asarray(q4, float)
+    away = np.flatnonzero(np.abs(q4 - q4[-1]) > SETTLED)
+    k = int(away[-1]) + 1 if away.size else 0
+    if k >= len(t) or t[-1] - t[k] < SETTLED_TIME:
+        return None
+    return float(t[k])
 
 
 def find_peaks(x: np.ndarray, prominence: float) -> np.ndarray:
@@ -178,6 +215,7 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
                 float(res["q[4]"][-1]))
     if "E_diss" in res:
         s.energy_dissipated = float(res["E_diss"][-1])
+    s.t_travel = travel_time(t, res["q[4]"])
     braking = res["M1st"] > 0 if "M1st" in res else np.zeros(len(t), bool)
     if np.any(braking):
         k0 = int(np.argmax(braking))
@@ -200,6 +238,9 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
             s.t_stop, s.stop_position = float(t[k]), float(res["q[4]"][k])
             after = sw[k:]
             s.residual_swing = float(np.max(np.abs(after)))
+            if all(c in res for c in ("q[6]", "dq[6]", "rope_length")):
+                amp = swing_amplitude(res["q[6]"][k:], res["dq[6]"][k:], res["rope_length"][k:], values["g"])
+                s.residual_amplitude = math.degrees(float(np.max(amp)))
             T = s.swing_period if math.isfinite(s.swing_period) else 5.0
             s.residual_swing_end = float(np.max(np.abs(sw[t >= t[-1] - T]))) if t[-1] - t[k] > T else \
                 s.residual_swing

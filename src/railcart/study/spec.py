@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from railcart.cosim import scenario as scn
-from railcart.cosim.report import FIGURES
+from railcart.cosim.report import FIGURES, SIGNALS
 from railcart.cosim.scenario import Scenario, ScenarioError
 from railcart.physics import parameters as par
 from railcart.system import DEFAULT_STEP, DRIVES
@@ -39,7 +39,7 @@ SIMULATION_PARAMS = ("stop_time", "step", "algorithm", "tolerance", "output_inte
 ENTRY_PARAMS = ("at", "when", "travel", "hoist", "travel_brake", "hoist_brake")
 MAX_RUNS = 1_000_000
 #: the columns the figures are computed from (every run records only these)
-SUMMARY_COLUMNS = ("M_coupling", "swing_deg", "v_cart", "q[4]", "M1st", "brake_holding", "M_brake", "E_diss")
+SUMMARY_COLUMNS = SIGNALS
 
 
 class StudyError(ScenarioError):

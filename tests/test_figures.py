@@ -1,0 +1,103 @@
+"""The figures the optimizations need (cosim/report.py: residual_amplitude, t_travel, brake_held)
+against hand-made runs whose answers are known by construction."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from railcart.cosim.report import FIGURES, SETTLED, SIGNALS, summarize, swing_amplitude, travel_time
+from railcart.cosim.result import Result, table_from_columns
+from railcart.physics.parameters import DEFAULTS
+
+G = 9.81
+ROPE = 5.0  # m
+W = math.sqrt(G / ROPE)
+A = 0.05  # rad: the swing's amplitude after the stop
+DT = 0.01  # s
+
+
+def values() -> dict[str, float]:
+    return {**DEFAULTS, "g": G}
+
+
+def run(t_end: float = 20.0, holds: bool = True, brake: bool = True, phase: float = 0.3) -> Result:
+    """A made-up full cycle: the cart travels 0 -> 6 m in 8 s at constant speed, the brake is
+    applied at 7.5 s (at 5.625 m) and holds from 8.5 s (slipping again at the very end unless
+    ``holds``); from 8.5 s the payload swings freely, q6 = A cos(w (t - 8.5) + phase),
+    w = sqrt(g/l) on l = 5 m."""
+    t = np.round(np.arange(0.0, t_end + DT / 2, DT), 10)
+    q4 = 6.0 * np.minimum(t / 8.0, 1.0)
+    v = np.where(t < 8.0, 6.0 / 8.0, 0.0)
+    free = t >= 8.5
+    q6 = np.where(free, A * np.cos(W * (t - 8.5) + phase), 0.02 * np.sin(t))
+    dq6 = np.where(free, -A * W * np.sin(W * (t - 8.5) + phase), 0.02 * np.cos(t))
+    M1st = np.where(brake & (t >= 7.5), 3000.0, 0.0)
+    bh = np.where(brake & free, 1.0, 0.0)
+    if not holds:
+        bh[-5:] = 0.0
+    cols = {"time": t, "M_coupling": 800.0 * np.sin(3 * t), "swing_deg": np.degrees(q6), "v_cart": v,
+            "q[4]": q4, "M1st": M1st, "brake_holding": bh, "M_brake": np.where(free, 900.0, 0.0),
+            "E_diss": t * 10.0, "q[6]": q6, "dq[6]": dq6, "rope_length": np.full(t.shape, ROPE)}
+    return Result(table_from_columns(cols), "made_up", "gauss-seidel", DT)
+
+
+def test_the_new_figures_are_figures_and_their_signals_are_recorded():
+    for f in ("residual_amplitude", "t_travel", "brake_held"):
+        assert f in FIGURES
+    assert {"q[6]", "dq[6]", "rope_length"} <= set(SIGNALS)
+    from railcart.study import spec
+
+    assert spec.SUMMARY_COLUMNS == SIGNALS  # a study's runs record what the figures read
+
+
+def test_the_swing_amplitude_is_the_free_swings_amplitude_at_every_phase():
+    t = np.linspace(0.0, 10.0, 1001)
+    for l in (2.0, 6.0, 10.0):
+        w = math.sqrt(G / l)
+        amp = swing_amplitude(A * np.cos(w * t + 1.0), -A * w * np.sin(w * t + 1.0), np.full(t.shape, l), G)
+        assert np.max(np.abs(amp - A)) < 1e-15
+
+
+def test_residual_amplitude_does_not_depend_on_where_the_run_ends():
+    """Stopping the record 1 s after the stop (less than half the 4.5 s period): max |q6| misses
+    the turning point, the phase-free amplitude does not."""
+    v = values()
+    long, short = summarize(run(20.0), v), summarize(run(9.5, phase=0.6), v)
+    for s in (long, short):
+        assert s.t_stop == pytest.approx(8.5)
+        assert s.residual_amplitude == pytest.approx(math.degrees(A), rel=1e-12)
+    assert long.residual_swing == pytest.approx(math.degrees(A), rel=1e-3)
+    assert short.residual_swing < 0.9 * math.degrees(A)  # max |q6| after the stop: too small
+    assert short.figures()["residual_amplitude"] == short.residual_amplitude
+
+
+def test_travel_time_is_when_the_cart_stays_within_a_centimetre_of_its_end():
+    s = summarize(run(), values())
+    # q4 = 6 t/8 comes within 0.01 m of 6 m at t = 8 (1 - 0.01/6) = 7.98667 s: the sample 7.99 s
+    assert s.t_travel == pytest.approx(7.99, abs=1e-9)
+    assert s.figures()["t_travel"] == s.t_travel
+    assert 8.0 * (1 - SETTLED / 6.0) < s.t_travel
+    # a cart still moving at the end (or there less than a second) has no travel time
+    t = np.arange(0.0, 10.0, DT)
+    assert travel_time(t, 0.5 * t) is None
+    assert travel_time(t, np.minimum(t, 9.5)) is None  # there for 0.49 s only
+    assert travel_time(t, np.minimum(t, 8.0)) == pytest.approx(7.99, abs=1e-9)
+    assert travel_time(t, np.zeros_like(t)) == 0.0  # never moved: arrived at once
+
+
+def test_brake_held_is_one_zero_or_nan():
+    v = values()
+    assert summarize(run(), v).figures()["brake_held"] == 1.0
+    assert summarize(run(holds=False), v).figures()["brake_held"] == 0.0
+    free = summarize(run(brake=False), v).figures()
+    assert math.isnan(free["brake_held"]) and math.isnan(free["residual_amplitude"])
+    assert free["t_travel"] == pytest.approx(7.99, abs=1e-9)  # arriving needs no brake
+
+
+def test_the_stop_distance_of_a_made_up_run():
+    f = summarize(run(), values()).figures()
+    assert f["stop_distance"] == pytest.approx(6.0 - 5.625, abs=1e-12)  # applied at 5.625 m, stopped at 6 m
+    assert f["stop_position"] == pytest.approx(6.0)
