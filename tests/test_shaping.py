@@ -269,3 +269,10 @@ def test_codes_are_the_names():
         assert design(code, W_D) == design(name, W_D)
     assert design("none", math.nan) == Shaper((1.0,), (0.0,))  # nothing to design: no frequency needed
     assert residual(design("none", 1.0), np.array([0.5, 2.0])).tolist() == [1.0, 1.0]
+
+
+def test_the_sensitivity_plot_is_written(tmp_path):
+    from railcart.cosim.plots import shaper_sensitivity
+
+    path = shaper_sensitivity(tmp_path / "s.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000

@@ -254,3 +254,40 @@ def error_vs_step(sw: Sweep, path: Path, default_step: float | None = None) -> P
                  f"first {sw.stop_time:g} s)")
     ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.13))
     return _save(fig, path)
+
+
+# ---- input shaping --------------------------------------------------------------------------
+def shaper_sensitivity(path: Path, rope: float = 6.0, error: float = 0.2) -> Path:
+    """The shapers' residual swing ratio V (1) against the rope length over its design value
+    l/l_design (the swing frequency ratio r = sqrt(l_design/l)) and against r, for a shaper
+    designed for an undamped pendulum on ``rope`` (m); the band of +-``error`` rope length shaded.
+    docs/input_shaping.md shows it (docs/img/shaper_sensitivity.png)."""
+    from railcart.physics import shaping
+
+    w0 = shaping.pendulum_omega(rope)
+    T = 2 * math.pi / w0
+    fig, (a, b) = _figure(2, height=7.2)
+    x = np.linspace(0.4, 2.6, 1101)  # l / l_design
+    r = np.linspace(0.5, 1.5, 1001)
+    for kind, style in (("none", dict(color="0.4", ls=":")), ("zv", dict(color="tab:blue")),
+                        ("zvd", dict(color="tab:green")), ("ei", dict(color="tab:red"))):
+        s = shaping.design(kind, w0)
+        label = "none (unshaped)" if kind == "none" else \
+            f"{kind.upper()}: {len(s.A)} impulses, delay {s.duration / T:g} T = {s.duration:.2f} s"
+        a.plot(x, shaping.residual(s, w0 / np.sqrt(x)), label=label, **style)  # sqrt(g/l) at l = x rope
+        b.plot(r, shaping.residual(s, r * w0), label=label, **style)
+    for ax in (a, b):
+        ax.axhline(shaping.EI_TOLERANCE, color="0.3", lw=0.8, ls="--")
+        ax.set_ylabel("residual swing ratio V")
+        ax.set_ylim(0, 1.05)
+    a.annotate(f"V = {shaping.EI_TOLERANCE:g}", (x[-1], shaping.EI_TOLERANCE), xytext=(-2, 3),
+               textcoords="offset points", ha="right", fontsize=8)
+    a.axvspan(1 - error, 1 + error, color="tab:orange", alpha=0.15, label=f"rope length +-{error:.0%}")
+    a.set_xlabel(f"rope length / design rope length (design: l = {rope:g} m, T = {T:.2f} s)")
+    a.set_title("Input shapers designed for the rope length: residual swing against a wrong rope length",
+                fontsize=10)
+    a.legend(fontsize=8, loc="center right")
+    b.set_xlabel("frequency ratio r = omega / omega_design = sqrt(l_design / l)")
+    b.set_title("the classical sensitivity curves: ZV |cos(pi r/2)|, ZVD cos^2(pi r/2), EI <= 5 % over "
+                "the widest band", fontsize=10)
+    return _save(fig, path)
