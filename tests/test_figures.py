@@ -1,4 +1,5 @@
-"""The figures the optimizations need (cosim/report.py: residual_amplitude, t_travel, brake_held)
+"""The figures the optimizations need (cosim/report.py: residual_amplitude, t_travel, brake_held,
+brake_use)
 against hand-made runs whose answers are known by construction."""
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ def run(t_end: float = 20.0, holds: bool = True, brake: bool = True, phase: floa
 
 
 def test_the_new_figures_are_figures_and_their_signals_are_recorded():
-    for f in ("residual_amplitude", "t_travel", "brake_held"):
+    for f in ("residual_amplitude", "t_travel", "brake_held", "brake_use"):
         assert f in FIGURES
     assert {"q[6]", "dq[6]", "rope_length"} <= set(SIGNALS)
     from railcart.study import spec
@@ -91,9 +92,11 @@ def test_travel_time_is_when_the_cart_stays_within_a_centimetre_of_its_end():
 def test_brake_held_is_one_zero_or_nan():
     v = values()
     assert summarize(run(), v).figures()["brake_held"] == 1.0
+    assert summarize(run(), v).figures()["brake_use"] == pytest.approx(900.0 / 3000.0, rel=1e-15)
     assert summarize(run(holds=False), v).figures()["brake_held"] == 0.0
     free = summarize(run(brake=False), v).figures()
     assert math.isnan(free["brake_held"]) and math.isnan(free["residual_amplitude"])
+    assert math.isnan(free["brake_use"])
     assert free["t_travel"] == pytest.approx(7.99, abs=1e-9)  # arriving needs no brake
 
 

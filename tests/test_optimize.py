@@ -199,7 +199,127 @@ BAD = [
     ('scenario = "full_cycl"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
      'peak_coupling = "min"\n', ["scenario = 'full_cycl'", "no such scenario"]),
     ('scenario = "full_cycle"\nbudget = 10\n', ["budget = 10", "unknown key", "optimizer"]),
+    ('scenario = "full_cycle"\n[variables]\nmotors.travel.preset = {choices = ["travel_kloss"]}\n'
+     '[objectives]\npeak_coupling = "min"\n', ["variables.motors.travel.preset.choices = ['travel_kloss']",
+                                              "two or more distinct"]),
+    ('scenario = "full_cycle"\n[variables]\nmotors.travel.preset = {choices = ["travel_kloss", "fast"]}\n'
+     '[objectives]\npeak_coupling = "min"\n', ["variables.motors.travel.preset.choices[1] = 'fast'"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[robust]\ncases = {cart.c1 = [1e6, 2e6]}\n',
+     ["robust.cases.cart.c1 = [1000000.0, 2000000.0]", "is a variable"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[robust]\ncases = {cart.m2 = [2000.0, -1.0]}\n',
+     ["robust.cases.cart.m2[1] = -1.0", "m2"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[robust]\ncases = {cart.m2 = [2000.0]}\naggregate = "median"\n',
+     ["robust.aggregate = 'median'", '"worst"']),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[robust]\nm2 = [2000.0]\n', ["robust.m2", "unknown key"]),
 ]
+
+
+#: a robust problem with a known answer: minimize over x = cart.c1 the figure (x - c)^2 in the
+#: load cases c = cart.c2 in {0.2, 0.6, 0.8}: the worst case max((x - 0.2)^2, (x - 0.8)^2) is
+#: least at x = 0.5 (0.09); the mean is least at x = mean(c) = 0.5333 (the variance of c, 0.0622).
+ROBUST = """
+name = "robust"
+scenario = "full_cycle"
+[variables]
+cart.c1 = {min = 0.0, max = 1.0}
+[objectives]
+peak_coupling = "min"
+[robust]
+cases = {cart.c2 = [0.2, 0.6, 0.8]}
+aggregate = "AGGREGATE"
+[optimizer]
+population = 16
+seed = 4
+budget = 320
+"""
+
+
+def parabola(values: dict) -> dict:
+    x, c = values["cart.c1"], values["cart.c2"]
+    return {"peak_coupling": (x - c) ** 2, "v_max": x + c - 0.6}
+
+
+@pytest.mark.parametrize("aggregate, x_best, f_best", [("worst", 0.5, 0.09),
+                                                       ("mean", 1.6 / 3, np.var([0.2, 0.6, 0.8]))])
+def test_a_robust_optimization_minimizes_the_worst_case_or_the_mean(tmp_path, aggregate, x_best, f_best):
+    op = opt.loads(ROBUST.replace("AGGREGATE", aggregate), "robust.toml")
+    assert op.load_cases == [{"cart.c2": 0.2}, {"cart.c2": 0.6}, {"cart.c2": 0.8}]
+    calls = []
+
+    def counted(values):
+        calls.append(values)
+        return parabola(values)
+
+    front = opt.optimize(op, output=tmp_path / aggregate, evaluate=function_evaluator(counted), **QUIET)
+    df = front.attrs["evaluations"]
+    assert len(df) == 320 and len(calls) == 3 * 320  # one row per candidate, a run per case
+    assert {c["cart.c2"] for c in calls} == {0.2, 0.6, 0.8}
+    assert len(front) == 1
+    assert front["cart.c1"].iloc[0] == pytest.approx(x_best, abs=0.01)
+    assert front["peak_coupling"].iloc[0] == pytest.approx(f_best, rel=0.01)
+    # every recorded figure is the aggregate of the function over the cases
+    for _, row in df.sample(20, random_state=1).iterrows():
+        f = [parabola({"cart.c1": row["cart.c1"], "cart.c2": c})["peak_coupling"] for c in (0.2, 0.6, 0.8)]
+        expected = max(f) if aggregate == "worst" else np.mean(f)
+        assert row["peak_coupling"] == pytest.approx(expected, rel=1e-12)
+        assert math.isnan(row["v_max"])  # a figure the optimization does not use is not aggregated
+    # each Pareto point's run in each case
+    lines = front.attrs["case_commands"][0]
+    assert [shlex.split(x)[-1] for x in lines] == ["cart.c2=0.2", "cart.c2=0.6", "cart.c2=0.8"]
+    assert lines[0].startswith(front.attrs["commands"][0] + " --set cart.c2=0.2")
+
+
+def test_a_robust_constraint_holds_in_every_case(tmp_path):
+    """v_max = x + c - 0.6 <= 0.5 in the worst case c = 0.8: x <= 0.3, where the worst (x - c)^2
+    is (0.3 - 0.8)^2 = 0.25 (unconstrained: 0.09 at x = 0.5)."""
+    text = ROBUST.replace("AGGREGATE", "worst").replace("[robust]",
+                                                        "[constraints]\nv_max = {max = 0.5}\n[robust]")
+    front = opt.optimize(opt.loads(text, "robust.toml"), output=tmp_path / "c",
+                         evaluate=function_evaluator(parabola), **QUIET)
+    assert front["cart.c1"].iloc[0] == pytest.approx(0.3, abs=0.01) and front["cart.c1"].iloc[0] <= 0.3
+    assert front["v_max"].iloc[0] == pytest.approx(0.5, abs=0.01)
+    assert front["peak_coupling"].iloc[0] == pytest.approx(0.25, rel=0.03)
+
+
+def test_a_choice_variable_is_searched_by_its_index_and_written_as_its_value(tmp_path):
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    op = opt.loads("""
+scenario = "full_cycle"
+[variables]
+cart.c1 = {min = 0.0, max = 1.0}
+motors.travel.preset = {choices = ["travel_kloss", "travel_linear", "travel_linear_soft"]}
+[objectives]
+peak_coupling = "min"
+[optimizer]
+population = 12
+seed = 5
+budget = 120
+""", "choice.toml")
+    penalty = {"travel_kloss": 1.0, "travel_linear": 0.0, "travel_linear_soft": 0.5}
+    seen = []
+
+    def fn(values):
+        seen.append(values["motors.travel.preset"])
+        return {"peak_coupling": (values["cart.c1"] - 0.3) ** 2 + penalty[values["motors.travel.preset"]]}
+
+    front = opt.optimize(op, output=tmp_path / "ch", evaluate=function_evaluator(fn), **QUIET)
+    assert set(seen) == set(penalty)  # every choice tried, by its value
+    assert set(front.attrs["evaluations"]["motors.travel.preset"]) <= {0.0, 1.0, 2.0}  # the index
+    assert front["motors.travel.preset"].iloc[0] == 1.0
+    assert front["cart.c1"].iloc[0] == pytest.approx(0.3, abs=0.02)
+    assert "--set motors.travel.preset=travel_linear --set" not in front.attrs["commands"][0]
+    assert "--set motors.travel.preset=travel_linear" in front.attrs["commands"][0]
+    assert pd.read_csv(tmp_path / "ch" / "pareto.csv")["motors.travel.preset"].iloc[0] == "travel_linear"
+    assert pq.read_table(tmp_path / "ch" / "pareto.parquet").column("motors.travel.preset")[0].as_py() == \
+        "travel_linear"
+    sc = opt.scenario_of(op, {"cart.c1": 0.3, "motors.travel.preset": 1.0})
+    assert sc.travel.preset == "travel_linear"
 
 
 @pytest.mark.parametrize("text,fragments", BAD, ids=[b[1][0][:40] for b in BAD])

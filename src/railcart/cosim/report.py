@@ -67,6 +67,8 @@ class Summary:
             "energy_dissipated": self.energy_dissipated, "swing_period": self.swing_period,
             "residual_amplitude": self.residual_amplitude, "t_travel": self.t_travel,
             "brake_held": None if self.brake_held is None else float(self.brake_held),
+            "brake_use": (self.brake_peak / self.brake_moment if self.brake_peak is not None
+                          and self.brake_moment else None),
         }
         return {name: num(values[name]) for name in FIGURES}
 
@@ -117,6 +119,7 @@ FIGURES = {
     "t_travel": ("s", "travel time: from the start until the cart stays within 0.01 m of its end "
                       "position (nan unless it stays there over the last 1 s)"),
     "brake_held": ("1", "1 if the brake holds the cart to the end, 0 if it slips (nan: never applied)"),
+    "brake_use": ("1", "peak brake moment after the stop over M1st (1: at the limit of holding)"),
 }
 
 #: the signals ``summarize`` reads (what a study's runs record; the first four are required)

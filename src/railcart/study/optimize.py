@@ -13,6 +13,14 @@ seeded generator, so a rerun replays the same generations: a candidate already r
 same values) is taken from the table, not run again, and the optimization goes on where it
 stopped.
 
+A variable may also be a choice (``{choices = ["none", "zv", "zvd", "ei"]}``): the optimizer
+varies its index (an integer, by a rounding repair of NSGA-II's real-valued operators).
+
+``[robust]`` evaluates every candidate in several load cases (a grid of parameters a study can
+vary, e.g. ``cart.m2`` and ``cart.L``) and gives the optimizer one value per figure: the worst
+over the cases (``aggregate = "worst"``) or their mean (``"mean"``); a constraint must hold in
+every case (its worst case). One setting for all the cases: the robust choice.
+
 A failed or invalid run, or one without a value of an objective or constrained figure (no stop:
 no residual swing), is infeasible for the optimizer (dominated by every feasible candidate).
 """
@@ -21,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import itertools
 import json
 import math
 import time
@@ -39,7 +48,10 @@ from . import spec
 from .spec import Param, StudyError, _Reader
 
 TOP_KEYS = ("name", "description", "scenario", "base", "variables", "objectives", "constraints",
-            "optimizer")
+            "optimizer", "robust")
+ROBUST_KEYS = ("cases", "aggregate")
+AGGREGATES = ("worst", "mean")
+MAX_CASES = 1000
 OPTIMIZER_KEYS = ("algorithm", "population", "seed", "budget")
 ALGORITHMS = ("nsga2",)
 #: min, max, or min_abs: the magnitude minimized (a signed figure: peak_coupling keeps its sign)
@@ -63,14 +75,22 @@ class OptimizationError(StudyError):
 
 @dataclass(frozen=True)
 class Variable:
+    """A varied parameter: a range [lo, hi], or a choice (``choices``; the optimizer's value is
+    the index, lo = 0, hi = len(choices) - 1)."""
+
     param: Param
     lo: float
     hi: float
     unit: str = ""
+    choices: tuple | None = None
 
     @property
     def name(self) -> str:
         return self.param.name
+
+    def value(self, x: float):
+        """The parameter's value for the optimizer's x (a choice: the one at index x)."""
+        return self.choices[int(round(x))] if self.choices is not None else x
 
 
 @dataclass(frozen=True)
@@ -105,6 +125,9 @@ class Optimization:
     variables: list[Variable]
     objectives: list[tuple[str, str]]  # (figure, "min" | "max")
     constraints: list[Constraint]
+    load_cases: list[dict] = field(default_factory=list)  # [robust] load cases ({name: value}), [] if none
+    aggregate: str = "worst"
+    case_params: list[Param] = field(default_factory=list)
     population: int = 16
     seed: int = 1
     budget: int = 96
@@ -136,6 +159,10 @@ class Optimization:
                "variables": [(v.name, v.lo, v.hi) for v in self.variables], "objectives": self.objectives,
                "constraints": [(c.figure, c.lo, c.hi) for c in self.constraints],
                "population": self.population, "seed": self.seed, "algorithm": "nsga2"}
+        if any(v.choices is not None for v in self.variables):
+            doc["choices"] = {v.name: list(v.choices) for v in self.variables if v.choices is not None}
+        if self.load_cases:
+            doc["robust"] = {"cases": self.load_cases, "aggregate": self.aggregate}
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=repr).encode()).hexdigest()
 
     def headline(self) -> str:
@@ -249,12 +276,16 @@ def parse(data: dict, path: Path) -> Optimization:
         raise OptimizationError(f"{path}: [variables] is missing: the parameters to vary and their ranges, "
                                 "e.g. cart.c1 = {min = 2e6, max = 2e7}")
     variables = []
-    for vname, rng in spec.flatten(table, lambda v: isinstance(v, dict) and set(v) <= set(BOUND_KEYS)):
+    for vname, rng in spec.flatten(table, lambda v: isinstance(v, dict) and (set(v) <= set(BOUND_KEYS)
+                                                                           or set(v) == {"choices"})):
         key = f"variables.{vname}"
         p = spec.param(vname, st.base_data, lambda problem, k=key, v=rng: rd.fail(k, v, problem))
+        if isinstance(rng, dict) and "choices" in rng:
+            variables.append(_choice(rd, st, p, key, rng))
+            continue
         if not p.numeric_kind:
-            raise rd.fail(key, rng, "only numeric parameters can be optimized (a preset or condition: one "
-                                    "optimization per choice, or a study)")
+            raise rd.fail(key, rng, "only numeric parameters take a range (a preset or condition: "
+                                    "{choices = [...]}, one optimization per choice, or a study)")
         if not isinstance(rng, dict):
             raise rd.fail(key, rng, "must be a range, e.g. {min = 2e6, max = 2e7}")
         rd.unknown(rng, BOUND_KEYS, key + ".")
@@ -298,6 +329,8 @@ def parse(data: dict, path: Path) -> Optimization:
             raise rd.fail(key + ".max", bounds["max"], f"must be > min = {bounds['min']!r}")
         constraints.append(Constraint(f, b.get("min"), b.get("max")))
 
+    cases, aggregate, case_params = _robust(rd, st, data.get("robust"), variables)
+
     opt = data.get("optimizer", {})
     if not isinstance(opt, dict):
         raise rd.fail("optimizer", opt, "must be a table ([optimizer])")
@@ -309,9 +342,63 @@ def parse(data: dict, path: Path) -> Optimization:
     seed = _integer(rd, "optimizer.seed", opt.get("seed", 1), 0, 2**32 - 1)
     budget = _integer(rd, "optimizer.budget", opt.get("budget", 6 * population), 1, MAX_BUDGET)
     return Optimization(name=name, base=st.base, base_data=st.base_data, variables=variables,
-                        objectives=objectives, constraints=constraints, population=population, seed=seed,
+                        objectives=objectives, constraints=constraints, load_cases=cases, aggregate=aggregate,
+                        case_params=case_params, population=population, seed=seed,
                         budget=budget, description=description.strip(), path=path, settings=settings,
                         scenario_ref=str(data["scenario"]))
+
+
+def _choice(rd: _Reader, st: spec.Study, p: Param, key: str, rng: dict) -> Variable:
+    """A choice variable ({choices = [...]}: two or more distinct values, each valid alone)."""
+    choices = rng["choices"]
+    if not isinstance(choices, list) or len(choices) < 2 or len({repr(c) for c in choices}) != len(choices):
+        raise rd.fail(key + ".choices", choices, "must be a list of two or more distinct values")
+    maker = spec._RunMaker(dataclasses.replace(st, params=[p]), rd)
+    for k, c in enumerate(choices):
+        if isinstance(c, (dict, list)):
+            raise rd.fail(f"{key}.choices[{k}]", c, "must be a value (text, number or true/false)")
+        try:
+            maker.check_single(p, c, f"{key}.choices[{k}]", c)
+        except StudyError as exc:
+            raise OptimizationError(str(exc)) from None
+    return Variable(p, 0.0, float(len(choices) - 1), "", tuple(choices))
+
+
+def _robust(rd: _Reader, st: spec.Study, table: Any, variables: list[Variable]):
+    """[robust]: the load cases (the grid of cases = {name = [values]}) and the aggregate."""
+    if table is None:
+        return [], "worst", []
+    if not isinstance(table, dict):
+        raise rd.fail("robust", table, "must be a table ([robust])")
+    rd.unknown(table, ROBUST_KEYS, "robust.")
+    aggregate = table.get("aggregate", "worst")
+    if aggregate not in AGGREGATES:
+        raise rd.fail("robust.aggregate", aggregate, 'must be "worst" (over the cases) or "mean"')
+    grid = table.get("cases")
+    if not isinstance(grid, dict) or not grid:
+        raise rd.fail("robust.cases", grid, 'must be a table of parameters and their values, e.g. '
+                      '{"cart.m2" = [2000.0, 20000.0], "cart.L" = [2.0, 10.0]}')
+    names = {v.name for v in variables}
+    params, values = [], []
+    for name, vals in spec.flatten(grid, lambda v: not isinstance(v, dict)):
+        key = f"robust.cases.{name}"
+        p = spec.param(name, st.base_data, lambda problem, k=key, v=vals: rd.fail(k, v, problem))
+        if name in names:
+            raise rd.fail(key, vals, "is a variable: a parameter is either optimized or a load case")
+        if not isinstance(vals, list) or not vals or len({repr(v) for v in vals}) != len(vals):
+            raise rd.fail(key, vals, "must be a list of distinct values")
+        maker = spec._RunMaker(dataclasses.replace(st, params=[p]), rd)
+        for k, v in enumerate(vals):
+            try:
+                maker.check_single(p, v, f"{key}[{k}]", v)
+            except StudyError as exc:
+                raise OptimizationError(str(exc)) from None
+        params.append(p)
+        values.append(vals)
+    cases = [dict(zip([p.name for p in params], combo)) for combo in itertools.product(*values)]
+    if len(cases) > MAX_CASES:
+        raise rd.fail("robust.cases", grid, f"makes {len(cases)} cases: at most {MAX_CASES}")
+    return cases, aggregate, params
 
 
 def _integer(rd: _Reader, key: str, value: Any, lo: int, hi: int) -> int:
@@ -473,24 +560,73 @@ def pareto(op: Optimization, df):
 def _maker(op: Optimization) -> spec._RunMaker:
     """Candidates' scenarios, made as a study makes its runs'."""
     return spec._RunMaker(spec.Study(name=op.name, kind="grid", base=op.base, base_data=op.base_data,
-                                     params=op.params, runs=[], path=op.path), _Reader(str(op.path)))
+                                     params=op.params + op.case_params, runs=[], path=op.path),
+                          _Reader(str(op.path)))
 
 
-def scenario_of(op: Optimization, values: dict, number: int = 0) -> Scenario | None:
-    """The scenario a candidate runs (None if its values make none)."""
-    return _maker(op).make(number, dict(values), None, explicit=False).scenario
+def scenario_values(op: Optimization, values: dict) -> dict:
+    """The parameters' values of a candidate (the optimizer's: a choice as its index)."""
+    return {v.name: v.value(values[v.name]) for v in op.variables}
 
 
-def simulate_line(op: Optimization, row) -> str:
+def scenario_of(op: Optimization, values: dict, number: int = 0, case: dict | None = None) -> Scenario | None:
+    """The scenario a candidate runs (in a [robust] load case; None if its values make none)."""
+    return _maker(op).make(number, {**scenario_values(op, values), **(case or {})}, None,
+                           explicit=False).scenario
+
+
+def simulate_line(op: Optimization, row, case: dict | None = None) -> str:
     """The `railcart simulate` command that reruns a candidate (the base scenario, its [base]
-    changes and the variables' values as --set items)."""
+    changes and the variables' values as --set items; in a [robust] load case: its values too)."""
     import shlex
 
     ref = op.scenario_ref
     if op.path is not None and (op.path.parent / ref).is_file():
         ref = str(op.path.parent / ref)
-    items = list(op.settings) + [f"{v.name}={float(row[v.name])!r}" for v in op.variables]
+    items = list(op.settings) + [f"{v.name}={_text(v.value(float(row[v.name])))}" for v in op.variables]
+    items += [f"{n}={_text(x)}" for n, x in (case or {}).items()]
     return "railcart simulate " + shlex.quote(ref) + "".join(f" --set {shlex.quote(i)}" for i in items)
+
+
+def case_label(case: dict) -> str:
+    return ", ".join(f"{n} = {x!r}" for n, x in case.items())
+
+
+def _direction(op: Optimization, f: str) -> str:
+    """Which end of a figure over the cases is its worst: "max", "min" or "abs" (largest magnitude)."""
+    for g, sense in op.objectives:
+        if g == f:
+            return {"min": "max", "max": "min", "min_abs": "abs"}[sense]
+    for c in op.constraints:
+        if c.figure == f:
+            return "max" if c.hi is not None else "min"
+    return "max"
+
+
+def aggregate(op: Optimization, rows: list[dict]) -> dict:
+    """One evaluation's row from its runs in the load cases (op.load_cases, in order): each
+    objective the worst over the cases (or the mean: ``aggregate = "mean"``; a min_abs one the mean
+    magnitude), each constrained figure its worst (a constraint holds in every case), the other
+    figures nan; failed if a case failed (the message names it); times summed."""
+    out = {f: math.nan for f in FIGURES}
+    bad = [(case, r) for case, r in zip(op.load_cases, rows) if r.get("status") != "ok"]
+    times = {k: sum(float(r.get(k) or 0.0) for r in rows) for k in ("wall_time", "cpu_time")}
+    out.update(times, t_end=max(float(r.get("t_end") or 0.0) for r in rows), worker=rows[0].get("worker"))
+    if bad:
+        case, r = bad[0]
+        return {**out, "status": r.get("status", "failed"),
+                "message": f"in the case {case_label(case)}: {r.get('message', '')}"}
+    objectives = dict(op.objectives)
+    for f in op.figures:
+        x = [float(r[f]) if isinstance(r.get(f), (int, float)) else math.nan for r in rows]
+        if not all(math.isfinite(v) for v in x):
+            continue  # a case without the figure: none for the optimizer (infeasible)
+        if op.aggregate == "mean" and f in objectives and not any(c.figure == f for c in op.constraints):
+            out[f] = sum(abs(v) if objectives[f] == "min_abs" else v for v in x) / len(x)
+            continue
+        d = _direction(op, f)
+        out[f] = max(x, key=abs) if d == "abs" else max(x) if d == "max" else min(x)
+    return {**out, "status": "ok", "message": f"{op.aggregate} of {len(rows)} load cases"}
 
 
 def optimize(optimization: str | Path | dict | Optimization, *, output: str | Path | None = None,
@@ -507,7 +643,8 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
     ``railcart.sweep``; evaluate: an evaluator in place of Dask (``function_evaluator``).
 
     The DataFrame's attrs: folder, evaluations (the whole table), ran (by this call),
-    recorded_before, files, commands (the simulate line of each Pareto point).
+    recorded_before, files, commands (the simulate line of each Pareto point), case_commands
+    (with [robust]: each point's line in each load case, whose figures the table aggregates).
     """
     import numpy as np
     from pymoo.algorithms.moo.nsga2 import NSGA2
@@ -553,9 +690,10 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
     n_g = max(1, sum(len(c.violations(0.0)) for c in op.constraints))
     problem = Problem(n_var=len(names), n_obj=len(op.objectives), n_ieq_constr=n_g,
                       xl=np.array([v.lo for v in op.variables]), xu=np.array([v.hi for v in op.variables]))
-    algorithm = NSGA2(pop_size=op.population, eliminate_duplicates=True)
+    algorithm = NSGA2(pop_size=op.population, eliminate_duplicates=True, **_repair(op))
     algorithm.setup(problem, seed=op.seed, termination=("n_eval", 10 * MAX_BUDGET))
     maker = _maker(op)
+    cases = op.load_cases or [{}]
     bar = _bar(progress, op, budget)
     used = ran = 0
     started = time.perf_counter()
@@ -573,22 +711,33 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
                     hit = cache.get(_key(values, names))
                     rows.append(hit)
                     if hit is None:
-                        r = maker.make(next_id, values, None, explicit=False)
                         base_row = {"run": next_id, "generation": generation, **values,
                                     **dict.fromkeys(FIGURES, math.nan)}
-                        if r.scenario is None:
-                            row = {**base_row, "status": "invalid", "message": r.problem, "wall_time": 0.0}
+                        scenarios, why = _scenarios(op, maker, cases, next_id, values)
+                        if why is not None:
+                            row = {**base_row, "status": "invalid", "message": why, "wall_time": 0.0}
                             store.add(row)
                             cache[_key(values, names)] = rows[-1] = row
                             ran += 1
                         else:
-                            todo.append((next_id, values, r.scenario, base_row, len(rows) - 1))
+                            todo.append((next_id, values, scenarios, base_row, len(rows) - 1))
                         next_id += 1
                 if bar is not None:
                     bar.update(len(X) - len(todo))
                 by_id = {t[0]: t for t in todo}
-                for i, result in ev([(t[0], t[1], t[2]) for t in todo]) if todo else ():
+                n_c = len(cases)
+                # every candidate's run in every load case (one run each without [robust])
+                batch = [(t[0] * n_c + k, {**scenario_values(op, t[1]), **case}, sc) for t in todo
+                         for k, (case, sc) in enumerate(zip(cases, t[2]))]
+                parts: dict[int, dict[int, dict]] = {}
+                for j, result in ev(batch) if batch else ():
+                    i, k = divmod(j, n_c)
+                    parts.setdefault(i, {})[k] = result
+                    if len(parts[i]) < n_c:
+                        continue
                     t = by_id[i]
+                    group = parts.pop(i)
+                    result = aggregate(op, [group[k] for k in range(n_c)]) if op.load_cases else group[0]
                     row = {**t[3], **result, "run": i, "generation": generation}
                     store.add(row)
                     cache[_key(t[1], names)] = rows[t[4]] = row
@@ -632,13 +781,47 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
     log(f"  {len(df)} evaluations recorded ({ran} by this call, in {wall:.1f} s), {n_feas} feasible; "
         f"Pareto set: {len(front)} point(s)")
     commands = [simulate_line(op, row) for _, row in front.iterrows()]
+    case_commands = [[simulate_line(op, row, case) for case in op.load_cases] for _, row in front.iterrows()]
+    if op.load_cases:
+        log(f"  figures: the {op.aggregate} over {len(op.load_cases)} load cases (" + "; ".join(
+            case_label(c) for c in op.load_cases) + "): each case's run is the line below with its --set "
+            + " ".join(f"{p.name}=..." for p in op.case_params))
     for k, ((_, row), cmd) in enumerate(zip(front.iterrows(), commands)):
         figs = ", ".join(f"{f} {row[f]:.4g}" for f in op.figures)
         log(f"  [{k}] {figs}\n      {cmd}")
     log("  files: " + ", ".join(str(f) for f in [store.data, *files]))
     front.attrs.update(folder=str(folder), evaluations=df, ran=ran, recorded_before=before,
-                       files=[str(f) for f in files], commands=commands)
+                       files=[str(f) for f in files], commands=commands, case_commands=case_commands)
     return front
+
+
+def _scenarios(op: Optimization, maker, cases: list[dict], number: int, values: dict):
+    """A candidate's scenario in each load case, or the problem of the first that makes none."""
+    out = []
+    for case in cases:
+        r = maker.make(number, {**scenario_values(op, values), **case}, None, explicit=False)
+        if r.scenario is None:
+            return None, (f"in the case {case_label(case)}: " if case else "") + r.problem
+        out.append(r.scenario)
+    return out, None
+
+
+def _repair(op: Optimization) -> dict:
+    """NSGA-II's repair for choice variables: their x rounded to the nearest index (pymoo's
+    usual handling of integers under real-valued sampling, crossover and mutation)."""
+    cols = [k for k, v in enumerate(op.variables) if v.choices is not None]
+    if not cols:
+        return {}
+    import numpy as np
+    from pymoo.core.repair import Repair
+
+    class RoundChoices(Repair):
+        def _do(self, problem, X, **kwargs):
+            X = np.array(X, dtype=float)
+            X[:, cols] = np.clip(np.round(X[:, cols]), problem.xl[cols], problem.xu[cols])
+            return X
+
+    return {"repair": RoundChoices()}
 
 
 def _load(x) -> Optimization:
@@ -726,18 +909,34 @@ def write_pareto(op: Optimization, front, folder: Path) -> list[Path]:
     u = units(op)
     table = front[cols] if len(front) else front.reindex(columns=cols)
     head = ["evaluation" if c == "run" else (f"{c} [{u[c]}]" if u[c] not in ("", "1") else c) for c in cols]
+    choice = {v.name: v for v in op.variables if v.choices is not None}
+
+    def cell(c, x):
+        if c in ("run", "generation"):
+            return str(int(x))
+        return _text(choice[c].value(float(x))) if c in choice else repr(float(x))
+
     lines = [",".join(head)]
     for _, row in table.iterrows():
-        lines.append(",".join(str(int(row[c])) if c in ("run", "generation") else repr(float(row[c]))
-                              for c in cols))
+        lines.append(",".join(cell(c, row[c]) for c in cols))
     csv = files.write_text(folder / "pareto.csv", "\n".join(lines) + "\n")
-    fields = [pa.field("evaluation" if c == "run" else c, pa.int64() if c in ("run", "generation") else
-                       pa.float64(), metadata={"unit": u[c]}) for c in cols]
+
+    def arrow_type(c):
+        if c in ("run", "generation"):
+            return pa.int64()
+        return pa.string() if c in choice else pa.float64()
+
+    fields = [pa.field("evaluation" if c == "run" else c, arrow_type(c), metadata={"unit": u[c]})
+              for c in cols]
     schema = pa.schema(fields, metadata={"railcart.optimization": op.name,
                                          "units": json.dumps({("evaluation" if c == "run" else c): u[c]
                                                               for c in cols})})
-    data = {f.name: [(int(x) if pa.types.is_integer(f.type) else float(x)) for x in table[c]]
-            for f, c in zip(fields, cols)}
+    def value(f, c, x):
+        if pa.types.is_integer(f.type):
+            return int(x)
+        return _text(choice[c].value(float(x))) if c in choice else float(x)
+
+    data = {f.name: [value(f, c, x) for x in table[c]] for f, c in zip(fields, cols)}
     path = folder / "pareto.parquet"
     with files.replacing(path) as tmp:
         pq.write_table(pa.table(data, schema=schema), tmp)
