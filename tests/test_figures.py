@@ -1,5 +1,5 @@
-"""The figures the optimizations need (cosim/report.py: residual_amplitude, t_travel, brake_held,
-brake_use)
+"""The figures the optimizations need (cosim/report.py: residual_amplitude, t_travel, t_lost,
+brake_held, brake_use)
 against hand-made runs whose answers are known by construction."""
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def run(t_end: float = 20.0, holds: bool = True, brake: bool = True, phase: floa
 
 
 def test_the_new_figures_are_figures_and_their_signals_are_recorded():
-    for f in ("residual_amplitude", "t_travel", "brake_held", "brake_use"):
+    for f in ("residual_amplitude", "t_travel", "t_lost", "brake_held", "brake_use"):
         assert f in FIGURES
     assert {"q[6]", "dq[6]", "rope_length"} <= set(SIGNALS)
     from railcart.study import spec
@@ -89,15 +89,31 @@ def test_travel_time_is_when_the_cart_stays_within_a_centimetre_of_its_end():
     assert travel_time(t, np.zeros_like(t)) == 0.0  # never moved: arrived at once
 
 
+def test_the_time_lost_to_a_trapezoidal_start_and_stop_is_its_ramp_time():
+    """0 -> 0.5 m/s in 2 s, 5 m at 0.5 m/s, 2 s down to rest at 6 m: 14 s for 6 m, i.e. 6/0.5 s
+    plus the ramp time 2 s; the cart is within 1 cm of its end sqrt(2 * 0.01/0.25) s before."""
+    t = np.round(np.arange(0.0, 16.0 + DT / 2, DT), 10)
+    a, T = 0.25, 2.0
+    v = np.clip(np.minimum(a * t, a * (14.0 - t)), 0.0, 0.5)
+    x = np.where(t < T, a * t**2 / 2, np.where(t < 12.0, 0.5 + 0.5 * (t - T),
+                                                6.0 - a * np.clip(14.0 - t, 0.0, None) ** 2 / 2))
+    cols = {"time": t, "M_coupling": np.zeros_like(t), "swing_deg": np.zeros_like(t), "v_cart": v, "q[4]": x}
+    s = summarize(Result(table_from_columns(cols), "trapezoid", "gauss-seidel", DT), values())
+    assert s.t_travel == pytest.approx(14.0 - math.sqrt(2 * SETTLED / a), abs=DT)
+    assert s.t_lost == pytest.approx(T - math.sqrt(2 * SETTLED / a), abs=DT)
+    assert s.figures()["t_lost"] == s.t_lost and math.isnan(s.figures()["residual_amplitude"])
+
+
 def test_brake_held_is_one_zero_or_nan():
     v = values()
     assert summarize(run(), v).figures()["brake_held"] == 1.0
     assert summarize(run(), v).figures()["brake_use"] == pytest.approx(900.0 / 3000.0, rel=1e-15)
     assert summarize(run(holds=False), v).figures()["brake_held"] == 0.0
     free = summarize(run(brake=False), v).figures()
-    assert math.isnan(free["brake_held"]) and math.isnan(free["residual_amplitude"])
-    assert math.isnan(free["brake_use"])
+    assert math.isnan(free["brake_held"]) and math.isnan(free["brake_use"])
     assert free["t_travel"] == pytest.approx(7.99, abs=1e-9)  # arriving needs no brake
+    # without a brake (a converter holds the cart) the residual swing counts from the arrival
+    assert free["residual_amplitude"] == pytest.approx(math.degrees(A), rel=1e-12)
 
 
 def test_the_stop_distance_of_a_made_up_run():

@@ -46,6 +46,7 @@ class Summary:
     energy_dissipated: float | None = None  # J, E_diss at the end (dampers, brakes, travel resistance)
     residual_amplitude: float | None = None  # deg, max phase-free swing amplitude after the stop
     t_travel: float | None = None  # s, from the start to the cart staying within SETTLED of its end position
+    t_lost: float | None = None  # s, t_travel - distance / v_max: what the start and the stop cost
 
     @property
     def ratio(self) -> float:
@@ -65,7 +66,7 @@ class Summary:
             "v_max": self.v_max, "t_stop": self.t_stop, "stop_distance": stop_distance,
             "stop_position": self.stop_position, "brake_peak": self.brake_peak,
             "energy_dissipated": self.energy_dissipated, "swing_period": self.swing_period,
-            "residual_amplitude": self.residual_amplitude, "t_travel": self.t_travel,
+            "residual_amplitude": self.residual_amplitude, "t_travel": self.t_travel, "t_lost": self.t_lost,
             "brake_held": None if self.brake_held is None else float(self.brake_held),
             "brake_use": (self.brake_peak / self.brake_moment if self.brake_peak is not None
                           and self.brake_moment else None),
@@ -114,10 +115,13 @@ FIGURES = {
     "energy_dissipated": ("J", "energy dissipated by dampers, brakes and travel resistance (E_diss at "
                                "the end)"),
     "swing_period": ("s", "swing period from successive extrema (nan with fewer than 3)"),
-    "residual_amplitude": ("deg", "swing amplitude after the stop, whatever its phase: max of "
-                                  "sqrt(q6^2 + (dq6/w)^2), w = sqrt(g/l) (brake holding)"),
+    "residual_amplitude": ("deg", "swing amplitude after the stop (the brake holding; without a brake "
+                                  "stop: from t_travel), whatever its phase: max of sqrt(q6^2 + (dq6/w)^2), "
+                                  "w = sqrt(g/l)"),
     "t_travel": ("s", "travel time: from the start until the cart stays within 0.01 m of its end "
                       "position (nan unless it stays there over the last 1 s)"),
+    "t_lost": ("s", "time the start and the stop cost: t_travel - (q4 at the end - q4 at the start)/v_max; "
+                    "a travel of D m takes D/v_max + t_lost"),
     "brake_held": ("1", "1 if the brake holds the cart to the end, 0 if it slips (nan: never applied)"),
     "brake_use": ("1", "peak brake moment after the stop over M1st (1: at the limit of holding)"),
 }
@@ -219,6 +223,9 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
     if "E_diss" in res:
         s.energy_dissipated = float(res["E_diss"][-1])
     s.t_travel = travel_time(t, res["q[4]"])
+    distance = float(res["q[4]"][-1] - res["q[4]"][0])
+    if s.t_travel is not None and s.v_max > 0 and distance > 0:
+        s.t_lost = s.t_travel - distance / s.v_max
     braking = res["M1st"] > 0 if "M1st" in res else np.zeros(len(t), bool)
     if np.any(braking):
         k0 = int(np.argmax(braking))
@@ -241,9 +248,7 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
             s.t_stop, s.stop_position = float(t[k]), float(res["q[4]"][k])
             after = sw[k:]
             s.residual_swing = float(np.max(np.abs(after)))
-            if all(c in res for c in ("q[6]", "dq[6]", "rope_length")):
-                amp = swing_amplitude(res["q[6]"][k:], res["dq[6]"][k:], res["rope_length"][k:], values["g"])
-                s.residual_amplitude = math.degrees(float(np.max(amp)))
+            s.residual_amplitude = _residual_amplitude(res, k, values["g"])
             T = s.swing_period if math.isfinite(s.swing_period) else 5.0
             s.residual_swing_end = float(np.max(np.abs(sw[t >= t[-1] - T]))) if t[-1] - t[k] > T else \
                 s.residual_swing
@@ -256,4 +261,14 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
             kc = 1 / (1 / values["c1"] + 1 / values["c2"] + 1 / values["c3"]) / values["r"] ** 2  # N/m
             F_max = values["m2"] * values["g"] * math.sin(math.radians(s.residual_swing)) + values["W"]
             s.creep_bound = 2 * F_max / kc
+    if s.t_stop is None and s.t_travel is not None and not np.any(braking):
+        s.residual_amplitude = _residual_amplitude(res, int(np.searchsorted(t, s.t_travel)), values["g"])
     return s
+
+
+def _residual_amplitude(res: Result, k: int, g: float) -> float | None:
+    """Largest phase-free swing amplitude (deg) from row k to the end (None without q6, dq6, l)."""
+    if not all(c in res for c in ("q[6]", "dq[6]", "rope_length")):
+        return None
+    return math.degrees(float(np.max(swing_amplitude(res["q[6]"][k:], res["dq[6]"][k:],
+                                                     res["rope_length"][k:], g))))
