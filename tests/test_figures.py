@@ -16,8 +16,11 @@ from railcart.physics.parameters import DEFAULTS
 G = 9.81
 ROPE = 5.0  # m
 W = math.sqrt(G / ROPE)
-A = 0.05  # rad: the swing's amplitude after the stop
+A = 0.05  # rad: the swing's amplitude at the stop
 DT = 0.01  # s
+#: the held pendulum's decay rate b6/(2 m2 l^2) (1/s) with the default b6 and m2, and its frequency
+SIGMA = DEFAULTS["b6"] / (2 * DEFAULTS["m2"] * ROPE**2)
+W_D = math.sqrt(W**2 - SIGMA**2)
 
 
 def values() -> dict[str, float]:
@@ -27,14 +30,17 @@ def values() -> dict[str, float]:
 def run(t_end: float = 20.0, holds: bool = True, brake: bool = True, phase: float = 0.3) -> Result:
     """A made-up full cycle: the cart travels 0 -> 6 m in 8 s at constant speed, the brake is
     applied at 7.5 s (at 5.625 m) and holds from 8.5 s (slipping again at the very end unless
-    ``holds``); from 8.5 s the payload swings freely, q6 = A cos(w (t - 8.5) + phase),
-    w = sqrt(g/l) on l = 5 m."""
+    ``holds``); from 8.5 s the payload swings freely, q6 = A exp(-sigma t') cos(w_d t' + phase),
+    t' = t - 8.5, on l = 5 m with the default rope damping b6."""
     t = np.round(np.arange(0.0, t_end + DT / 2, DT), 10)
     q4 = 6.0 * np.minimum(t / 8.0, 1.0)
     v = np.where(t < 8.0, 6.0 / 8.0, 0.0)
     free = t >= 8.5
-    q6 = np.where(free, A * np.cos(W * (t - 8.5) + phase), 0.02 * np.sin(t))
-    dq6 = np.where(free, -A * W * np.sin(W * (t - 8.5) + phase), 0.02 * np.cos(t))
+    tf = t - 8.5
+    decay = np.exp(-SIGMA * tf)
+    q6 = np.where(free, A * decay * np.cos(W_D * tf + phase), 0.02 * np.sin(t))
+    dq6 = np.where(free, -A * decay * (SIGMA * np.cos(W_D * tf + phase) + W_D * np.sin(W_D * tf + phase)),
+                   0.02 * np.cos(t))
     M1st = np.where(brake & (t >= 7.5), 3000.0, 0.0)
     bh = np.where(brake & free, 1.0, 0.0)
     if not holds:
@@ -60,19 +66,31 @@ def test_the_swing_amplitude_is_the_free_swings_amplitude_at_every_phase():
         w = math.sqrt(G / l)
         amp = swing_amplitude(A * np.cos(w * t + 1.0), -A * w * np.sin(w * t + 1.0), np.full(t.shape, l), G)
         assert np.max(np.abs(amp - A)) < 1e-15
+        # damped: the envelope A exp(-sigma t)
+        sigma = 0.05
+        wd = math.sqrt(w * w - sigma * sigma)
+        e = np.exp(-sigma * t)
+        q = A * e * np.cos(wd * t + 1.0)
+        dq = -A * e * (sigma * np.cos(wd * t + 1.0) + wd * np.sin(wd * t + 1.0))
+        assert np.max(np.abs(swing_amplitude(q, dq, np.full(t.shape, l), G, sigma) - A * e)) < 1e-15
 
 
 def test_residual_amplitude_does_not_depend_on_where_the_run_ends():
-    """Stopping the record 1 s after the stop (less than half the 4.5 s period): max |q6| misses
-    the turning point, the phase-free amplitude does not."""
+    """The amplitude at the stop (8.5 s), from the run's last swing period, whenever it ends: 1 s
+    after the stop (less than half the 4.5 s period) max |q6| misses the turning point, 11.5 s after
+    it the swing has decayed by a third; the phase-free amplitude referred back to the stop is A."""
     v = values()
     long, short = summarize(run(20.0), v), summarize(run(9.5, phase=0.6), v)
     for s in (long, short):
         assert s.t_stop == pytest.approx(8.5)
         assert s.residual_amplitude == pytest.approx(math.degrees(A), rel=1e-12)
-    assert long.residual_swing == pytest.approx(math.degrees(A), rel=1e-3)
+    assert math.exp(-SIGMA * 11.5) < 0.6
     assert short.residual_swing < 0.9 * math.degrees(A)  # max |q6| after the stop: too small
     assert short.figures()["residual_amplitude"] == short.residual_amplitude
+    # the window is the last swing period: what happened right after the stop does not count
+    r = run(20.0)
+    r.table["q[6]"][r.time < 12.0] *= 1.5
+    assert summarize(r, v).residual_amplitude == pytest.approx(math.degrees(A), rel=1e-12)
 
 
 def test_travel_time_is_when_the_cart_stays_within_a_centimetre_of_its_end():
@@ -113,7 +131,8 @@ def test_brake_held_is_one_zero_or_nan():
     assert math.isnan(free["brake_held"]) and math.isnan(free["brake_use"])
     assert free["t_travel"] == pytest.approx(7.99, abs=1e-9)  # arriving needs no brake
     # without a brake (a converter holds the cart) the residual swing counts from the arrival
-    assert free["residual_amplitude"] == pytest.approx(math.degrees(A), rel=1e-12)
+    # (at 7.99 s, 0.51 s before the made-up free swing of amplitude A at 8.5 s begins)
+    assert free["residual_amplitude"] == pytest.approx(math.degrees(A) * math.exp(SIGMA * 0.51), rel=1e-12)
 
 
 def test_the_stop_distance_of_a_made_up_run():

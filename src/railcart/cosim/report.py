@@ -115,9 +115,9 @@ FIGURES = {
     "energy_dissipated": ("J", "energy dissipated by dampers, brakes and travel resistance (E_diss at "
                                "the end)"),
     "swing_period": ("s", "swing period from successive extrema (nan with fewer than 3)"),
-    "residual_amplitude": ("deg", "swing amplitude after the stop (the brake holding; without a brake "
-                                  "stop: from t_travel), whatever its phase: max of sqrt(q6^2 + (dq6/w)^2), "
-                                  "w = sqrt(g/l)"),
+    "residual_amplitude": ("deg", "amplitude of the free swing at the stop (the brake holding; without a "
+                                  "brake: t_travel), whatever its phase and the run's end: the envelope of "
+                                  "q6 over the last swing period referred back with the decay b6/(2 m2 l^2)"),
     "t_travel": ("s", "travel time: from the start until the cart stays within 0.01 m of its end "
                       "position (nan unless it stays there over the last 1 s)"),
     "t_lost": ("s", "time the start and the stop cost: t_travel - (q4 at the end - q4 at the start)/v_max; "
@@ -135,13 +135,30 @@ SETTLED = 0.01
 SETTLED_TIME = 1.0
 
 
-def swing_amplitude(q6, dq6, rope_length, g: float):
+def swing_amplitude(q6, dq6, rope_length, g: float, sigma=0.0):
     """Amplitude (rad) of the payload's swing on a held support at each moment, whatever its
-    phase: sqrt(q6^2 + (dq6/w)^2) with w = sqrt(g/l) (rad/s), l the rope length (m). For the free
-    swing q6 = a cos(w t + p) it is a at every sample, where max |q6| over a window is a only if
-    a turning point falls inside it."""
-    w = np.sqrt(g / np.asarray(rope_length, float))
-    return np.hypot(np.asarray(q6, float), np.asarray(dq6, float) / w)
+    phase: sqrt(q6^2 + ((dq6 + sigma q6)/w_d)^2), w = sqrt(g/l) (rad/s), l the rope length (m),
+    sigma its decay rate (1/s), w_d = sqrt(w^2 - sigma^2). For the free swing
+    q6 = a exp(-sigma t) cos(w_d t + p) it is a exp(-sigma t) at every sample, where max |q6| over a
+    window is that only if a turning point falls inside it."""
+    w2 = g / np.asarray(rope_length, float)
+    wd = np.sqrt(w2 - np.asarray(sigma, float) ** 2)
+    q6 = np.asarray(q6, float)
+    return np.hypot(q6, (np.asarray(dq6, float) + sigma * q6) / wd)
+
+
+def residual_amplitude(t, q6, dq6, rope_length, g: float, b6: float, m2: float, t_stop: float) -> float:
+    """Amplitude (rad) of the free swing at the stop t_stop (s), from the swing over the run's last
+    swing period after it: the envelope ``swing_amplitude`` with the pendulum's own decay rate
+    sigma = b6/(2 m2 l^2) (1/s; b6 N.m.s/rad, m2 kg), referred back to t_stop by exp(sigma (t -
+    t_stop)), the median over that window. It does not depend on the swing's phase, on when the
+    run ends or on what the last ramp of a shaped stop still cancels before the cart is at rest."""
+    t, l = np.asarray(t, float), np.asarray(rope_length, float)
+    sigma = b6 / (2.0 * m2 * l**2)
+    period = 2 * math.pi / math.sqrt(g / l[-1])
+    window = t >= max(t_stop, t[-1] - period)
+    env = swing_amplitude(np.asarray(q6)[window], np.asarray(dq6)[window], l[window], g, sigma[window])
+    return float(np.median(env * np.exp(sigma[window] * (t[window] - t_stop))))
 
 
 def travel_time(t, q4) -> float | None:
@@ -248,7 +265,7 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
             s.t_stop, s.stop_position = float(t[k]), float(res["q[4]"][k])
             after = sw[k:]
             s.residual_swing = float(np.max(np.abs(after)))
-            s.residual_amplitude = _residual_amplitude(res, k, values["g"])
+            s.residual_amplitude = _residual_amplitude(res, k, values)
             T = s.swing_period if math.isfinite(s.swing_period) else 5.0
             s.residual_swing_end = float(np.max(np.abs(sw[t >= t[-1] - T]))) if t[-1] - t[k] > T else \
                 s.residual_swing
@@ -262,13 +279,14 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
             F_max = values["m2"] * values["g"] * math.sin(math.radians(s.residual_swing)) + values["W"]
             s.creep_bound = 2 * F_max / kc
     if s.t_stop is None and s.t_travel is not None and not np.any(braking):
-        s.residual_amplitude = _residual_amplitude(res, int(np.searchsorted(t, s.t_travel)), values["g"])
+        s.residual_amplitude = _residual_amplitude(res, int(np.searchsorted(t, s.t_travel)), values)
     return s
 
 
-def _residual_amplitude(res: Result, k: int, g: float) -> float | None:
-    """Largest phase-free swing amplitude (deg) from row k to the end (None without q6, dq6, l)."""
+def _residual_amplitude(res: Result, k: int, values: dict) -> float | None:
+    """residual_amplitude (deg) of a run stopped at row k (None without q6, dq6, l)."""
     if not all(c in res for c in ("q[6]", "dq[6]", "rope_length")):
         return None
-    return math.degrees(float(np.max(swing_amplitude(res["q[6]"][k:], res["dq[6]"][k:],
-                                                     res["rope_length"][k:], g))))
+    a = residual_amplitude(res.time[k:], res["q[6]"][k:], res["dq[6]"][k:], res["rope_length"][k:],
+                           values["g"], values["b6"], values["m2"], float(res.time[k]))
+    return math.degrees(a)
