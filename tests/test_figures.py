@@ -21,6 +21,8 @@ DT = 0.01  # s
 #: the held pendulum's decay rate b6/(2 m2 l^2) (1/s) with the default b6 and m2, and its frequency
 SIGMA = DEFAULTS["b6"] / (2 * DEFAULTS["m2"] * ROPE**2)
 W_D = math.sqrt(W**2 - SIGMA**2)
+#: the swing's turning points at the stop: the envelope A times sqrt(1 - zeta^2) = W_D/W
+PEAK = A * W_D / W
 
 
 def values() -> dict[str, float]:
@@ -76,21 +78,22 @@ def test_the_swing_amplitude_is_the_free_swings_amplitude_at_every_phase():
 
 
 def test_residual_amplitude_does_not_depend_on_where_the_run_ends():
-    """The amplitude at the stop (8.5 s), from the run's last swing period, whenever it ends: 1 s
-    after the stop (less than half the 4.5 s period) max |q6| misses the turning point, 11.5 s after
-    it the swing has decayed by a third; the phase-free amplitude referred back to the stop is A."""
+    """The amplitude at the stop (8.5 s), whenever the run ends: 1 s after the stop (less than half
+    the 4.5 s period) max |q6| misses the turning point; the phase-free envelope referred back to
+    the stop is A."""
     v = values()
     long, short = summarize(run(20.0), v), summarize(run(9.5, phase=0.6), v)
     for s in (long, short):
         assert s.t_stop == pytest.approx(8.5)
-        assert s.residual_amplitude == pytest.approx(math.degrees(A), rel=1e-12)
-    assert math.exp(-SIGMA * 11.5) < 0.6
+        assert s.residual_amplitude == pytest.approx(math.degrees(PEAK), rel=1e-12)
     assert short.residual_swing < 0.9 * math.degrees(A)  # max |q6| after the stop: too small
     assert short.figures()["residual_amplitude"] == short.residual_amplitude
-    # the window is the last swing period: what happened right after the stop does not count
+    # the median over the first swing period: a second of something else right after the stop
+    # (a brake's wind-up, a shaped stop's last ramp) does not count, nor does what comes later
     r = run(20.0)
-    r.table["q[6]"][r.time < 12.0] *= 1.5
-    assert summarize(r, v).residual_amplitude == pytest.approx(math.degrees(A), rel=1e-12)
+    r.table["q[6]"][r.time < 9.5] *= 1.5
+    r.table["q[6]"][r.time > 13.0] *= 0.5
+    assert summarize(r, v).residual_amplitude == pytest.approx(math.degrees(PEAK), rel=1e-12)
 
 
 def test_travel_time_is_when_the_cart_stays_within_a_centimetre_of_its_end():
@@ -105,6 +108,40 @@ def test_travel_time_is_when_the_cart_stays_within_a_centimetre_of_its_end():
     assert travel_time(t, np.minimum(t, 9.5)) is None  # there for 0.49 s only
     assert travel_time(t, np.minimum(t, 8.0)) == pytest.approx(7.99, abs=1e-9)
     assert travel_time(t, np.zeros_like(t)) == 0.0  # never moved: arrived at once
+
+
+def test_a_heavily_damped_swing_gives_its_turning_points():
+    """zeta = 0.7 (b6 against a light payload on a short rope): the turning points of the swing are
+    sqrt(1 - zeta^2) of its envelope; residual_amplitude decayed to the first turning point after
+    the stop is |q6| there."""
+    zeta = 0.7
+    sigma = zeta * W
+    wd = W * math.sqrt(1 - zeta**2)
+    t = np.round(np.arange(0.0, 20.0 + DT / 2, DT), 10)
+    free = t >= 8.5
+    tf, e = t - 8.5, np.exp(-sigma * (t - 8.5))
+    q6 = np.where(free, A * e * np.cos(wd * tf + 0.3), 0.0)
+    dq6 = np.where(free, -A * e * (sigma * np.cos(wd * tf + 0.3) + wd * np.sin(wd * tf + 0.3)), 0.0)
+    r = run(20.0)
+    r.table["q[6]"], r.table["dq[6]"], r.table["swing_deg"] = q6, dq6, np.degrees(q6)
+    s = summarize(r, {**values(), "b6": 2 * sigma * DEFAULTS["m2"] * ROPE**2})
+    k0 = int(np.argmax(free))
+    turn = np.flatnonzero(np.sign(dq6[k0 + 1:]) != np.sign(dq6[k0:-1]))  # dq6 changes sign
+    k = k0 + int(turn[0]) + (1 if abs(dq6[k0 + turn[0] + 1]) < abs(dq6[k0 + turn[0]]) else 0)
+    assert abs(q6[k]) >= abs(q6[k - 1]) and abs(q6[k]) >= abs(q6[k + 1])  # the first turning point
+    assert math.radians(s.residual_amplitude) * math.exp(-sigma * (t[k] - 8.5)) == \
+        pytest.approx(abs(q6[k]), rel=1e-2)  # the sample's time is the turning point's within DT/2
+    # the envelope alone would be 1/sqrt(1 - zeta^2) = 1.4 times that
+
+
+def test_an_overdamped_swing_has_the_largest_plain_envelope():
+    """b6 large against m2 l^2: sigma >= 0.9 w, no swing to speak of; the largest
+    sqrt(q6^2 + (dq6/w)^2) after the stop (no NaN from a damped frequency that does not exist)."""
+    v = {**values(), "b6": 2 * 0.95 * W * DEFAULTS["m2"] * ROPE**2}
+    s = summarize(run(20.0), v)
+    amp = np.hypot(run(20.0)["q[6]"], run(20.0)["dq[6]"] / W)[run(20.0).time >= 8.5]
+    assert s.residual_amplitude == pytest.approx(math.degrees(amp[: int(2 * math.pi / W / DT) + 1].max()),
+                                                 rel=1e-12)
 
 
 def test_the_time_lost_to_a_trapezoidal_start_and_stop_is_its_ramp_time():
@@ -131,8 +168,8 @@ def test_brake_held_is_one_zero_or_nan():
     assert math.isnan(free["brake_held"]) and math.isnan(free["brake_use"])
     assert free["t_travel"] == pytest.approx(7.99, abs=1e-9)  # arriving needs no brake
     # without a brake (a converter holds the cart) the residual swing counts from the arrival
-    # (at 7.99 s, 0.51 s before the made-up free swing of amplitude A at 8.5 s begins)
-    assert free["residual_amplitude"] == pytest.approx(math.degrees(A) * math.exp(SIGMA * 0.51), rel=1e-12)
+    # at rest at 8.0 s (arrived at 7.99 s at full speed), 0.5 s before the made-up free swing begins
+    assert free["residual_amplitude"] == pytest.approx(math.degrees(PEAK) * math.exp(SIGMA * 0.5), rel=1e-12)
 
 
 def test_the_stop_distance_of_a_made_up_run():

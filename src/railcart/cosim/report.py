@@ -116,8 +116,9 @@ FIGURES = {
                                "the end)"),
     "swing_period": ("s", "swing period from successive extrema (nan with fewer than 3)"),
     "residual_amplitude": ("deg", "amplitude of the free swing at the stop (the brake holding; without a "
-                                  "brake: t_travel), whatever its phase and the run's end: the envelope of "
-                                  "q6 over the last swing period referred back with the decay b6/(2 m2 l^2)"),
+                                  "brake: from t_travel once |v_cart| <= 2 % of v_max), whatever its phase: "
+                                  "the median envelope of q6 over the first swing period after it, referred "
+                                  "back with the decay b6/(2 m2 l^2)"),
     "t_travel": ("s", "travel time: from the start until the cart stays within 0.01 m of its end "
                       "position (nan unless it stays there over the last 1 s)"),
     "t_lost": ("s", "time the start and the stop cost: t_travel - (q4 at the end - q4 at the start)/v_max; "
@@ -133,6 +134,9 @@ SIGNALS = ("M_coupling", "swing_deg", "v_cart", "q[4]", "M1st", "brake_holding",
 SETTLED = 0.01
 #: ... and has stayed there over at least the last SETTLED_TIME (s) of the run
 SETTLED_TIME = 1.0
+#: without a brake stop, the residual swing counts from the arrival once |v_cart| <= AT_REST v_max
+#: (the last ramp of a shaped stop still acts on the swing until then; the held cart rocks below it)
+AT_REST = 0.02
 
 
 def swing_amplitude(q6, dq6, rope_length, g: float, sigma=0.0):
@@ -148,17 +152,25 @@ def swing_amplitude(q6, dq6, rope_length, g: float, sigma=0.0):
 
 
 def residual_amplitude(t, q6, dq6, rope_length, g: float, b6: float, m2: float, t_stop: float) -> float:
-    """Amplitude (rad) of the free swing at the stop t_stop (s), from the swing over the run's last
-    swing period after it: the envelope ``swing_amplitude`` with the pendulum's own decay rate
-    sigma = b6/(2 m2 l^2) (1/s; b6 N.m.s/rad, m2 kg), referred back to t_stop by exp(sigma (t -
-    t_stop)), the median over that window. It does not depend on the swing's phase, on when the
-    run ends or on what the last ramp of a shaped stop still cancels before the cart is at rest."""
+    """Amplitude (rad) of the free swing at the stop t_stop (s), from the swing over the first swing
+    period after it (to the end if shorter): the envelope ``swing_amplitude`` with the held
+    pendulum's own decay rate sigma = b6/(2 m2 l^2) (1/s; b6 N.m.s/rad, m2 kg, l m), referred back
+    to t_stop by exp(sigma (t - t_stop)), times w_d/w = sqrt(1 - zeta^2) (the turning points of a
+    damped swing: its peak angle); the median over the window, so that neither the swing's
+    phase nor a minority of samples still moving (the last ramp of a shaped stop, the brake's
+    wind-up) count. A pendulum damped near or beyond critical (sigma >= 0.9 w) has no swing to
+    speak of: then the largest plain envelope sqrt(q6^2 + (dq6/w)^2) in the window."""
     t, l = np.asarray(t, float), np.asarray(rope_length, float)
+    w = math.sqrt(g / l[0])
+    window = t <= t_stop + 2 * math.pi / w
+    t, l = t[window], l[window]
+    q, dq = np.asarray(q6, float)[window], np.asarray(dq6, float)[window]
     sigma = b6 / (2.0 * m2 * l**2)
-    period = 2 * math.pi / math.sqrt(g / l[-1])
-    window = t >= max(t_stop, t[-1] - period)
-    env = swing_amplitude(np.asarray(q6)[window], np.asarray(dq6)[window], l[window], g, sigma[window])
-    return float(np.median(env * np.exp(sigma[window] * (t[window] - t_stop))))
+    if np.any(sigma >= 0.9 * np.sqrt(g / l)):
+        return float(np.max(swing_amplitude(q, dq, l, g)))
+    # a turning point of the damped swing is sqrt(1 - zeta^2) = w_d/w of its envelope
+    peak = swing_amplitude(q, dq, l, g, sigma) * np.sqrt(1.0 - sigma**2 * l / g)
+    return float(np.median(peak * np.exp(sigma * (t - t_stop))))
 
 
 def travel_time(t, q4) -> float | None:
@@ -279,7 +291,10 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
             F_max = values["m2"] * values["g"] * math.sin(math.radians(s.residual_swing)) + values["W"]
             s.creep_bound = 2 * F_max / kc
     if s.t_stop is None and s.t_travel is not None and not np.any(braking):
-        s.residual_amplitude = _residual_amplitude(res, int(np.searchsorted(t, s.t_travel)), values)
+        # no brake (a converter holds the cart): from the arrival, once the cart is at rest
+        k = int(np.searchsorted(t, s.t_travel))
+        slow = np.flatnonzero(np.abs(res["v_cart"][k:]) <= AT_REST * s.v_max)
+        s.residual_amplitude = _residual_amplitude(res, k + (int(slow[0]) if slow.size else 0), values)
     return s
 
 
