@@ -426,3 +426,72 @@ def test_an_interrupted_or_killed_optimization_resumes_and_loses_no_evaluation(f
     assert sorted(df["run"]) == list(range(40))
     kept = df.set_index("run").loc[before["run"]]
     assert list(kept["wall_time"]) == list(before["wall_time"])
+
+
+# ---- the shipped findings: each README line reruns to its checked-in Pareto row ------------------
+RESULTS = ROOT / "examples" / "optimizations" / "results"
+
+
+def _front_rows(op) -> list[tuple[dict, dict]]:
+    """The checked-in Pareto set of a shipped optimization (results/<name>/pareto.csv, as
+    `railcart optimize` wrote it): (the optimizer's values, the figures) of each point."""
+    import pandas as pd
+
+    table = pd.read_csv(RESULTS / op.name / "pareto.csv", dtype={v.name: str for v in op.variables
+                                                                 if v.choices is not None})
+    table.columns = [c.split(" [")[0] for c in table.columns]
+    out = []
+    for _, row in table.iterrows():
+        values = {v.name: float(v.choices.index(row[v.name])) if v.choices is not None else float(row[v.name])
+                  for v in op.variables}
+        out.append((values, {f: float(row[f]) for f in op.figures}))
+    return out
+
+
+def _readme_lines() -> list[str]:
+    text = (ROOT / "examples" / "optimizations" / "README.md").read_text()
+    findings = text[text.index("## Findings"):]
+    return [line.strip() for line in findings.splitlines() if line.strip().startswith("railcart simulate ")]
+
+
+def test_every_shipped_optimization_has_its_front_and_a_readme_line_of_it():
+    """The findings show at least one point of each shipped optimization as its simulate line,
+    and each line is a point of the checked-in Pareto set (its values to the last bit)."""
+    lines = _readme_lines()
+    for path in SHIPPED:
+        op = opt.load(path)
+        ours = {opt.simulate_line(op, values): figs for values, figs in _front_rows(op)}
+        shown = [line for line in lines if line in ours]
+        assert shown, f"examples/optimizations/README.md shows no Pareto point of {op.name}"
+        assert (RESULTS / op.name / "pareto.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_a_shipped_optimizations_readme_point_rerun_by_simulate_gives_its_row(path, fmu_dir, tmp_path):
+    """The first point of each shipped optimization that the README shows, run by its `railcart
+    simulate` line (with [robust]: in every load case, then aggregated), gives the figures of
+    the checked-in pareto.csv."""
+    import dataclasses
+
+    from railcart.cli import main
+    from railcart.cosim.report import Summary
+
+    op = opt.load(path)
+    ours = {opt.simulate_line(op, values): (values, figs) for values, figs in _front_rows(op)}
+    line = next(line for line in _readme_lines() if line in ours)
+    values, expected = ours[line]
+    fields = {f.name for f in dataclasses.fields(Summary)}
+    rows = []
+    for k, case in enumerate(op.load_cases or [{}]):
+        cmd = opt.simulate_line(op, values, case)
+        assert cmd.startswith(line)
+        summary = tmp_path / f"case{k}.json"
+        result = tmp_path / f"case{k}.parquet"
+        assert main([*shlex.split(cmd)[1:], "--fmu-dir", str(fmu_dir), "-o", str(result),
+                     "--summary", str(summary)]) == 0
+        given = json.loads(summary.read_text())["summary"]
+        rows.append({"status": "ok", **Summary(**{k: v for k, v in given.items() if k in fields}).figures()})
+    got = opt.aggregate(op, rows) if op.load_cases else rows[0]
+    for f in op.figures:
+        assert got[f] == pytest.approx(expected[f], rel=1e-9, abs=1e-12), (line, f)
