@@ -1,6 +1,14 @@
 """railcart simulate: one scenario file through the co-simulation master (railcart.cosim.jobs.simulate)."""
 
-from .common import CommandFailed, fmu_dir_option, overwrite_option, positive, step_option
+from .common import (
+    TIMEOUT_STATUS,
+    CommandFailed,
+    fmu_dir_option,
+    overwrite_option,
+    positive,
+    run_options,
+    step_option,
+)
 
 NAME = "simulate"
 
@@ -13,7 +21,10 @@ checked like a scenario file before anything runs"""
 
 def add(sub) -> None:
     s = sub.add_parser(NAME, help="run a scenario file through the co-simulation master")
-    s.add_argument("scenario", help="scenario file, or the name of one in examples/scenarios/")
+    s.add_argument("scenario", help="scenario file, or the name of one in examples/scenarios/; or an SSP "
+                   "(build/RailCartSystem.ssp, an unpacked SSP folder, an .ssd): the system it describes "
+                   "with its own FMUs, parameter sets and DefaultExperiment; or an .ssv parameter set (names "
+                   "cart.m2, travel.lambda_k) on the build's RailCartSystem.ssp")
     s.add_argument("--set", dest="settings", action="append", default=[], metavar="NAME=VALUE",
                    help=" ".join(SET_HELP.split()))
     step_option(s, "communication step in s (default: the scenario's, else %(default_step)s)")
@@ -40,9 +51,11 @@ def add(sub) -> None:
     s.add_argument("--plot", help="also write an overview PNG to this file")
     overwrite_option(s)
     fmu_dir_option(s, built=False)
-    s.add_argument("--fmus", choices=("pythonfmu", "standalone"), default="pythonfmu",
+    s.add_argument("--fmus", choices=("pythonfmu", "standalone"),
                    help="which build of the FMUs: the pythonfmu FMUs (default; all solvers) or the "
-                        "standalone FMUs in C (<fmu dir>/standalone/: no Python, solver 0)")
+                        "standalone FMUs in C (<fmu dir>/standalone/: no Python, solver 0); an SSP runs "
+                        "its own FMUs")
+    run_options(s)
 
 
 def run(args) -> int:
@@ -52,7 +65,8 @@ def run(args) -> int:
                         output=args.output, plot=args.plot, fmu_dir=args.fmu_dir, settings=args.settings,
                         outputs=args.outputs, output_interval=args.output_interval, format=args.format,
                         summary=args.summary, overwrite=args.overwrite, fmus=args.fmus,
-                        csv_units=args.csv_units)
+                        csv_units=args.csv_units, timeout=args.timeout, progress=args.progress,
+                        fmi_logging=args.fmi_logging, fmi_log=args.fmi_log)
     if not job.ok:  # the FMU's message, on stderr (the files written are named in it)
-        raise CommandFailed("; ".join(job.errors) or "the run failed")
+        raise CommandFailed("; ".join(job.errors) or "the run failed", TIMEOUT_STATUS if job.timed_out else 1)
     return 0

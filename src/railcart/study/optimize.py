@@ -42,7 +42,6 @@ from railcart.cosim import scenario as scn
 from railcart.cosim.report import FIGURES
 from railcart.cosim.scenario import Scenario
 from railcart.files import IMAGES, OutputError, check_folder, check_outputs
-from railcart.physics import parameters as par
 
 from . import spec
 from .spec import Param, StudyError, _Reader
@@ -193,22 +192,10 @@ def loads(text: str, name: str = "<string>") -> Optimization:
 
 
 def unit_of(p: Param) -> str:
-    if p.section == "cart" and p.key in par.BY_NAME:
-        return par.BY_NAME[p.key].unit
-    if p.section == "initial":
-        return par.START_BOUNDS.get(p.key, (0, 0, ""))[2]
-    if p.section == "motors":
-        from railcart.physics import motor
+    """The unit of a variable (railcart.study.rerun.unit_of: the same for a study's columns)."""
+    from .rerun import unit_of as column_unit
 
-        q = motor.REAL_BY_NAME.get(p.key)
-        return getattr(q, "unit", "") if q is not None else ("N.m" if p.key == "torque" else "")
-    if p.section == "simulation" and p.key in ("step", "stop_time", "output_interval"):
-        return "s"
-    if p.section == "schedule" and p.key == "at":
-        return "s"
-    if p.section == "schedule":
-        return "N.m"
-    return ""
+    return column_unit(p.name)
 
 
 def _settings(changes: dict, rd: _Reader) -> list[str]:
@@ -433,10 +420,10 @@ class DaskEvaluator:
     """Runs candidates on the Dask workers of ``railcart sweep`` (its plugin and run_one); yields
     (id, row) as each arrives."""
 
-    def __init__(self, client, sha: str, data: dict, name: str):
+    def __init__(self, client, sha: str, data: dict, name: str, timeout: float | None = None):
         from . import worker
 
-        self.client, self.sha, self.name = client, sha, name
+        self.client, self.sha, self.name, self.timeout = client, sha, name, timeout
         client.register_plugin(worker.FMUPlugin(sha, data), name=worker.plugin_name(sha))
         self.lost = 0
 
@@ -447,7 +434,8 @@ class DaskEvaluator:
         from . import worker
 
         futures = {self.client.submit(worker.run_one, self.sha, i, sc, key=f"railcart-opt-{self.name}-{i}-"
-                                      f"{time.time_ns()}", pure=False): i for i, _values, sc in batch}
+                                      f"{time.time_ns()}", pure=False, timeout=self.timeout): i
+                   for i, _values, sc in batch}
         try:
             for fut in as_completed(list(futures)):
                 i = futures.pop(fut)
@@ -632,7 +620,8 @@ def aggregate(op: Optimization, rows: list[dict]) -> dict:
 def optimize(optimization: str | Path | dict | Optimization, *, output: str | Path | None = None,
              budget: int | None = None, scheduler: Any = None, workers: int | None = None,
              fresh: bool = False, fmu_dir: str | Path | None = None, progress: bool | None = None,
-             plots: bool = True, log=print, overwrite: bool = False, evaluate: Evaluate | None = None):
+             plots: bool = True, log=print, overwrite: bool = False, evaluate: Evaluate | None = None,
+             timeout: float | None = None):
     """Run an optimization; returns its Pareto set (pandas DataFrame, one row per point).
 
     optimization: a file, a shipped optimization's name (examples/optimizations/), a dict in the
@@ -640,7 +629,9 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
     ``evaluations.parquet`` (every evaluation, as it arrives), ``pareto.csv``, ``pareto.parquet``,
     ``pareto.png``. budget: evaluations in all (default: the file's), those recorded included:
     a rerun with the same budget runs nothing, a larger one goes on. scheduler and workers as
-    ``railcart.sweep``; evaluate: an evaluator in place of Dask (``function_evaluator``).
+    ``railcart.sweep``; evaluate: an evaluator in place of Dask (``function_evaluator``); timeout:
+    each candidate run's wall-clock limit in s (past it: failed, with the reason); progress as
+    ``railcart.sweep`` ("json": a line per evaluation, ``railcart.cosim.watch.StudyLines``).
 
     The DataFrame's attrs: folder, evaluations (the whole table), ran (by this call),
     recorded_before, files, commands (the simulate line of each Pareto point), case_commands
@@ -698,7 +689,7 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
     used = ran = 0
     started = time.perf_counter()
     try:
-        with _evaluator(evaluate, scheduler, workers, fmu_dir, op, log) as ev:
+        with _evaluator(evaluate, scheduler, workers, fmu_dir, op, log, timeout) as ev:
             generation = 0
             while used < budget:
                 pop = algorithm.ask()
@@ -743,6 +734,7 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
                     cache[_key(t[1], names)] = rows[t[4]] = row
                     ran += 1
                     if bar is not None:
+                        bar.run = i, row.get("status", "ok"), None  # (for JSON lines: which run finished)
                         bar.update(1)
                 if any(r is None for r in rows):
                     raise StudyError("an evaluation did not come back; the recorded ones stay: run the same "
@@ -848,9 +840,10 @@ class _evaluator:
     built if missing) only when a candidate is not recorded yet (a finished optimization's rerun
     starts none)."""
 
-    def __init__(self, evaluate, scheduler, workers, fmu_dir, op, log):
+    def __init__(self, evaluate, scheduler, workers, fmu_dir, op, log, timeout=None):
         self.given, self.scheduler, self.workers, self.fmu_dir, self.op, self.log = \
             evaluate, scheduler, workers, fmu_dir, op, log
+        self.timeout = timeout
         self._cm = self._dask = None
 
     def __enter__(self):
@@ -866,7 +859,7 @@ class _evaluator:
             paths = ensure(Path(self.fmu_dir) if self.fmu_dir else None, log=self.log, stale_ok=True)
             sha, data = worker.payload(paths)
             self._cm = sw._client(self.scheduler, self.workers, self.log)
-            self._dask = DaskEvaluator(self._cm.__enter__(), sha, data, self.op.name)
+            self._dask = DaskEvaluator(self._cm.__enter__(), sha, data, self.op.name, self.timeout)
         return self._dask(batch)
 
     def __exit__(self, *exc):
@@ -876,8 +869,14 @@ class _evaluator:
 
 
 def _bar(progress, op: Optimization, budget: int):
-    if progress is False:
+    """A tqdm bar of the evaluations (progress None: on a terminal; True or "bar": always), JSON lines
+    ("json": ``railcart.cosim.watch.StudyLines`` on stderr) or None (False, "none")."""
+    if progress is False or progress == "none":
         return None
+    if progress == "json":
+        from railcart.cosim.watch import StudyLines
+
+        return StudyLines("optimize", op.name, budget)
     from tqdm import tqdm
 
     return tqdm(total=budget, desc=op.name, unit="eval", disable=None if progress is None else False,

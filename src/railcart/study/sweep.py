@@ -36,6 +36,34 @@ def load_study(study: str | Path | dict | Study) -> Study:
     return spec.load(study)
 
 
+def study_fmus(st: Study, fmu_dir=None, log=print) -> dict[str, Path]:
+    """The FMUs of the study's runs: an SSP base's own (read into a temporary folder: the
+    caller reads them before it is gone), else those of fmu_dir (built there if needed)."""
+    from railcart.cosim import ssp_input
+
+    if ssp_input.own_fmus(st.base.path):
+        if fmu_dir is not None:
+            raise StudyError(f"the base {st.base.path} brings its own FMUs; --fmu-dir is for the others")
+        import tempfile
+
+        folder = Path(tempfile.mkdtemp(prefix="railcart-ssp-"))
+        import atexit
+        import shutil
+
+        atexit.register(shutil.rmtree, folder, True)
+        return ssp_input.read(st.base.path, folder).fmus
+    return ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
+
+
+def study_folder(st: Study, output: str | Path | None = None) -> Path:
+    """The study's folder: output, else out/studies/<name>."""
+    if output is not None:
+        return Path(output)
+    from railcart import paths
+
+    return output_file(paths.output_dir() / "studies", st.name, "")
+
+
 #: s to wait for a TCP connection to a scheduler given by its address, and for its Dask handshake
 CONNECT_TIMEOUT = 5.0
 CLIENT_TIMEOUT = 10.0
@@ -43,7 +71,8 @@ CLIENT_TIMEOUT = 10.0
 
 def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None, scheduler: Any = None,
           workers: int | None = None, fresh: bool = False, fmu_dir: str | Path | None = None,
-          progress: bool | None = None, plots: bool = True, log=print, overwrite: bool = False):
+          progress: bool | str | None = None, plots: bool = True, log=print, overwrite: bool = False,
+          timeout: float | None = None):
     """Run a study; returns its table (pandas DataFrame, one row per run, sorted by run).
 
     study: a study file or a shipped study's name (examples/studies/), a dict in the file's
@@ -64,18 +93,16 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
     import pandas as pd  # noqa: F401 - the return type; fail early when it is missing
 
     st = load_study(study)
-    if output is None:
-        from railcart import paths
-
-        folder = output_file(paths.output_dir() / "studies", st.name, "")
-    else:
-        folder = Path(output)
+    folder = study_folder(st, output)
     _check_outputs(st, folder, plots, overwrite)
     if isinstance(scheduler, str):
         reach(scheduler)
     from .store import Store
 
     store = Store(folder, st, fresh=fresh, log=log)
+    from . import rerun
+
+    rerun.write_base(st, folder)  # what the simulate lines of the runs start from, when --set cannot
     before = len(store.done)
     todo = [r for r in st.runs if r.id not in store.done]
     log(f"study {st.name}: {len(st.runs)} runs ({describe_design(st)}), base scenario "
@@ -83,6 +110,7 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
         + (f"{before} recorded in {store.data}, {len(todo)} to run" if before else f"writing into {folder}"))
     for note in st.notes:
         log(f"  note: {note}")
+    _log_lines(st, todo, folder, log)
     started = time.perf_counter()
     try:
         ran, instances = 0, {}
@@ -93,10 +121,9 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
         if todo:
             from . import worker
 
-            paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
-            sha, data = worker.payload(paths)
+            sha, data = worker.payload(study_fmus(st, fmu_dir, log))
             with _client(scheduler, workers, log) as client:
-                n, lost, instances = _run(client, st, todo, store, sha, data, progress, log)
+                n, lost, instances = _run(client, st, todo, store, sha, data, progress, log, timeout)
                 ran += n
             if lost:
                 store.flush()
@@ -146,12 +173,29 @@ def _check_outputs(st: Study, folder: Path, plots: bool, overwrite: bool) -> Non
     check_folder(folder, "output folder", inputs)
     check_folder(folder / "runs.parquet", "", inputs)
     kinds = {folder / "study.json": ("json",), folder / "summary.txt": ("txt",),
-             folder / "summary.json": ("json",)}
+             folder / "summary.json": ("json",), folder / "base.toml": ("toml",)}
     if plots:
         from .plots import names
 
         kinds.update({folder / n: IMAGES for n in names(st)})
     check_outputs(list(kinds), inputs, overwrite, kinds)
+
+
+#: the runs to run whose simulate line the sweep prints (all of them are in runs.parquet)
+LINES_SHOWN = 10
+
+
+def _log_lines(st: Study, todo: list, folder: Path, log) -> None:
+    """The railcart simulate lines of the first LINES_SHOWN runs to run; where the others are."""
+    from .rerun import BASE_FILE, simulate_line
+
+    for r in todo[:LINES_SHOWN]:
+        line = simulate_line(st, r, folder / BASE_FILE)
+        if line:
+            log(f"  run {r.id}: {line}")
+    if len(todo) > LINES_SHOWN:
+        log(f"  ... the line of every run is in the column simulate of {folder / 'runs.parquet'}; "
+            "railcart sweep STUDY --run N reruns run N alone")
 
 
 def reach(address: str, timeout: float = CONNECT_TIMEOUT) -> None:
@@ -259,8 +303,10 @@ def _client(scheduler, workers: int | None, log):
         client.close()
 
 
-def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, progress, log):
-    """Submit the runs, record each result as it arrives; (runs recorded, runs lost, pool stats)."""
+def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, progress, log,
+         timeout: float | None = None):
+    """Submit the runs, record each result as it arrives; (runs recorded, runs lost, pool stats).
+    timeout: each run's wall-clock limit in s (a run past it is recorded as failed, with the reason)."""
     from distributed import as_completed
     from distributed.scheduler import KilledWorker
 
@@ -269,7 +315,7 @@ def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, p
     client.register_plugin(worker.FMUPlugin(sha, data), name=worker.plugin_name(sha))
     fp = st.fingerprint()[:12]
     futures = {client.submit(worker.run_one, sha, r.id, r.scenario, key=f"railcart-{st.name}-{fp}-run-{r.id}",
-                             pure=False): r for r in todo}
+                             pure=False, timeout=timeout): r for r in todo}
     failed = store.failed  # rows recorded with a status other than ok (also before this call)
     bar = _bar(progress, st, len(store.done), failed)
     recorded = lost = 0
@@ -298,6 +344,7 @@ def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, p
             failed = store.failed
             if bar is not None:
                 bar.set_postfix_str(f"{failed} failed", refresh=False)
+                bar.run = r.id, row.get("status", "ok"), failed  # (for JSON lines: which run finished)
                 bar.update(1)
     except KeyboardInterrupt:
         store.flush()
@@ -317,8 +364,14 @@ def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, p
 
 
 def _bar(progress, st: Study, done: int, failed: int):
-    if progress is False:
+    """A tqdm bar of the runs (progress None: on a terminal; True or "bar": always), JSON lines
+    ("json": ``railcart.cosim.watch.StudyLines`` on stderr) or None (False, "none")."""
+    if progress is False or progress == "none":
         return None
+    if progress == "json":
+        from railcart.cosim.watch import StudyLines
+
+        return StudyLines("study", st.name, len(st.runs), done, failed)
     from tqdm import tqdm
 
     bar = tqdm(total=len(st.runs), initial=done, desc=st.name, unit="run", disable=None if progress is None
