@@ -4,7 +4,8 @@ Every problem raises ``ScenarioError`` naming the file, the key and the value; a
 FMUs would refuse is refused here, before any FMU is loaded (the ranges are those of
 ``railcart.physics.parameters`` and ``railcart.physics.motor``). The name of a scenario
 names its output files, so it must be a plain file name (``name_problem``).
-Times in s, torques in N·m reduced to the driven shaft, as in the FMUs.
+Times in s, torques in N·m reduced to the driven shaft, as in the FMUs; a value may be a string
+with a unit (``m2 = "10 t"``), converted to the key's unit (``unit_of``, ``railcart.quantity``).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from railcart import quantity
 from railcart.physics import cart as cart_model
-from railcart.physics import motor
+from railcart.physics import motor, shaping
 from railcart.physics import parameters as par
 from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS
 
@@ -49,11 +51,12 @@ DIRECTION_WORDS = {
     "travel": {"forward": 1, "on": 1, "reverse": -1, "off": 0},
     "hoist": {"lift": 1, "up": 1, "on": 1, "lower": -1, "down": -1, "off": 0},
 }
+CONTROL_WORDS = {"contactor": motor.CONTACTOR, "converter": motor.CONVERTER}
 CHARACTERISTIC_WORDS = {"linear": motor.LINEAR, "kloss": motor.KLOSS,
                         "kloss_nameplate": motor.KLOSS_NAMEPLATE, "table": motor.TABLE}
 _OPS = {"<=": lambda a, b: a <= b, ">=": lambda a, b: a >= b, "<": lambda a, b: a < b,
         ">": lambda a, b: a > b}
-_CONDITION = re.compile(r"^\s*([A-Za-z_][\w.\[\]]*)\s*(<=|>=|<|>)\s*(\S+)\s*$")
+_CONDITION = re.compile(r"^\s*([A-Za-z_][\w.\[\]]*)\s*(<=|>=|<|>)\s*(\S.*?)\s*$")
 
 
 class ScenarioError(ValueError):
@@ -161,6 +164,20 @@ class DriveSetting:
         """The same characteristic in-process (for the monolithic reference); None for a torque."""
         return motor.drive(self.values) if self.is_motor else None
 
+    @property
+    def is_converter(self) -> bool:
+        return self.is_motor and int(self.values.get("control", motor.CONTACTOR)) == motor.CONVERTER
+
+    def coupling(self) -> motor.Drive | None:
+        """What the stability limits of the explicit coupling see: the characteristic, or for a
+        converter its feedthrough dM_motor/dw_m = -K_p as the line M_start (1 - n/n_n) with
+        M_start = K_p n_n pi/30 (the integrator and the torque limit left out)."""
+        if not self.is_converter:
+            return self.physics()
+        v = self.values
+        line = motor.Linear(float(v["K_p"]) * float(v["n_n"]) * motor.RPM, float(v["n_n"]))
+        return motor.Drive(line, float(v["i"]), float(v["eta"]))
+
     def torque_at(self, w: float, direction: int) -> float:
         """Torque at the driven shaft (N·m) at shaft speed w (rad/s)."""
         if direction == 0:
@@ -172,8 +189,13 @@ class DriveSetting:
     def describe(self) -> str:
         if not self.is_motor:
             return f"constant torque {self.torque:g} N.m"
-        d = self.physics()
         name = self.preset or "motor"
+        if self.is_converter:
+            v = self.values
+            return (f"{name}: {motor.CONTROLS[motor.CONVERTER]}: ramp_time {v['ramp_time']:g} s, M_max "
+                    f"{v['M_max']:g} N.m, shaper {motor.SHAPER_NAMES[int(v['shaper'])]} (omega "
+                    f"{v['shaper_omega']:.4g} rad/s)")
+        d = self.physics()
         return f"{name}: {motor.CHARACTERISTICS[int(self.values['characteristic'])]}; {motor.summary(d)}"
 
 
@@ -360,16 +382,25 @@ class _Reader:
             raise self.fail(where + key, value, "must be a table ([" + key + "])")
         return value
 
-    def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False) -> float:
+    def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False,
+               unit: str | None = None) -> float:
+        """value as a float; with unit, a text with a unit ("5 t") converted to it (railcart.quantity)."""
+        shown = value
+        if unit is not None and isinstance(value, str):
+            try:
+                value = quantity.in_unit(value, unit, key)
+            except quantity.QuantityError as exc:
+                raise self.fail(key, value, str(exc)) from None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, value, "must be a number")
+            raise self.fail(key, value, "must be a number" + (f" (in {unit}, or with a unit, e.g. '5 t')"
+                                                               if unit not in (None, "1") else ""))
         x = float(value)
         if not math.isfinite(x):
-            raise self.fail(key, value, "must be finite")
+            raise self.fail(key, shown, "must be finite")
         if positive and not x > 0:
-            raise self.fail(key, value, "must be > 0")
+            raise self.fail(key, shown, "must be > 0")
         if nonneg and x < 0:
-            raise self.fail(key, value, "must be >= 0")
+            raise self.fail(key, shown, "must be >= 0")
         return x
 
 
@@ -380,6 +411,27 @@ def _show(value: Any) -> str:
 
 TOP_KEYS = ("name", "description", "simulation", "cart", "initial", "motors", "schedule")
 SIMULATION_KEYS = ("stop_time", "step", "algorithm", "tolerance", "output_interval", "outputs")
+#: the unit of each numeric simulation setting
+SIMULATION_UNITS = {"stop_time": "s", "step": "s", "output_interval": "s", "tolerance": "1"}
+
+
+def unit_of(section: str, key: str) -> str | None:
+    """The declared unit of a numeric key of a scenario file (``cart``, ``m2`` -> ``kg``; ``motors``,
+    ``n_0`` -> ``rpm``; ``schedule``, ``travel_brake`` -> ``N.m``), None for a key that is not a number
+    in a unit (a preset, a direction, a condition, a switch): a text with a unit is converted to it."""
+    if section == "cart":
+        p = par.BY_NAME.get(key) or SCENARIO_CART.get(key)
+        return p.unit if p is not None else None
+    if section == "initial":
+        return par.START_BOUNDS[key][2] if key in par.START_BOUNDS else None
+    if section == "simulation":
+        return SIMULATION_UNITS.get(key)
+    if section == "motors":
+        p = motor.REAL_BY_NAME.get(key)
+        return p.unit if p is not None else ("N.m" if key == "torque" else None)
+    if section == "schedule":
+        return {"at": "s", "travel_brake": "N.m", "hoist_brake": "N.m"}.get(key)
+    return None
 
 
 def parse(data: dict, path: Path) -> Scenario:
@@ -402,17 +454,17 @@ def parse(data: dict, path: Path) -> Scenario:
     rd.unknown(sim, SIMULATION_KEYS, "simulation.")
     if "stop_time" not in sim:
         raise ScenarioError(f"{rd.file}: simulation.stop_time is missing (the run's end time in s)")
-    stop_time = rd.number("simulation.stop_time", sim["stop_time"], positive=True)
-    step = rd.number("simulation.step", sim["step"], positive=True) if "step" in sim else None
+    stop_time = rd.number("simulation.stop_time", sim["stop_time"], positive=True, unit="s")
+    step = rd.number("simulation.step", sim["step"], positive=True, unit="s") if "step" in sim else None
     algorithm = _algorithm(rd, sim.get("algorithm", "gauss-seidel"), "simulation.algorithm")
     tolerance = None
     if "tolerance" in sim:
-        tolerance = rd.number("simulation.tolerance", sim["tolerance"], positive=True)
+        tolerance = rd.number("simulation.tolerance", sim["tolerance"], positive=True, unit="1")
         if not tolerance < 1:
             raise rd.fail("simulation.tolerance", sim["tolerance"], "must lie in (0, 1)")
     interval = None
     if "output_interval" in sim:
-        interval = rd.number("simulation.output_interval", sim["output_interval"], positive=True)
+        interval = rd.number("simulation.output_interval", sim["output_interval"], positive=True, unit="s")
     outputs = None
     if "outputs" in sim:
         outs = sim["outputs"]
@@ -430,7 +482,7 @@ def parse(data: dict, path: Path) -> Scenario:
         if key not in CART_START:
             raise rd.fail(f"initial.{key}", value, "unknown start value; known: q[1]..q[6], dq[1]..dq[6] "
                                                    "(quote them in TOML: \"q[6]\" = 0.05)")
-        initial[key] = rd.number(f'initial."{key}"', value)
+        initial[key] = rd.number(f'initial."{key}"', value, unit=unit_of("initial", key))
     _check_start(rd, cart, initial)
 
     motors = rd.table(data, "motors")
@@ -439,6 +491,8 @@ def parse(data: dict, path: Path) -> Scenario:
     for role in DRIVES:
         if role in motors:
             drives[role] = _drive(rd, role, motors[role])
+            if isinstance(motors[role], dict) and "shaper_omega" not in motors[role]:
+                drives[role] = _designed(drives[role], cart, initial)
 
     raw = data.get("schedule", [])
     if not isinstance(raw, list) or not raw or not all(isinstance(e, dict) for e in raw):
@@ -480,7 +534,9 @@ def to_data(sc: Scenario) -> dict:
             continue
         preset = d.preset or next((n for n, p in motor.PRESETS.items() if set(p.values) == set(d.values)),
                                   next(iter(motor.PRESETS)))
-        base = motor.PRESETS[preset].values if preset in motor.PRESETS else {}
+        base = dict(motor.PRESETS[preset].values) if preset in motor.PRESETS else {}
+        if int(d.values["control"]) == motor.CONVERTER:  # the design for the cart's rope: parse redoes it
+            base["shaper_omega"] = shaper_design_omega(sc.cart, sc.initial)
         data["motors"][role] = {"preset": preset,
                                 **{k: v for k, v in d.values.items() if k not in base or base[k] != v}}
     data["schedule"] = [_entry_data(e) for e in sc.schedule]
@@ -545,10 +601,10 @@ def _cart(rd: _Reader, table: dict) -> dict:
                 if problem:
                     raise rd.fail(f"cart.{key}", value, problem)
             else:
-                value = rd.number(f"cart.{key}", value, positive=True)
+                value = rd.number(f"cart.{key}", value, positive=True, unit=unit_of("cart", key))
             out[key] = value
         else:
-            out[key] = rd.number(f"cart.{key}", value)
+            out[key] = rd.number(f"cart.{key}", value, unit=unit_of("cart", key))
             if key in SCENARIO_CART:
                 problem = SCENARIO_CART[key].problem(out[key])
                 if problem:
@@ -596,6 +652,21 @@ def _check_start(rd: _Reader, cart: dict, initial: dict) -> None:
 DRIVE_KEYS = ("preset", "torque", *motor.PARAMETER_NAMES)
 
 
+def shaper_design_omega(cart: dict, initial: dict) -> float:
+    """The input shaper's design frequency for a cart (rad/s): sqrt(g/l) of the rope length at the
+    start, l = L - R q5(0). A stiff speed loop prescribes the cart's motion, and a pendulum on a
+    prescribed support swings at sqrt(g/l) (fmu_src/MotorCharacteristic/readme.md)."""
+    v = {**par.DEFAULTS, **{k: float(x) for k, x in cart.items() if k in par.DEFAULTS}}
+    return shaping.pendulum_omega(v["L"] - v["R"] * float(initial.get("q[5]", 0.0)), v["g"])
+
+
+def _designed(d: DriveSetting, cart: dict, initial: dict) -> DriveSetting:
+    """A converter drive whose scenario gives no shaper_omega: designed for the cart's rope."""
+    if not d.is_motor or int(d.values["control"]) != motor.CONVERTER:
+        return d
+    return dataclasses.replace(d, values={**d.values, "shaper_omega": shaper_design_omega(cart, initial)})
+
+
 def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
     where = f"motors.{role}"
     if not isinstance(table, dict):
@@ -604,7 +675,7 @@ def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
     if "torque" in table:
         if len(table) > 1:
             raise rd.fail(where, table, "a constant torque source takes no other keys")
-        return DriveSetting(role, torque=rd.number(f"{where}.torque", table["torque"]))
+        return DriveSetting(role, torque=rd.number(f"{where}.torque", table["torque"], unit="N.m"))
     if "preset" not in table:
         raise ScenarioError(f"{rd.file}: {where}.preset is missing; choose one of "
                             f"{', '.join(motor.PRESETS)} (or give torque = ... N.m)")
@@ -623,6 +694,15 @@ def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
                 value = CHARACTERISTIC_WORDS[value]
             elif isinstance(value, bool) or not isinstance(value, int):
                 raise rd.fail(k, value, f"must be one of {', '.join(CHARACTERISTIC_WORDS)} or 1..4")
+        elif key in ("control", "shaper"):
+            words = CONTROL_WORDS if key == "control" else shaping.SHAPERS
+            allowed = f"must be one of {', '.join(words)} or {min(words.values())}..{max(words.values())}"
+            if isinstance(value, str):
+                if value not in words:
+                    raise rd.fail(k, value, allowed)
+                value = words[value]
+            elif isinstance(value, bool) or not isinstance(value, int):
+                raise rd.fail(k, value, allowed)
         elif key == "table":
             if isinstance(value, list):
                 try:
@@ -633,7 +713,7 @@ def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
             elif not isinstance(value, str):
                 raise rd.fail(k, value, "must be 'n:M, n:M, ...' or [[n, M], ...] (motor rpm, motor N.m)")
         else:
-            value = rd.number(k, value)
+            value = rd.number(k, value, unit=unit_of("motors", key))
         overrides[key] = value
     values = motor.PRESETS[preset].values_with(**overrides)
     for msg in motor.problems(values):
@@ -668,7 +748,7 @@ def _entry(rd: _Reader, k: int, e: dict) -> Entry:
                             "when = \"<output> <op> <value>\" (e.g. when = \"q[4] >= 10\")")
     at = when = None
     if "at" in e:
-        at = rd.number(f"{where}.at", e["at"], nonneg=True)
+        at = rd.number(f"{where}.at", e["at"], nonneg=True, unit="s")
     else:
         when = parse_condition(e["when"], lambda problem: rd.fail(f"{where}.when", e["when"], problem))
     after = e.get("after")
@@ -687,7 +767,7 @@ def _entry(rd: _Reader, k: int, e: dict) -> Entry:
                 raise rd.fail(f"{where}.{role}", v, f"must be one of {', '.join(words)} (or -1, 0, 1)")
     for key in ("travel_brake", "hoist_brake"):
         if key in e:
-            kw[key] = rd.number(f"{where}.{key}", e[key], nonneg=True)
+            kw[key] = rd.number(f"{where}.{key}", e[key], nonneg=True, unit="N.m")
     if not kw:
         raise ScenarioError(f"{rd.file}: {where}: switches nothing; give travel, hoist, travel_brake "
                             "or hoist_brake")
@@ -695,7 +775,8 @@ def _entry(rd: _Reader, k: int, e: dict) -> Entry:
 
 
 def parse_condition(text: Any, fail=None) -> Condition:
-    """``signal op value`` (op one of <=, >=, <, >); fail(problem) makes the error."""
+    """``signal op value`` (op one of <=, >=, <, >; the value a number in the signal's unit, or with a
+    unit: ``q[4] >= 600 cm``, ``swing_deg < 0.01 rad``); fail(problem) makes the error."""
     fail = fail or (lambda problem: ScenarioError(f"condition {text!r}: {problem}"))
     if not isinstance(text, str):
         raise fail("must be a string \"<output> <op> <value>\", e.g. \"q[4] >= 10\"")
@@ -707,8 +788,16 @@ def parse_condition(text: Any, fail=None) -> Condition:
         raise fail(f"unknown output {signal!r}" + _suggest(signal))
     try:
         x = float(value)
-    except ValueError:
-        raise fail(f"{value!r} is not a number") from None
+    except ValueError:  # a value with a unit: in the signal's unit ("q[4] >= 600 cm")
+        from .formats import known_units
+
+        unit = known_units(motors=True).get(signal)
+        if unit is None:
+            raise fail(f"{value!r} is not a number") from None
+        try:
+            x = quantity.in_unit(value, unit, signal)
+        except quantity.QuantityError as exc:
+            raise fail(str(exc)) from None
     if not math.isfinite(x):
         raise fail(f"{value!r} is not finite")
     return Condition(signal, op, x)
