@@ -276,3 +276,45 @@ def test_the_sensitivity_plot_is_written(tmp_path):
 
     path = shaper_sensitivity(tmp_path / "s.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000
+
+
+# ---- in the full model: the cart on the frequency converter (travel_vfd) ------------------------
+def _cruise_swing(fmu_dir, items: list[str], t_from: float, stop: float):
+    """The swing amplitude (rad, phase-free, referred to t_from) of vfd_start_stop while the cart
+    cruises: the scenario cut to ``stop`` s, before its travel stop at 5.5 m."""
+    from railcart.cosim import load, run
+    from railcart.cosim.report import residual_amplitude
+    from railcart.cosim.settings import apply as apply_settings
+
+    sc = apply_settings(load("vfd_start_stop"), [f"simulation.stop_time={stop!r}", *items])
+    res = run(sc, fmu_dir=fmu_dir, check=True)
+    assert res["q[4]"][-1] < 5.5  # still cruising: no stop yet
+    v = sc.cart_values()
+    k = int(np.searchsorted(res.time, t_from))
+    return residual_amplitude(res.time[k:], res["q[6]"][k:], res["dq[6]"][k:], res["rope_length"][k:], v["g"],
+                              v["b6"], v["m2"], float(res.time[k])), v
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", KINDS)
+def test_in_the_full_model_a_shaped_start_leaves_the_swing_theory_predicts(fmu_dir, kind):
+    """RailCart.fmu with the converter (vfd_start_stop: 10 t on 6 m, ramp 2 s to 0.5 m/s, PI speed
+    loop): the start shaped for a rope 20 % short, right, 20 % long (travel.shaper_omega) against
+    the unshaped start, the swing amplitude while cruising, both at the same moment: their ratio is
+    residual() at sqrt(g/L) with the pendulum's damping ratio zeta = b6/(2 m2 L^2 w), times
+    exp(zeta w t_n) (residual() compares with the unshaped start delayed by the shaper's duration
+    t_n), within 0.02 (the speed loop prescribes the cart's motion only nearly: the payload's pull
+    moves it a little)."""
+    w = pendulum_omega(L_DESIGN)
+    for error in (-0.2, 0.0, 0.2):
+        w_design = pendulum_omega(L_DESIGN * (1 + error))
+        s = design(kind, w_design)
+        t_from = s.duration + 3.0  # both starts have ended (the 2 s ramp + the shaper)
+        stop = t_from + 2.5
+        shaped, v = _cruise_swing(fmu_dir, [f"travel.shaper={kind}", f"travel.shaper_omega={w_design!r}"],
+                                  t_from, stop)
+        plain, _ = _cruise_swing(fmu_dir, [], t_from, stop)
+        zeta = v["b6"] / (2 * v["m2"] * L_DESIGN**2 * w)
+        assert plain > math.radians(1.0)  # the unshaped start swings the payload by degrees
+        expected = residual(s, w, zeta) * math.exp(zeta * w * s.duration)
+        assert shaped / plain == pytest.approx(expected, abs=0.02), (kind, error, shaped / plain)
