@@ -944,7 +944,8 @@ def write_pareto(op: Optimization, front, folder: Path) -> list[Path]:
 
 def plot_front(op: Optimization, df, front, path: Path) -> Path:
     """The objectives of every evaluation (feasible, infeasible) and the Pareto front; with three
-    or more objectives, the first two (the others in the points' colour)."""
+    or more objectives, the first two, the third as the colour of the Pareto points; an axis over
+    more than two decades is logarithmic."""
     import matplotlib
     import numpy as np
 
@@ -972,12 +973,28 @@ def plot_front(op: Optimization, df, front, path: Path) -> Path:
                label="infeasible (" + "; ".join(c.describe() for c in op.constraints) + " not met)"
                if op.constraints else "infeasible")
     ax.scatter(axis(good, fx, sx), axis(good, fy, sy), s=14, c="tab:blue", alpha=0.6, label="feasible")
-    if len(front):
+    if len(front) and len(op.objectives) >= 3:  # the third objective as the colour of the points
+        fz, sz = op.objectives[2]
+        pts = ax.scatter(axis(front, fx, sx), axis(front, fy, sy), c=axis(front, fz, sz), cmap="viridis",
+                         s=34, edgecolors="tab:red", linewidths=0.8, zorder=3,
+                         label=f"Pareto set ({len(front)})")
+        fig.colorbar(pts, ax=ax).set_label(label(fz, sz))
+    elif len(front):
         f = front.iloc[np.argsort(axis(front, fx, sx))]
         ax.plot(axis(f, fx, sx), axis(f, fy, sy), "o-", c="tab:red", ms=6, label=f"Pareto set ({len(front)})")
+    for f, sense, scale in ((fx, sx, ax.set_xscale), (fy, sy, ax.set_yscale)):
+        x = axis(df[ran], f, sense)
+        x = x[np.isfinite(x)]
+        if x.size and x.min() > 0 and x.max() > 100 * x.min():  # over more than two decades
+            scale("log")
     ax.set_xlabel(label(fx, sx))
     ax.set_ylabel(label(fy, sy))
-    ax.set_title(f"{op.name}: {len(df)} evaluations, NSGA-II over {', '.join(op.param_names)}", fontsize=9)
+    import textwrap
+
+    ax.set_title("\n".join(textwrap.wrap(f"{op.name}: {len(df)} evaluations"
+                                         + (f" ({len(op.load_cases)} load cases each, {op.aggregate})"
+                                            if op.load_cases else "")
+                                         + f", NSGA-II over {', '.join(op.param_names)}", 90)), fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
