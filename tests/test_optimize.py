@@ -495,3 +495,22 @@ def test_a_shipped_optimizations_readme_point_rerun_by_simulate_gives_its_row(pa
     got = opt.aggregate(op, rows) if op.load_cases else rows[0]
     for f in op.figures:
         assert got[f] == pytest.approx(expected[f], rel=1e-9, abs=1e-12), (line, f)
+
+
+def test_three_objectives_are_plotted_with_the_third_as_colour(tmp_path):
+    """A front of three objectives: pareto.png is written (a plot that fails is only a warning,
+    so its file is the check), and the Pareto set is the non-dominated rows of the table."""
+    op = opt.loads(ZDT1.replace('residual_swing = "min"', 'residual_swing = "min"\nt_lost = "min"')
+                   .replace("budget = 1600", "budget = 80"), "three.toml")
+    warnings = []
+
+    def fn(values):
+        return {**zdt1(values), "t_lost": 1e-3 + values["cart.b1"] ** 2}  # the colour
+
+    front = opt.optimize(op, output=tmp_path / "three", evaluate=function_evaluator(fn), progress=False,
+                         log=warnings.append)
+    assert not [w for w in warnings if "warning" in w]
+    assert (tmp_path / "three" / "pareto.png").read_bytes()[:4] == b"\x89PNG"
+    F = front[["peak_coupling", "residual_swing", "t_lost"]].to_numpy()
+    for f in F:  # none dominates another
+        assert not np.any(np.all(F <= f, axis=1) & np.any(F < f, axis=1))
