@@ -44,7 +44,7 @@ class Summary:
     t_brake: float | None = None  # s, when the brake was first applied (M1st > 0)
     brake_position: float | None = None  # m, q4 then
     energy_dissipated: float | None = None  # J, E_diss at the end (dampers, brakes, travel resistance)
-    residual_amplitude: float | None = None  # deg, max phase-free swing amplitude after the stop
+    residual_amplitude: float | None = None  # deg, the free swing at the stop (residual_amplitude())
     t_travel: float | None = None  # s, from the start to the cart staying within SETTLED of its end position
     t_lost: float | None = None  # s, t_travel - distance / v_max: what the start and the stop cost
 
