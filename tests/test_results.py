@@ -276,7 +276,8 @@ def test_a_summary_with_outputs_records_what_it_needs(fmu_dir):
     assert code == 0, err
     data = json.loads(Path("z.json").read_text())
     assert data["summary"] is not None and data["summary"]["peak_coupling"] > 0
-    assert "recorded also swing_deg, q[4], M1st, brake_holding, M_brake, E_diss for the summary" in out
+    assert ("recorded also swing_deg, q[4], M1st, brake_holding, M_brake, E_diss, q[6], dq[6], rope_length "
+            "for the summary") in out
     assert formats.read("z.csv").names == ("time", "v_cart", "M_coupling")
 
 
