@@ -199,7 +199,127 @@ BAD = [
     ('scenario = "full_cycl"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
      'peak_coupling = "min"\n', ["scenario = 'full_cycl'", "no such scenario"]),
     ('scenario = "full_cycle"\nbudget = 10\n', ["budget = 10", "unknown key", "optimizer"]),
+    ('scenario = "full_cycle"\n[variables]\nmotors.travel.preset = {choices = ["travel_kloss"]}\n'
+     '[objectives]\npeak_coupling = "min"\n', ["variables.motors.travel.preset.choices = ['travel_kloss']",
+                                              "two or more distinct"]),
+    ('scenario = "full_cycle"\n[variables]\nmotors.travel.preset = {choices = ["travel_kloss", "fast"]}\n'
+     '[objectives]\npeak_coupling = "min"\n', ["variables.motors.travel.preset.choices[1] = 'fast'"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[robust]\ncases = {cart.c1 = [1e6, 2e6]}\n',
+     ["robust.cases.cart.c1 = [1000000.0, 2000000.0]", "is a variable"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[robust]\ncases = {cart.m2 = [2000.0, -1.0]}\n',
+     ["robust.cases.cart.m2[1] = -1.0", "m2"]),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[robust]\ncases = {cart.m2 = [2000.0]}\naggregate = "median"\n',
+     ["robust.aggregate = 'median'", '"worst"']),
+    ('scenario = "full_cycle"\n[variables]\ncart.c1 = {min = 1e6, max = 2e7}\n[objectives]\n'
+     'peak_coupling = "min"\n[robust]\nm2 = [2000.0]\n', ["robust.m2", "unknown key"]),
 ]
+
+
+#: a robust problem with a known answer: minimize over x = cart.c1 the figure (x - c)^2 in the
+#: load cases c = cart.c2 in {0.2, 0.6, 0.8}: the worst case max((x - 0.2)^2, (x - 0.8)^2) is
+#: least at x = 0.5 (0.09); the mean is least at x = mean(c) = 0.5333 (the variance of c, 0.0622).
+ROBUST = """
+name = "robust"
+scenario = "full_cycle"
+[variables]
+cart.c1 = {min = 0.0, max = 1.0}
+[objectives]
+peak_coupling = "min"
+[robust]
+cases = {cart.c2 = [0.2, 0.6, 0.8]}
+aggregate = "AGGREGATE"
+[optimizer]
+population = 16
+seed = 4
+budget = 320
+"""
+
+
+def parabola(values: dict) -> dict:
+    x, c = values["cart.c1"], values["cart.c2"]
+    return {"peak_coupling": (x - c) ** 2, "v_max": x + c - 0.6}
+
+
+@pytest.mark.parametrize("aggregate, x_best, f_best", [("worst", 0.5, 0.09),
+                                                       ("mean", 1.6 / 3, np.var([0.2, 0.6, 0.8]))])
+def test_a_robust_optimization_minimizes_the_worst_case_or_the_mean(tmp_path, aggregate, x_best, f_best):
+    op = opt.loads(ROBUST.replace("AGGREGATE", aggregate), "robust.toml")
+    assert op.load_cases == [{"cart.c2": 0.2}, {"cart.c2": 0.6}, {"cart.c2": 0.8}]
+    calls = []
+
+    def counted(values):
+        calls.append(values)
+        return parabola(values)
+
+    front = opt.optimize(op, output=tmp_path / aggregate, evaluate=function_evaluator(counted), **QUIET)
+    df = front.attrs["evaluations"]
+    assert len(df) == 320 and len(calls) == 3 * 320  # one row per candidate, a run per case
+    assert {c["cart.c2"] for c in calls} == {0.2, 0.6, 0.8}
+    assert len(front) == 1
+    assert front["cart.c1"].iloc[0] == pytest.approx(x_best, abs=0.01)
+    assert front["peak_coupling"].iloc[0] == pytest.approx(f_best, rel=0.01)
+    # every recorded figure is the aggregate of the function over the cases
+    for _, row in df.sample(20, random_state=1).iterrows():
+        f = [parabola({"cart.c1": row["cart.c1"], "cart.c2": c})["peak_coupling"] for c in (0.2, 0.6, 0.8)]
+        expected = max(f) if aggregate == "worst" else np.mean(f)
+        assert row["peak_coupling"] == pytest.approx(expected, rel=1e-12)
+        assert math.isnan(row["v_max"])  # a figure the optimization does not use is not aggregated
+    # each Pareto point's run in each case
+    lines = front.attrs["case_commands"][0]
+    assert [shlex.split(x)[-1] for x in lines] == ["cart.c2=0.2", "cart.c2=0.6", "cart.c2=0.8"]
+    assert lines[0].startswith(front.attrs["commands"][0] + " --set cart.c2=0.2")
+
+
+def test_a_robust_constraint_holds_in_every_case(tmp_path):
+    """v_max = x + c - 0.6 <= 0.5 in the worst case c = 0.8: x <= 0.3, where the worst (x - c)^2
+    is (0.3 - 0.8)^2 = 0.25 (unconstrained: 0.09 at x = 0.5)."""
+    text = ROBUST.replace("AGGREGATE", "worst").replace("[robust]",
+                                                        "[constraints]\nv_max = {max = 0.5}\n[robust]")
+    front = opt.optimize(opt.loads(text, "robust.toml"), output=tmp_path / "c",
+                         evaluate=function_evaluator(parabola), **QUIET)
+    assert front["cart.c1"].iloc[0] == pytest.approx(0.3, abs=0.01) and front["cart.c1"].iloc[0] <= 0.3
+    assert front["v_max"].iloc[0] == pytest.approx(0.5, abs=0.01)
+    assert front["peak_coupling"].iloc[0] == pytest.approx(0.25, rel=0.03)
+
+
+def test_a_choice_variable_is_searched_by_its_index_and_written_as_its_value(tmp_path):
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    op = opt.loads("""
+scenario = "full_cycle"
+[variables]
+cart.c1 = {min = 0.0, max = 1.0}
+motors.travel.preset = {choices = ["travel_kloss", "travel_linear", "travel_linear_soft"]}
+[objectives]
+peak_coupling = "min"
+[optimizer]
+population = 12
+seed = 5
+budget = 120
+""", "choice.toml")
+    penalty = {"travel_kloss": 1.0, "travel_linear": 0.0, "travel_linear_soft": 0.5}
+    seen = []
+
+    def fn(values):
+        seen.append(values["motors.travel.preset"])
+        return {"peak_coupling": (values["cart.c1"] - 0.3) ** 2 + penalty[values["motors.travel.preset"]]}
+
+    front = opt.optimize(op, output=tmp_path / "ch", evaluate=function_evaluator(fn), **QUIET)
+    assert set(seen) == set(penalty)  # every choice tried, by its value
+    assert set(front.attrs["evaluations"]["motors.travel.preset"]) <= {0.0, 1.0, 2.0}  # the index
+    assert front["motors.travel.preset"].iloc[0] == 1.0
+    assert front["cart.c1"].iloc[0] == pytest.approx(0.3, abs=0.02)
+    assert "--set motors.travel.preset=travel_linear --set" not in front.attrs["commands"][0]
+    assert "--set motors.travel.preset=travel_linear" in front.attrs["commands"][0]
+    assert pd.read_csv(tmp_path / "ch" / "pareto.csv")["motors.travel.preset"].iloc[0] == "travel_linear"
+    assert pq.read_table(tmp_path / "ch" / "pareto.parquet").column("motors.travel.preset")[0].as_py() == \
+        "travel_linear"
+    sc = opt.scenario_of(op, {"cart.c1": 0.3, "motors.travel.preset": 1.0})
+    assert sc.travel.preset == "travel_linear"
 
 
 @pytest.mark.parametrize("text,fragments", BAD, ids=[b[1][0][:40] for b in BAD])
@@ -306,3 +426,91 @@ def test_an_interrupted_or_killed_optimization_resumes_and_loses_no_evaluation(f
     assert sorted(df["run"]) == list(range(40))
     kept = df.set_index("run").loc[before["run"]]
     assert list(kept["wall_time"]) == list(before["wall_time"])
+
+
+# ---- the shipped findings: each README line reruns to its checked-in Pareto row ------------------
+RESULTS = ROOT / "examples" / "optimizations" / "results"
+
+
+def _front_rows(op) -> list[tuple[dict, dict]]:
+    """The checked-in Pareto set of a shipped optimization (results/<name>/pareto.csv, as
+    `railcart optimize` wrote it): (the optimizer's values, the figures) of each point."""
+    import pandas as pd
+
+    table = pd.read_csv(RESULTS / op.name / "pareto.csv", dtype={v.name: str for v in op.variables
+                                                                 if v.choices is not None})
+    table.columns = [c.split(" [")[0] for c in table.columns]
+    out = []
+    for _, row in table.iterrows():
+        values = {v.name: float(v.choices.index(row[v.name])) if v.choices is not None else float(row[v.name])
+                  for v in op.variables}
+        out.append((values, {f: float(row[f]) for f in op.figures}))
+    return out
+
+
+def _readme_lines() -> list[str]:
+    text = (ROOT / "examples" / "optimizations" / "README.md").read_text()
+    findings = text[text.index("## Findings"):]
+    return [line.strip() for line in findings.splitlines() if line.strip().startswith("railcart simulate ")]
+
+
+def test_every_shipped_optimization_has_its_front_and_a_readme_line_of_it():
+    """The findings show at least one point of each shipped optimization as its simulate line,
+    and each line is a point of the checked-in Pareto set (its values to the last bit)."""
+    lines = _readme_lines()
+    for path in SHIPPED:
+        op = opt.load(path)
+        ours = {opt.simulate_line(op, values): figs for values, figs in _front_rows(op)}
+        shown = [line for line in lines if line in ours]
+        assert shown, f"examples/optimizations/README.md shows no Pareto point of {op.name}"
+        assert (RESULTS / op.name / "pareto.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_a_shipped_optimizations_readme_point_rerun_by_simulate_gives_its_row(path, fmu_dir, tmp_path):
+    """The first point of each shipped optimization that the README shows, run by its `railcart
+    simulate` line (with [robust]: in every load case, then aggregated), gives the figures of
+    the checked-in pareto.csv."""
+    import dataclasses
+
+    from railcart.cli import main
+    from railcart.cosim.report import Summary
+
+    op = opt.load(path)
+    ours = {opt.simulate_line(op, values): (values, figs) for values, figs in _front_rows(op)}
+    line = next(line for line in _readme_lines() if line in ours)
+    values, expected = ours[line]
+    fields = {f.name for f in dataclasses.fields(Summary)}
+    rows = []
+    for k, case in enumerate(op.load_cases or [{}]):
+        cmd = opt.simulate_line(op, values, case)
+        assert cmd.startswith(line)
+        summary = tmp_path / f"case{k}.json"
+        result = tmp_path / f"case{k}.parquet"
+        assert main([*shlex.split(cmd)[1:], "--fmu-dir", str(fmu_dir), "-o", str(result),
+                     "--summary", str(summary)]) == 0
+        given = json.loads(summary.read_text())["summary"]
+        rows.append({"status": "ok", **Summary(**{k: v for k, v in given.items() if k in fields}).figures()})
+    got = opt.aggregate(op, rows) if op.load_cases else rows[0]
+    for f in op.figures:
+        assert got[f] == pytest.approx(expected[f], rel=1e-9, abs=1e-12), (line, f)
+
+
+def test_three_objectives_are_plotted_with_the_third_as_colour(tmp_path):
+    """A front of three objectives: pareto.png is written (a plot that fails is only a warning,
+    so its file is the check), and the Pareto set is the non-dominated rows of the table."""
+    op = opt.loads(ZDT1.replace('residual_swing = "min"', 'residual_swing = "min"\nt_lost = "min"')
+                   .replace("budget = 1600", "budget = 80"), "three.toml")
+    warnings = []
+
+    def fn(values):
+        return {**zdt1(values), "t_lost": 1e-3 + values["cart.b1"] ** 2}  # the colour
+
+    front = opt.optimize(op, output=tmp_path / "three", evaluate=function_evaluator(fn), progress=False,
+                         log=warnings.append)
+    assert not [w for w in warnings if "warning" in w]
+    assert (tmp_path / "three" / "pareto.png").read_bytes()[:4] == b"\x89PNG"
+    F = front[["peak_coupling", "residual_swing", "t_lost"]].to_numpy()
+    for f in F:  # none dominates another
+        assert not np.any(np.all(F <= f, axis=1) & np.any(F < f, axis=1))

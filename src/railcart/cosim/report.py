@@ -44,6 +44,9 @@ class Summary:
     t_brake: float | None = None  # s, when the brake was first applied (M1st > 0)
     brake_position: float | None = None  # m, q4 then
     energy_dissipated: float | None = None  # J, E_diss at the end (dampers, brakes, travel resistance)
+    residual_amplitude: float | None = None  # deg, the free swing at the stop (residual_amplitude())
+    t_travel: float | None = None  # s, from the start to the cart staying within SETTLED of its end position
+    t_lost: float | None = None  # s, t_travel - distance / v_max: what the start and the stop cost
 
     @property
     def ratio(self) -> float:
@@ -63,6 +66,10 @@ class Summary:
             "v_max": self.v_max, "t_stop": self.t_stop, "stop_distance": stop_distance,
             "stop_position": self.stop_position, "brake_peak": self.brake_peak,
             "energy_dissipated": self.energy_dissipated, "swing_period": self.swing_period,
+            "residual_amplitude": self.residual_amplitude, "t_travel": self.t_travel, "t_lost": self.t_lost,
+            "brake_held": None if self.brake_held is None else float(self.brake_held),
+            "brake_use": (self.brake_peak / self.brake_moment if self.brake_peak is not None
+                          and self.brake_moment else None),
         }
         return {name: num(values[name]) for name in FIGURES}
 
@@ -108,7 +115,73 @@ FIGURES = {
     "energy_dissipated": ("J", "energy dissipated by dampers, brakes and travel resistance (E_diss at "
                                "the end)"),
     "swing_period": ("s", "swing period from successive extrema (nan with fewer than 3)"),
+    "residual_amplitude": ("deg", "amplitude of the free swing at the stop (the brake holding; without a "
+                                  "brake: from t_travel once |v_cart| <= 2 % of v_max), whatever its phase: "
+                                  "the median envelope of q6 over the first swing period after it, referred "
+                                  "back with the decay b6/(2 m2 l^2)"),
+    "t_travel": ("s", "travel time: from the start until the cart stays within 0.01 m of its end "
+                      "position (nan unless it stays there over the last 1 s)"),
+    "t_lost": ("s", "time the start and the stop cost: t_travel - (q4 at the end - q4 at the start)/v_max; "
+                    "a travel of D m takes D/v_max + t_lost"),
+    "brake_held": ("1", "1 if the brake holds the cart to the end, 0 if it slips (nan: never applied)"),
+    "brake_use": ("1", "peak brake moment after the stop over M1st (1: at the limit of holding)"),
 }
+
+#: the signals ``summarize`` reads (what a study's runs record; the first four are required)
+SIGNALS = ("M_coupling", "swing_deg", "v_cart", "q[4]", "M1st", "brake_holding", "M_brake", "E_diss",
+           "q[6]", "dq[6]", "rope_length")
+#: the cart has arrived (t_travel) when it stays within SETTLED (m) of its end position ...
+SETTLED = 0.01
+#: ... and has stayed there over at least the last SETTLED_TIME (s) of the run
+SETTLED_TIME = 1.0
+#: without a brake stop, the residual swing counts from the arrival once |v_cart| <= AT_REST v_max
+#: (the last ramp of a shaped stop still acts on the swing until then; the held cart rocks below it)
+AT_REST = 0.02
+
+
+def swing_amplitude(q6, dq6, rope_length, g: float, sigma=0.0):
+    """Amplitude (rad) of the payload's swing on a held support at each moment, whatever its
+    phase: sqrt(q6^2 + ((dq6 + sigma q6)/w_d)^2), w = sqrt(g/l) (rad/s), l the rope length (m),
+    sigma its decay rate (1/s), w_d = sqrt(w^2 - sigma^2). For the free swing
+    q6 = a exp(-sigma t) cos(w_d t + p) it is a exp(-sigma t) at every sample, where max |q6| over a
+    window is that only if a turning point falls inside it."""
+    w2 = g / np.asarray(rope_length, float)
+    wd = np.sqrt(w2 - np.asarray(sigma, float) ** 2)
+    q6 = np.asarray(q6, float)
+    return np.hypot(q6, (np.asarray(dq6, float) + sigma * q6) / wd)
+
+
+def residual_amplitude(t, q6, dq6, rope_length, g: float, b6: float, m2: float, t_stop: float) -> float:
+    """Amplitude (rad) of the free swing at the stop t_stop (s), from the swing over the first swing
+    period after it (to the end if shorter): the envelope ``swing_amplitude`` with the held
+    pendulum's own decay rate sigma = b6/(2 m2 l^2) (1/s; b6 N.m.s/rad, m2 kg, l m), referred back
+    to t_stop by exp(sigma (t - t_stop)), times w_d/w = sqrt(1 - zeta^2) (the turning points of a
+    damped swing: its peak angle); the median over the window, so that neither the swing's
+    phase nor a minority of samples still moving (the last ramp of a shaped stop, the brake's
+    wind-up) count. A pendulum damped near or beyond critical (sigma >= 0.9 w) has no swing to
+    speak of: then the largest plain envelope sqrt(q6^2 + (dq6/w)^2) in the window."""
+    t, l = np.asarray(t, float), np.asarray(rope_length, float)
+    w = math.sqrt(g / l[0])
+    window = t <= t_stop + 2 * math.pi / w
+    t, l = t[window], l[window]
+    q, dq = np.asarray(q6, float)[window], np.asarray(dq6, float)[window]
+    sigma = b6 / (2.0 * m2 * l**2)
+    if np.any(sigma >= 0.9 * np.sqrt(g / l)):
+        return float(np.max(swing_amplitude(q, dq, l, g)))
+    # a turning point of the damped swing is sqrt(1 - zeta^2) = w_d/w of its envelope
+    peak = swing_amplitude(q, dq, l, g, sigma) * np.sqrt(1.0 - sigma**2 * l / g)
+    return float(np.median(peak * np.exp(sigma * (t - t_stop))))
+
+
+def travel_time(t, q4) -> float | None:
+    """Time (s) from which the cart stays within SETTLED (m) of its end position q4(t_end);
+    None when it has not stayed there over the last SETTLED_TIME (s): still travelling."""
+    t, q4 = np.asarray(t, float), np.asarray(q4, float)
+    away = np.flatnonzero(np.abs(q4 - q4[-1]) > SETTLED)
+    k = int(away[-1]) + 1 if away.size else 0
+    if k >= len(t) or t[-1] - t[k] < SETTLED_TIME:
+        return None
+    return float(t[k])
 
 
 def find_peaks(x: np.ndarray, prominence: float) -> np.ndarray:
@@ -178,6 +251,10 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
                 float(res["q[4]"][-1]))
     if "E_diss" in res:
         s.energy_dissipated = float(res["E_diss"][-1])
+    s.t_travel = travel_time(t, res["q[4]"])
+    distance = float(res["q[4]"][-1] - res["q[4]"][0])
+    if s.t_travel is not None and s.v_max > 0 and distance > 0:
+        s.t_lost = s.t_travel - distance / s.v_max
     braking = res["M1st"] > 0 if "M1st" in res else np.zeros(len(t), bool)
     if np.any(braking):
         k0 = int(np.argmax(braking))
@@ -200,6 +277,7 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
             s.t_stop, s.stop_position = float(t[k]), float(res["q[4]"][k])
             after = sw[k:]
             s.residual_swing = float(np.max(np.abs(after)))
+            s.residual_amplitude = _residual_amplitude(res, k, values)
             T = s.swing_period if math.isfinite(s.swing_period) else 5.0
             s.residual_swing_end = float(np.max(np.abs(sw[t >= t[-1] - T]))) if t[-1] - t[k] > T else \
                 s.residual_swing
@@ -212,4 +290,18 @@ def summarize(res: Result, values: dict[str, float]) -> Summary:
             kc = 1 / (1 / values["c1"] + 1 / values["c2"] + 1 / values["c3"]) / values["r"] ** 2  # N/m
             F_max = values["m2"] * values["g"] * math.sin(math.radians(s.residual_swing)) + values["W"]
             s.creep_bound = 2 * F_max / kc
+    if s.t_stop is None and s.t_travel is not None and not np.any(braking):
+        # no brake (a converter holds the cart): from the arrival, once the cart is at rest
+        k = int(np.searchsorted(t, s.t_travel))
+        slow = np.flatnonzero(np.abs(res["v_cart"][k:]) <= AT_REST * s.v_max)
+        s.residual_amplitude = _residual_amplitude(res, k + (int(slow[0]) if slow.size else 0), values)
     return s
+
+
+def _residual_amplitude(res: Result, k: int, values: dict) -> float | None:
+    """residual_amplitude (deg) of a run stopped at row k (None without q6, dq6, l)."""
+    if not all(c in res for c in ("q[6]", "dq[6]", "rope_length")):
+        return None
+    a = residual_amplitude(res.time[k:], res["q[6]"][k:], res["dq[6]"][k:], res["rope_length"][k:],
+                           values["g"], values["b6"], values["m2"], float(res.time[k]))
+    return math.degrees(a)
