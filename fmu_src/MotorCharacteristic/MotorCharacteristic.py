@@ -89,7 +89,7 @@ class MotorCharacteristic(Slave):
         #: (w, sign of w, direction) the outputs were computed for, with self.drive (the sign: -0.0
         #: == 0.0, but n_motor and P follow the sign of a zero w, as on the hot path)
         self._evaluated = None
-        self.converter = None  # vfd.Converter or vfd.NativeConverter when control = 1
+        self.converter = None  # vfd.Converter or vfd.NativeConverter when control = 1 or 2
 
     def parameter_values(self) -> dict:
         values = {p.name: float(self[p.name]) for p in motor.REAL_PARAMETERS}
@@ -123,10 +123,10 @@ class MotorCharacteristic(Slave):
         self._drop_native()
         self.compiled = None
         self.converter = None
-        if values["control"] == motor.CONVERTER:  # stateful: every call through Python, vfd.c's program
+        if values["control"] in motor.CONVERTERS:  # stateful: every call through Python, vfd.c's program
             self.converter = vfd.converter(values)
             kind = "in C" if isinstance(self.converter, vfd.NativeConverter) else "in Python"
-            self._log(OK, f"{motor.CONTROLS[motor.CONVERTER]} ({kind}), shaper "
+            self._log(OK, f"{motor.CONTROLS[values['control']]} ({kind}), shaper "
                           f"{motor.SHAPER_NAMES[values['shaper']]}")
             return []
         if motor_native.available():  # the configuration built in C, as a standalone FMU builds it
@@ -179,7 +179,7 @@ class MotorCharacteristic(Slave):
         return {"converter": self.converter.get_state()} if self.converter is not None else {}
 
     def check_model_state(self, state, values):
-        if int(values["control"]) != motor.CONVERTER:
+        if int(values["control"]) not in motor.CONVERTERS:
             return
         saved = state.get("converter")
         if not isinstance(saved, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
@@ -229,7 +229,7 @@ class MotorCharacteristic(Slave):
         values = self.parameter_values()
         if motor.problems(values) or self.input_problem():
             return  # exitInitializationMode reports them
-        if values["control"] == motor.CONVERTER:  # the converter at rest
+        if values["control"] in motor.CONVERTERS:  # the converter at rest
             out = vfd.converter(values).output(self.time, float(self["w"]), float(int(self["direction"])))
         else:
             out = motor.drive(values).evaluate(float(self["w"]), int(self["direction"]))

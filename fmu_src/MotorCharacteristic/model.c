@@ -17,7 +17,7 @@ struct rc_model {
     rc_motor_t *h;  /* the characteristic (rc_motor_new), NULL before setup */
     double in[2];   /* w (rad/s), direction */
     double out[5];  /* M, M_motor, n_motor, slip, P */
-    int converter;  /* control = 1: the outputs from vfd */
+    int converter;  /* control = 1 or 2: the outputs from vfd */
     rc_vfd_t vfd;
 };
 
@@ -82,7 +82,7 @@ static int rc_converter(const rc_sa *I, rc_vfd_t *v)
 {
     double params[RC_MP_LEN];
     for (int k = 0; k < RC_MP_LEN; k++) params[k] = I->v[rc_params_vr[k]];
-    if (params[RC_MP_control] != RC_CONTROL_CONVERTER) return 1;
+    if (params[RC_MP_control] != RC_CONTROL_CONVERTER && params[RC_MP_control] != RC_CONTROL_VF) return 1;
     return rc_vfd_init(v, params) == 0 ? 0 : 1;
 }
 
@@ -180,7 +180,7 @@ static void model_save(const rc_model *M, double *buf)
 static int model_check(rc_sa *I, const rc_model *M, const double *buf, const double *v, char *why, size_t n)
 {
     (void)I;
-    if (v[VR_control] != RC_CONTROL_CONVERTER) return 0;
+    if (v[VR_control] != RC_CONTROL_CONVERTER && v[VR_control] != RC_CONTROL_VF) return 0;
     return rc_vfd_state_problem(&M->vfd, buf, why, n);
 }
 

@@ -51,7 +51,7 @@ DIRECTION_WORDS = {
     "travel": {"forward": 1, "on": 1, "reverse": -1, "off": 0},
     "hoist": {"lift": 1, "up": 1, "on": 1, "lower": -1, "down": -1, "off": 0},
 }
-CONTROL_WORDS = {"contactor": motor.CONTACTOR, "converter": motor.CONVERTER}
+CONTROL_WORDS = {"contactor": motor.CONTACTOR, "converter": motor.CONVERTER, "vf": motor.VF}
 CHARACTERISTIC_WORDS = {"linear": motor.LINEAR, "kloss": motor.KLOSS,
                         "kloss_nameplate": motor.KLOSS_NAMEPLATE, "table": motor.TABLE}
 _OPS = {"<=": lambda a, b: a <= b, ">=": lambda a, b: a >= b, "<": lambda a, b: a < b,
@@ -195,6 +195,11 @@ class DriveSetting:
             return (f"{name}: {motor.CONTROLS[motor.CONVERTER]}: ramp_time {v['ramp_time']:g} s, M_max "
                     f"{v['M_max']:g} N.m, shaper {motor.SHAPER_NAMES[int(v['shaper'])]} (omega "
                     f"{v['shaper_omega']:.4g} rad/s)")
+        if int(self.values["control"]) == motor.VF:
+            v = self.values
+            return (f"{name}: open-loop V/f converter: ramp_time {v['ramp_time']:g} s to n_s, "
+                    f"{motor.summary(self.physics())}, shaper {motor.SHAPER_NAMES[int(v['shaper'])]} "
+                    f"(omega {v['shaper_omega']:.4g} rad/s)")
         d = self.physics()
         return f"{name}: {motor.CHARACTERISTICS[int(self.values['characteristic'])]}; {motor.summary(d)}"
 
@@ -535,7 +540,7 @@ def to_data(sc: Scenario) -> dict:
         preset = d.preset or next((n for n, p in motor.PRESETS.items() if set(p.values) == set(d.values)),
                                   next(iter(motor.PRESETS)))
         base = dict(motor.PRESETS[preset].values) if preset in motor.PRESETS else {}
-        if int(d.values["control"]) == motor.CONVERTER:  # the design for the cart's rope: parse redoes it
+        if int(d.values["control"]) in (motor.CONVERTER, motor.VF):  # the design for the cart's rope: parse redoes it
             base["shaper_omega"] = shaper_design_omega(sc.cart, sc.initial)
         data["motors"][role] = {"preset": preset,
                                 **{k: v for k, v in d.values.items() if k not in base or base[k] != v}}
@@ -662,7 +667,7 @@ def shaper_design_omega(cart: dict, initial: dict) -> float:
 
 def _designed(d: DriveSetting, cart: dict, initial: dict) -> DriveSetting:
     """A converter drive whose scenario gives no shaper_omega: designed for the cart's rope."""
-    if not d.is_motor or int(d.values["control"]) != motor.CONVERTER:
+    if not d.is_motor or int(d.values["control"]) not in (motor.CONVERTER, motor.VF):
         return d
     return dataclasses.replace(d, values={**d.values, "shaper_omega": shaper_design_omega(cart, initial)})
 

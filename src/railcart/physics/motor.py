@@ -388,14 +388,22 @@ DEFAULT_CHARACTERISTIC = KLOSS_NAMEPLATE
 DEFAULT_DIRECTION = 1
 #: the drive's control (the Integer parameter control): a contactor on the static characteristic,
 #: or a frequency converter with speed control (stateful; physics.vfd, motor_c/vfd.c)
-CONTACTOR, CONVERTER = 0, 1
+CONTACTOR, CONVERTER, VF = 0, 1, 2
 CONTROLS = {CONTACTOR: "contactor: the static characteristic, switched by direction",
             CONVERTER: "frequency converter: ramped (and shaped) speed reference, PI speed control "
-                       "with the torque limit M_max"}
+                       "with the torque limit M_max",
+            VF: "frequency converter, open-loop V/f: the ramped (and shaped) reference sets the stator "
+                "frequency, Kloss's curve shifted with it (characteristic 2 or 3; no speed loop, no M_max)"}
+#: the controls with a converter (stateful: physics.vfd)
+CONVERTERS = (CONVERTER, VF)
 #: input shapers of the converter's speed reference (physics.shaping.SHAPERS, the Integer shaper)
 SHAPER_NAMES = {0: "none", 1: "zv", 2: "zvd", 3: "ei"}
 #: the real parameters the converter uses (besides i and eta), in the order problems() checks them
 CONVERTER_PARAMETERS = ("n_n", "ramp_time", "jerk_time", "K_p", "T_i", "M_max", "shaper_omega")
+#: the real parameters the open-loop V/f mode (control = 2) uses besides the Kloss data, i and eta
+VF_PARAMETERS = ("ramp_time", "jerk_time", "shaper_omega")
+#: the characteristics the V/f mode shifts (Kloss data given or from the nameplate)
+VF_CHARACTERISTICS = (KLOSS, KLOSS_NAMEPLATE)
 NON_REAL = {
     "characteristic": ("which characteristic: " + "; ".join(f"{k} {v}" for k, v in CHARACTERISTICS.items()),
                        "the nameplate form needs only catalogue data and gives the breakdown point"),
@@ -403,7 +411,8 @@ NON_REAL = {
               "characteristic 4)", "catalogue-like curve of the 3 kW travel motor: locked-rotor 2.2 M_n, "
                                     "pull-up 1.95 M_n, breakdown and working section by Kloss"),
     "control": ("drive control: " + "; ".join(f"{k} {v}" for k, v in CONTROLS.items()),
-                "a contactor, as the paper's drive; the converter presets (travel_vfd, hoist_vfd) set 1"),
+                "a contactor, as the paper's drive; the converter presets (travel_vfd, hoist_vfd) set 1, "
+                "travel_vf sets 2"),
     "shaper": ("converter: input shaper of the speed reference: "
                + ", ".join(f"{k} {v}" for k, v in SHAPER_NAMES.items()) + " (designed for shaper_omega)",
                "none by default: shaping delays the reference by half a swing period (zv) or one (zvd, ei)"),
@@ -464,15 +473,18 @@ def _integer(x) -> int | None:
 
 
 def converter_problems(v: dict) -> list[str]:
-    """Problems with control, and with the converter's parameters when control = 1 (messages as
-    motor_c/setup.c writes them)."""
+    """Problems with control, and with the converter's parameters when control = 1 or 2 (messages
+    as motor_c/setup.c writes them)."""
     ctl = _integer(v["control"])
     if ctl not in CONTROLS:
         return [f"parameter control = {v['control']!r} must be one of {sorted(CONTROLS)}"]
     if ctl == CONTACTOR:
         return []
     out = []
-    for name in CONVERTER_PARAMETERS:
+    if ctl == VF and _integer(v["characteristic"]) not in VF_CHARACTERISTICS:
+        out.append(f"parameter control = 2 (open-loop V/f) needs Kloss data: characteristic = "
+                   f"{_integer(v['characteristic'])} must be one of {list(VF_CHARACTERISTICS)}")
+    for name in (VF_PARAMETERS if ctl == VF else CONVERTER_PARAMETERS):
         try:
             value = float(v[name])
         except (TypeError, ValueError):
@@ -619,6 +631,16 @@ PRESETS: dict[str, Preset] = {
         {**DEFAULTS, "control": CONVERTER},
         {**_TRAVEL_WHY, "control": "a converter: the ramp and the speed loop make the start and the stop "
                                    "independent of the load and allow an input shaper"}),
+    "travel_vf": Preset(
+        "travel_vf", "travel drive: the same 3 kW motor on an open-loop V/f converter: the stator "
+        "frequency ramps to 50 Hz (n_s) in ramp_time, the motor slips below it on its Kloss curve",
+        {**DEFAULTS, "control": VF},
+        {**_TRAVEL_WHY,
+         "control": "open-loop V/f: the simplest converter, no speed feedback; the reference sets the "
+                    "frequency and the load the slip, so the cart's motion is less prescribed than with "
+                    "the speed loop (control 1)",
+         "K_p": "not used (no speed controller in V/f)", "T_i": "not used (no speed controller in V/f)",
+         "M_max": "not used: the torque limit of V/f is the breakdown torque M_k of the shifted curve"}),
     "hoist_vfd": Preset(
         "hoist_vfd", "hoist drive: the 15 kW crane motor on a frequency converter with speed control "
         "(M_max = 1.5 M_n = 151 N.m, 2.1 x the static drum torque at the motor)",

@@ -1,4 +1,5 @@
-"""The frequency converter with speed control (MotorCharacteristic with control = 1).
+"""The frequency converter: with speed control (MotorCharacteristic with control = 1) or open-loop
+V/f (control = 2: the reference sets the synchronous speed, Kloss's curve shifted with it).
 
 The program is ``motor_c/vfd.c`` (both FMU builds); ``NativeConverter`` runs it through ctypes
 from the motor library. ``Converter`` interprets the same equations in Python, operation for
@@ -6,7 +7,8 @@ operation, for an FMU without a compiler; tests/test_vfd.py runs both on the sam
 sequences and compares the doubles. Equations: fmu_src/MotorCharacteristic/readme.md.
 
 Units: w shaft speed (rad/s), direction -1/0/+1, time and step (s); outputs M (N·m at the
-shaft), M_motor (N·m), n_motor (rpm), slip (speed error per rated speed, 1), P (W).
+shaft), M_motor (N·m), n_motor (rpm), slip (speed error per rated speed, 1; V/f: the slip
+(n_syn - n)/n_s), P (W).
 The state (``STATE_LEN`` floats): integrator I (N·m), base (rad/s), target (rad/s), the number
 of pending changes, their times (s) and sizes (rad/s).
 """
@@ -44,6 +46,11 @@ class Converter:
         self.K_p = float(v["K_p"])
         self.K_i = self.K_p / float(v["T_i"])
         self.M_max = float(v["M_max"])
+        self.vf = int(v["control"]) == motor.VF
+        if self.vf:  # the Kloss data of the motor (motor.drive, as setup.c computes them)
+            ch = motor.drive(values).characteristic
+            self.M_k, self.s_k = ch.M_k, ch.s_k
+            self.w_n = ch.n_s * motor.RPM
         sh = shaping.design(int(v["shaper"]), float(v["shaper_omega"]))
         self.A, self.t = sh.A, sh.t
         self.span = self.t[-1] + self.T_a + self.T_j
@@ -73,11 +80,15 @@ class Converter:
 
     def output(self, time: float, w: float, direction: float) -> tuple[float, ...]:
         e = self.reference(time) - self.i * w
-        M_motor = self.K_p * e + self.state[INTEGRATOR]
-        if M_motor > self.M_max:
-            M_motor = self.M_max
-        if M_motor < -self.M_max:
-            M_motor = -self.M_max
+        if self.vf:  # Kloss of the slip to the synchronous speed
+            sl = e / self.w_n
+            M_motor = 2.0 * self.M_k * sl * self.s_k / (sl * sl + self.s_k * self.s_k)
+        else:
+            M_motor = self.K_p * e + self.state[INTEGRATOR]
+            if M_motor > self.M_max:
+                M_motor = self.M_max
+            if M_motor < -self.M_max:
+                M_motor = -self.M_max
         n = self.i * w / motor.RPM
         M = motor.gear_reduce(self.i, self.eta, M_motor, n)
         return (M, M_motor, n, e / self.w_n, M * w)
@@ -96,7 +107,7 @@ class Converter:
             s[TARGET] = target
         e = self.reference(time) - self.i * w
         u = self.K_p * e + s[INTEGRATOR]
-        if not ((u >= self.M_max and e > 0.0) or (u <= -self.M_max and e < 0.0)):
+        if not self.vf and not ((u >= self.M_max and e > 0.0) or (u <= -self.M_max and e < 0.0)):
             integ = s[INTEGRATOR] + self.K_i * e * h
             if integ > self.M_max:
                 integ = self.M_max

@@ -92,12 +92,14 @@ RC_API int rc_motor_configure(const double *params, const char *table, double *c
 RC_API size_t rc_motor_cfg_capacity(const char *table);
 RC_API size_t rc_motor_msg_capacity(const char *table);
 
-/* ---- vfd.c: the frequency converter with speed control (control = 1) --------------------- */
+/* ---- vfd.c: the frequency converter, speed control (control = 1) or open-loop V/f (2) ---- */
 #define RC_VFD_QUEUE 16 /* pending changes of the speed reference at most */
 enum { RC_VFD_INTEGRATOR = 0, RC_VFD_BASE, RC_VFD_TARGET, RC_VFD_COUNT, RC_VFD_TIMES,
        RC_VFD_SIZES = RC_VFD_TIMES + RC_VFD_QUEUE, RC_VFD_STATE_LEN = RC_VFD_SIZES + RC_VFD_QUEUE };
 typedef struct {
     double i, eta, w_n, T_a, T_j, K_p, K_i, M_max, span;
+    int vf;          /* control = 2: open-loop V/f, the torque by Kloss from the slip to the reference */
+    double M_k, s_k; /* V/f: the Kloss data (N.m, 1); w_n is then the synchronous speed n_s pi/30 */
     int n_imp;
     double A[3], t[3];
     double state[RC_VFD_STATE_LEN];
@@ -108,7 +110,8 @@ RC_API int rc_vfd_shaper(int kind, double omega, double zeta, double *A, double 
 RC_API int rc_vfd_init(rc_vfd_t *v, const double *params);
 /* the (shaped) speed reference at the motor (rad/s) at time (s) */
 RC_API double rc_vfd_reference(const rc_vfd_t *v, double time);
-/* out[5]: M (N.m, shaft), M_motor (N.m), n_motor (rpm), slip (speed error per rated speed), P (W) */
+/* out[5]: M (N.m, shaft), M_motor (N.m), n_motor (rpm), slip (speed error per rated speed; V/f: the
+ * slip (n_syn - n)/n_s), P (W) */
 RC_API void rc_vfd_output(const rc_vfd_t *v, double time, double w, double direction, double *out);
 /* advance the state over [time, time + h] with the inputs held: 0 or RC_MOTOR_ERROR (msg) */
 RC_API int rc_vfd_step(rc_vfd_t *v, double time, double h, double w, double direction, char *msg,

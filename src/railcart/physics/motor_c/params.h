@@ -73,9 +73,12 @@ static const signed char rc_motor_used[5][5] = {
 
 /* motor.CONVERTER_PARAMETERS: the real parameters control 1 checks, -1 ends */
 static const signed char rc_motor_converter_used[] = {RC_MP_n_n, RC_MP_ramp_time, RC_MP_jerk_time, RC_MP_K_p, RC_MP_T_i, RC_MP_M_max, RC_MP_shaper_omega, -1};
+/* motor.VF_PARAMETERS: the real parameters control 2 checks, -1 ends; motor.VF_CHARACTERISTICS */
+static const signed char rc_motor_vf_used[] = {RC_MP_ramp_time, RC_MP_jerk_time, RC_MP_shaper_omega, -1};
+#define RC_MOTOR_VF_CHARACTERISTICS_TEXT "[2, 3]"
 /* motor.CONTROLS, motor.SHAPER_NAMES */
-enum { RC_CONTROL_CONTACTOR = 0, RC_CONTROL_CONVERTER = 1 };
-#define RC_MOTOR_CONTROLS_TEXT "[0, 1]"
+enum { RC_CONTROL_CONTACTOR = 0, RC_CONTROL_CONVERTER = 1, RC_CONTROL_VF = 2 };
+#define RC_MOTOR_CONTROLS_TEXT "[0, 1, 2]"
 #define RC_MOTOR_SHAPERS_TEXT "[0, 1, 2, 3] (none, zv, zvd, ei)"
 #define RC_VFD_EI_TOLERANCE 0.05 /* shaping.EI_TOLERANCE */
 
@@ -89,6 +92,6 @@ enum { RC_CONTROL_CONTACTOR = 0, RC_CONTROL_CONVERTER = 1 };
 #define RC_MOTOR_W_MIN (-10000000.0)
 #define RC_MOTOR_W_MAX 10000000.0
 
-#define RC_MOTOR_PARAMS_SIGNATURE "params=characteristic,control,shaper,P_n,n_n,n_s,lambda_k,M_k,s_k,M_start,n_0,i,eta,ramp_time,jerk_time,K_p,T_i,M_max,shaper_omega;P_n=W(0.0 100000000.0];n_n=rpm[1.0 100000.0];n_s=rpm[1.0 100000.0];lambda_k=(1.0 100.0];M_k=N.m(0.0 1000000000.0];s_k=[1e-06 10.0];M_start=N.m(0.0 1000000000.0];n_0=rpm[1.0 100000.0];i=[0.01 10000.0];eta=[0.01 1.0];ramp_time=s(0.0 10000.0];jerk_time=s[0.0 10000.0];K_p=N.m.s/rad(0.0 1000000.0];T_i=s[0.0001 10000.0];M_max=N.m(0.0 1000000000.0];shaper_omega=rad/s[0.001 1000.0];characteristics=1,2,3,4;used=1:M_start,n_0|2:M_k,s_k,n_s|3:P_n,n_n,n_s,lambda_k|4:n_s;controls=0,1;converter=n_n,ramp_time,jerk_time,K_p,T_i,M_max,shaper_omega;shapers=0:none,1:zv,2:zvd,3:ei;ei=0.05;n_smooth=10.0;rpm=0.10471975511965977;table=1000000.0,1000000000.0;w=-10000000.0,10000000.0"
+#define RC_MOTOR_PARAMS_SIGNATURE "params=characteristic,control,shaper,P_n,n_n,n_s,lambda_k,M_k,s_k,M_start,n_0,i,eta,ramp_time,jerk_time,K_p,T_i,M_max,shaper_omega;P_n=W(0.0 100000000.0];n_n=rpm[1.0 100000.0];n_s=rpm[1.0 100000.0];lambda_k=(1.0 100.0];M_k=N.m(0.0 1000000000.0];s_k=[1e-06 10.0];M_start=N.m(0.0 1000000000.0];n_0=rpm[1.0 100000.0];i=[0.01 10000.0];eta=[0.01 1.0];ramp_time=s(0.0 10000.0];jerk_time=s[0.0 10000.0];K_p=N.m.s/rad(0.0 1000000.0];T_i=s[0.0001 10000.0];M_max=N.m(0.0 1000000000.0];shaper_omega=rad/s[0.001 1000.0];characteristics=1,2,3,4;used=1:M_start,n_0|2:M_k,s_k,n_s|3:P_n,n_n,n_s,lambda_k|4:n_s;controls=0,1,2;converter=n_n,ramp_time,jerk_time,K_p,T_i,M_max,shaper_omega;vf=ramp_time,jerk_time,shaper_omega:2,3;shapers=0:none,1:zv,2:zvd,3:ei;ei=0.05;n_smooth=10.0;rpm=0.10471975511965977;table=1000000.0,1000000000.0;w=-10000000.0,10000000.0"
 
 #endif

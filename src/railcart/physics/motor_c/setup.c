@@ -624,11 +624,11 @@ static void rcs_integer(rcs_out *o, double c)
         rcs_double(o, c);
 }
 
-/* motor.converter_problems: control, and the converter's parameters when control = 1 */
+/* motor.converter_problems: control, and the converter's parameters when control = 1 or 2 */
 static void rcs_converter(const double *params, rcs_out *o, int *count)
 {
     const double c = params[RC_MP_control];
-    if (!(c == RC_CONTROL_CONTACTOR || c == RC_CONTROL_CONVERTER)) {
+    if (!(c == RC_CONTROL_CONTACTOR || c == RC_CONTROL_CONVERTER || c == RC_CONTROL_VF)) {
         rcs_next_message(o, count);
         rcs_str(o, "parameter control = ");
         rcs_integer(o, c);
@@ -638,7 +638,14 @@ static void rcs_converter(const double *params, rcs_out *o, int *count)
     if (c == RC_CONTROL_CONTACTOR)
         return;
     const int before = *count;
-    for (const signed char *u = rc_motor_converter_used; *u >= 0; u++)
+    const double ch = params[RC_MP_characteristic];
+    if (c == RC_CONTROL_VF && !(ch == RC_CH_KLOSS || ch == RC_CH_KLOSS_NAMEPLATE)) {
+        rcs_next_message(o, count);
+        rcs_str(o, "parameter control = 2 (open-loop V/f) needs Kloss data: characteristic = ");
+        rcs_integer(o, ch);
+        rcs_str(o, " must be one of " RC_MOTOR_VF_CHARACTERISTICS_TEXT);
+    }
+    for (const signed char *u = c == RC_CONTROL_VF ? rc_motor_vf_used : rc_motor_converter_used; *u >= 0; u++)
         rcs_param(params, *u, o, count);
     const double sh = params[RC_MP_shaper];
     if (!(sh == 0.0 || sh == 1.0 || sh == 2.0 || sh == 3.0)) {

@@ -1,4 +1,5 @@
-/* The frequency converter with speed control of MotorCharacteristic (control = 1), in C: the
+/* The frequency converter of MotorCharacteristic, with speed control (control = 1) or open-loop
+ * V/f (control = 2), in C: the
  * program of both builds (the standalone FMU includes it, the pythonfmu build calls it through
  * railcart.physics.vfd; that module's pure-Python path interprets the same equations, and
  * tests/test_vfd.py runs both on the same input sequences and compares the doubles).
@@ -17,6 +18,11 @@
  *     I += K_p/T_i e h unless the output is limited and e drives it further (anti-windup),
  *     then I limited to [-M_max, M_max];
  *   M at the shaft through the gear as the characteristic's (rc_gear_reduce, gear.h).
+ * Open-loop V/f (control = 2): the same reference chain with w_n = n_s pi/30 sets the stator
+ * frequency (the synchronous speed follows the reference, w_syn = w_ref); constant flux shifts
+ * Kloss's curve along the speed axis: s = (w_ref - w_m)/w_n, M_motor = 2 M_k s s_k/(s^2 + s_k^2)
+ * (M_k, s_k as rc_motor_configure computes them from characteristic 2 or 3); no integrator, no
+ * M_max (the breakdown torque M_k is the limit).
  * The outputs are a function of the state and the inputs at the step start (direct feedthrough).
  *
  * State (RC_VFD_STATE_LEN doubles; what fmi2GetFMUstate saves): I, base, the target, the number
@@ -82,6 +88,17 @@ RC_API int rc_vfd_init(rc_vfd_t *v, const double *params)
     v->K_p = params[RC_MP_K_p];
     v->K_i = params[RC_MP_K_p] / params[RC_MP_T_i];
     v->M_max = params[RC_MP_M_max];
+    if (params[RC_MP_control] == RC_CONTROL_VF) { /* the Kloss data of the motor, as the contactor's */
+        double cfg[RC_CFG_HEADER];
+        size_t used = 0;
+        if (rc_motor_configure(params, "", cfg, RC_CFG_HEADER, &used, NULL, 0) != 0
+            || cfg[RC_CFG_characteristic] != RC_CH_KLOSS)
+            return RC_MOTOR_ERROR;
+        v->vf = 1;
+        v->M_k = cfg[RC_CFG_M_k];
+        v->s_k = cfg[RC_CFG_s_k];
+        v->w_n = cfg[RC_CFG_n_s] * RC_MOTOR_RPM;
+    }
     v->n_imp = rc_vfd_shaper((int)params[RC_MP_shaper], params[RC_MP_shaper_omega], 0.0, v->A, v->t);
     v->span = v->t[v->n_imp > 0 ? v->n_imp - 1 : 0] + v->T_a + v->T_j;
     return v->n_imp > 0 && v->T_a > 0.0 ? 0 : RC_MOTOR_ERROR;
@@ -129,17 +146,23 @@ RC_API void rc_vfd_output(const rc_vfd_t *v, double time, double w, double direc
     const double w_ref = rc_vfd_reference(v, time);
     const double w_m = v->i * w;
     const double e = w_ref - w_m;
-    double M_motor = v->K_p * e + v->state[RC_VFD_INTEGRATOR];
-    if (M_motor > v->M_max)
-        M_motor = v->M_max;
-    if (M_motor < -v->M_max)
-        M_motor = -v->M_max;
+    double M_motor;
+    if (v->vf) { /* Kloss of the slip to the synchronous speed w_ref */
+        const double s = e / v->w_n;
+        M_motor = 2.0 * v->M_k * s * v->s_k / (s * s + v->s_k * v->s_k);
+    } else {
+        M_motor = v->K_p * e + v->state[RC_VFD_INTEGRATOR];
+        if (M_motor > v->M_max)
+            M_motor = v->M_max;
+        if (M_motor < -v->M_max)
+            M_motor = -v->M_max;
+    }
     const double n = v->i * w / RC_MOTOR_RPM;
     const double M = rc_gear_reduce(v->i, v->eta, RC_MOTOR_N_SMOOTH, M_motor, n);
     out[0] = M;
     out[1] = M_motor;
     out[2] = n;
-    out[3] = e / v->w_n; /* the speed error per rated speed */
+    out[3] = e / v->w_n; /* the speed error per rated speed (V/f: the slip s) */
     out[4] = M * w;
 }
 
@@ -172,10 +195,10 @@ RC_API int rc_vfd_step(rc_vfd_t *v, double time, double h, double w, double dire
         s[RC_VFD_COUNT] = (double)++n;
         s[RC_VFD_TARGET] = target;
     }
-    /* the PI controller at the step start */
+    /* the PI controller at the step start (none in V/f) */
     const double e = rc_vfd_reference(v, time) - v->i * w;
     const double u = v->K_p * e + s[RC_VFD_INTEGRATOR];
-    if (!((u >= v->M_max && e > 0.0) || (u <= -v->M_max && e < 0.0))) {
+    if (!v->vf && !((u >= v->M_max && e > 0.0) || (u <= -v->M_max && e < 0.0))) {
         double I = s[RC_VFD_INTEGRATOR] + v->K_i * e * h;
         if (I > v->M_max)
             I = v->M_max;
