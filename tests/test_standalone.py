@@ -471,7 +471,8 @@ def _motor_sweep(path: Path, values: dict) -> list:
 
 
 @pytest.mark.parametrize("preset", ["travel_kloss", "travel_linear", "travel_table", "travel_linear_soft",
-                                    "hoist_kloss", "hoist_linear", "travel_vfd", "hoist_vfd"])
+                                    "hoist_kloss", "hoist_linear", "travel_vfd", "hoist_vfd",
+                                    "travel_vf"])
 def test_every_motor_preset_gives_the_pythonfmu_fmus_numbers_to_the_bit(fmu_dir, preset):
     from railcart.physics import motor
 

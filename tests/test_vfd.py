@@ -24,6 +24,7 @@ from railcart.physics.parameters import DEFAULTS as D
 from railcart.physics.symbols import PARAM_NAMES, P, q
 
 TRAVEL = motor.PRESETS["travel_vfd"].values
+VF = motor.PRESETS["travel_vf"].values
 W_N = TRAVEL["n_n"] * motor.RPM  # rad/s at the motor
 needs_c = pytest.mark.skipif(vfd.library() is None, reason="no C compiler: the motor library is unavailable")
 
@@ -64,6 +65,17 @@ def _sequence(conv, rng, n=3000):
     {"M_max": 2.0, "ramp_time": 0.3}])
 def test_c_and_python_converters_give_the_same_doubles(changes):
     values = {**TRAVEL, **changes}
+    a = _sequence(vfd.Converter(values), np.random.default_rng(7))
+    b = _sequence(vfd.NativeConverter(values), np.random.default_rng(7))
+    assert a == b
+
+
+@needs_c
+@pytest.mark.parametrize("changes", [
+    {}, {"shaper": 1}, {"shaper": 2, "jerk_time": 0.4}, {"characteristic": motor.KLOSS, "shaper": 3},
+    {"characteristic": motor.KLOSS, "M_k": 80.0, "s_k": 0.05, "ramp_time": 0.3}])
+def test_c_and_python_vf_converters_give_the_same_doubles(changes):
+    values = {**VF, **changes}
     a = _sequence(vfd.Converter(values), np.random.default_rng(7))
     b = _sequence(vfd.NativeConverter(values), np.random.default_rng(7))
     assert a == b
@@ -151,6 +163,91 @@ def test_at_the_torque_limit_the_torque_is_m_max():
     limited = (t > 0.2) & (t < 3.0)
     assert np.diff(w[limited]) / 1e-3 == pytest.approx(TRAVEL["M_max"] / 20.0, rel=1e-9)  # J dw/dt = M_max
     assert np.all(ref[limited] - w[limited] > 0)  # the reference runs away: anti-windup holds I at M_max
+
+
+# ---- open-loop V/f (control = 2): Kloss's curve shifted with the frequency -----------------------
+W_S = VF["n_s"] * motor.RPM  # rad/s at the motor: V/f's reference reaches the synchronous speed
+KLOSS_VF = motor.drive(VF).characteristic  # the Kloss data of the travel nameplate
+
+
+def _vf_converters(values=VF):
+    return [vfd.Converter(values)] + ([vfd.NativeConverter(values)] if vfd.library() else [])
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_vf_torque_is_kloss_of_the_slip_speed_and_zero_at_synchronous_speed(direction):
+    for c in _vf_converters():
+        c.step(0.0, 1e-3, 0.0, direction)
+        for t in (0.3, 0.9, 1.4):  # on the ramp: the reference held at t
+            n_syn = c.reference(t) / motor.RPM
+            assert n_syn == pytest.approx(direction * VF["n_s"] * t / VF["ramp_time"], rel=1e-12)
+            out = c.output(t, n_syn / VF["i"] * motor.RPM, direction)
+            assert abs(out[1]) < 1e-9 and abs(out[3]) < 1e-15  # no slip, no torque
+            for n in np.linspace(-1500.0, 3000.0, 61):
+                M = c.output(t, n / VF["i"] * motor.RPM, direction)[1]
+                # the contactor's Kloss curve at the speed shifted by n_s - n_syn
+                want = float(KLOSS_VF.torque(n + (VF["n_s"] - n_syn)))
+                assert M == pytest.approx(want, rel=1e-9, abs=1e-9), (t, n)
+                assert abs(M) <= KLOSS_VF.M_k * (1 + 1e-12)  # the breakdown torque is the limit
+
+
+def test_vf_at_rated_frequency_equals_the_contactor_with_the_same_kloss_data():
+    contactor = motor.drive({**VF, "control": motor.CONTACTOR})
+    for values in (VF, {**VF, "characteristic": motor.KLOSS}):
+        for c in _vf_converters(values):
+            c.step(0.0, 1e-3, 0.0, 1)
+            c.step(3.0, 1e-3, 0.0, 1)  # the ramp has ended: folded into base
+            assert c.state[vfd.COUNT] == 0 and c.reference(3.0) == pytest.approx(W_S, rel=1e-15)
+            d = motor.drive({**values, "control": motor.CONTACTOR})
+            for w in np.linspace(-10.0, 40.0, 201):
+                got, want = c.output(3.0, float(w), 1), d.evaluate(float(w), 1)
+                assert got == pytest.approx(tuple(float(x) for x in want), rel=1e-12, abs=1e-12)
+    assert contactor.characteristic == KLOSS_VF
+
+
+def _kloss_slip(M: float) -> float:
+    """The stable slip at which Kloss's curve gives M (N.m): s_k (M_k/M - sqrt((M_k/M)^2 - 1))."""
+    x = KLOSS_VF.M_k / M
+    return KLOSS_VF.s_k * (x - math.sqrt(x * x - 1.0))
+
+
+def test_vf_on_a_rigid_inertia_follows_the_frequency_less_the_slip_that_carries_the_load():
+    J = 0.19  # kg.m2 at the motor, the cart with payload
+    load = 3100 * 0.25 / (75 * 0.94)  # W r / (i eta) = 11 N.m at the motor
+    values = {**VF, "ramp_time": 10.0}
+    rows = _rigid(values, J, load, 16.0, h=1e-3)
+    t, w, M, ref = rows.T
+    a = W_S / 10.0  # rad/s2 of the reference
+    ramp = (t > 3.0) & (t < 9.9)  # the slip carries the load and the acceleration J a
+    s_ramp = _kloss_slip(load + J * a)
+    assert np.allclose(ref[ramp] - w[ramp], s_ramp * W_S, rtol=5e-3)
+    assert np.allclose(M[ramp], load + J * a, rtol=5e-3)
+    held = t > 12.0  # at rated frequency: the steady slip of the load alone
+    s_load = _kloss_slip(load)
+    assert np.allclose(w[held], W_S * (1.0 - s_load), rtol=1e-6)
+    # near the working section's line through n_s and the rated point: 70 rpm x 0.55 M_n / M_n
+    M_n = VF["P_n"] / (VF["n_n"] * motor.RPM)
+    assert s_load * VF["n_s"] == pytest.approx((VF["n_s"] - VF["n_n"]) * load / M_n, rel=0.05)
+    assert np.all(np.abs(M) <= KLOSS_VF.M_k)
+
+
+@pytest.mark.parametrize("changes", [{}, {"shaper": 2, "jerk_time": 0.4}, {"shaper": 3, "ramp_time": 1.0}])
+def test_vf_has_the_reference_chain_of_the_speed_controlled_converter(changes):
+    """The ramp, S-curve and shaper of control 1 (r = w_ref / its rated speed): the same normalized
+    reference and the same queue of changes."""
+    a, b = vfd.Converter({**TRAVEL, **changes}), vfd.Converter({**VF, **changes})
+    rng = np.random.default_rng(3)
+    t, d = 0.0, 0
+    for _ in range(2000):
+        if rng.random() < 0.01:
+            d = int(rng.choice([-1, 0, 1]))
+        for c in (a, b):
+            c.step(t, 0.01, 0.0, d)
+        t += 0.01
+        assert b.reference(t) / W_S == pytest.approx(a.reference(t) / W_N, rel=1e-12, abs=1e-15)
+        assert b.state[vfd.COUNT] == a.state[vfd.COUNT]
+        assert b.state[vfd.TIMES:vfd.SIZES] == a.state[vfd.TIMES:vfd.SIZES]
+        assert b.state[vfd.INTEGRATOR] == 0.0  # no speed controller
 
 
 # ---- the eigen-analysis: the swing mode with the speed loop -------------------------------------
@@ -288,7 +385,12 @@ def test_a_state_saved_in_the_middle_of_a_ramp_continues_identically(fmu_dir):
     ({"shaper": 7}, "parameter shaper = 7 must be one of [0, 1, 2, 3] (none, zv, zvd, ei)"),
     ({"K_p": float("nan")}, "parameter K_p = nan N.m.s/rad is outside its range"),
     ({"jerk_time": 1.5}, "parameter jerk_time = 1.5 s must be <= ramp_time/2 = 1.0 s"),
-    ({"control": 3}, "parameter control = 3 must be one of [0, 1]"),
+    ({"control": 3}, "parameter control = 3 must be one of [0, 1, 2]"),
+    ({"control": 2, "characteristic": 4}, "parameter control = 2 (open-loop V/f) needs Kloss data: "
+                                          "characteristic = 4 must be one of [2, 3]"),
+    ({"control": 2, "characteristic": 1, "ramp_time": -1.0},
+     "parameter control = 2 (open-loop V/f) needs Kloss data: characteristic = 1 must be one of [2, 3]"),
+    ({"control": 2, "shaper_omega": 0.0}, "parameter shaper_omega = 0.0 rad/s is outside its range"),
 ])
 def test_bad_converter_parameters_are_refused_alike_in_both_builds(fmu_dir, bad, words):
     from fmpy.fmi1 import FMICallException
