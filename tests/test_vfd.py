@@ -1,4 +1,5 @@
-"""The frequency-converter travel drive (MotorCharacteristic control = 1) and its input shaper.
+"""The frequency-converter travel drive (MotorCharacteristic control = 1, speed loop; control = 2,
+open-loop V/f) and its input shaper.
 
 Truths: the ramp generator against its closed form; a PI loop on a rigid inertia (analytic
 steady ramp error, the torque limit, standstill held); the eigen-analysis of the cart with the
@@ -6,6 +7,8 @@ speed loop as stiffness and damping on q1 (the swing mode at sqrt(g/l)); input-s
 the full model through the master (ZV removes the residual swing at its design frequency, ZVD
 keeps most of that with a 20 % wrong rope length). The C program (vfd.c) against the Python
 interpretation, the C shaper against shaping.design, both FMU builds against each other.
+V/f: the torque against Kloss's formula at the shifted speed, the contactor at rated frequency,
+the steady slip from inverting Kloss on a rigid inertia.
 """
 
 from __future__ import annotations
@@ -326,14 +329,33 @@ def test_zvd_keeps_80_percent_with_the_rope_length_20_percent_off(residuals):
     assert residuals["zv_long"] > residuals["zvd_long"]
 
 
+def test_vf_zv_cuts_the_residual_swing_of_the_softer_drive_too(fmu_dir):
+    """Open-loop V/f: the cart slips under the frequency, its motion less prescribed than under
+    the speed loop; ZV designed for sqrt(g/l) still removes most of the swing (measured 3.65 deg
+    unshaped, 0.26 deg with ZV, 0.10 deg with ZVD; the speed loop 4.23, 0.13, 0.013 deg)."""
+    out = {}
+    for name in ("none", "zv"):
+        s = apply(load("vfd_start_stop"), ["travel.control=vf", f"travel.shaper={name}"])
+        assert s.travel.values["control"] == motor.VF
+        res = run(s, fmu_dir=fmu_dir, progress=False, check=True)
+        d = s.travel.values
+        out[name] = _residual(res, shaping.design(int(d["shaper"]), d["shaper_omega"]).duration + d["ramp_time"])
+        # the cart runs near n_s less the slip: 0.5 m/s x n_s/n_n at no load
+        assert 0.49 < float(np.max(res["v_cart"])) < 0.54
+    assert math.degrees(out["none"]) > 2.0
+    assert out["zv"] <= 0.15 * out["none"]
+
+
 # ---- the FMU in both builds ---------------------------------------------------------------------------
 def _builds(fmu_dir):
     return {"pythonfmu": fmu_dir / "MotorCharacteristic.fmu",
             "standalone": fmu_dir / "standalone" / "MotorCharacteristic.fmu"}
 
 
-def test_both_builds_give_the_same_rows_for_a_vfd_scenario(fmu_dir):
-    sc = apply(load("vfd_start_stop"), ["travel.shaper=zvd", "travel.jerk_time=0.3"], {"stop_time": 24.0})
+@pytest.mark.parametrize("control", ["converter", "vf"])
+def test_both_builds_give_the_same_rows_for_a_vfd_scenario(fmu_dir, control):
+    sc = apply(load("vfd_start_stop"), ["travel.shaper=zvd", "travel.jerk_time=0.3", f"travel.control={control}"],
+               {"stop_time": 24.0})
     a = run(sc, fmu_dir=fmu_dir, progress=False, check=True)
     b = run(sc, fmu_dir=fmu_dir, progress=False, check=True, fmus="standalone")
     assert a.names == b.names
