@@ -339,7 +339,8 @@ def test_vf_zv_cuts_the_residual_swing_of_the_softer_drive_too(fmu_dir):
         assert s.travel.values["control"] == motor.VF
         res = run(s, fmu_dir=fmu_dir, progress=False, check=True)
         d = s.travel.values
-        out[name] = _residual(res, shaping.design(int(d["shaper"]), d["shaper_omega"]).duration + d["ramp_time"])
+        span = shaping.design(int(d["shaper"]), d["shaper_omega"]).duration + d["ramp_time"]
+        out[name] = _residual(res, span)
         # the cart runs near n_s less the slip: 0.5 m/s x n_s/n_n at no load
         assert 0.49 < float(np.max(res["v_cart"])) < 0.54
     assert math.degrees(out["none"]) > 2.0
@@ -354,8 +355,8 @@ def _builds(fmu_dir):
 
 @pytest.mark.parametrize("control", ["converter", "vf"])
 def test_both_builds_give_the_same_rows_for_a_vfd_scenario(fmu_dir, control):
-    sc = apply(load("vfd_start_stop"), ["travel.shaper=zvd", "travel.jerk_time=0.3", f"travel.control={control}"],
-               {"stop_time": 24.0})
+    items = ["travel.shaper=zvd", "travel.jerk_time=0.3", f"travel.control={control}"]
+    sc = apply(load("vfd_start_stop"), items, {"stop_time": 24.0})
     a = run(sc, fmu_dir=fmu_dir, progress=False, check=True)
     b = run(sc, fmu_dir=fmu_dir, progress=False, check=True, fmus="standalone")
     assert a.names == b.names

@@ -540,7 +540,7 @@ def to_data(sc: Scenario) -> dict:
         preset = d.preset or next((n for n, p in motor.PRESETS.items() if set(p.values) == set(d.values)),
                                   next(iter(motor.PRESETS)))
         base = dict(motor.PRESETS[preset].values) if preset in motor.PRESETS else {}
-        if int(d.values["control"]) in (motor.CONVERTER, motor.VF):  # the design for the cart's rope: parse redoes it
+        if int(d.values["control"]) in motor.CONVERTERS:  # the design for the cart's rope: parse redoes it
             base["shaper_omega"] = shaper_design_omega(sc.cart, sc.initial)
         data["motors"][role] = {"preset": preset,
                                 **{k: v for k, v in d.values.items() if k not in base or base[k] != v}}
@@ -667,7 +667,7 @@ def shaper_design_omega(cart: dict, initial: dict) -> float:
 
 def _designed(d: DriveSetting, cart: dict, initial: dict) -> DriveSetting:
     """A converter drive whose scenario gives no shaper_omega: designed for the cart's rope."""
-    if not d.is_motor or int(d.values["control"]) not in (motor.CONVERTER, motor.VF):
+    if not d.is_motor or int(d.values["control"]) not in motor.CONVERTERS:
         return d
     return dataclasses.replace(d, values={**d.values, "shaper_omega": shaper_design_omega(cart, initial)})
 

@@ -67,7 +67,8 @@ def signature() -> str:
                                     sorted(motor.USED_PARAMETERS.items())))
     parts.append("controls=" + ",".join(str(c) for c in sorted(motor.CONTROLS)))
     parts.append("converter=" + ",".join(motor.CONVERTER_PARAMETERS))
-    parts.append("vf=" + ",".join(motor.VF_PARAMETERS) + ":" + ",".join(str(c) for c in motor.VF_CHARACTERISTICS))
+    parts.append("vf=" + ",".join(motor.VF_PARAMETERS) + ":"
+                 + ",".join(str(c) for c in motor.VF_CHARACTERISTICS))
     parts.append("shapers=" + ",".join(f"{k}:{v}" for k, v in sorted(motor.SHAPER_NAMES.items())))
     parts.append(f"ei={shaping.EI_TOLERANCE!r}")
     parts.append(f"n_smooth={motor.N_SMOOTH!r};rpm={motor.RPM!r}")
