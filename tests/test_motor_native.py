@@ -37,10 +37,13 @@ def _close(a, b) -> np.ndarray:
 
 
 def _drives():
-    """Every preset with every characteristic (its own data for each)."""
+    """Every preset with every characteristic (its own data for each; a V/f preset with its Kloss
+    characteristics only, the others it refuses: tests/test_vfd.py)."""
     out = {}
     for name, preset in motor.PRESETS.items():
         for c in sorted(motor.CHARACTERISTICS):
+            if preset.values["control"] == motor.VF and c not in motor.VF_CHARACTERISTICS:
+                continue
             out[f"{name}-char{c}"] = motor.drive(preset.values_with(characteristic=c))
     return out
 

@@ -106,7 +106,11 @@ def test_the_fmu_carries_every_source():
 @pytest.mark.parametrize("preset", sorted(motor.PRESETS))
 @pytest.mark.parametrize("c", sorted(motor.CHARACTERISTICS))
 def test_every_preset_with_every_characteristic(preset, c):
-    assert check(motor.PRESETS[preset].values_with(characteristic=c)) == []
+    want = []
+    if motor.PRESETS[preset].values["control"] == motor.VF and c not in motor.VF_CHARACTERISTICS:
+        want = [f"parameter control = 2 (open-loop V/f) needs Kloss data: characteristic = {c} must be "
+                "one of [2, 3]"]
+    assert check(motor.PRESETS[preset].values_with(characteristic=c)) == want
 
 
 def _in_range(rng: random.Random, p) -> float:
