@@ -369,10 +369,11 @@ def _start(extra=None):
     return {"control": 1, "shaper": 2, "jerk_time": 0.3, **(extra or {})}
 
 
-def test_a_state_saved_in_the_middle_of_a_ramp_continues_identically(fmu_dir):
+@pytest.mark.parametrize("control", [1, 2])
+def test_a_state_saved_in_the_middle_of_a_ramp_continues_identically(fmu_dir, control):
     out = {}
     for build, path in _builds(fmu_dir).items():
-        r = Run(path, start=_start())
+        r = Run(path, start=_start({"control": control}))
         vr = [r.vr[n] for n in ("M", "M_motor", "slip", "P")]
         for k in range(150):  # 1.5 s: the first impulse's ramp is running
             r.set("w", 0.01 * k / 150)
@@ -443,7 +444,9 @@ def test_the_scenario_takes_the_converter_words_and_designs_for_the_rope(fmu_dir
         apply(sc, ["travel.shaper=zx"])
 
 
-def test_the_hot_path_and_the_python_path_of_the_pythonfmu_build_give_the_same_rows(fmu_dir, tmp_path):
+@pytest.mark.parametrize("control", ["converter", "vf"])
+def test_the_hot_path_and_the_python_path_of_the_pythonfmu_build_give_the_same_rows(fmu_dir, tmp_path,
+                                                                                    control):
     """RAILCART_HOT_PATH=0: every FMI call through the Python slave (its converter calls vfd.c by
     ctypes); 1: the wrapper's native plan (rc_vfd_plan_*) without Python. The same CSV."""
     import os
@@ -454,7 +457,8 @@ def test_the_hot_path_and_the_python_path_of_the_pythonfmu_build_give_the_same_r
     for hot in ("1", "0"):
         path = tmp_path / f"hot{hot}.csv"
         res = subprocess.run([sys.executable, "-m", "railcart", "simulate", "vfd_start_stop", "--fmu-dir",
-                              str(fmu_dir), "--set", "travel.shaper=ei", "--stop-time", "8", "-o", str(path)],
+                              str(fmu_dir), "--set", "travel.shaper=ei", "--set", f"travel.control={control}",
+                              "--stop-time", "8", "-o", str(path)],
                              capture_output=True, text=True, env={**os.environ, "RAILCART_HOT_PATH": hot},
                              timeout=600)
         assert res.returncode == 0, res.stderr
