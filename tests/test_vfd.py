@@ -337,6 +337,7 @@ def test_vf_zv_cuts_the_residual_swing_of_the_softer_drive_too(fmu_dir):
     for name in ("none", "zv"):
         s = apply(load("vfd_start_stop"), ["travel.control=vf", f"travel.shaper={name}"])
         assert s.travel.values["control"] == motor.VF
+        assert "open-loop V/f" in s.travel.describe() and "M_k = 50.08 N.m" in s.travel.describe()
         res = run(s, fmu_dir=fmu_dir, progress=False, check=True)
         d = s.travel.values
         span = shaping.design(int(d["shaper"]), d["shaper_omega"]).duration + d["ramp_time"]

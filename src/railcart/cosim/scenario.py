@@ -197,9 +197,11 @@ class DriveSetting:
                     f"{v['shaper_omega']:.4g} rad/s)")
         if int(self.values["control"]) == motor.VF:
             v = self.values
-            return (f"{name}: open-loop V/f converter: ramp_time {v['ramp_time']:g} s to n_s, "
-                    f"{motor.summary(self.physics())}, shaper {motor.SHAPER_NAMES[int(v['shaper'])]} "
-                    f"(omega {v['shaper_omega']:.4g} rad/s)")
+            d = self.physics()
+            return (f"{name}: open-loop V/f converter: frequency ramp {v['ramp_time']:g} s to n_s = "
+                    f"{d.characteristic.n_s:g} rpm, Kloss curve shifted with it (breakdown M_k = "
+                    f"{d.characteristic.M_k:.4g} N.m, shaft {d.i * d.eta * d.characteristic.M_k:.4g} N.m), "
+                    f"shaper {motor.SHAPER_NAMES[int(v['shaper'])]} (omega {v['shaper_omega']:.4g} rad/s)")
         d = self.physics()
         return f"{name}: {motor.CHARACTERISTICS[int(self.values['characteristic'])]}; {motor.summary(d)}"
 
