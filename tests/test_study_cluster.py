@@ -218,3 +218,19 @@ def test_the_bench_judges_the_speed_up_on_the_64_run_study_only():
     assert verdict(64, 10.0, 5.7, 5.7 / (TARGET_STUDY_SPEEDUP - 0.01))[1].startswith("MISSED")
     assert verdict(4, 1.0, 5.7, 3.0)[1] == "not measured"  # --quick: another study
     assert verdicts_issue17(Report())[0][2] == "not measured"
+
+
+def test_the_machines_ceiling_runs_the_same_runs_in_plain_processes(fmu_dir):
+    """The ceiling beside the study's speed-up: the study's runs in one process and in two at once
+    (no Dask); the report quotes it with the verdict."""
+    from railcart.bench.report import Report, verdicts_issue17
+    from railcart.study import bench
+
+    walls = bench.ceiling(runs=4, stop_time=0.2, fmu_dir=fmu_dir)
+    assert set(walls) == {1, 2} and all(w > 0 for w in walls.values())
+    su = bench.SpeedUp(4, "paper_start_lifting", 0.2, wall={1: 2.0, 2: 1.25}, start={1: 0.5, 2: 0.6},
+                       per_run={1: 0.4, 2: 0.5}, cpu_per_run={1: 0.4, 2: 0.4}, plain=walls)
+    assert f"{walls[1] / walls[2]:.2f} x; Dask's 2 workers reach" in su.lines()[-1]
+    rep = Report(study={"runs": 64, "stop_time": 10.0, "walls": {"1": 5.0, "2": 3.0},
+                        "plain": {"1": 4.0, "2": 2.2}})
+    assert "this machine's ceiling 1.82 x (plain processes, no Dask)" in verdicts_issue17(rep)[0][1]

@@ -576,6 +576,7 @@ def study_speedup(fmu_dir: Path, runs: int = STUDY_RUNS, workers=STUDY_WORKERS,
             "rounds": {int(n): [float(w) for w in ws] for n, ws in res.walls.items()},
             "start": {int(n): float(w) for n, w in res.start.items()},
             "batches": {int(n): int(b) for n, b in res.batches.items()}, "load": load_,
+            "plain": {int(n): float(w) for n, w in res.plain.items()},
             "load_after": load_average(), "lines": res.lines()}
 
 

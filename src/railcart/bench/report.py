@@ -251,6 +251,9 @@ def verdicts_issue17(rep: Report) -> list[tuple[str, str, str]]:
     text = f"{ratio:.2f} x ({w[1]:.2f} s / {w[2]:.2f} s, {s['runs']} runs of {s.get('stop_time', 0):g} s)"
     if (s["runs"], s.get("stop_time")) != TARGET_STUDY:
         return [(what, text + ": another study (--quick)", _verdict(None, ""))]
+    plain = {int(n): t for n, t in s.get("plain", {}).items()}
+    if 1 in plain and 2 in plain:  # what the machine allows: the same runs in plain processes
+        text += f"; this machine's ceiling {plain[1] / plain[2]:.2f} x (plain processes, no Dask)"
     short = f"{TARGET_STUDY_SPEEDUP / ratio:.2f} x short"
     return [(what, text, _verdict(ratio >= TARGET_STUDY_SPEEDUP, short))]
 

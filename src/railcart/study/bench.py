@@ -31,6 +31,9 @@ class SpeedUp:
     cpu_per_run: dict[int, float] = field(default_factory=dict)  # mean CPU time of a run (its worker)
     batches: dict[int, int] = field(default_factory=dict)  # tasks the runs were sent in
     walls: dict[int, list[float]] = field(default_factory=dict)  # every round's wall time (s)
+    #: the machine's ceiling: the same runs in plain processes (no Dask, warm instances), wall (s) of
+    #: all of them in one process and of half of them in each of two at once (``plain``)
+    plain: dict[int, float] = field(default_factory=dict)
 
     @property
     def speedup(self) -> dict[int, float]:
@@ -48,7 +51,56 @@ class SpeedUp:
                        f"{self.speedup[n]:.2f}; {self.batches.get(n, '?')} batches; a run "
                        f"{self.per_run[n]:.3f} s wall, {self.cpu_per_run[n]:.3f} s CPU; cluster start "
                        f"{self.start[n]:.1f} s")
+        if 1 in self.plain and 2 in self.plain:
+            ceiling = self.plain[1] / self.plain[2]
+            dask = f"; Dask's 2 workers reach {self.speedup[2] / ceiling:.0%} of it" if 2 in self.wall else ""
+            out.append(f"  the machine's ceiling, the same runs in plain processes (no Dask, their instances "
+                       f"warm): 1 process {self.plain[1]:.2f} s, 2 at once {self.plain[2]:.2f} s: "
+                       f"{ceiling:.2f} x{dask}")
         return out
+
+
+def _plain_runs(ids: list[int], runs: int, scenario: str, stop_time: float, fmu_dir: str) -> float:
+    """Wall time (s) of the runs ``ids`` of the speed-up study in this process, one after the other
+    on kept instances (warmed by one run first, as a worker's plugin does)."""
+    from railcart.cosim import master, settings
+    from railcart.cosim import scenario as scenarios
+    from railcart.cosim.fmus import Instances
+
+    pool = Instances()
+    base = settings.apply(scenarios.load(scenario), [f"simulation.stop_time={stop_time!r}"])
+    master.run(base, fmu_dir=fmu_dir, build=False, instances=pool, progress=False)
+    t0 = time.perf_counter()
+    for k in ids:
+        sc = settings.apply(base, [f"cart.m2={_mass(k, runs)!r}"])
+        if not master.run(sc, fmu_dir=fmu_dir, build=False, instances=pool, progress=False).ok:
+            raise RuntimeError(f"the ceiling's run {k} failed")
+    return time.perf_counter() - t0
+
+
+def _mass(k: int, runs: int) -> float:
+    """The payload mass (kg) of run k of the speed-up study: 2 to 20 t."""
+    return 2000.0 + k * 18000.0 / max(1, runs - 1)
+
+
+def ceiling(runs: int = 64, scenario: str = "paper_start_lifting", stop_time: float = 10.0,
+            fmu_dir: str | Path | None = None) -> dict[int, float]:
+    """The machine's own limit for the study's speed-up: wall (s) of all ``runs`` runs in one
+    plain process, and of half of them in each of two processes at once ({1: ..., 2: ...})."""
+    from multiprocessing import get_context
+
+    from railcart.cosim.fmus import ensure
+
+    paths = ensure(Path(fmu_dir) if fmu_dir else None, log=lambda *a: None, stale_ok=True)
+    folder = str(paths["RailCart"].parent)
+    ctx = get_context("spawn")
+    with ctx.Pool(1) as pool:
+        one = pool.apply(_plain_runs, (list(range(runs)), runs, scenario, stop_time, folder))
+    with ctx.Pool(2) as pool:
+        halves = [pool.apply_async(_plain_runs, (list(range(j, runs, 2)), runs, scenario, stop_time, folder))
+                  for j in (0, 1)]
+        two = max(h.get() for h in halves)
+    return {1: one, 2: two}
 
 
 def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "paper_start_lifting",
@@ -64,11 +116,11 @@ def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "
     from railcart.cosim.fmus import ensure
 
     from . import analysis, batches  # noqa: F401 - the same
-    from .sweep import _sigint_ignored, sweep
+    from .sweep import PRELOAD, _sigint_ignored, sweep
 
     paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
     folder = paths["RailCart"].parent
-    masses = [2000.0 + k * 18000.0 / max(1, runs - 1) for k in range(runs)]
+    masses = [_mass(k, runs) for k in range(runs)]
     study = {"name": "speedup", "scenario": scenario, "base": {"simulation": {"stop_time": float(stop_time)}},
              "parameters": {"cart": {"m2": masses}}}
     result = SpeedUp(runs, scenario, float(stop_time))
@@ -76,7 +128,7 @@ def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "
         t0 = time.perf_counter()
         with _sigint_ignored():
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=logging.ERROR)
+                                   silence_logs=logging.ERROR, preload=PRELOAD)
         try:
             with Client(cluster) as client:
                 client.wait_for_workers(n)
@@ -100,6 +152,9 @@ def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "
             result.cpu_per_run[n] = float(ok["cpu_time"].mean())
             result.batches[n] = len(batches.plan(runs, threads))
         log(f"  {n} worker(s): {wall:.2f} s")
+    if set(workers) >= {1, 2}:
+        result.plain = ceiling(runs, scenario, stop_time, folder)
+        log(f"  plain processes: 1 {result.plain[1]:.2f} s, 2 at once {result.plain[2]:.2f} s")
     return result
 
 

@@ -268,6 +268,13 @@ def _sigint_ignored():
         signal.signal(signal.SIGINT, old)
 
 
+#: what every worker of a LocalCluster imports as it starts (dask's ``preload``, whose
+#: ``dask_setup`` imports the run's modules: the master, fmpy, numpy), while the driver reads the
+#: study and sends the FMUs, instead of at each worker's first run; a cluster of one's own:
+#: ``dask worker --preload railcart.study.worker``
+PRELOAD = ["railcart.study.worker"]
+
+
 @contextmanager
 def _client(scheduler, workers: int | None, log):
     from distributed import Client, LocalCluster
@@ -277,7 +284,7 @@ def _client(scheduler, workers: int | None, log):
         t0 = time.perf_counter()
         with _sigint_ignored():  # the workers inherit it: Ctrl-C stops the driver, which closes them
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=logging.ERROR)
+                                   silence_logs=logging.ERROR, preload=PRELOAD)
         client = Client(cluster)
         log(f"  LocalCluster of {n} worker process(es) started in {time.perf_counter() - t0:.1f} s")
         try:

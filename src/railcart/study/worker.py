@@ -121,6 +121,12 @@ def where() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
+def dask_setup(worker=None) -> None:
+    """At a worker's start (``--preload railcart.study.worker``): import what a run needs, so
+    that the first run of a study does not pay for it."""
+    import railcart.cosim.master  # noqa: F401 - fmpy, numpy, the schedule, the stream
+
+
 def run_one(sha: str, run_id: int, sc: Scenario, timeout: float | None = None) -> dict:
     """One run of a study on this worker: its figures, status, message and wall time (s).
     timeout: the run's wall-clock limit in s (past it: failed, the message says where it stopped).
