@@ -442,15 +442,7 @@ def problems(values: dict) -> list[str]:
             or int(c) not in CHARACTERISTICS:
         return [f"parameter characteristic = {c!r} must be one of {sorted(CHARACTERISTICS)}"]
     c = int(c)
-    for name in (*USED_PARAMETERS[c], "i", "eta"):
-        try:
-            value = float(v[name])
-        except (TypeError, ValueError):
-            out.append(f"parameter {name} = {v[name]!r} is not a number")
-            continue
-        msg = REAL_BY_NAME[name].problem(value)
-        if msg:
-            out.append(msg)
+    out += _real_problems(v, (*USED_PARAMETERS[c], "i", "eta"))
     if c == KLOSS_NAMEPLATE and not out and not float(v["n_n"]) < float(v["n_s"]):
         out.append(f"parameter n_n = {v['n_n']!r} rpm must be < n_s = {v['n_s']!r} rpm "
                    "(a motor runs below synchronous speed)")
@@ -460,6 +452,21 @@ def problems(values: dict) -> list[str]:
         except ValueError as exc:
             out.append(f"parameter table = {v['table']!r}: {exc}")
     out += converter_problems(v)
+    return out
+
+
+def _real_problems(v: dict, names) -> list[str]:
+    """Problems of the Real parameters ``names`` of v: not a number, or outside its range."""
+    out = []
+    for name in names:
+        try:
+            value = float(v[name])
+        except (TypeError, ValueError):
+            out.append(f"parameter {name} = {v[name]!r} is not a number")
+            continue
+        msg = REAL_BY_NAME[name].problem(value)
+        if msg:
+            out.append(msg)
     return out
 
 
@@ -484,15 +491,7 @@ def converter_problems(v: dict) -> list[str]:
     if ctl == VF and _integer(v["characteristic"]) not in VF_CHARACTERISTICS:
         out.append(f"parameter control = 2 (open-loop V/f) needs Kloss data: characteristic = "
                    f"{_integer(v['characteristic'])} must be one of {list(VF_CHARACTERISTICS)}")
-    for name in (VF_PARAMETERS if ctl == VF else CONVERTER_PARAMETERS):
-        try:
-            value = float(v[name])
-        except (TypeError, ValueError):
-            out.append(f"parameter {name} = {v[name]!r} is not a number")
-            continue
-        msg = REAL_BY_NAME[name].problem(value)
-        if msg:
-            out.append(msg)
+    out += _real_problems(v, VF_PARAMETERS if ctl == VF else CONVERTER_PARAMETERS)
     sh = _integer(v["shaper"])
     if sh not in SHAPER_NAMES:
         out.append(f"parameter shaper = {v['shaper']!r} must be one of {sorted(SHAPER_NAMES)} "
