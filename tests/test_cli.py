@@ -211,7 +211,7 @@ def test_the_simulate_job_imports_neither_matplotlib_nor_scipy_signal():
 
 
 def test_subcommand_help_still_shows_the_default_step(capsys):
-    from railcart.cosim.master import DEFAULT_STEP
+    from railcart.system import DEFAULT_STEP
 
     with pytest.raises(SystemExit):
         main(["simulate", "--help"])

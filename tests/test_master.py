@@ -7,13 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from railcart.cosim import DEFAULT_STEP, RunError, load, loads, run
+from railcart.cosim import RunError, load, loads, run
 from railcart.cosim.error import TOLERANCE, compare, within_tolerance
 from railcart.cosim.master import check_step
 from railcart.cosim.reference import reference
 from railcart.cosim.result import read_csv
 from railcart.physics.motor import N_SMOOTH
 from railcart.physics.parameters import DEFAULTS
+from railcart.system import DEFAULT_STEP
 
 T = 1.5  # s: the start transient (peak coupling torque at 0.05 s) and the first swing (max at 1.4 s)
 REF_STEP = 0.005  # s: the reference is recorded (and compared) every 5 ms

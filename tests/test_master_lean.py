@@ -1,328 +1,25 @@
 """The lean master computes what the master before it computed: same rows, bit for bit.
 
-``OldMaster``/``old_run`` below are the master as it was before the lean one (commit 9659a20:
-every output read at every exchange through fmpy's per-call wrappers, every exchange made into a
-row); each case runs both on the same FMUs and compares the tables exactly (NaN equal to NaN),
-the events, status, message, step count and the FMU log. Every test runs twice: with the plain
-stretches in C (RAILCART_STREAM=c, railcart.cosim.cstream) and in Python (RAILCART_STREAM=python).
-
-Also a side-by-side timing of both (not a test):
-    python tests/test_master_lean.py [--fmu-dir DIR] [--stop-time 5] [--profile]
+``OldMaster``/``old_run`` (tests/old_master.py) are the master as it was before the lean one
+(commit 9659a20: every output read at every exchange through fmpy's per-call wrappers, every
+exchange made into a row); each case runs both on the same FMUs and compares the tables exactly
+(NaN equal to NaN), the events, status, message, step count and the FMU log. Every test runs
+twice: with the plain stretches in C (RAILCART_STREAM=c, railcart.cosim.cstream) and in Python
+(RAILCART_STREAM=python, railcart.cosim.program.Interpreter): the same step programs.
 """
 
 from __future__ import annotations
 
 import math
-import time as _time
-from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy import read_model_description
+from old_master import old_run
 
-from railcart.cosim import cstream, load, loads, run
+from railcart.cosim import cstream, load, loads, program, run
 from railcart.cosim import fmus as fmus_module
-from railcart.cosim.fmus import FMUCallError, Instance, LogRecord
-from railcart.cosim.master import SHAFT, fmu_paths
-from railcart.cosim.scenario import (
-    CART_INPUTS,
-    DRIVES,
-    MOTOR_INPUTS,
-    MOTOR_OUTPUTS,
-    Action,
-    Condition,
-    Entry,
-    normalize_algorithm,
-)
-from railcart.cosim.schedule import TIME_EPS, Schedule
-
-
-# ---- the old master, kept as it was (FMI calls through fmpy's FMU2Slave methods) -------------------
-def _old_call(inst: Instance, function: str, fn, time=None):
-    from fmpy.fmi1 import FMICallException
-
-    mark = len(inst.log)
-    try:
-        return fn()
-    except FMICallException as exc:
-        raise FMUCallError(inst.name, exc.function, exc.status, inst.log[mark:], time) from None
-    except Exception as exc:
-        raise FMUCallError(inst.name, function, 4, inst.log[mark:] or
-                           [LogRecord(inst.name, 4, "", str(exc))], time) from None
-
-
-def _old_set(inst: Instance, values: dict) -> None:
-    by_type: dict[str, tuple[list, list]] = {}
-    for name, value in values.items():
-        vrs, vals = by_type.setdefault(inst.types[name], ([], []))
-        vrs.append(inst.vr[name])
-        vals.append(value)
-    f = inst.fmu
-    for typ, (vrs, vals) in by_type.items():
-        if typ == "Real":
-            _old_call(inst, "fmi2SetReal", lambda v=vrs, x=vals: f.setReal(v, [float(a) for a in x]))
-        elif typ in ("Integer", "Enumeration"):
-            _old_call(inst, "fmi2SetInteger", lambda v=vrs, x=vals: f.setInteger(v, [int(a) for a in x]))
-        elif typ == "Boolean":
-            _old_call(inst, "fmi2SetBoolean", lambda v=vrs, x=vals: f.setBoolean(v, [bool(a) for a in x]))
-        else:
-            _old_call(inst, "fmi2SetString", lambda v=vrs, x=vals: f.setString(v, [str(a) for a in x]))
-
-
-def _old_real_setter(inst: Instance, names):
-    from fmpy.fmi1 import FMICallException
-
-    vrs = [inst.vr[n] for n in names]
-    set_real = inst.fmu.setReal
-
-    def put(values) -> None:
-        mark = len(inst.log)
-        try:
-            set_real(vrs, values)
-        except FMICallException as exc:
-            raise FMUCallError(inst.name, exc.function, exc.status, inst.log[mark:]) from None
-    return put
-
-
-def _old_getter(inst: Instance, names):
-    from fmpy.fmi1 import FMICallException
-
-    groups = {}
-    for k, n in enumerate(names):
-        groups.setdefault(inst.types[n], ([], []))
-        groups[inst.types[n]][0].append(k)
-        groups[inst.types[n]][1].append(inst.vr[n])
-    funcs = {"Real": inst.fmu.getReal, "Integer": inst.fmu.getInteger,
-             "Enumeration": inst.fmu.getInteger, "Boolean": inst.fmu.getBoolean}
-    plan = [(idx, vrs, funcs[typ]) for typ, (idx, vrs) in groups.items()]
-    out = [0.0] * len(names)
-
-    def get():
-        for idx, vrs, fn in plan:
-            mark = len(inst.log)
-            try:
-                vals = fn(vrs)
-            except FMICallException as exc:
-                raise FMUCallError(inst.name, exc.function, exc.status, inst.log[mark:]) from None
-            for k, x in zip(idx, vals):
-                out[k] = float(x)
-        return list(out)
-    return get
-
-
-def _old_stepper(inst: Instance):
-    from fmpy.fmi1 import FMICallException
-
-    do_step = inst.fmu.doStep
-
-    def step(t: float, h: float) -> None:
-        mark = len(inst.log)
-        try:
-            do_step(t, h)
-        except FMICallException as exc:
-            raise FMUCallError(inst.name, exc.function, exc.status, inst.log[mark:], t) from None
-    return step
-
-
-class OldMaster:
-    """The master before the lean one (logic unchanged; helpers above instead of Instance methods)."""
-
-    def __init__(self, scenario, fmus, step, algorithm, override=None):
-        self.sc = scenario
-        self.h = float(step)
-        self.algorithm = algorithm
-        self.override = override
-        self.log: list[LogRecord] = []
-        self.instances: list[Instance] = []
-        self.schedule = Schedule(scenario.schedule)
-        self.cart = self._open(fmus["RailCart"], "cart")
-        self.motors = {role: self._open(fmus["MotorCharacteristic"], role)
-                       for role, d in scenario.drives().items() if d.is_motor}
-        self.cart_outputs = self.cart.names("output")
-        self._get_cart = _old_getter(self.cart, self.cart_outputs)
-        self._get_motor = {role: _old_getter(m, list(MOTOR_OUTPUTS)) for role, m in self.motors.items()}
-        self.t = 0.0
-        self.row: list[float] = []
-        self.motor_out = {role: dict.fromkeys(MOTOR_OUTPUTS, 0.0) for role in self.motors}
-        self.motor_in: dict[str, dict] = {}
-        self.inputs: dict[str, float] = {}
-        self._override: dict[str, dict] = {}
-        self._set_cart = _old_real_setter(self.cart, list(CART_INPUTS))
-        self._set_w = {role: _old_real_setter(m, ["w"]) for role, m in self.motors.items()}
-        self._direction_set: dict[str, int] = {}
-        self._steppers = [_old_stepper(inst) for inst in (*self.motors.values(), self.cart)]
-        drives = scenario.drives()
-        self._roles = [role for role in DRIVES if role in drives]
-        self._out_names = {role: MOTOR_OUTPUTS if drives[role].is_motor else ("M",) for role in self._roles}
-
-    def _open(self, path, name):
-        inst = Instance(path, name, self.log)
-        self.instances.append(inst)
-        return inst
-
-    def close(self):
-        for inst in self.instances:
-            inst.close()
-        self.instances = []
-
-    def initialize(self, stop_time):
-        sc = self.sc
-        _old_set(self.cart, {**sc.cart, **sc.initial})
-        for role, m in self.motors.items():
-            _old_set(m, dict(sc.drives()[role].values))
-        for inst in self.instances:
-            _old_call(inst, "fmi2SetupExperiment", lambda i=inst: i.fmu.setupExperiment(
-                tolerance=sc.tolerance, startTime=0.0, stopTime=stop_time), 0.0)
-            _old_call(inst, "fmi2EnterInitializationMode", inst.fmu.enterInitializationMode, 0.0)
-        self.schedule.update(0.0, None)
-        start = {f"dq[{i}]": sc.initial.get(f"dq[{i}]", 0.0) for i in (1, 5)}
-        self._connect(start, initial=True)
-        for inst in self.instances:
-            _old_call(inst, "fmi2ExitInitializationMode", inst.fmu.exitInitializationMode, 0.0)
-
-    def _connect(self, cart_out, initial=False):
-        s = self.schedule.settings
-        gs = self.algorithm == "gauss-seidel" or initial
-        inputs = {"M1": 0.0, "M2": 0.0, "M1st": float(s.travel_brake), "M2st": float(s.hoist_brake)}
-        motor_in = {}
-        for role in DRIVES:
-            d = self.sc.drives().get(role)
-            if d is None:
-                continue
-            w_name, M_name = SHAFT[role]
-            direction = int(getattr(s, role))
-            motor_in[role] = {"w": float(cart_out[w_name]), "direction": direction}
-            if d.is_motor:
-                m = self.motors[role]
-                if not gs:
-                    self.motor_out[role] = dict(zip(MOTOR_OUTPUTS, self._get_motor[role]()))
-                extra = self._override.get(role)
-                if extra:
-                    _old_set(m, {**motor_in[role], **extra})
-                    motor_in[role].update(extra)
-                    self._direction_set.pop(role, None)
-                else:
-                    if self._direction_set.get(role) != direction:
-                        _old_set(m, {"direction": direction})
-                        self._direction_set[role] = direction
-                    self._set_w[role]([motor_in[role]["w"]])
-                if gs:
-                    self.motor_out[role] = dict(zip(MOTOR_OUTPUTS, self._get_motor[role]()))
-                inputs[M_name] = self.motor_out[role]["M"]
-            else:
-                inputs[M_name] = d.torque_at(motor_in[role]["w"], direction)
-                self.motor_out[role] = {"M": inputs[M_name]}
-        extra = self._override.get("cart")
-        if extra:
-            inputs.update(extra)
-            _old_set(self.cart, inputs)
-        else:
-            self._set_cart([inputs[n] for n in CART_INPUTS])
-        self.inputs = inputs
-        self.motor_in = motor_in
-        return inputs
-
-    def exchange(self):
-        cart_vals = self._get_cart()
-        cart_out = dict(zip(self.cart_outputs, cart_vals))
-        signals = None
-        if self.override is not None or self.schedule.waits_on_condition():
-            signals = {"time": self.t, **cart_out}
-            for role, out in self.motor_out.items():
-                signals.update({f"{role}.{k}": v for k, v in out.items()})
-            for role, ins in self.motor_in.items():
-                signals.update({f"{role}.{k}": v for k, v in ins.items()})
-            signals.update(self.inputs)
-        events = self.schedule.update(self.t, signals)
-        self._override = {}
-        if self.override is not None:
-            for key, value in (self.override(self.t, signals) or {}).items():
-                role, _, name = key.rpartition(".")
-                self._override.setdefault(role or "cart", {})[name] = value
-        self._connect(cart_out)
-        row = [self.t, *cart_vals, *[self.inputs[n] for n in CART_INPUTS]]
-        for role in self._roles:
-            ins, out = self.motor_in[role], self.motor_out[role]
-            row += [ins[n] for n in MOTOR_INPUTS]
-            row += [out[n] for n in self._out_names[role]]
-        self.row = row
-        return events
-
-    def do_step(self, h):
-        t = self.t
-        for step in self._steppers:
-            step(t, h)
-        self.t = t + h
-
-    def columns(self):
-        cols = ["time", *self.cart_outputs, *CART_INPUTS]
-        for role in DRIVES:
-            d = self.sc.drives().get(role)
-            if d is None:
-                continue
-            cols += [f"{role}.{n}" for n in MOTOR_INPUTS]
-            cols += [f"{role}.{n}" for n in (MOTOR_OUTPUTS if d.is_motor else ("M",))]
-        return cols
-
-
-def old_run(scenario, step=None, algorithm=None, stop_time=None, fmu_dir=None, override=None) -> dict:
-    """The old run()'s loop (no check_step, no progress bar, no CSV): what it records."""
-    h = float(step if step is not None else scenario.step or 1e-3)
-    alg = normalize_algorithm(algorithm or scenario.algorithm)
-    t_end = float(stop_time if stop_time is not None else scenario.stop_time)
-    fmus = fmu_paths(fmu_dir, build=False)
-    interval = scenario.output_interval
-    every = max(1, int(round(interval / h))) if interval else 1
-    rows, cols = [], ["time"]
-    status, message, n_steps = "ok", "", 0
-    master = None
-    started = _time.perf_counter()
-    try:
-        master = OldMaster(scenario, fmus, h, alg, override)
-        cols = master.columns()
-
-        def record(row):
-            rows.append(np.array(row, float) if len(row) == len(cols) else np.full(len(cols), np.nan))
-
-        master.initialize(t_end)
-        k = 0
-        last_recorded = -1.0
-        while True:
-            events = master.exchange()
-            on_grid = abs(master.t - k * h) <= TIME_EPS
-            done = master.t >= t_end - TIME_EPS
-            if (on_grid and k % every == 0) or events or done:
-                record(master.row)
-                last_recorded = master.t
-            if done:
-                break
-            t_next = min((k + 1) * h, t_end)
-            nt = master.schedule.next_time(master.t)
-            if nt is not None and nt < t_next - TIME_EPS:
-                t_next = nt
-            try:
-                master.do_step(t_next - master.t)
-            except FMUCallError:
-                if last_recorded != master.t:
-                    record(master.row)
-                raise
-            n_steps += 1
-            if abs(t_next - (k + 1) * h) <= TIME_EPS:
-                k += 1
-                master.t = k * h
-    except FMUCallError as exc:
-        status, message = "failed", str(exc)
-    finally:
-        log = list(master.log) if master else []
-        events = list(master.schedule.events) if master else []
-        if master is not None:
-            master.close()
-    wanted = ["time", *scenario.outputs] if scenario.outputs else cols
-    data = np.vstack(rows) if rows else np.empty((0, len(cols)))
-    return {"names": tuple(c for c in wanted if c in cols),
-            "data": {c: data[:, cols.index(c)] for c in wanted if c in cols},
-            "events": events, "status": status, "message": message, "steps": n_steps, "log": log,
-            "elapsed": _time.perf_counter() - started}
+from railcart.cosim.scenario import Action, Condition, Entry
 
 
 # ---- the two streams ---------------------------------------------------------------------------------
@@ -337,13 +34,13 @@ def stream(request, monkeypatch):
 
 @pytest.fixture
 def reasons(monkeypatch):
-    """Why each call of the C loop returned (cstream.REASONS' names), in order, over a test's runs."""
+    """Why each call of the C loop returned (program.REASONS' names), in order, over a test's runs."""
     seen = []
     real = cstream.Runner.run
 
     def spy(self, *a, **k):
         reason = real(self, *a, **k)
-        seen.append(cstream.REASONS[reason])
+        seen.append(program.REASONS[reason])
         return reason
     monkeypatch.setattr(cstream.Runner, "run", spy)
     return seen
@@ -671,10 +368,10 @@ def test_the_stream_gives_the_old_rows(fmu_dir, streamed, stream, case, algorith
 def test_the_row_buffer_grows_in_the_stream(fmu_dir, streamed, stream, reasons, monkeypatch):
     """A buffer of 1 row, doubled whenever it is full (also between two rows of one stretch; the C
     loop returns for it before the step that records)."""
-    from railcart.cosim import master as master_module
-    from railcart.cosim.result import Rows
+    from railcart.cosim import recorder
+    from railcart.cosim.recorder import Rows
 
-    monkeypatch.setattr(master_module, "Rows", lambda n_cols, capacity=1: Rows(n_cols, 1))
+    monkeypatch.setattr(recorder, "Rows", lambda n_cols, capacity=1: Rows(n_cols, 1))
     sc = many_sources(load("full_cycle")).replace(output_interval=0.01)
     kw = dict(stop_time=0.3, fmu_dir=fmu_dir)
     res = run(sc, progress=False, build=False, **kw)
@@ -882,157 +579,3 @@ def test_unknown_stream_is_refused(fmu_dir, monkeypatch):
     monkeypatch.setenv("RAILCART_STREAM", "fortran")
     with pytest.raises(ValueError, match="stream = 'fortran': one of c, python"):
         run(load("paper_start_lifting"), stop_time=0.01, fmu_dir=fmu_dir, progress=False, build=False)
-
-
-# ---- side-by-side timing (python tests/test_master_lean.py) ------------------------------------------
-def _timed(fn) -> tuple[float, float]:
-    w, c = _time.perf_counter(), _time.process_time()
-    fn()
-    return _time.perf_counter() - w, _time.process_time() - c
-
-
-def _per_step(t: tuple[float, float], steps: int) -> str:
-    return f"{t[0] / steps * 1e6:6.1f} ({t[1] / steps * 1e6:6.1f})"
-
-
-#: where a function's own time goes (by its file and function), for the profile split
-CATEGORIES = (("FMU side, Python (the slaves inside the FMUs)", "/resources/", None),
-              ("Master.stream: its Python and the raw FMI calls it makes (cProfile does not see ctypes "
-               "calls: the FMUs' C code, the ctypes call overhead)", "cosim/master.py", ("stream",)),
-              ("FMI calls through the accessors (own time: the C code and ctypes)", "cosim/fmus.py",
-               ("get", "get_reals", "put", "step")),
-              ("master bookkeeping (master.py, schedule.py, result.py)", "cosim/", None),
-              ("built-ins, numpy, other", "", None))
-
-
-def _profile_split(stats) -> list[tuple[str, float]]:
-    total = {name: 0.0 for name, _, _ in CATEGORIES}
-    for (filename, _, func), (_, _, tt, _, _) in stats.stats.items():
-        for name, pattern, funcs in CATEGORIES:
-            if pattern in filename and (funcs is None or func in funcs):
-                total[name] += tt
-                break
-    return list(total.items())
-
-
-def _bench(fmu_dir, stop_time: float, repeats: int, profile: bool) -> None:
-    """Side by side, paper_start_lifting, Gauss-Seidel, best of repeats: the C stepper alone on the
-    master's inputs, the floor (the FMI calls of a step in a bare loop), old_run() and run()
-    alternating; run() and old_run() without check_step (the stability check, the same in both)."""
-    from railcart.bench import bench_c_stepper, held_inputs
-    from railcart.cosim import master as master_module
-
-    master_module.check_step = lambda *a: []
-    sc = load("paper_start_lifting")
-    run(sc, stop_time=0.02, fmu_dir=fmu_dir, progress=False, build=False)  # warm up (extraction, imports)
-
-    def old(s, h, t):
-        return _timed(lambda: old_run(s, step=h, stop_time=t, fmu_dir=fmu_dir))
-
-    def new(s, h, t):
-        out = []
-        total = _timed(lambda: out.append(run(s, step=h, stop_time=t, fmu_dir=fmu_dir, progress=False,
-                                              build=False)))
-        return total, out[0].loop
-
-    setup = [min(f(sc, 1e-3, 1e-3) for _ in range(repeats)) for f in (old, lambda *a: new(*a)[0])]
-    print(f"paper_start_lifting to {stop_time:g} s, Gauss-Seidel, best of {repeats}; us per step, wall "
-          f"(CPU); x real time (wall); setup included unless 'loop' (a 1-step run: "
-          f"old {setup[0][0] * 1e3:.1f} ms, new {setup[1][0] * 1e3:.1f} ms wall)")
-    for h in (1e-3, 1e-2):
-        steps = round(stop_time / h)
-        rec = run(sc, step=h, stop_time=stop_time, fmu_dir=fmu_dir, progress=False, build=False)
-        inputs = held_inputs({c: rec[c] for c in ("time", *CART_INPUTS)}, h, steps)
-        c = min((bench_c_stepper(sc.cart_values(), inputs, h)[0] for _ in range(repeats)),
-                key=lambda r: r.wall)
-        print(f"  h = {h * 1e3:2g} ms, C stepper alone (ctypes, the master's inputs): "
-              f"{_per_step((c.wall, c.cpu), steps)}")
-        f = min(_floor(fmu_dir, h, stop_time) for _ in range(repeats))
-        print(f"  h = {h * 1e3:2g} ms, floor (the 9 FMI calls of a step in a bare loop, no setup): "
-              f"{_per_step(f, steps)}, {stop_time / f[0]:6.1f} x")
-        for interval in (None, 1e-2):
-            s = sc.replace(output_interval=interval)
-            t_old, t_new = [], []
-            for _ in range(repeats):
-                t_old.append(old(s, h, stop_time))
-                t_new.append(new(s, h, stop_time))
-            o, (n, loop) = min(t_old), min(t_new)
-            what = "every step" if interval is None else f"every {interval * 1e3:g} ms"
-            print(f"  h = {h * 1e3:2g} ms, recorded {what:>11}: "
-                  f"old {_per_step(o, steps)}, {stop_time / o[0]:6.1f} x;  "
-                  f"new {_per_step(n, steps)}, {stop_time / n[0]:6.1f} x, loop {_per_step(loop, steps)}, "
-                  f"{stop_time / loop[0]:6.1f} x = {loop[1] / c.cpu:4.2f} x the C stepper (CPU)")
-    if profile:
-        import cProfile
-        import pstats
-
-        for interval in (None, 1e-2):
-            s = sc.replace(output_interval=interval)
-            pr = cProfile.Profile()
-            pr.enable()
-            run(s, step=1e-3, stop_time=stop_time, fmu_dir=fmu_dir, progress=False, build=False)
-            pr.disable()
-            stats = pstats.Stats(pr)
-            steps = round(stop_time / 1e-3)
-            print(f"\ncProfile of run(), h = 1 ms, output_interval = {interval} (us per step, own time; "
-                  "the profiler inflates Python calls):")
-            for name, tt in _profile_split(stats):
-                print(f"  {tt / steps * 1e6:7.1f}  {name}")
-            stats.sort_stats("tottime").print_stats(16)
-
-
-def _floor(fmu_dir, h: float, stop_time: float) -> tuple[float, float]:
-    """Wall and CPU time of the FMI calls of a step in a bare loop on the master's instances (set up
-    by Master.initialize): cart get dq[1], dq[5], rope_length; per motor set w, get M; cart set M1,
-    M2; 3 doSteps; raw function pointers with addresses, the status checked; the hoist stop at
-    rope_length <= 5 m by hand."""
-    from ctypes import addressof, c_double, c_int
-
-    from railcart.cosim.master import Master
-
-    m = Master(load("paper_start_lifting"), fmu_paths(fmu_dir, build=False), h, "gauss-seidel")
-    try:
-        m.initialize(stop_time)
-        cart, tr, ho = m.cart, m.motors["travel"], m.motors["hoist"]
-        keep = (cart.vr_array(["dq[1]", "dq[5]", "rope_length"]), (c_double * 3)(), tr.vr_array(["w"]),
-                tr.vr_array(["M"]), cart.vr_array(["M1", "M2"]), (c_double * 2)(*m._inputs[:2]),
-                ho.vr_array(["direction"]), (c_int * 1)(0), cart.vr_array(["M2st"]), (c_double * 1)(20000.0))
-        a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b = map(addressof, keep)
-        cg, cs, cd = cart.raw("fmi2GetReal"), cart.raw("fmi2SetReal"), cart.raw("fmi2DoStep")
-        ts, tg, td = tr.raw("fmi2SetReal"), tr.raw("fmi2GetReal"), tr.raw("fmi2DoStep")
-        hs, hg, hd = ho.raw("fmi2SetReal"), ho.raw("fmi2GetReal"), ho.raw("fmi2DoStep")
-        hi = ho.raw("fmi2SetInteger")
-        cc, tc, hc = cart.component, tr.component, ho.component
-        lean = keep[1]
-        n = round(stop_time / h)
-
-        def loop():
-            waiting = True
-            for k in range(n):
-                t = k * h
-                if cg(cc, a_vl, 3, a_l) > 1:
-                    raise RuntimeError("floor: fmi2GetReal failed")
-                if waiting and lean[2] <= 5.0:
-                    waiting = False
-                    if hi(hc, a_vd, 1, a_d) > 1 or cs(cc, a_vb, 1, a_b) > 1:
-                        raise RuntimeError("floor: the hoist stop failed")
-                if ts(tc, a_w, 1, a_l) > 1 or tg(tc, a_M, 1, a_c) > 1 or hs(hc, a_w, 1, a_l + 8) > 1 \
-                        or hg(hc, a_M, 1, a_c + 8) > 1 or cs(cc, a_vc, 2, a_c) > 1:
-                    raise RuntimeError("floor: an FMI call failed")
-                if td(tc, t, h, 1) > 1 or hd(hc, t, h, 1) > 1 or cd(cc, t, h, 1) > 1:
-                    raise RuntimeError(f"floor: fmi2DoStep failed at t = {t} s")
-        return _timed(loop)
-    finally:
-        m.close()
-
-
-if __name__ == "__main__":
-    import argparse
-
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fmu-dir", type=Path, default=None, help="folder with the FMUs (default: build/)")
-    ap.add_argument("--stop-time", type=float, default=5.0)
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--profile", action="store_true")
-    a = ap.parse_args()
-    _bench(a.fmu_dir, a.stop_time, a.repeats, a.profile)

@@ -7,7 +7,7 @@ from fmpy import read_model_description
 
 from railcart import system
 from railcart.cosim import scenario
-from railcart.cosim.master import SHAFT, Master
+from railcart.cosim.master import Master
 from railcart.cosim.result import INPUT_COLUMNS
 from railcart.fmi import ssp
 
@@ -26,7 +26,7 @@ def test_the_system_is_defined_once():
               for m in pattern.finditer(f.read_text())]
     assert copies == []
     assert scenario.CART_INPUTS is system.CART_INPUTS and ssp.CONNECTIONS is system.CONNECTIONS
-    assert SHAFT is system.SHAFT and INPUT_COLUMNS == ("time", *system.CART_INPUTS)
+    assert INPUT_COLUMNS == ("time", *system.CART_INPUTS)
 
 
 def test_the_connections_are_the_shafts():

@@ -286,8 +286,7 @@ def _bare_system(fmu_dir: Path, t_end: float, log: list, opened: list):
     from ctypes import addressof, c_double, c_int
 
     from railcart.cosim import load
-    from railcart.cosim.fmus import Instance
-    from railcart.cosim.master import fmu_paths
+    from railcart.cosim.fmus import Instance, fmu_paths
 
     sc = load(SCENARIO)
     paths = fmu_paths(fmu_dir, build=False)
@@ -388,7 +387,7 @@ def bench_fmi_calls_c(fmu_dir: Path, h: float, t_end: float) -> Measurement | st
     from ctypes import c_double, c_int64
 
     from railcart.cosim import cstream
-    from railcart.cosim.result import Rows
+    from railcart.cosim.recorder import Rows
     from railcart.cosim.schedule import TIME_EPS
 
     lib = cstream.load()

@@ -32,7 +32,7 @@ class _DefaultStep:
     """master.DEFAULT_STEP (s) as help text shows it, imported only then (the master loads numpy)."""
 
     def __str__(self) -> str:
-        from railcart.cosim.master import DEFAULT_STEP
+        from railcart.system import DEFAULT_STEP
 
         return f"{DEFAULT_STEP:g}"
 

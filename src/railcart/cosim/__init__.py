@@ -24,7 +24,7 @@ load the master, fmpy or numpy's users).
 
 import importlib
 
-_EXPORTS = {"DEFAULT_STEP": "master", "run": "master", "Result": "result", "RunError": "result",
+_EXPORTS = {"run": "master", "Result": "result", "RunError": "result",
             "Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario", "loads": "scenario"}
 
 __all__ = list(_EXPORTS)

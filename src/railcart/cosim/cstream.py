@@ -1,18 +1,14 @@
-"""The master's plain stretches in C (``stream_c/stream.c``): what ``Master.stream`` runs in
-Python, for many communication steps per ctypes call.
+"""The C interpreter of the master's step programs (``program.Program``; ``stream_c/stream.c``):
+many communication steps per ctypes call, on the grid and with the reasons of ``program``.
 
-The master builds, per recording mode, a ``Program``: the ops of one step in the order the
-Python stream makes them (FMI calls through the FMUs' own function pointers with the
-components and arrays as addresses, copies between arrays, waiting conditions, the row into
-the run's buffer, the doSteps). ``Runner`` holds the loop's state (``rc_stream``) and runs it
-until C returns with a reason: ``STOP`` (a step the caller must make), ``HIT`` (a condition
-holds after the read), ``FAIL`` (a call returned worse than fmi2Warning: which, its status,
-the log count before it), ``FULL`` (the row buffer) or ``CHUNK`` (max_steps done).
+The structures C shares with Python are declared once below as lists of fields (``OP_FIELDS``:
+rc_op, ``STREAM_FIELDS``: rc_stream) and checked at load against the C side (field names,
+sizes). ``Runner`` holds the loop's state (``rc_stream``) and runs the programs.
 
 The library ``railcart_stream_<hash>.so`` is compiled and loaded by ``railcart.physics.native``
 under its trust rule (beside ``stream_c/``, else a trusted cache folder). Without it (no
 compiler, a refused folder) ``load()`` returns None and logs why once: the master then runs
-every stretch in Python. The C side's structures are checked at load (field names, sizes).
+every stretch with ``program.Interpreter``.
 """
 
 from __future__ import annotations
@@ -25,36 +21,32 @@ from pathlib import Path
 from railcart.physics import native
 
 from .fmus import _ARRAY_IO, _DO_STEP
+from .program import OP_STEP, Program
 
 log = logging.getLogger("railcart")
 
 SOURCE_DIR = Path(__file__).with_name("stream_c")
 SOURCES = ("stream.c",)
 
-OP_CALL, OP_COPY, OP_COPY_INT, OP_COND, OP_ROW, OP_STEP = range(6)
-CMP = {"<=": 0, ">=": 1, "<": 2, ">": 3}  # scenario._OPS, in C
-STOP, HIT, FAIL, FULL, CHUNK = range(5)  # why rc_stream_run returned
-REASONS = ("stop", "hit", "fail", "full", "chunk")
+#: rc_op: one op of a program (code, arg, function, component, a, b, value; stream.c)
+OP_FIELDS = [("code", c_int64), ("arg", c_int64), ("fn", c_void_p), ("comp", c_void_p),
+             ("a", c_void_p), ("b", c_void_p), ("value", c_double)]
+#: rc_stream: the plan, the loop's state and what happened (stream.c, in this order)
+_DOUBLES = ("h", "t_end", "due", "eps", "nt")
+_POINTERS = ("plain", "recording", "times", "state", "data", "log_count")
+STREAM_FIELDS = [(name, c_double if name in _DOUBLES else c_void_p if name in _POINTERS else c_int64)
+                 for name in ("plain", "n_plain", "recording", "n_recording", "h", "t_end", "due", "eps",
+                              "times", "n_times", "every", "state", "n_cols", "data", "capacity", "rows",
+                              "log_count", "k", "max_steps", "nt", "steps", "reason", "rec", "recorded",
+                              "failed_op", "status", "log_mark", "stepping")]
 
 
 class Op(Structure):
-    """rc_op: one op of a program (stream.c)."""
-
-    _fields_ = [("code", c_int64), ("arg", c_int64), ("fn", c_void_p), ("comp", c_void_p),
-                ("a", c_void_p), ("b", c_void_p), ("value", c_double)]
+    _fields_ = OP_FIELDS
 
 
 class Stream(Structure):
-    """rc_stream: the plan, the loop's state and what happened (stream.c; same field order)."""
-
-    _fields_ = [("plain", c_void_p), ("n_plain", c_int64), ("recording", c_void_p),
-                ("n_recording", c_int64), ("h", c_double), ("t_end", c_double), ("due", c_double),
-                ("eps", c_double), ("times", c_void_p), ("n_times", c_int64), ("every", c_int64),
-                ("state", c_void_p), ("n_cols", c_int64), ("data", c_void_p), ("capacity", c_int64),
-                ("rows", c_int64), ("log_count", c_void_p), ("k", c_int64), ("max_steps", c_int64),
-                ("nt", c_double), ("steps", c_int64), ("reason", c_int64), ("rec", c_int64),
-                ("recorded", c_int64), ("failed_op", c_int64), ("status", c_int64),
-                ("log_mark", c_int64), ("stepping", c_int64)]
+    _fields_ = STREAM_FIELDS
 
 
 _lib = None
@@ -117,78 +109,32 @@ def function_address(fn, function: str) -> tuple[int, object]:
     return ctypes.cast(cb, c_void_p).value, cb
 
 
-def address(arr, j: int = 0) -> int:
-    """The address of arr[j] (a ctypes array)."""
-    return addressof(arr) + ctypes.sizeof(arr._type_) * j
-
-
-class Program:
-    """The ops of one step (one recording mode) and, per op, what reports its failure:
-    (instance, FMI function name, whether it is a doStep)."""
-
-    def __init__(self):
-        self.ops: list[tuple] = []
-        self.who: list[tuple | None] = []
-        self._keep: list = []
-
-    def _add(self, op: tuple, who=None) -> None:
-        self.ops.append(op)
-        self.who.append(who)
-
-    def call(self, fn, args: tuple, inst, function: str) -> None:
-        """An fmi2Get*/fmi2Set* call fn(component, vr[], n, value[]) with int addresses."""
-        comp, vr, n, values = args
-        a, keep = function_address(fn, function)
-        self._keep.append(keep)
-        self._add((OP_CALL, int(n), a, comp, vr, values, 0.0), (inst, function, False))
-
-    def step(self, fn, comp, inst) -> None:
-        a, keep = function_address(fn, "fmi2DoStep")
-        self._keep.append(keep)
-        self._add((OP_STEP, 0, a, comp, None, None, 0.0), (inst, "fmi2DoStep", True))
-
-    def copy(self, dst: int, src: int, integer: bool = False) -> None:
-        """*dst = *src (doubles; integer: src an int)."""
-        self._add((OP_COPY_INT if integer else OP_COPY, 0, None, None, dst, src, 0.0))
-
-    def cond(self, where: int | None, op: str, value: float) -> None:
-        """Return HIT when (the double at where, None: the time) op value holds."""
-        self._add((OP_COND, CMP[op], None, None, where, None, float(value)))
-
-    def row(self) -> None:
-        """state[0] = t; the state appended to the row buffer."""
-        self._add((OP_ROW, 0, None, None, None, None, 0.0))
-
-    def array(self):
-        arr = (Op * max(1, len(self.ops)))()
-        for i, op in enumerate(self.ops):
-            arr[i] = Op(*op)
-        self._keep.append(arr)
-        return arr
-
-
-def exact(value) -> bool:
-    """Whether a condition's threshold compares in C as in Python (a float, or an int a double
-    holds exactly)."""
-    try:
-        return float(value) == value
-    except (TypeError, ValueError, OverflowError):
-        return False
+def _array(program: Program, keep: list):
+    """The program's C ops as an rc_op array (its functions as addresses, kept alive in keep)."""
+    arr = (Op * max(1, len(program.c_ops)))()
+    for i, (code, arg, fn, *rest) in enumerate(program.c_ops):
+        if fn is not None:
+            fn, alive = function_address(fn, "fmi2DoStep" if code == OP_STEP else "")
+            keep.append(alive)
+        arr[i] = Op(code, arg, fn, *rest)
+    return arr
 
 
 class Runner:
-    """The C loop of one stream plan: the programs (plain, recording), the grid, the schedule's
-    times; ``run(k, rows, max_steps)`` from grid point k into the row buffer."""
+    """The C loop of one stream plan: the programs (plain, recording; every op one C runs), the
+    grid, the schedule's times; ``run(k, rows, max_steps)`` from grid point k into the row buffer,
+    as ``program.Interpreter.run``."""
 
     def __init__(self, lib, plain: Program, recording: Program, h: float, t_end: float, due: float,
                  eps: float, times: list[float], every: int, state, log_count):
         self.lib, self.plain, self.recording = lib, plain, recording
         s = self.s = Stream()
-        a_plain, a_rec = plain.array(), recording.array()
+        keep = [state, log_count]
+        a_plain, a_rec = _array(plain, keep), _array(recording, keep)
         self._times = (c_double * max(1, len(times)))(*times)
-        self._keep = (a_plain, a_rec, state, log_count)
-        s.plain, s.n_plain = addressof(a_plain), len(plain.ops)
-        s.recording, s.n_recording = addressof(a_rec), len(recording.ops)
+        self._keep = (a_plain, a_rec, keep)
+        s.plain, s.n_plain = addressof(a_plain), len(plain.c_ops)
+        s.recording, s.n_recording = addressof(a_rec), len(recording.c_ops)
         s.h, s.t_end, s.due, s.eps = h, t_end, due, eps
         s.times, s.n_times = addressof(self._times), len(times)
         s.every = every
@@ -212,7 +158,3 @@ class Runner:
 def log_counter():
     """A counter the FMUs' logger increments per message (``fmus.Instance.count_messages``)."""
     return (c_int64 * 1)()
-
-
-__all__ = ["CHUNK", "FAIL", "FULL", "HIT", "STOP", "Program", "Runner", "exact", "load", "log_counter",
-           "unavailable_reason"]

@@ -13,10 +13,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from railcart import paths
+from railcart.runtime.status import Status
 from railcart.system import MODELS
 
-STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
-WARNING = 1  # fmi2Warning: a status above it is a failed call
+STATUS = tuple(s.label for s in Status)  # the labels by fmi2Status
+WARNING = int(Status.WARNING)  # a status above it is a failed call (a plain int: the hot loops compare it)
 
 # raw FMI 2.0 function types (fmi2Boolean is an int); the pointers come from fmpy's loaded library.
 # The arrays are passed as void pointers: a ctypes array or a plain address (an int, the cheapest
@@ -549,3 +550,29 @@ def ensure(dest: Path | None = None, log=print, stale_ok: bool = False,
             raise FileNotFoundError(f"no standalone FMUs in {paths['RailCart'].parent}: the build above "
                                     "says why")
     return paths
+
+
+#: the most FMU warnings a run's notes repeat (the rest counted)
+MAX_WARNINGS = 5
+
+
+def fmu_warnings(log) -> list[str]:
+    """Notes of the fmi2Warning messages in a run's log (LogRecords), each text once, at most
+    MAX_WARNINGS and a count of the rest: e.g. a RailCart.fmu built without a C compiler
+    integrating with scipy's Radau, an input outside its range."""
+    texts = list(dict.fromkeys(f"FMU warning: [{r.instance}] {r.message}"
+                               for r in log if r.status == WARNING))
+    if len(texts) > MAX_WARNINGS:
+        texts = [*texts[:MAX_WARNINGS], f"and {len(texts) - MAX_WARNINGS} more FMU warnings "
+                                        "(--fmi-logging shows every message)"]
+    return texts
+
+
+def fmu_paths(fmu_dir: str | Path | None = None, build: bool = True,
+              fmus: str = "pythonfmu") -> dict[str, Path]:
+    """The FMUs of a build (fmus) in fmu_dir (default build/ of the checkout); built there when
+    missing and build."""
+    if build:
+        return ensure(Path(fmu_dir) if fmu_dir else None, log=lambda *a: None, stale_ok=True, build=fmus)
+    folder = folder_of(Path(fmu_dir) if fmu_dir else default_dir(), fmus)
+    return {m: folder / f"{m}.fmu" for m in MODELS}

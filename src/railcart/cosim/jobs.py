@@ -14,10 +14,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from railcart.files import IMAGES, RESULTS, check_folder, check_outputs, write_text
+from railcart.system import DEFAULT_STEP
 
 from .fmus import ensure
 from .formats import FORMATS, format_of, json_safe
-from .master import DEFAULT_STEP, check_step, run
+from .master import check_step, run
 from .report import SIGNALS, Summary, summarize
 from .result import Result
 from .scenario import Scenario, ScenarioError, check_grid, load, output_file

@@ -176,33 +176,6 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     return read(path, "csv").to_dict()
 
 
-class Rows:
-    """Recorded rows in a preallocated float64 buffer (grown by doubling when full)."""
-
-    def __init__(self, n_cols: int, capacity: int = 1024):
-        self.n_cols = n_cols
-        self.data = np.empty((max(1, capacity), n_cols))
-        self.n = 0
-
-    def append(self, row) -> None:
-        """One row: a sequence or array of n_cols values; anything else as a row of NaN."""
-        if self.n == len(self.data):
-            self.grow()
-        self.data[self.n] = row if len(row) == self.n_cols else np.nan
-        self.n += 1
-
-    def grow(self) -> None:
-        """Twice the room (``data`` is a new array)."""
-        self.data = np.concatenate([self.data, np.empty_like(self.data)])
-
-    def array(self) -> np.ndarray:
-        """The rows recorded so far (a view)."""
-        return self.data[:self.n]
-
-    def __len__(self) -> int:
-        return self.n
-
-
 def table_from_columns(columns: dict[str, list | np.ndarray]) -> np.ndarray:
     """A structured array (float64 columns) from columns by name."""
     names = list(columns)
