@@ -387,6 +387,7 @@ def bench_fmi_calls_c(fmu_dir: Path, h: float, t_end: float) -> Measurement | st
     from ctypes import c_double, c_int64
 
     from railcart.cosim import cstream
+    from railcart.cosim import program as prog
     from railcart.cosim.recorder import Rows
     from railcart.cosim.schedule import TIME_EPS
 
@@ -400,12 +401,12 @@ def bench_fmi_calls_c(fmu_dir: Path, h: float, t_end: float) -> Measurement | st
     count = (c_int64 * 1)()
 
     def program(made, waiting: bool):
-        _, (a_vl, a_l, a_w, a_M, a_vc, a_c, *_), fns, (cc, tc, hc), (cart, tr, ho) = made
+        keep, (a_vl, a_l, a_w, a_M, a_vc, a_c, *_), fns, (cc, tc, hc), (cart, tr, ho) = made
         cg, cs, cd, ts, tg, td, hs, hg, hd, _ = fns
-        p = cstream.Program()
+        p = prog.Program()
         p.call(cg, (cc, a_vl, 3, a_l), cart, "fmi2GetReal")
         if waiting:
-            p.cond(a_l + 16, "<=", 5.0)
+            p.cond(keep[1], 2, "<=", 5.0)
         for f, comp, inst, args in ((ts, tc, tr, (a_w, 1, a_l)), (tg, tc, tr, (a_M, 1, a_c)),
                                     (hs, hc, ho, (a_w, 1, a_l + 8)), (hg, hc, ho, (a_M, 1, a_c + 8)),
                                     (cs, cc, cart, (a_vc, 2, a_c))):
@@ -423,13 +424,13 @@ def bench_fmi_calls_c(fmu_dir: Path, h: float, t_end: float) -> Measurement | st
         while True:
             reason = runner.run(k, rows, n)
             k = runner.s.k
-            if reason == cstream.HIT:  # the hoist stop, then the loop without the condition
+            if reason == prog.HIT:  # the hoist stop, then the loop without the condition
                 if hi(hc, a_vd, 1, a_d) > 1 or cs(cc, a_vb, 1, a_b) > 1:
                     raise RuntimeError("bare C host: the hoist stop failed")
                 runner = program(made, False)
                 continue
-            if reason != cstream.STOP:
-                raise RuntimeError(f"bare C host: the loop returned {cstream.REASONS[reason]} at step {k}: "
+            if reason != prog.STOP:
+                raise RuntimeError(f"bare C host: the loop returned {prog.REASONS[reason]} at step {k}: "
                                    + "; ".join(str(r) for r in log[-3:]))
             return k
 
