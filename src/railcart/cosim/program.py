@@ -127,25 +127,32 @@ class Interpreter:
         plain, recording = self.plain.ops, self.recording.ops
         nt, steps, recorded, rec, stepping = s.nt, 0, 0, s.rec, 0
         reason = None
+        k_check, k_last = k, k + max_steps  # below k_check every check of the grid passes
         try:
             while True:
                 t = k * h
-                if t >= t_stop or t >= t_fire:
-                    reason = STOP
-                    break
-                t_next = (k + 1) * h
-                if t_next > t_end:
-                    t_next = t_end
-                if nt <= t + eps:
-                    i = bisect.bisect_right(times, t + eps)
-                    nt = times[i] if i < len(times) else math.inf
-                if nt < t_next - eps or abs(t_next - (k + 1) * h) > eps:
-                    reason = STOP
-                    break
-                if steps >= max_steps:
-                    reason = CHUNK
-                    break
-                step = t_next - t
+                if k < k_check:
+                    step = (k + 1) * h - t
+                else:
+                    if t >= t_stop or t >= t_fire:
+                        reason = STOP
+                        break
+                    t_next = (k + 1) * h
+                    if t_next > t_end:
+                        t_next = t_end
+                    if nt <= t + eps:
+                        i = bisect.bisect_right(times, t + eps)
+                        nt = times[i] if i < len(times) else math.inf
+                    if nt < t_next - eps or abs(t_next - (k + 1) * h) > eps:
+                        reason = STOP
+                        break
+                    if k >= k_last:
+                        reason = CHUNK
+                        break
+                    step = t_next - t
+                    # up to k_check the steps end on the grid 2 steps or more before the stop time,
+                    # the next time entry and the first armed one (a margin against rounding)
+                    k_check = max(k + 1, min(int((min(t_end, self.due, nt) - 4 * eps) / h) - 2, k_last))
                 if k % every == 0 and rows.n >= len(rows.data):
                     reason = FULL
                     break
