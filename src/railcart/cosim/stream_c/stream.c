@@ -1,19 +1,19 @@
-/* The master's plain stretches in C: Master.stream's loop for many steps per call.
+/* The C interpreter of the master's step programs: many communication steps per call.
  *
- * railcart.cosim.cstream builds the plan from what Master.stream would run in Python
- * (master.py): per recording mode (plain, recording) a program of ops in the order the
- * Python stream makes them, each an FMI call through the FMU's own function pointer
- * (components and arrays as addresses; the status checked), a copy between arrays,
- * a waiting condition, the row written into the run's buffer or a doStep. Between the
- * programs the loop keeps run()'s time grid as the Python stream does: t = k h, the
- * step (k+1) h - t (the stop time when within eps of it), the stop time, the first armed
+ * railcart.cosim.stretch builds, per recording mode (plain, recording), the program of one
+ * step (railcart.cosim.program.Program; railcart.cosim.cstream passes its C ops as rc_op):
+ * each op an FMI call through the FMU's own function pointer (components and arrays as
+ * addresses; the status checked), a copy between arrays, a waiting condition, the row
+ * written into the run's buffer or a doStep. Python's program.Interpreter runs the same
+ * programs on the same grid. Between the programs the loop keeps run()'s time grid: t = k h,
+ * the step (k+1) h - t (the stop time when within eps of it), the stop time, the first armed
  * time entry and the next time entry (a stop, checked at every step), rows at
  * k % every == 0. It returns to Python (reason in rc_stream.reason) before a step it
  * must not make (STOP), after the read of an exchange where a condition holds (HIT),
  * after a call that returned worse than fmi2Warning (FAIL: the op, its status, the
  * logger's count before it), when the row buffer is full (FULL, before the step
  * begins) or after max_steps steps (CHUNK: the progress bar, Ctrl-C). Python then does
- * what the Python stream does at that point, so messages, rows and logs are the same.
+ * what the general exchange does at that point, so messages, rows and logs are the same.
  *
  * Only IEEE + - * and comparisons on doubles, built with -ffp-contract=off: the same
  * numbers as Python's floats. No allocation, no global mutable state, no Python.
