@@ -19,7 +19,7 @@ import pytest
 from railcart import bench
 from railcart.bench import keys as K
 
-#: max |x - x_ref| / max |x_ref| over the compared signals (bench.ACCURACY_SIGNALS), first 0.5 s of the
+#: max |x - x_ref| / max |x_ref| over the compared signals (K.ACCURACY_SIGNALS), first 0.5 s of the
 #: paper's scenario (start transient, the hardest part). Measured: baseline 5e-5, co-simulation
 #: 4e-3 at 1 ms and 6e-2 at 10 ms (the coupling torque M_coupling; the motor torque is held over
 #: each communication step). The bounds leave a factor of about 3 to 20.
@@ -91,9 +91,9 @@ def test_held_inputs_zero_order_hold():
 
 
 def test_errors_on_the_grid_only():
-    ref = {"time": [0.0, 0.01, 0.02], **{s: [1.0, 2.0, 4.0] for s in bench.ACCURACY_SIGNALS}}
+    ref = {"time": [0.0, 0.01, 0.02], **{s: [1.0, 2.0, 4.0] for s in K.ACCURACY_SIGNALS}}
     run = {"time": [0.0, 0.005, 0.01, 0.015, 0.02],
-           **{s: [1.0, 99.0, 2.0, 99.0, 3.0] for s in bench.ACCURACY_SIGNALS}}
+           **{s: [1.0, 99.0, 2.0, 99.0, 3.0] for s in K.ACCURACY_SIGNALS}}
     err = bench.errors(run, ref)
     assert err["max"] == pytest.approx(0.25)  # |3 - 4| / 4; the off-grid rows are ignored
 

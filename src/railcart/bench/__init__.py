@@ -18,9 +18,10 @@ error is ``railcart.cosim.reference``. Results of full runs: benchmarks/RESULTS.
 
 from .cli import main
 from .harness import Measurement, RawSlave, floor_script, held_inputs, prepare_fmus, recorded_inputs
-from .measure import ACCURACY_SIGNALS, GRID, Config, bench_c_stepper, errors, measure
+from .measure import GRID, Config, errors, measure
 from .report import Report, table
+from .step import bench_c_stepper
 
-__all__ = ["ACCURACY_SIGNALS", "GRID", "Config", "Measurement", "RawSlave", "Report", "bench_c_stepper",
+__all__ = ["GRID", "Config", "Measurement", "RawSlave", "Report", "bench_c_stepper",
            "errors", "floor_script", "held_inputs", "main", "measure", "prepare_fmus", "recorded_inputs",
            "table"]

@@ -90,6 +90,12 @@ def best(rows: list[Measurement]) -> Measurement:
     return min(rows, key=lambda r: r.cpu)
 
 
+def measurement(name: str, steps: int, wall: float, cpu: float, sim: float | None = None,
+                **kw) -> Measurement:
+    """A row: steps, wall and CPU s, s simulated; the load average now unless given (load=)."""
+    return Measurement(name, steps, wall, cpu, sim, load=kw.pop("load", load_average()), **kw)
+
+
 class Progress:
     """Numbered progress lines on stdout (flushed), with the time each part took."""
 

@@ -23,6 +23,12 @@ LIBCOSIM = "libcosim"  # the same system in libcosim; setting: see hosts.LIBCOSI
 BASELINE = "baseline"  # the monolithic reference at a tolerance, timed
 REFERENCE = "reference"  # the tight monolithic reference the errors are taken against
 STUDY = "study"  # a 64-run parameter study of 10 s runs on 1 and 2 Dask workers (--quick: 4 of 1 s)
+#: the signals (cart outputs) an error is taken on: the keys of an error besides "max"
+ACCURACY_SIGNALS = ("q[4]", "v_cart", "dq[1]", "q[6]", "rope_length", "M_coupling")
+#: the stream comparison (key setting "streams"): (step s, output interval s or None) measured
+STREAM_CASES = ((1e-3, None), (1e-3, 1e-2), (1e-2, None))
+STREAMS = ("python", "c")  # railcart.cosim.master.STREAMS
+BARE_C = "bare C host"  # the setting of the FMI calls alone in a C loop (railcart.cosim.cstream)
 
 
 def key(kind: str, h: float | None = None, path: str | None = None, setting: str | None = None) -> str:
@@ -40,3 +46,14 @@ def key(kind: str, h: float | None = None, path: str | None = None, setting: str
 def baseline(rtol: float) -> str:
     """The key of the baseline at rtol."""
     return f"{BASELINE} rtol {rtol:g}"
+
+
+def stream_key(stream: str, h: float, interval: float | None) -> str:
+    """The key of a co-simulation run on a stream, e.g. 'co-simulation 1ms hot c every 10ms streams'."""
+    what = "every step" if not interval else f"every {interval * 1e3:g}ms"
+    return key(COSIM, h, HOT, f"{stream} {what} streams")
+
+
+def bare_c_key(h: float) -> str:
+    """The key of the FMI calls alone in a C loop at step h (s)."""
+    return key(FMI_CALLS, h, HOT, f"{BARE_C} streams")

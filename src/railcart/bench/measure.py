@@ -1,4 +1,5 @@
-"""The measurements of ``railcart bench`` and one run of them all (``measure``).
+"""The measurements of ``railcart bench`` and one run of them all (``measure``); the step of one
+FMU is measured by ``railcart.bench.step``, a step's FMI calls alone by ``railcart.bench.calls``.
 
 Everything of one table is measured in one run, back to back (interleaved rounds where the
 figures are short), so that the ratios hold on a shared machine; the load average is noted
@@ -21,7 +22,6 @@ before each measurement. What is measured (keys: ``railcart.bench.keys``):
 
 from __future__ import annotations
 
-import ctypes
 import math
 import shutil
 import subprocess
@@ -33,21 +33,19 @@ from pathlib import Path
 
 import numpy as np
 
-from railcart.system import CART_INPUTS as INPUT_NAMES
-
 from . import hosts
 from . import keys as K
+from .calls import bench_fmi_calls, bench_fmi_calls_c
 from .harness import (
     RTOL,
     SCENARIO,
-    CtypesSlave,
     LoopClock,
     Measurement,
     Progress,
-    RawSlave,
     best,
     held_inputs,
     load_average,
+    measurement,
     peak_kb,
     prepare_fmus,
     recorded_inputs,
@@ -56,29 +54,14 @@ from .harness import (
     timed,
 )
 from .report import Report
+from .step import bench_c_stepper, bench_floor, bench_railcart, bench_railcart_ctypes, c_host_rows
 
 REF_RTOL = 1e-9  # the tight reference
 REF_METHOD = "LSODA"  # Radau at 1e-9 takes twice as long here, agreeing to 2e-7
 BASE_METHOD = "LSODA"
 LOOSE_RTOLS = (1e-4, 1e-3)  # the baseline also at these, for the comparison at equal accuracy
 GRID = 0.01  # s: the grid on which results are compared
-#: compared signals (cart outputs)
-ACCURACY_SIGNALS = ("q[4]", "v_cart", "dq[1]", "q[6]", "rope_length", "M_coupling")
 STUDY_RUNS, STUDY_WORKERS, STUDY_ROUNDS = 64, (1, 2), 2  # issue 17: >= 1.8 x on 2
-#: the stream comparison (key setting "streams"): (step s, output interval s or None) measured
-STREAM_CASES = ((1e-3, None), (1e-3, 1e-2), (1e-2, None))
-STREAMS = ("python", "c")  # railcart.cosim.master.STREAMS
-BARE_C = "bare C host"  # the setting of the FMI calls alone in a C loop (railcart.cosim.cstream)
-
-
-def stream_key(stream: str, h: float, interval: float | None) -> str:
-    """The key of a co-simulation run on a stream, e.g. 'co-simulation 1ms hot c every 10ms streams'."""
-    what = "every step" if not interval else f"every {interval * 1e3:g}ms"
-    return K.key(K.COSIM, h, K.HOT, f"{stream} {what} streams")
-
-
-def bare_c_key(h: float) -> str:
-    return K.key(K.FMI_CALLS, h, K.HOT, f"{BARE_C} streams")
 
 
 @dataclass
@@ -98,159 +81,6 @@ class Config:
             return cls(quick=True, repeats=1, t_sim=0.5, floor_steps=1000, t_slow=0.2, mem_short=0.5,
                        mem_long=2.0)
         return cls()
-
-
-def _row(name: str, steps: int, wall: float, cpu: float, sim: float | None = None, **kw) -> Measurement:
-    return Measurement(name, steps, wall, cpu, sim, load=kw.pop("load", load_average()), **kw)
-
-
-# ---- 1. the step --------------------------------------------------------------------------------
-def bench_floor(fmu: Path, n: int, h: float = 1e-3) -> tuple[Measurement, Measurement]:
-    """Floor.fmu through fmpy: set 1 input, doStep, get 2 outputs; and doStep alone."""
-    load = load_average()
-    x = RawSlave(fmu, tolerance=None)
-    s, u, outs = x.s, [x.vr["u"]], [x.vr["x"], x.vr["y"]]
-    setReal, doStep, getReal = s.setReal, s.doStep, s.getReal
-
-    def full():
-        for i in range(n):
-            setReal(u, [1.0])
-            doStep(i * h, h)
-            getReal(outs)
-
-    def dostep_only():
-        for i in range(n, 2 * n):
-            doStep(i * h, h)
-
-    try:
-        _, w1, c1 = timed(full)
-        if abs(getReal([x.vr["x"]])[0] - n * h) > 1e-6:
-            raise RuntimeError("the floor FMU did not integrate x' = u")
-        _, w2, c2 = timed(dostep_only)
-    finally:
-        x.close()
-    return (_row("floor: set 1 input + doStep + get 2 outputs (fmpy)", n, w1, c1, n * h, load=load),
-            _row("floor: doStep alone (fmpy)", n, w2, c2, n * h, load=load))
-
-
-def bench_railcart(fmu: Path, cart_values: dict, inputs: list[list[float]],
-                   h: float) -> tuple[Measurement, list]:
-    """RailCart.fmu alone through fmpy's FMU2Slave: set 4 inputs, doStep, get dq[1] and dq[5]."""
-    load = load_average()
-    x = RawSlave(fmu, cart_values)
-    s = x.s
-    ins = [x.vr[k] for k in INPUT_NAMES]
-    outs = [x.vr["dq[1]"], x.vr["dq[5]"]]
-    setReal, doStep, getReal = s.setReal, s.doStep, s.getReal
-    n = len(inputs)
-
-    def loop():
-        last = None
-        for i in range(n):
-            setReal(ins, inputs[i])
-            doStep(i * h, h)
-            last = getReal(outs)
-        return last
-
-    try:
-        last, wall, cpu = timed(loop)
-    finally:
-        x.close()
-    return _row(f"RailCart.fmu alone, h = {h * 1e3:g} ms: set 4 + doStep + get 2 (fmpy)", n, wall, cpu,
-                n * h, load=load), last
-
-
-def bench_railcart_ctypes(fmu: Path, cart_values: dict, inputs: list[list[float]], h: float
-                          ) -> tuple[Measurement, list[float]]:
-    """RailCart.fmu alone through raw ctypes calls from Python: per step fmi2SetReal (4),
-    fmi2DoStep, fmi2GetReal (dq[1], v_cart), what Python cannot go below: the FMU's function
-    pointers without argtypes (ctypes converts nothing), every argument a ctypes object made
-    before the loop (the component, the value references, each step's row of one input table and
-    its time). Returns the row and the last dq[1], v_cart."""
-    from ctypes import CFUNCTYPE, c_double, c_int, c_size_t, c_void_p, cast
-
-    load = load_average()
-    n = len(inputs)
-    x = CtypesSlave(fmu, cart_values, inputs=dict(zip(INPUT_NAMES, inputs[0])))
-    inst = x.inst
-    vr_in, vr_out = inst.vr_array(list(INPUT_NAMES)), inst.vr_array(["dq[1]", "v_cart"])
-    table = (c_double * (4 * n))(*[v for row in inputs for v in row])
-    y = (c_double * 2)()
-
-    def untyped(function: str):
-        fn = cast(inst.raw(function), CFUNCTYPE(c_int))
-        fn.argtypes = None
-        return fn
-
-    set_real, do_step, get_real = (untyped(f) for f in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal"))
-    comp, four, two, yes, h_ = c_void_p(inst.component), c_size_t(4), c_size_t(2), c_int(1), c_double(h)
-    a_in, a_out, a_y = (c_void_p(ctypes.addressof(a)) for a in (vr_in, vr_out, y))
-    rows = [c_void_p(ctypes.addressof(table) + 32 * i) for i in range(n)]
-    times = [c_double(i * h) for i in range(n)]
-
-    def loop():
-        for i in range(n):
-            if set_real(comp, a_in, four, rows[i]) > 1 or do_step(comp, times[i], h_, yes) > 1 \
-                    or get_real(comp, a_out, two, a_y) > 1:
-                raise RuntimeError(f"RailCart.fmu (ctypes): an FMI call failed at step {i}: "
-                                   + "; ".join(str(r) for r in x.log[-3:]))
-
-    try:
-        _, wall, cpu = timed(loop)
-    finally:
-        x.close()
-    return _row(f"RailCart.fmu alone, h = {h * 1e3:g} ms: set 4 + doStep + get 2 (ctypes from Python)",
-                n, wall, cpu, n * h, load=load), [y[0], y[1]]
-
-
-def bench_c_stepper(cart_values: dict, inputs: list[list[float]], h: float) -> tuple[Measurement, dict]:
-    """The C stepper on the same inputs, in-process: the FMU's hot path minus FMI and Python layers."""
-    from railcart.physics import compiled
-    from railcart.physics.cart import Cart, Inputs
-    from railcart.physics.integrate import CartState
-
-    load = load_average()
-    cart = Cart(cart_values)
-    fast = compiled.CompiledStepper(cart, rtol=RTOL)
-    st = CartState.start(cart, inputs=Inputs(*inputs[0]))
-    fast.load_state(st, sum(cart.energy(st.y)))
-    u, step, handle = fast.u, fast.c_step, fast.handle
-    n = len(inputs)
-
-    def loop():
-        for i in range(n):
-            u[:] = inputs[i]
-            rc = step(handle, i * h, h)
-            if rc > compiled.RC_OK_EVENTS:
-                raise RuntimeError(f"C stepper: {fast.message()}")
-
-    _, wall, cpu = timed(loop)
-    stats = fast.stats()
-    return (_row(f"C stepper alone (ctypes, no FMI), h = {h * 1e3:g} ms", n, wall, cpu, n * h, load=load),
-            {"internal_steps": stats["steps"] / n, "rejected": stats["rejected"] / n,
-             "jacobians": stats["jacobians"] / n})
-
-
-def c_host_rows(res: dict, h: float, steps: int, path: str = K.HOT, setting: str | None = None
-                ) -> dict[str, Measurement]:
-    """Rows of a CHosts.measure result."""
-    out = {}
-    for which, kind, name in (
-            ("fmu", K.FMU_C, "RailCart.fmu alone, h = {} ms: set 4 + doStep + get 2 (C host)"),
-            ("stepper", K.STEPPER_C, "C stepper alone (C program, no FMI), h = {} ms")):
-        if which not in res:
-            continue
-        r = res[which]
-        wall, cpu = r["us"] * steps * 1e-6, r["cpu_us"] * steps * 1e-6
-        key = K.key(kind, h, path if which == "fmu" else None, setting)
-        label = name.format(f"{h * 1e3:g}") + (", Python path" if which == "fmu" and path == K.PYTHON else "")
-        if setting == "standalone":
-            label = label.replace("RailCart.fmu alone", "standalone RailCart.fmu").replace(
-                "C stepper alone", "C stepper alone (beside the standalone FMU)")
-        out[key] = Measurement(label, steps, wall, cpu, steps * h, load=r["load"],
-                               note=f"best of the rounds; final dq[1], v_cart {r['final'][0]:.9g}, "
-                                    f"{r['final'][1]:.9g}")
-    return out
 
 
 # ---- 2. the co-simulation -----------------------------------------------------------------------
@@ -273,173 +103,10 @@ def bench_cosim(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT, interv
     if stream is not None:
         label = (f"co-simulation, {'Python' if stream == 'python' else 'C'} stream, recorded "
                  f"{'every step' if not interval else f'every {interval * 1e3:g} ms'}, h = {h * 1e3:g} ms")
-    return _row(label, res.steps, wall, cpu, t_end, fmus=3, setup_wall=wall - lw, setup_cpu=cpu - lc,
-                load=load_,
-                note=f"{len(res)} rows recorded; setup (check_step, instantiate .. free) {wall - lw:.2f} s "
-                     "of the wall time, excluded from the µs per step"), res
-
-
-def _bare_system(fmu_dir: Path, t_end: float, log: list, opened: list):
-    """The three FMUs of the paper's case set up as the master sets them up (railcart.cosim.fmus.Instance,
-    appended to opened), both motors on; returns a setup() giving (kept arrays, their addresses, the raw
-    functions, the components) for a bare loop of a step's FMI calls."""
-    from ctypes import addressof, c_double, c_int
-
-    from railcart.cosim import load
-    from railcart.cosim.fmus import Instance
-    from railcart.cosim.master import fmu_paths
-
-    sc = load(SCENARIO)
-    paths = fmu_paths(fmu_dir, build=False)
-
-    def setup():
-        cart = Instance(paths["RailCart"], "cart", log)
-        opened.append(cart)
-        motors = {}
-        for role, d in sc.drives().items():
-            motors[role] = m = Instance(paths["MotorCharacteristic"], role, log)
-            opened.append(m)
-            m.set(dict(d.values))
-        cart.set({**sc.cart, **sc.initial})
-        for inst in opened:
-            inst.call("fmi2SetupExperiment", lambda i=inst: i.fmu.setupExperiment(
-                tolerance=sc.tolerance, startTime=0.0, stopTime=t_end))
-            inst.call("fmi2EnterInitializationMode", inst.fmu.enterInitializationMode)
-        tr, ho = motors["travel"], motors["hoist"]
-        for m in (tr, ho):  # the schedule's start entry: both motors on
-            m.set({"direction": 1, "w": 0.0})
-        M = [tr.getter(["M"])()[0], ho.getter(["M"])()[0]]
-        cart.set({"M1": M[0], "M2": M[1], "M1st": 0.0, "M2st": 0.0})
-        for inst in opened:
-            inst.call("fmi2ExitInitializationMode", inst.fmu.exitInitializationMode)
-            inst.stepping = True  # close() terminates, then frees
-        keep = (cart.vr_array(["dq[1]", "dq[5]", "rope_length"]), (c_double * 3)(), tr.vr_array(["w"]),
-                tr.vr_array(["M"]), cart.vr_array(["M1", "M2"]), (c_double * 2)(*M),
-                ho.vr_array(["direction"]), (c_int * 1)(0), cart.vr_array(["M2st"]), (c_double * 1)(20000.0))
-        a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b = map(addressof, keep)
-        cg, cs, cd = cart.raw("fmi2GetReal"), cart.raw("fmi2SetReal"), cart.raw("fmi2DoStep")
-        ts, tg, td = tr.raw("fmi2SetReal"), tr.raw("fmi2GetReal"), tr.raw("fmi2DoStep")
-        hs, hg, hd = ho.raw("fmi2SetReal"), ho.raw("fmi2GetReal"), ho.raw("fmi2DoStep")
-        hi = ho.raw("fmi2SetInteger")
-        cc, tc, hc = cart.component, tr.component, ho.component
-        addresses = (a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b)
-        return keep, addresses, (cg, cs, cd, ts, tg, td, hs, hg, hd, hi), (cc, tc, hc), (cart, tr, ho)
-    return setup
-
-
-def _setup_and_go(setup, go, opened: list) -> tuple[int, float, float, float, float]:
-    """setup() and go(its result), each timed; the instances in opened closed after. Returns
-    go's step count, its wall and CPU time, and the setup's wall and CPU time (s)."""
-    try:
-        made, w0, c0 = timed(setup)
-        n, wall, cpu = timed(lambda: go(made))
-    finally:
-        for inst in opened:
-            inst.close()
-    return n, wall, cpu, w0, c0
-
-
-def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) -> Measurement:
-    """A step's FMI calls alone, on the three FMUs of the paper's case set up as the master sets
-    them up, in a bare loop of raw calls (int addresses, statuses checked): cart get dq[1], dq[5],
-    rope_length; per motor set w, get M; cart set M1, M2; 3 doSteps; the hoist stop at
-    rope_length <= 5 m by hand. What a Python master cannot go below (the master's own share is
-    the co-simulation's step over this one). Built on railcart.cosim.fmus.Instance."""
-    load_ = load_average()
-    log: list = []
-    opened: list = []
-    setup = _bare_system(fmu_dir, t_end, log, opened)
-
-    def go(made):
-        keep, (a_vl, a_l, a_w, a_M, a_vc, a_c, a_vd, a_d, a_vb, a_b), fns, (cc, tc, hc), _ = made
-        cg, cs, cd, ts, tg, td, hs, hg, hd, hi = fns
-        lean = keep[1]
-        n = round(t_end / h)
-        waiting = True
-        for k in range(n):
-            t = k * h
-            if cg(cc, a_vl, 3, a_l) > 1:
-                raise RuntimeError("FMI calls alone: fmi2GetReal failed")
-            if waiting and lean[2] <= 5.0:
-                waiting = False
-                if hi(hc, a_vd, 1, a_d) > 1 or cs(cc, a_vb, 1, a_b) > 1:
-                    raise RuntimeError("FMI calls alone: the hoist stop failed")
-            if ts(tc, a_w, 1, a_l) > 1 or tg(tc, a_M, 1, a_c) > 1 or hs(hc, a_w, 1, a_l + 8) > 1 \
-                    or hg(hc, a_M, 1, a_c + 8) > 1 or cs(cc, a_vc, 2, a_c) > 1:
-                raise RuntimeError("FMI calls alone: an FMI call failed")
-            if td(tc, t, h, 1) > 1 or hd(hc, t, h, 1) > 1 or cd(cc, t, h, 1) > 1:
-                raise RuntimeError(f"FMI calls alone: fmi2DoStep failed at t = {t} s: "
-                                   + "; ".join(str(r) for r in log[-3:]))
-        return n
-
-    n, wall, cpu, w0, c0 = _setup_and_go(setup, go, opened)
-    label = f"FMI calls alone (the 9 of a step, raw ctypes, same 3 FMUs), h = {h * 1e3:g} ms" + \
-        (", Python path" if path == K.PYTHON else "")
-    return _row(label, n, w0 + wall, c0 + cpu, t_end, fmus=3, setup_wall=w0, setup_cpu=c0, load=load_,
-                note=f"setup (instantiate .. initialize) {w0:.2f} s of the wall time, excluded from the "
-                     "µs per step")
-
-
-def bench_fmi_calls_c(fmu_dir: Path, h: float, t_end: float) -> Measurement | str:
-    """The same FMI calls as bench_fmi_calls in a C loop (railcart.cosim.cstream's library, one ctypes
-    call for the whole run; the hoist stop at rope_length <= 5 m made from Python when the loop
-    returns for it): what a master in C costs on these FMUs, the bare C host. A str: why not
-    measured (no C stream library)."""
-    from ctypes import c_double, c_int64
-
-    from railcart.cosim import cstream
-    from railcart.cosim.result import Rows
-    from railcart.cosim.schedule import TIME_EPS
-
-    lib = cstream.load()
-    if lib is None:
-        return cstream.unavailable_reason() or "no C stream library"
-    load_ = load_average()
-    log: list = []
-    opened: list = []
-    setup = _bare_system(fmu_dir, t_end, log, opened)
-    count = (c_int64 * 1)()
-
-    def program(made, waiting: bool):
-        _, (a_vl, a_l, a_w, a_M, a_vc, a_c, *_), fns, (cc, tc, hc), (cart, tr, ho) = made
-        cg, cs, cd, ts, tg, td, hs, hg, hd, _ = fns
-        p = cstream.Program()
-        p.call(cg, (cc, a_vl, 3, a_l), cart, "fmi2GetReal")
-        if waiting:
-            p.cond(a_l + 16, "<=", 5.0)
-        for f, comp, inst, args in ((ts, tc, tr, (a_w, 1, a_l)), (tg, tc, tr, (a_M, 1, a_c)),
-                                    (hs, hc, ho, (a_w, 1, a_l + 8)), (hg, hc, ho, (a_M, 1, a_c + 8)),
-                                    (cs, cc, cart, (a_vc, 2, a_c))):
-            p.call(f, (comp, *args), inst, "fmi2GetReal" if f in (tg, hg) else "fmi2SetReal")
-        for f, comp, inst in ((td, tc, tr), (hd, hc, ho), (cd, cc, cart)):
-            p.step(f, comp, inst)
-        return cstream.Runner(lib, p, p, h, t_end, float("inf"), TIME_EPS, [], 1 << 62, (c_double * 1)(),
-                              count)
-
-    def go(made):
-        _, (*_, a_vd, a_d, a_vb, a_b), (_, cs, _, _, _, _, _, _, _, hi), (cc, _, hc), _ = made
-        n = round(t_end / h)
-        rows = Rows(1, 1)
-        runner, k = program(made, True), 0
-        while True:
-            reason = runner.run(k, rows, n)
-            k = runner.s.k
-            if reason == cstream.HIT:  # the hoist stop, then the loop without the condition
-                if hi(hc, a_vd, 1, a_d) > 1 or cs(cc, a_vb, 1, a_b) > 1:
-                    raise RuntimeError("bare C host: the hoist stop failed")
-                runner = program(made, False)
-                continue
-            if reason != cstream.STOP:
-                raise RuntimeError(f"bare C host: the loop returned {cstream.REASONS[reason]} at step {k}: "
-                                   + "; ".join(str(r) for r in log[-3:]))
-            return k
-
-    n, wall, cpu, w0, c0 = _setup_and_go(setup, go, opened)
-    return _row(f"bare C host: the FMI calls alone in a C loop (cosim.cstream, same 3 FMUs), "
-                f"h = {h * 1e3:g} ms", n, w0 + wall, c0 + cpu, t_end, fmus=3, setup_wall=w0, setup_cpu=c0,
-                load=load_,
-                note=f"setup (instantiate .. initialize) {w0:.2f} s of the wall time, excluded from the "
-                     "µs per step")
+    return measurement(label, res.steps, wall, cpu, t_end, fmus=3, setup_wall=wall - lw, setup_cpu=cpu - lc,
+                       load=load_,
+                       note=f"{len(res)} rows recorded; setup (check_step, instantiate .. free) "
+                            f"{wall - lw:.2f} s of the wall time, excluded from the µs per step"), res
 
 
 def warm_up(fmu_dir: Path) -> None:
@@ -464,9 +131,9 @@ def bench_libcosim(fmu_dir: Path, folder: Path, h: float, t_end: float, setting:
     res = hosts.run_child(spec, env=env)
     python = env.get("RAILCART_HOT_PATH") == "0"
     label = f"libcosim, same system, h = {h * 1e3:g} ms, {setting}" + (", Python path" if python else "")
-    return _row(label, res["steps"], res["wall"], res["cpu"], res["steps"] * h, fmus=3, load=load_,
-                note=f"{res['switches_per_step']:.2f} context switches per step, {res['threads']} threads "
-                     "(setup excluded)"), res
+    return measurement(label, res["steps"], res["wall"], res["cpu"], res["steps"] * h, fmus=3, load=load_,
+                       note=f"{res['switches_per_step']:.2f} context switches per step, "
+                            f"{res['threads']} threads (setup excluded)"), res
 
 
 # ---- 3. the hot path against the Python path ---------------------------------------------------
@@ -506,7 +173,7 @@ def errors(run: dict, ref: dict, grid: float = GRID) -> dict[str, float]:
     rows = np.flatnonzero(on)[keep]
     idx = idx[keep]
     out = {}
-    for name in ACCURACY_SIGNALS:
+    for name in K.ACCURACY_SIGNALS:
         a = np.asarray(run[name])[rows]
         b = np.asarray(ref[name])[idx]
         scale = float(np.nanmax(np.abs(ref[name]))) or 1.0
@@ -522,7 +189,7 @@ def bench_reference(t_end: float, rtol: float, method: str, label: str) -> tuple
 
     load_ = load_average()
     res, wall, cpu = timed(lambda: reference(load(SCENARIO), GRID, stop_time=t_end, rtol=rtol, method=method))
-    return _row(label, 0, wall, cpu, t_end, load=load_, note="; ".join(res.notes)), res
+    return measurement(label, 0, wall, cpu, t_end, load=load_, note="; ".join(res.notes)), res
 
 
 # ---- 5. memory -------------------------------------------------------------------------------------
@@ -824,34 +491,34 @@ def _the_streams(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress) -> Non
     why = cstream.unavailable_reason()
     pr.start(f"the master's stream in Python against the stream in C and the bare C host, {T:g} s: "
              + ", ".join(f"{h * 1e3:g} ms recorded {'every step' if not i else f'every {i * 1e3:g} ms'}"
-                         for h, i in STREAM_CASES) + f"; {cfg.repeats} interleaved round(s)")
+                         for h, i in K.STREAM_CASES) + f"; {cfg.repeats} interleaved round(s)")
     if why:
         rep.notes.append(f"C stream not measured: {why}")
-    streams = STREAMS if not why else ("python",)
+    streams = K.STREAMS if not why else ("python",)
     rounds: dict[str, list[Measurement]] = {}
     tables: dict[str, object] = {}
     for _ in range(cfg.repeats):
-        for h, interval in STREAM_CASES:
+        for h, interval in K.STREAM_CASES:
             for stream in streams:
                 row, res = bench_cosim(cosim_dir, h, T, interval=interval, stream=stream)
-                rounds.setdefault(stream_key(stream, h, interval), []).append(row)
-                tables[stream_key(stream, h, interval)] = res.table
+                rounds.setdefault(K.stream_key(stream, h, interval), []).append(row)
+                tables[K.stream_key(stream, h, interval)] = res.table
         for h in K.STEPS:
             if not why:
                 bare = bench_fmi_calls_c(cosim_dir, h, T)
                 if isinstance(bare, Measurement):
-                    rounds.setdefault(bare_c_key(h), []).append(bare)
+                    rounds.setdefault(K.bare_c_key(h), []).append(bare)
     for key, rows in rounds.items():
         rep.add(key, best(rows))
     if not why:
-        for h, interval in STREAM_CASES:
-            a, b = tables[stream_key("python", h, interval)], tables[stream_key("c", h, interval)]
-            rep.same_rows[stream_key("c", h, interval)] = bool(
+        for h, interval in K.STREAM_CASES:
+            a, b = tables[K.stream_key("python", h, interval)], tables[K.stream_key("c", h, interval)]
+            rep.same_rows[K.stream_key("c", h, interval)] = bool(
                 a.dtype == b.dtype and len(a) == len(b)
                 and all(np.array_equal(a[n].view(np.int64), b[n].view(np.int64)) for n in a.dtype.names))
     pr.done(", ".join(f"{h * 1e3:g} ms {'every step' if not i else f'every {i * 1e3:g} ms'}: "
-                      + " / ".join(f"{s} {rep.rows[stream_key(s, h, i)].us_step_cpu:.1f}"
-                                   for s in streams) + " CPU µs" for h, i in STREAM_CASES))
+                      + " / ".join(f"{s} {rep.rows[K.stream_key(s, h, i)].us_step_cpu:.1f}"
+                                   for s in streams) + " CPU µs" for h, i in K.STREAM_CASES))
     rep.loads["streams"] = (first, load_average())
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from . import keys as K
 from .harness import RTOL, Measurement
+from .hosts import LIBCOSIM_SETTINGS
 
 # targets of issue 5 (the 2-core machine)
 TARGET_RAILCART_OVER_FLOOR = 3.0  # at most, at 1 ms
@@ -196,10 +197,8 @@ def verdicts_issue9(rep: Report) -> list[tuple[str, str, str]]:
                 _verdict(None if lc is None else lc.rtf >= TARGET_LIBCOSIM,
                          f"{TARGET_LIBCOSIM / lc.rtf:.2f} x too slow" if lc else "")))
     c1, fl1 = rep.get(K.COSIM, 1e-3, K.HOT), rep.get(K.FMI_CALLS, 1e-3, K.HOT)
-    from .measure import bare_c_key, stream_key
-
     extra = []
-    py1, bare1 = rep.rows.get(stream_key("python", 1e-3, None)), rep.rows.get(bare_c_key(1e-3))
+    py1, bare1 = rep.rows.get(K.stream_key("python", 1e-3, None)), rep.rows.get(K.bare_c_key(1e-3))
     if py1 is not None and sc1 is not None:
         extra.append(f"the stretches in Python (RAILCART_STREAM=python) {_ratio(py1, sc1, True):.2f} x")
     if bare1 is not None and sc1 is not None:
@@ -292,13 +291,12 @@ def table(rep: Report) -> str:
         lines += ["", "Notes:", *notes, *[f"- {n}" for n in rep.notes]]
     lines += ["", f"Accuracy: max |x - x_ref| / max |x_ref| on the 10 ms grid against the tight reference "
                   f"({rep.rows[K.REFERENCE].name.split(': ', 1)[-1]}):", ""]
-    from .measure import ACCURACY_SIGNALS
-
-    lines += ["| run | " + " | ".join(ACCURACY_SIGNALS) + " | max |",
-              "|---|" + "---:|" * (len(ACCURACY_SIGNALS) + 1)]
+    lines += ["| run | " + " | ".join(K.ACCURACY_SIGNALS) + " | max |",
+              "|---|" + "---:|" * (len(K.ACCURACY_SIGNALS) + 1)]
     for key, err in rep.errors.items():
         name = rep.rows[key].name if key in rep.rows else key
-        lines.append(f"| {name} | " + " | ".join(f"{err[s]:.1e}" for s in (*ACCURACY_SIGNALS, "max")) + " |")
+        cells = " | ".join(f"{err[s]:.1e}" for s in (*K.ACCURACY_SIGNALS, "max"))
+        lines.append(f"| {name} | {cells} |")
     lines += ["", "Memory and cost per simulated second (co-simulation at 10 ms, each in a fresh process; "
                   "peak RSS: VmHWM of /proc/self/status):", "",
               "| run | simulated s | rows x columns | table MB | RSS before the run MB | RSS at the first / "
@@ -358,9 +356,7 @@ def ratios(rep: Report) -> list[str]:
     out.append(f"- co-simulation step / the FMI calls alone (the master's own share): 1 ms "
                f"{_ratio(c1, a1):.2f} ({_ratio(c1, a1, True):.2f}); 10 ms {_ratio(c10, a10):.2f} "
                f"({_ratio(c10, a10, True):.2f})")
-    from .measure import bare_c_key
-
-    b1, b10 = rep.rows.get(bare_c_key(1e-3)), rep.rows.get(bare_c_key(1e-2))
+    b1, b10 = rep.rows.get(K.bare_c_key(1e-3)), rep.rows.get(K.bare_c_key(1e-2))
     if b1 is not None and b10 is not None:
         out.append(f"- co-simulation step / the bare C host (the FMI calls alone in C; the C stream's own "
                    f"share): 1 ms {_ratio(c1, b1):.2f} ({_ratio(c1, b1, True):.2f}); 10 ms "
@@ -378,8 +374,6 @@ def ratios(rep: Report) -> list[str]:
 
 def streams_table(rep: Report) -> list[str]:
     """The master's stretches in Python against in C, the bare C host and the C stepper alone."""
-    from .measure import STREAM_CASES, bare_c_key, stream_key
-
     if not any(k.endswith(" streams") for k in rep.rows):
         return []
     lines = ["The master's stream: the plain stretches in Python (RAILCART_STREAM=python) against in C "
@@ -401,10 +395,11 @@ def streams_table(rep: Report) -> list[str]:
     def load(r: Measurement | None) -> str:
         return r.load.split()[2].rstrip(",") if r is not None and r.load.startswith("load average") else "-"
 
-    for h, interval in STREAM_CASES:
-        py, c = rep.rows.get(stream_key("python", h, interval)), rep.rows.get(stream_key("c", h, interval))
-        bare, st = rep.rows.get(bare_c_key(h)), rep.get(K.STEPPER_C, h)
-        same = rep.same_rows.get(stream_key("c", h, interval))
+    for h, interval in K.STREAM_CASES:
+        py = rep.rows.get(K.stream_key("python", h, interval))
+        c = rep.rows.get(K.stream_key("c", h, interval))
+        bare, st = rep.rows.get(K.bare_c_key(h)), rep.get(K.STEPPER_C, h)
+        same = rep.same_rows.get(K.stream_key("c", h, interval))
         what = "every step" if not interval else f"every {interval * 1e3:g} ms"
         lines.append(f"| {h * 1e3:g} ms | {what} | {us(py)} | {rtf(py)} | {us(c)} | {rtf(c)} | "
                      f"{_f(_ratio(py, c, True), '.2f')} | {'-' if same is None else same} | {us(bare)} | "
@@ -442,8 +437,6 @@ def paths_table(rep: Report) -> list[str]:
 
 
 def libcosim_table(rep: Report) -> list[str]:
-    from .hosts import LIBCOSIM_SETTINGS
-
     rows = [(s, rep.get(K.LIBCOSIM, 1e-3, K.HOT, s)) for s in LIBCOSIM_SETTINGS]
     rows = [(s, r) for s, r in rows if r is not None]
     if not rows:

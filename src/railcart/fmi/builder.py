@@ -53,10 +53,6 @@ DATA_FILES = {
 #: always bundled: how the FMU's code enters the host (railcart.runtime.loader)
 ALWAYS = ("__init__.py", "runtime/__init__.py", "runtime/loader.py")
 REGISTER_SCRIPT = PACKAGE_DIR / "runtime" / "register_python.py"
-REQUIREMENTS = {
-    "RailCart": "numpy>=1.24\nscipy>=1.10  # only for solver = 1..4 and without a C compiler\n",
-}
-DEFAULT_REQUIREMENTS = "numpy>=1.24\n"
 
 
 @dataclass(frozen=True)
@@ -370,7 +366,7 @@ def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=pr
             entries = {i.filename: zin.read(i.filename) for i in zin.infolist()}
         entries["modelDescription.xml"] = complete_model_description(
             entries["modelDescription.xml"], cls, getattr(cls, "DEFAULT_EXPERIMENT", {}))
-        entries["resources/requirements.txt"] = REQUIREMENTS.get(spec.name, DEFAULT_REQUIREMENTS).encode()
+        entries["resources/requirements.txt"] = docs.model_requirements(spec.name).encode()
         entries["resources/register_python.py"] = REGISTER_SCRIPT.read_bytes()
         entries["documentation/index.html"] = docs.model_html(spec, cls).encode()
         for name in [n for n in entries if n.startswith("binaries/win64/")]:

@@ -36,6 +36,18 @@ def interface_table(cls) -> str:
     return f"<table><tr>{head}</tr>{''.join(rows)}</table>"
 
 
+#: resources/requirements.txt of an FMU, by model (others: DEFAULT_REQUIREMENTS)
+REQUIREMENTS = {
+    "RailCart": "numpy>=1.24\nscipy>=1.10  # only for solver = 1..4 and without a C compiler\n",
+}
+DEFAULT_REQUIREMENTS = "numpy>=1.24\n"
+
+
+def model_requirements(model: str) -> str:
+    """resources/requirements.txt of the model's FMU: the packages its Python code imports."""
+    return REQUIREMENTS.get(model, DEFAULT_REQUIREMENTS)
+
+
 #: what the target needs, as meta tags of documentation/index.html (railcart.fmi.check reads them)
 TARGET_KEYS = ("platform", "python", "python-min", "python-tested", "build-python", "build-libc", "libpython",
                "requirements")
@@ -52,10 +64,9 @@ def target(model: str, requirements: str | None = None) -> dict[str, str]:
     """
     from ..runtime import loader
     from ..runtime.register_python import libpython
-    from .builder import DEFAULT_REQUIREMENTS, REQUIREMENTS
 
     if requirements is None:
-        requirements = REQUIREMENTS.get(model, DEFAULT_REQUIREMENTS)
+        requirements = model_requirements(model)
     libc = " ".join(platform.libc_ver()).strip() or "unknown libc"
     return {"platform": "linux64", "python": sysconfig.get_python_version(),
             "python-min": loader.minor_text(loader.PYTHON_MIN),
