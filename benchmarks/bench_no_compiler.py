@@ -23,13 +23,7 @@ from pathlib import Path
 
 COMPILERS = ("cc", "gcc", "c89", "c99", "tcc", "clang", "x86_64-w64-mingw32-gcc", "aarch64-linux-gnu-gcc")
 
-RUN = """
-import json, sys
-from railcart.cosim import load, run
-res = run(load("paper_start_lifting"), stop_time=float(sys.argv[2]), fmu_dir=sys.argv[1], check=True,
-          build=False)
-print(json.dumps({"loop": res.loop[0], "steps": res.steps, "elapsed": res.elapsed}))
-"""
+RUN = Path(__file__).resolve().parent / "native" / "timed_run.py"  # the timed run, in each process
 
 
 def no_compiler_path(folder: Path) -> str:
@@ -50,7 +44,7 @@ def no_compiler_path(folder: Path) -> str:
 def measure(env: dict, fmu_dir: Path, stop_time: float) -> dict:
     subprocess.run([sys.executable, "-m", "railcart", "build", "--dest", str(fmu_dir)], env=env, check=True,
                    stdout=subprocess.DEVNULL)
-    out = subprocess.run([sys.executable, "-c", RUN, str(fmu_dir), str(stop_time)], env=env, check=True,
+    out = subprocess.run([sys.executable, str(RUN), str(fmu_dir), str(stop_time)], env=env, check=True,
                          capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
