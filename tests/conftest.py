@@ -1,5 +1,6 @@
-"""Shared fixtures and the FMU test harness: the FMUs are built once per test session, as a user
-builds them; ``Fmu``/``Log`` drive an extracted FMU through fmpy's low-level API."""
+"""Shared fixtures and the FMU test harness: the FMUs are built as a user builds them, once per
+state of the sources (kept in pytest's cache); ``Fmu``/``Log`` drive an extracted FMU through
+fmpy's low-level API."""
 
 import importlib.util
 import os
@@ -46,16 +47,118 @@ os.environ["XDG_CONFIG_HOME"] = str(RUNTIME_CONFIG)
 CLEAN_ENV = {"PATH": "/usr/bin:/bin", "LANG": "C.UTF-8", "XDG_CONFIG_HOME": str(RUNTIME_CONFIG)}
 
 
+#: end-to-end tests marked ``slow`` here (so that ``-m "not slow"`` stays under a minute), each with
+#: the quick test of the same behaviour; an id without [...] takes every parametrization
+SLOW = {
+    "test_standalone.py::test_a_missing_cross_compiler_leaves_its_folder_out_and_says_so":
+        "builds the standalone FMUs again; quick: test_without_a_c_compiler_no_standalone_fmu_is_written_"
+        "and_the_last_line_says_so",
+    "test_standalone.py::test_the_recorded_run_on_every_platform_with_nothing_of_python[aarch64-linux]":
+        "qemu; quick: [linux64]",
+    "test_fmi_host.py::test_host_and_ccounter_compile_without_warnings[win64]": "mingw; quick: [linux64]",
+    "test_fmi_host.py::test_host_and_ccounter_compile_without_warnings[aarch64-linux]":
+        "cross gcc; quick: [linux64]",
+    "test_fmi_host.py::test_host_drives_ccounter[aarch64-linux]": "qemu; quick: [linux64]",
+    "test_motor_setup.py::test_builds_without_warnings_as_files_and_as_one_translation_unit"
+    "[x86_64-w64-mingw32-gcc]": "mingw; quick: [gcc]",
+    "test_motor_setup.py::test_builds_without_warnings_as_files_and_as_one_translation_unit"
+    "[aarch64-linux-gnu-gcc]": "cross gcc; quick: [gcc]",
+    "test_runopts.py::test_a_study_records_a_run_past_its_timeout_as_failed_and_goes_on":
+        "a Dask study and a minute of scipy cut by --timeout; quick: test_a_slow_run_is_stopped_by_its_"
+        "timeout_with_the_rows_so_far_and_exit_124",
+    "test_runopts.py::test_without_a_c_compiler_the_build_says_each_reason_once_and_names_the_slow_fmu_last":
+        "a whole build without gcc; quick: test_standalone's test_without_a_c_compiler_no_standalone_fmu_"
+        "is_written_and_the_last_line_says_so",
+    "test_motor.py::test_w_over_its_range_and_beyond_on_both_paths":
+        "every preset on both paths; quick: test_hardening's test_the_hot_path_gives_the_python_paths_"
+        "numbers_without_entering_python, test_motor_native's test_the_ends_of_the_range_of_w_are_evaluated",
+    "test_study_rerun.py::test_every_row_has_a_simulate_line_that_gives_its_figures_and_run_n_reruns_it":
+        "Dask studies and reruns; quick: test_a_rerun_whose_figures_differ_from_the_record_is_an_error",
+    "test_study_rerun.py::test_runs_parquet_and_the_plots_carry_units":
+        "a Dask study and its plots; quick: test_a_rerun_whose_figures_differ_from_the_record_is_an_error",
+    "test_study_rerun.py::test_an_ssp_as_the_base_of_a_study":
+        "a Dask study on the SSP's FMUs; quick: test_a_rerun_whose_figures_differ_from_the_record_is_an_"
+        "error",
+    "test_study_cluster.py::test_the_machines_ceiling_runs_the_same_runs_in_plain_processes":
+        "runs in plain processes; quick: test_the_bench_judges_the_speed_up_on_the_64_run_study_only",
+    "test_motor_native.py::test_permuted_python_layout_is_refused_at_load":
+        "compiles the library anew; quick: test_permuted_c_layout_of_the_same_length_is_refused",
+    "test_results.py::test_solver_4_runs_without_scipy_and_a_scipy_solver_says_what_is_missing":
+        "runs in processes without scipy and a fresh native cache",
+    "test_vfd.py::test_the_hot_path_and_the_python_path_of_the_pythonfmu_build_give_the_same_rows[vf]":
+        "two 8 s runs in processes; quick: [converter]",
+}
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m selects by the markers
 def pytest_collection_modifyitems(config, items):
-    """Tests marked ``first`` run first (a stable sort: the others keep their order)."""
+    """The tests of SLOW marked ``slow``; tests marked ``first`` run first (a stable sort: the others
+    keep their order)."""
+    for item in items:
+        name = item.nodeid.split("/")[-1]
+        if name in SLOW or name.split("[")[0] in SLOW:
+            item.add_marker(pytest.mark.slow)
     items.sort(key=lambda item: item.get_closest_marker("first") is None)
 
 
+#: pytest's cache folder of the built FMUs (one build per source state: FMU_KEY)
+FMU_CACHE = "railcart-fmus"
+
+
+def fmu_key() -> str:
+    """What the built FMUs depend on: every source file of src/railcart and fmu_src/ (names and
+    contents), the Python and the compiler settings ($CC, $RAILCART_*)."""
+    import hashlib
+
+    digest = hashlib.sha256(sys.version.encode())
+    root = HERE.parent
+    for folder in (root / "src" / "railcart", root / "fmu_src"):
+        for f in sorted(folder.rglob("*")):
+            if f.is_file() and "__pycache__" not in f.parts and f.suffix not in (".pyc", ".so", ".dll"):
+                digest.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes())
+    for k in sorted(k for k in os.environ if k == "CC" or k.startswith("RAILCART_")):
+        digest.update(f"{k}={os.environ[k]}".encode())
+    return digest.hexdigest()[:16]
+
+
+FMU_KEY = fmu_key()  # at the start: every xdist worker sees the same sources
+
+
+def pytest_sessionfinish(session):
+    """The cached FMUs of other sources go (by the controller, when no test runs)."""
+    import shutil
+
+    if os.environ.get("PYTEST_XDIST_WORKER") or session.config.cache is None:
+        return
+    cache = Path(session.config.cache.mkdir(FMU_CACHE))
+    for old in cache.iterdir():
+        if old.is_dir() and old.name != FMU_KEY:
+            shutil.rmtree(old)
+        elif old.suffix == ".built" and old.stem != FMU_KEY:
+            old.unlink()
+
+
 @pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory) -> Path:
-    """Folder with every FMU of fmu_src/ freshly built by the project's builder."""
-    dest = tmp_path_factory.mktemp("fmus")
-    builder.build_all(dest, log=lambda *a: None)
+def fmu_dir(request, tmp_path_factory) -> Path:
+    """Folder with every FMU of fmu_src/ built by the project's builder, kept in pytest's cache
+    for the sources they were built from (fmu_key): the first run builds them (pytest -n: one
+    worker, the others wait), later runs on the same sources reuse them."""
+    import fcntl
+    import shutil
+
+    if request.config.cache is None:  # -p no:cacheprovider: built for this session only
+        cache = tmp_path_factory.mktemp("fmus")
+    else:
+        cache = Path(request.config.cache.mkdir(FMU_CACHE))
+    dest = cache / FMU_KEY
+    done = dest.with_name(dest.name + ".built")
+    with open(cache / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.is_file():
+            shutil.rmtree(dest, ignore_errors=True)  # a build cut short
+            dest.mkdir()
+            builder.build_all(dest, log=lambda *a: None)
+            done.write_text("")
     register_python.register()  # as a user does once (railcart register-python): the native hosts' Python
     return dest
 
