@@ -59,6 +59,8 @@ SLOW = {
     "test_fmi_host.py::test_host_and_ccounter_compile_without_warnings[aarch64-linux]":
         "cross gcc; quick: [linux64]",
     "test_fmi_host.py::test_host_drives_ccounter[aarch64-linux]": "qemu; quick: [linux64]",
+    "test_fmi_host.py::test_host_reports_failures_instead_of_crashing[aarch64-linux]":
+        "qemu; quick: [linux64]",
     "test_motor_setup.py::test_builds_without_warnings_as_files_and_as_one_translation_unit"
     "[x86_64-w64-mingw32-gcc]": "mingw; quick: [gcc]",
     "test_motor_setup.py::test_builds_without_warnings_as_files_and_as_one_translation_unit"
@@ -83,6 +85,10 @@ SLOW = {
         "runs in plain processes; quick: test_the_bench_judges_the_speed_up_on_the_64_run_study_only",
     "test_motor_native.py::test_permuted_python_layout_is_refused_at_load":
         "compiles the library anew; quick: test_permuted_c_layout_of_the_same_length_is_refused",
+    "test_motor_native.py::test_build_into_puts_the_named_library_in_the_folder":
+        "compiles the library anew; quick: the fmu_dir build calls build_into for every FMU",
+    "test_optimize.py::test_nsga2_recovers_the_front_of_zdt1":
+        "1600 evaluations; quick: test_a_robust_optimization_minimizes_the_worst_case_or_the_mean (320)",
     "test_results.py::test_solver_4_runs_without_scipy_and_a_scipy_solver_says_what_is_missing":
         "runs in processes without scipy and a fresh native cache",
     "test_vfd.py::test_the_hot_path_and_the_python_path_of_the_pythonfmu_build_give_the_same_rows[vf]":
