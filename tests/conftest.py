@@ -100,10 +100,16 @@ SLOW = {
 def pytest_collection_modifyitems(config, items):
     """The tests of SLOW marked ``slow``; tests marked ``first`` run first (a stable sort: the others
     keep their order)."""
+    modules = {}
     for item in items:
         name = item.nodeid.split("/")[-1]
+        modules[name.split("::")[0]] = getattr(item, "module", None)
         if name in SLOW or name.split("[")[0] in SLOW:
             item.add_marker(pytest.mark.slow)
+    stale = [k for k in SLOW if k.split("::")[0] in modules
+             and not hasattr(modules[k.split("::")[0]], k.split("::")[1].split("[")[0])]
+    if stale:
+        raise pytest.UsageError(f"tests/conftest.py SLOW names tests that are not there: {', '.join(stale)}")
     items.sort(key=lambda item: item.get_closest_marker("first") is None)
 
 
