@@ -98,8 +98,8 @@ SLOW = {
 
 @pytest.hookimpl(tryfirst=True)  # before -m selects by the markers
 def pytest_collection_modifyitems(config, items):
-    """The tests of SLOW marked ``slow``; tests marked ``first`` run first (a stable sort: the others
-    keep their order)."""
+    """The tests of SLOW marked ``slow`` (a name its file lacks is an error); tests marked ``first``
+    run first (a stable sort: the others keep their order)."""
     modules = {}
     for item in items:
         name = item.nodeid.split("/")[-1]
