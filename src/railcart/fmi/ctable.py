@@ -138,15 +138,16 @@ def table_lines(rows: list[VariableRow]) -> list[str]:
         kinds.append(c_string(kind))
         lo.append(c_double(r.min))
         hi.append(c_double(r.max))
-    return [
-        f"#define RC_NVR {nvr}u",
-        "static const unsigned char rc_var_type[RC_NVR] = {" + ", ".join(types) + "};",
-        "static const unsigned char rc_var_set[RC_NVR] = {" + ", ".join(sets) + "};",
-        "static const char *const rc_var_name[RC_NVR] = {" + ", ".join(names) + "};",
-        "static const char *const rc_var_kind[RC_NVR] = {" + ", ".join(kinds) + "};",
-        "static const double rc_var_min[RC_NVR] = {" + ", ".join(lo) + "};",
-        "static const double rc_var_max[RC_NVR] = {" + ", ".join(hi) + "};",
-    ]
+    return [f"#define RC_NVR {nvr}u", *vr_arrays(("unsigned char", "rc_var_type", types),
+                                                  ("unsigned char", "rc_var_set", sets),
+                                                  ("char *const", "rc_var_name", names),
+                                                  ("char *const", "rc_var_kind", kinds),
+                                                  ("double", "rc_var_min", lo), ("double", "rc_var_max", hi))]
+
+
+def vr_arrays(*arrays: tuple[str, str, list[str]]) -> list[str]:
+    """C arrays indexed by value reference, each (element type, name, the C initializers)."""
+    return [f"static const {ctype} {name}[RC_NVR] = {{{', '.join(items)}}};" for ctype, name, items in arrays]
 
 
 def fmi_headers() -> Path:

@@ -1,16 +1,21 @@
 /* FMI 2.0 co-simulation plumbing shared by both FMU builds (one translation unit with each).
  *
  * Included by the pythonfmu envelope (railcart.fmi wrapper.c) and by the standalone FMU's
- * adapter (fmi/c/standalone.c) after their configuration header (RC_NVR and the variable
- * table rc_var_type, rc_var_set, rc_var_name, rc_var_kind) and with RC_INST defined as the
- * includer's instance type, whose struct starts with RC_BASE_FIELDS:
+ * adapter (fmi/standalone.c) after their configuration header (RC_NVR and the variable
+ * table rc_var_type, rc_var_set, rc_var_name, rc_var_kind), with RC_INST defined as the
+ * includer's instance type, whose struct starts with RC_BASE_FIELDS, and RC_STATE_MAGIC as the
+ * first member of its FMU-state type (RC_STATE_FIELDS). The includer defines rc_values (the
+ * values of one type) and rc_state_forget (what a state holds), declared below:
  *  - the FMI 2.0 co-simulation state machine, one table of masks (rc_allowed), and rc_check;
  *  - logging: messages of the FMU itself, categories, '%' passed verbatim;
  *  - the checks of value references, types and the fmi2Set* rules, naming the variable;
- *  - fmi2SetDebugLogging;
- *  - the frame of a serialized state: "RCS2", phase, payload length, FNV-1a 64 checksum.
+ *  - fmi2GetTypesPlatform, fmi2GetVersion, fmi2SetDebugLogging, fmi2Get* and fmi2Set* (checked,
+ *    then rc_values), fmi2FreeFMUstate and fmi2Instantiate's checks;
+ *  - the checks of the FMU-state calls (handle, buffer) and the frame of a serialized state:
+ *    "RCS2", phase, payload length, FNV-1a 64 checksum.
  * No Python, no allocation but the logger's copies and the categories.
  */
+#include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -21,6 +26,9 @@
 
 #ifndef RC_INST
 #error "define RC_INST (the instance type, starting with RC_BASE_FIELDS) before including fmi2_common.c"
+#endif
+#ifndef RC_STATE_MAGIC
+#error "define RC_STATE_MAGIC (the first member of the FMU-state type) before including fmi2_common.c"
 #endif
 
 /* the first members of every instance type */
@@ -75,7 +83,14 @@ static const unsigned rc_allowed[FN_COUNT] = {
     [FN_STATE] = LIVE,
 };
 
-#define RC_STATE_MAGIC 0x52437374u /* "RCst" */
+/* the first members of every FMU-state type: its build's magic number, the phase it was saved in */
+#define RC_STATE_FIELDS \
+    unsigned magic;     \
+    int phase;
+
+typedef struct {
+    RC_STATE_FIELDS
+} rc_state_head;
 #define RC_SER_HEADER 24           /* "RCS2", phase, 3 x 0, payload length (u64 LE), FNV-1a 64 (LE) */
 
 static const char *rc_default_category(fmi2Status s)
@@ -213,17 +228,70 @@ static int rc_vr_given(void *I, const char *fn, const fmi2ValueReference vr[], s
     return 1;
 }
 
-static int rc_check_get(void *I, const char *fn, const fmi2ValueReference vr[], size_t nvr, unsigned char type)
+/* 0 (logged, error state) if nvr values are passed through a NULL array */
+static int rc_values_given(void *I, const char *fn, size_t nvr, const void *value)
+{
+    if (nvr > 0 && value == NULL) {
+        rc_log(I, fmi2Error, "%s: value is NULL", fn);
+        rc_to_error(I);
+        return 0;
+    }
+    return 1;
+}
+
+/* fmi2Get*'s checks: the references, of the type, and the array for the values */
+static int rc_check_get(void *I, const char *fn, const fmi2ValueReference vr[], size_t nvr, unsigned char type,
+                        const void *value)
 {
     if (!rc_vr_given(I, fn, vr, nvr)) return 0;
     for (size_t i = 0; i < nvr; i++) {
         const fmi2ValueReference v = vr[i];
         if (v >= RC_NVR || rc_var_type[v] != type) return rc_bad_vr(I, fn, v, type);
     }
+    return rc_values_given(I, fn, nvr, value);
+}
+
+static int rc_valid_utf8(const unsigned char *s)
+{
+    while (*s) {
+        int n = *s < 0x80 ? 0 : (*s >> 5) == 6 ? 1 : (*s >> 4) == 14 ? 2 : (*s >> 3) == 30 ? 3 : -1;
+        if (n < 0) return 0;
+        unsigned cp = n == 0 ? *s : n == 1 ? (*s & 0x1f) : n == 2 ? (*s & 0x0f) : (*s & 0x07);
+        s++;
+        for (int i = 0; i < n; i++, s++) {
+            if ((*s & 0xc0) != 0x80) return 0;
+            cp = (cp << 6) | (*s & 0x3f);
+        }
+        if ((n == 1 && cp < 0x80) || (n == 2 && cp < 0x800) || (n == 3 && (cp < 0x10000 || cp > 0x10ffff))
+            || (cp >= 0xd800 && cp <= 0xdfff))
+            return 0; /* overlong, surrogate or out of range */
+    }
     return 1;
 }
 
-static int rc_check_set(void *inst, const char *fn, const fmi2ValueReference vr[], size_t nvr, unsigned char type)
+/* fmi2SetString's values: none NULL, each valid UTF-8; else 0 (logged, error state) */
+static int rc_check_strings(void *I, const char *fn, const fmi2ValueReference vr[], size_t nvr,
+                            const fmi2String value[])
+{
+    for (size_t i = 0; i < nvr; i++) {
+        if (value == NULL || value[i] == NULL) {
+            rc_log(I, fmi2Error, "%s: NULL string for %s", fn, rc_var_name[vr[i]]);
+            rc_to_error(I);
+            return 0;
+        }
+        if (!rc_valid_utf8((const unsigned char *)value[i])) {
+            rc_log(I, fmi2Error, "%s: the value of %s is not valid UTF-8", fn, rc_var_name[vr[i]]);
+            rc_to_error(I);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* fmi2Set*'s checks: the references, of the type, settable now, and the values (strings: none NULL,
+   each valid UTF-8) */
+static int rc_check_set(void *inst, const char *fn, const fmi2ValueReference vr[], size_t nvr, unsigned char type,
+                        const void *value)
 {
     rc_base *I = (rc_base *)inst;
     const unsigned char mask = (unsigned char)B(I->phase); /* phase is one of SETTABLE here */
@@ -248,25 +316,7 @@ static int rc_check_set(void *inst, const char *fn, const fmi2ValueReference vr[
             return 0;
         }
     }
-    return 1;
-}
-
-static int rc_valid_utf8(const unsigned char *s)
-{
-    while (*s) {
-        int n = *s < 0x80 ? 0 : (*s >> 5) == 6 ? 1 : (*s >> 4) == 14 ? 2 : (*s >> 3) == 30 ? 3 : -1;
-        if (n < 0) return 0;
-        unsigned cp = n == 0 ? *s : n == 1 ? (*s & 0x1f) : n == 2 ? (*s & 0x0f) : (*s & 0x07);
-        s++;
-        for (int i = 0; i < n; i++, s++) {
-            if ((*s & 0xc0) != 0x80) return 0;
-            cp = (cp << 6) | (*s & 0x3f);
-        }
-        if ((n == 1 && cp < 0x80) || (n == 2 && cp < 0x800) || (n == 3 && (cp < 0x10000 || cp > 0x10ffff))
-            || (cp >= 0xd800 && cp <= 0xdfff))
-            return 0; /* overlong, surrogate or out of range */
-    }
-    return 1;
+    return type == 'S' ? rc_check_strings(I, fn, vr, nvr, value) : rc_values_given(I, fn, nvr, value);
 }
 
 static void rc_put_u64(fmi2Byte *p, uint64_t v)
@@ -288,25 +338,6 @@ static uint64_t rc_state_sum(const fmi2Byte *bytes, size_t payload)
     return rc_fnv1a(h, (const unsigned char *)bytes + RC_SER_HEADER, payload);
 }
 
-/* fmi2SetString's values: none NULL, each valid UTF-8; else 0 (logged, error state) */
-static int rc_check_strings(void *I, const char *fn, const fmi2ValueReference vr[], size_t nvr,
-                            const fmi2String value[])
-{
-    for (size_t i = 0; i < nvr; i++) {
-        if (value == NULL || value[i] == NULL) {
-            rc_log(I, fmi2Error, "%s: NULL string for %s", fn, rc_var_name[vr[i]]);
-            rc_to_error(I);
-            return 0;
-        }
-        if (!rc_valid_utf8((const unsigned char *)value[i])) {
-            rc_log(I, fmi2Error, "%s: the value of %s is not valid UTF-8", fn, rc_var_name[vr[i]]);
-            rc_to_error(I);
-            return 0;
-        }
-    }
-    return 1;
-}
-
 /* Write the frame of a serialized state whose payload (n bytes) is already at bytes + RC_SER_HEADER. */
 static void rc_serial_frame(fmi2Byte *bytes, int phase, size_t n)
 {
@@ -317,9 +348,11 @@ static void rc_serial_frame(fmi2Byte *bytes, int phase, size_t n)
     rc_put_u64(bytes + 16, rc_state_sum(bytes, n));
 }
 
-/* NULL if bytes are an intact frame (header, length, checksum), else why not. */
-static const char *rc_serial_problem(const fmi2Byte *bytes, size_t size)
+/* fmi2DeSerializeFMUstate's check: NULL if bytes are an intact frame (header, length, checksum) and there is
+   a place for the state, else why not. */
+static const char *rc_serial_problem(const fmi2Byte *bytes, size_t size, const fmi2FMUstate *FMUstate)
 {
+    if (bytes == NULL || FMUstate == NULL) return "serializedState or FMUstate is NULL";
     if (size < RC_SER_HEADER || memcmp(bytes, "RCS", 3) != 0) return "no state header";
     if (bytes[3] != '2') return "written by another version of this FMU's format";
     if ((unsigned char)bytes[4] >= PH_DEAD || bytes[5] || bytes[6] || bytes[7]) return "the header is damaged";
@@ -330,11 +363,141 @@ static const char *rc_serial_problem(const fmi2Byte *bytes, size_t size)
     return NULL;
 }
 
-/* fmi2SetDebugLogging after the state machine's check */
-static fmi2Status rc_set_debug_logging(void *inst, fmi2Boolean loggingOn, size_t nCategories,
-                                       const fmi2String categories[])
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+/* fmi2Instantiate's checks of the call: 1 if refused (logged through the host's callbacks) */
+static int rc_instantiate_refused(const fmi2CallbackFunctions *functions, const char *name, fmi2Type fmuType,
+                                  fmi2String fmuGUID)
 {
-    rc_base *I = (rc_base *)inst;
+    if (fmuType != fmi2CoSimulation) {
+        rc_log_cb(functions, name, fmi2Error, "fmi2Instantiate: " RC_MODEL_IDENTIFIER
+                  " supports co-simulation only (fmuType = %d)", (int)fmuType);
+        return 1;
+    }
+    if (fmuGUID == NULL || strcmp(fmuGUID, RC_GUID) != 0) {
+        rc_log_cb(functions, name, fmi2Error, "fmi2Instantiate: GUID '%.200s' does not match the FMU's '%s'",
+                  fmuGUID ? fmuGUID : "(null)", RC_GUID);
+        return 1;
+    }
+    return 0;
+}
+
+/* fmi2DoStep's check of the communication step size h (s): 1 if positive and finite, else 0 (logged, error
+   state). */
+static int rc_step_size_ok(void *I, double h)
+{
+    if (!(h > 0.0) || !isfinite(h)) {
+        rc_log(I, fmi2Error, "fmi2DoStep: communicationStepSize = %g s must be positive and finite", h);
+        rc_to_error(I);
+        return 0;
+    }
+    return 1;
+}
+
+/* A new zeroed FMU state of size bytes (NULL: no memory). */
+static void *rc_state_new(size_t size, int phase)
+{
+    rc_state_head *st = calloc(1, size);
+    if (st == NULL) return NULL;
+    st->magic = RC_STATE_MAGIC;
+    st->phase = phase;
+    return st;
+}
+
+/* FMUstate as one of this FMU's states, else NULL (logged, error state). */
+static void *rc_state_of(void *I, const char *fn, fmi2FMUstate FMUstate)
+{
+    if (FMUstate == NULL || ((const rc_state_head *)FMUstate)->magic != RC_STATE_MAGIC) {
+        rc_log(I, fmi2Error, "%s: not an FMU state of this FMU", fn);
+        rc_to_error(I);
+        return NULL;
+    }
+    return FMUstate;
+}
+
+/* fmi2GetFMUstate's target: the state the host gives back in *FMUstate to be overwritten (*reused = 1), else
+   a new one of size bytes put there; NULL if FMUstate is NULL (logged, error state) or no memory. */
+static void *rc_state_target(void *I, fmi2FMUstate *FMUstate, size_t size, int *reused)
+{
+    if (FMUstate == NULL) {
+        rc_log(I, fmi2Error, "fmi2GetFMUstate: FMUstate is NULL");
+        rc_to_error(I);
+        return NULL;
+    }
+    *reused = *FMUstate != NULL && ((const rc_state_head *)*FMUstate)->magic == RC_STATE_MAGIC;
+    if (*reused) return *FMUstate;
+    void *st = rc_state_new(size, 0);
+    if (st != NULL) *FMUstate = st;
+    return st;
+}
+
+/* The includer's: what state holds is released (fmi2OK, or the status of the call) */
+static fmi2Status rc_state_forget(void *inst, void *state);
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    rc_base *I = (rc_base *)c; /* ENTER's check */
+    if (!rc_check(I, "fmi2FreeFMUstate", FN_STATE)) return fmi2Error;
+    if (FMUstate == NULL || *FMUstate == NULL) return fmi2OK;
+    rc_state_head *st = rc_state_of(I, "fmi2FreeFMUstate", *FMUstate);
+    if (st == NULL) return fmi2Error;
+    const fmi2Status s = rc_state_forget(I, st);
+    st->magic = 0;
+    free(st);
+    *FMUstate = NULL;
+    return s;
+}
+
+/* fmi2SerializeFMUstate's check: 1 if size bytes hold the frame and n bytes of payload, else 0 (logged,
+   error state). */
+static int rc_serial_fits(void *I, size_t size, size_t n)
+{
+    if (size < n + RC_SER_HEADER) {
+        rc_log(I, fmi2Error, "fmi2SerializeFMUstate: buffer of %zu bytes is too small, %zu needed", size,
+               n + RC_SER_HEADER);
+        rc_to_error(I);
+        return 0;
+    }
+    return 1;
+}
+
+/* fmi2DeSerializeFMUstate's refusal (why: rc_serial_problem's or the payload's); nothing was changed. */
+static fmi2Status rc_serial_refused(void *I, const fmi2Byte *bytes, size_t size, const char *why)
+{
+    rc_log(I, fmi2Error, "fmi2DeSerializeFMUstate: the %zu bytes are not an intact serialized state of this FMU "
+           "(%s); nothing was changed", bytes ? size : (size_t)0, why);
+    return fmi2Error;
+}
+
+/* The includer's fmi2Get* (which: FN_GET, into out) or fmi2Set* (FN_SET, from in) of a type ('R', 'I', 'B',
+   'S'; fn: the FMI function's name), after the state machine's and rc_check_get's or rc_check_set's checks */
+static fmi2Status rc_values(void *inst, const char *fn, int which, unsigned char type, const fmi2ValueReference vr[],
+                            size_t nvr, void *out, const void *in);
+
+#define RC_VALUES_FN(Dir, dir, Name, Ctype, type, which, out, in)                                        \
+    fmi2Status fmi2##Dir##Name(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, Ctype value[]) \
+    {                                                                                                     \
+        static const char fn[] = "fmi2" #Dir #Name;                                                       \
+        rc_base *I = (rc_base *)c; /* ENTER's check */                                                    \
+        if (!rc_check(I, fn, which) || !rc_check_##dir(I, fn, vr, nvr, type, value)) return fmi2Error;   \
+        return rc_values(I, fn, which, type, vr, nvr, out, in);                                           \
+    }
+RC_VALUES_FN(Get, get, Real, fmi2Real, 'R', FN_GET, value, NULL)
+RC_VALUES_FN(Get, get, Integer, fmi2Integer, 'I', FN_GET, value, NULL)
+RC_VALUES_FN(Get, get, Boolean, fmi2Boolean, 'B', FN_GET, value, NULL)
+RC_VALUES_FN(Get, get, String, fmi2String, 'S', FN_GET, value, NULL)
+RC_VALUES_FN(Set, set, Real, const fmi2Real, 'R', FN_SET, NULL, value)
+RC_VALUES_FN(Set, set, Integer, const fmi2Integer, 'I', FN_SET, NULL, value)
+RC_VALUES_FN(Set, set, Boolean, const fmi2Boolean, 'B', FN_SET, NULL, value)
+RC_VALUES_FN(Set, set, String, const fmi2String, 'S', FN_SET, NULL, value)
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    rc_base *I = (rc_base *)c; /* ENTER's check; the includer's instance type may be incomplete here */
+    if (!rc_check(I, "fmi2SetDebugLogging", FN_SET_DEBUG_LOGGING)) return fmi2Error;
     char **cat = NULL;
     size_t n = 0;
     if (loggingOn && nCategories > 0) {

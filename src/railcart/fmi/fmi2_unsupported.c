@@ -1,6 +1,7 @@
 /* The optional FMI 2.0 co-simulation functions neither build provides (the capability flags of the
- * model description say so): fmi2Error with a message. Included at the end of wrapper.c and
- * standalone.c, after their instance type (RC_INST) is complete. */
+ * model description say so), and fmi2CancelStep (no step runs asynchronously): fmi2Error with a
+ * message. Included at the end of wrapper.c and standalone.c, after their instance type (RC_INST)
+ * is complete. */
 
 static fmi2Status rc_unsupported(fmi2Component c, const char *fn, const char *why)
 {
@@ -30,4 +31,12 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 {
     (void)vr, (void)nvr, (void)order, (void)value;
     return rc_unsupported(c, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder is 0");
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    ENTER("fmi2CancelStep", FN_CANCEL_STEP);
+    rc_log(I, fmi2Error, "fmi2CancelStep: not supported: fmi2DoStep always completes before it returns");
+    rc_to_error(I);
+    return fmi2Error;
 }

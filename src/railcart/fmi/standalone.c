@@ -49,10 +49,10 @@
 typedef struct rc_sa rc_sa;
 typedef struct rc_model rc_model; /* the model's own, defined by RC_MODEL_SOURCE */
 #define RC_INST rc_sa
+#define RC_STATE_MAGIC 0x52437361u /* "RCsa": an FMU state of a standalone FMU (rc_sa_state) */
 #include "fmi2_common.c"
 
 #define RC_STATUS_VR 0u     /* the hidden Integer _status: the status of the last call */
-#define RC_SA_MAGIC 0x52437361u /* "RCsa": an FMU state of a standalone FMU */
 #define RC_SA_FORMAT 1u
 
 /* A message of the model to the host: as Slave._log (status >= warning always, else when the
@@ -118,8 +118,8 @@ static void rc_say_lines(rc_sa *I, fmi2Status s, const char *text)
 #include RC_MODEL_SOURCE
 
 typedef struct {
-    unsigned magic;
-    int phase, status, initialized, tolerance_defined;
+    RC_STATE_FIELDS
+    int status, initialized, tolerance_defined;
     double tolerance, start_time, time;
     double v[RC_NVR], setup_v[RC_NVR];
     char *s[RC_NVR], *setup_s[RC_NVR];
@@ -212,10 +212,6 @@ static int rc_range_problem(unsigned vr, double x, const char *what, char *out, 
 /* ------------------------------------------------------------------------- */
 /* FMI 2.0 functions                                                          */
 
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
@@ -223,16 +219,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     (void)fmuResourceLocation, (void)visible; /* the FMU reads no file: any location will do */
     if (functions == NULL) return NULL;
     const char *name = instanceName ? instanceName : "";
-    if (fmuType != fmi2CoSimulation) {
-        rc_log_cb(functions, name, fmi2Error, "fmi2Instantiate: " RC_MODEL_IDENTIFIER
-                  " supports co-simulation only (fmuType = %d)", (int)fmuType);
-        return NULL;
-    }
-    if (fmuGUID == NULL || strcmp(fmuGUID, RC_GUID) != 0) {
-        rc_log_cb(functions, name, fmi2Error, "fmi2Instantiate: GUID '%.200s' does not match the FMU's '%s'",
-                  fmuGUID ? fmuGUID : "(null)", RC_GUID);
-        return NULL;
-    }
+    if (rc_instantiate_refused(functions, name, fmuType, fmuGUID)) return NULL;
     rc_sa *I = calloc(1, sizeof *I);
     if (I == NULL) return NULL;
     I->name = rc_strdup(name);
@@ -248,13 +235,6 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 }
 
 void fmi2FreeInstance(fmi2Component c) { rc_free_sa((rc_sa *)c); }
-
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[])
-{
-    ENTER("fmi2SetDebugLogging", FN_SET_DEBUG_LOGGING);
-    return rc_set_debug_logging(I, loggingOn, nCategories, categories);
-}
 
 /* the end of a call: the status the model reported; fmi2Error puts the instance in error state */
 static fmi2Status rc_end(rc_sa *I)
@@ -351,105 +331,47 @@ fmi2Status fmi2Reset(fmi2Component c)
 
 /* -- values ------------------------------------------------------------------ */
 
-#define RC_VALUE_ARRAY(fn)                               \
-    if (nvr > 0 && value == NULL) {                      \
-        rc_log(I, fmi2Error, "%s: value is NULL", fn);   \
-        rc_to_error(I);                                  \
-        return fmi2Error;                                \
+/* fmi2Get* of the type ('R', 'I', 'B', 'S'): the values by value reference (_status: the last call's) */
+static void rc_get(rc_sa *I, unsigned char type, const fmi2ValueReference vr[], size_t nvr, void *value)
+{
+    if (type == 'R' && !I->initialized) model_preview(I, I->m);
+    for (size_t i = 0; i < nvr; i++) {
+        const unsigned k = vr[i];
+        if (type == 'R') ((fmi2Real *)value)[i] = I->v[k];
+        else if (type == 'I') ((fmi2Integer *)value)[i] = k == RC_STATUS_VR ? I->status : (fmi2Integer)I->v[k];
+        else if (type == 'B') ((fmi2Boolean *)value)[i] = I->v[k] != 0.0 ? fmi2True : fmi2False;
+        else ((fmi2String *)value)[i] = I->s[k] ? I->s[k] : "";
     }
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
-{
-    static const char fn[] = "fmi2GetReal";
-    ENTER(fn, FN_GET);
-    if (!rc_check_get(I, fn, vr, nvr, 'R')) return fmi2Error;
-    RC_VALUE_ARRAY(fn)
-    if (!I->initialized) model_preview(I, I->m);
-    for (size_t i = 0; i < nvr; i++) value[i] = I->v[vr[i]];
-    return fmi2OK;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+/* fmi2Set* of the type; then the model's direct feedthrough (in step mode) */
+static fmi2Status rc_set(rc_sa *I, unsigned char type, const fmi2ValueReference vr[], size_t nvr, const void *value)
 {
-    static const char fn[] = "fmi2GetInteger";
-    ENTER(fn, FN_GET);
-    if (!rc_check_get(I, fn, vr, nvr, 'I')) return fmi2Error;
-    RC_VALUE_ARRAY(fn)
-    for (size_t i = 0; i < nvr; i++) value[i] = vr[i] == RC_STATUS_VR ? I->status : (fmi2Integer)I->v[vr[i]];
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
-{
-    static const char fn[] = "fmi2GetBoolean";
-    ENTER(fn, FN_GET);
-    if (!rc_check_get(I, fn, vr, nvr, 'B')) return fmi2Error;
-    RC_VALUE_ARRAY(fn)
-    for (size_t i = 0; i < nvr; i++) value[i] = I->v[vr[i]] != 0.0 ? fmi2True : fmi2False;
-    return fmi2OK;
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
-{
-    static const char fn[] = "fmi2GetString";
-    ENTER(fn, FN_GET);
-    if (!rc_check_get(I, fn, vr, nvr, 'S')) return fmi2Error;
-    RC_VALUE_ARRAY(fn)
-    for (size_t i = 0; i < nvr; i++) value[i] = I->s[vr[i]] ? I->s[vr[i]] : "";
-    return fmi2OK;
-}
-
-/* after values were set: the model's direct feedthrough (in step mode) */
-static fmi2Status rc_after_set(rc_sa *I)
-{
+    for (size_t i = 0; i < nvr; i++) {
+        const unsigned k = vr[i];
+        if (type == 'R') I->v[k] = ((const fmi2Real *)value)[i];
+        else if (type == 'I') I->v[k] = (double)((const fmi2Integer *)value)[i];
+        else if (type == 'B') I->v[k] = ((const fmi2Boolean *)value)[i] ? 1.0 : 0.0;
+        else {
+            char *copy = rc_strdup(((const fmi2String *)value)[i]);
+            if (copy == NULL) return fmi2Error;
+            free(I->s[k]);
+            I->s[k] = copy;
+        }
+    }
     I->status = fmi2OK;
     if (I->initialized) model_changed(I, I->m);
     return fmi2OK; /* a warning of the model is logged; the set itself succeeded (as the pythonfmu build) */
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+/* fmi2Get* or fmi2Set* after the checks (see fmi2_common.c) */
+static fmi2Status rc_values(void *inst, const char *fn, int which, unsigned char type, const fmi2ValueReference vr[],
+                            size_t nvr, void *out, const void *in)
 {
-    static const char fn[] = "fmi2SetReal";
-    ENTER(fn, FN_SET);
-    if (!rc_check_set(I, fn, vr, nvr, 'R')) return fmi2Error;
-    RC_VALUE_ARRAY(fn)
-    for (size_t i = 0; i < nvr; i++) I->v[vr[i]] = value[i];
-    return rc_after_set(I);
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
-{
-    static const char fn[] = "fmi2SetInteger";
-    ENTER(fn, FN_SET);
-    if (!rc_check_set(I, fn, vr, nvr, 'I')) return fmi2Error;
-    RC_VALUE_ARRAY(fn)
-    for (size_t i = 0; i < nvr; i++) I->v[vr[i]] = (double)value[i];
-    return rc_after_set(I);
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
-{
-    static const char fn[] = "fmi2SetBoolean";
-    ENTER(fn, FN_SET);
-    if (!rc_check_set(I, fn, vr, nvr, 'B')) return fmi2Error;
-    RC_VALUE_ARRAY(fn)
-    for (size_t i = 0; i < nvr; i++) I->v[vr[i]] = value[i] ? 1.0 : 0.0;
-    return rc_after_set(I);
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
-{
-    static const char fn[] = "fmi2SetString";
-    ENTER(fn, FN_SET);
-    if (!rc_check_set(I, fn, vr, nvr, 'S')) return fmi2Error;
-    if (!rc_check_strings(I, fn, vr, nvr, value)) return fmi2Error;
-    for (size_t i = 0; i < nvr; i++) {
-        char *copy = rc_strdup(value[i]);
-        if (copy == NULL) return fmi2Error;
-        free(I->s[vr[i]]);
-        I->s[vr[i]] = copy;
-    }
-    return rc_after_set(I);
+    (void)fn;
+    if (which == FN_SET) return rc_set(inst, type, vr, nvr, in);
+    rc_get(inst, type, vr, nvr, out);
+    return fmi2OK;
 }
 
 /* -- stepping ----------------------------------------------------------------- */
@@ -497,11 +419,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     (void)noSetFMUStatePriorToCurrentPoint;
     ENTER(fn, FN_DO_STEP);
     const double t = currentCommunicationPoint, h = communicationStepSize;
-    if (!(h > 0.0) || !isfinite(h)) {
-        rc_log(I, fmi2Error, "%s: communicationStepSize = %g s must be positive and finite", fn, h);
-        rc_to_error(I);
-        return fmi2Error;
-    }
+    if (!rc_step_size_ok(I, h)) return fmi2Error;
     I->status = fmi2OK;
     if (rc_step_problem(I, t, h)) return rc_end(I);
     const fmi2Status s = model_step(I, I->m, t, h);
@@ -517,14 +435,6 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     return fmi2Error;
 }
 
-fmi2Status fmi2CancelStep(fmi2Component c)
-{
-    ENTER("fmi2CancelStep", FN_CANCEL_STEP);
-    rc_log(I, fmi2Error, "fmi2CancelStep: not supported: fmi2DoStep always completes before it returns");
-    rc_to_error(I);
-    return fmi2Error;
-}
-
 /* -- status inquiries ----------------------------------------------------------- */
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
@@ -535,15 +445,19 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
     return fmi2Discard;
 }
 
+/* a status inquiry: fmi2Error without an instance or a place for the value, else fmi2OK if the FMU knows
+   the answer (the caller writes it), fmi2Discard if not */
+static fmi2Status rc_inquiry(fmi2Component c, const void *value, int known)
+{
+    if (c == NULL || value == NULL) return fmi2Error;
+    return known ? fmi2OK : fmi2Discard;
+}
+
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    rc_sa *I = (rc_sa *)c;
-    if (I == NULL || value == NULL) return fmi2Error;
-    if (s == fmi2LastSuccessfulTime) {
-        *value = I->time;
-        return fmi2OK;
-    }
-    return fmi2Discard;
+    const fmi2Status r = rc_inquiry(c, value, s == fmi2LastSuccessfulTime);
+    if (r == fmi2OK) *value = ((rc_sa *)c)->time;
+    return r;
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
@@ -554,12 +468,9 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    if (c == NULL || value == NULL) return fmi2Error;
-    if (s == fmi2Terminated) {
-        *value = fmi2False;
-        return fmi2OK;
-    }
-    return fmi2Discard;
+    const fmi2Status r = rc_inquiry(c, value, s == fmi2Terminated);
+    if (r == fmi2OK) *value = fmi2False;
+    return r;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)

@@ -26,7 +26,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from .. import paths
-from .ctable import c_double, c_string, fmi_headers, table_lines, variable_table
+from .ctable import c_double, c_string, fmi_headers, table_lines, variable_table, vr_arrays
 
 HERE = Path(__file__).parent
 ADAPTER = HERE / "standalone.c"
@@ -112,11 +112,9 @@ def config_header(model: str, cls, model_description: bytes) -> str:
         f"#define RC_MODEL_IDENTIFIER {c_string(model)}",
         f"#define RC_GUID {c_string(guid)}",
         *table_lines(rows),
-        "static const double rc_var_start[RC_NVR] = {" + ", ".join(start) + "};",
-        "static const char *const rc_var_start_s[RC_NVR] = {" + ", ".join(start_s) + "};",
-        "static const char *const rc_var_unit[RC_NVR] = {" + ", ".join(unit) + "};",
-        "static const char *const rc_var_min_text[RC_NVR] = {" + ", ".join(lo) + "};",
-        "static const char *const rc_var_max_text[RC_NVR] = {" + ", ".join(hi) + "};",
+        *vr_arrays(("double", "rc_var_start", start), ("char *const", "rc_var_start_s", start_s),
+                   ("char *const", "rc_var_unit", unit), ("char *const", "rc_var_min_text", lo),
+                   ("char *const", "rc_var_max_text", hi)),
     ]
     lines += [f"#define VR_{_c_name(name)} {vr}u" for name, vr in vr_of.items() if name in spec]
     for what, causality in (("INPUTS", "input"), ("PARAMETERS", "parameter")):

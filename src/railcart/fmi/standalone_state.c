@@ -9,42 +9,21 @@ static void rc_state_release(rc_sa_state *st)
     rc_free_strings(st->setup_s);
 }
 
-static rc_sa_state *rc_as_state(rc_sa *I, const char *fn, fmi2FMUstate p)
-{
-    rc_sa_state *st = (rc_sa_state *)p;
-    if (st == NULL || st->magic != RC_SA_MAGIC) {
-        rc_log(I, fmi2Error, "%s: not an FMU state of this FMU", fn);
-        rc_to_error(I);
-        return NULL;
-    }
-    return st;
-}
+/* the scalars an FMU state keeps, from an instance to a state or back */
+#define RC_COPY_SCALARS(dst, src)                                                                          \
+    ((dst)->status = (src)->status, (dst)->initialized = (src)->initialized,                              \
+     (dst)->tolerance_defined = (src)->tolerance_defined, (dst)->tolerance = (src)->tolerance,            \
+     (dst)->start_time = (src)->start_time, (dst)->time = (src)->time)
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    static const char fn[] = "fmi2GetFMUstate";
-    ENTER(fn, FN_STATE);
-    if (FMUstate == NULL) {
-        rc_log(I, fmi2Error, "%s: FMUstate is NULL", fn);
-        rc_to_error(I);
-        return fmi2Error;
-    }
-    rc_sa_state *st = (rc_sa_state *)*FMUstate;
-    if (st != NULL && st->magic == RC_SA_MAGIC) { /* overwrite a state given back by the master */
-        rc_state_release(st);
-    } else {
-        st = calloc(1, sizeof *st);
-        if (st == NULL) return fmi2Error;
-        st->magic = RC_SA_MAGIC;
-        *FMUstate = st;
-    }
+    ENTER("fmi2GetFMUstate", FN_STATE);
+    int reused = 0;
+    rc_sa_state *st = rc_state_target(I, FMUstate, sizeof *st, &reused);
+    if (st == NULL) return fmi2Error;
+    if (reused) rc_state_release(st); /* overwrite a state given back by the master */
     st->phase = I->phase;
-    st->status = I->status;
-    st->initialized = I->initialized;
-    st->tolerance_defined = I->tolerance_defined;
-    st->tolerance = I->tolerance;
-    st->start_time = I->start_time;
-    st->time = I->time;
+    RC_COPY_SCALARS(st, I);
     memcpy(st->v, I->v, sizeof st->v);
     memcpy(st->setup_v, I->setup_v, sizeof st->setup_v);
     if (rc_copy_strings(st->s, I->s) != 0 || rc_copy_strings(st->setup_s, I->setup_s) != 0) return fmi2Error;
@@ -97,7 +76,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     static const char fn[] = "fmi2SetFMUstate";
     ENTER(fn, FN_STATE);
-    rc_sa_state *st = rc_as_state(I, fn, FMUstate);
+    rc_sa_state *st = rc_state_of(I, fn, FMUstate);
     if (st == NULL) return fmi2Error;
     char why[4096];
     I->status = fmi2OK;
@@ -145,29 +124,18 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
         rc_free_strings(I->setup_s);
         rc_copy_strings(I->setup_s, st->s);
     }
-    I->initialized = st->initialized;
-    I->tolerance_defined = st->tolerance_defined;
-    I->tolerance = st->tolerance;
-    I->start_time = st->start_time;
-    I->time = st->time;
-    I->status = st->status;
+    RC_COPY_SCALARS(I, st);
     if (st->initialized) model_load(I, I->m, st->model);
     I->phase = st->phase;
     I->status = fmi2OK;
     return fmi2OK;
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+/* fmi2FreeFMUstate's part: the state's strings */
+static fmi2Status rc_state_forget(void *inst, void *state)
 {
-    static const char fn[] = "fmi2FreeFMUstate";
-    ENTER(fn, FN_STATE);
-    if (FMUstate == NULL || *FMUstate == NULL) return fmi2OK;
-    rc_sa_state *st = rc_as_state(I, fn, *FMUstate);
-    if (st == NULL) return fmi2Error;
-    rc_state_release(st);
-    st->magic = 0;
-    free(st);
-    *FMUstate = NULL;
+    (void)inst;
+    rc_state_release(state);
     return fmi2OK;
 }
 
@@ -285,7 +253,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 {
     static const char fn[] = "fmi2SerializedFMUstateSize";
     ENTER(fn, FN_STATE);
-    rc_sa_state *st = rc_as_state(I, fn, FMUstate);
+    rc_sa_state *st = rc_state_of(I, fn, FMUstate);
     if (st == NULL || size == NULL) return fmi2Error;
     *size = RC_SER_HEADER + rc_write_payload(st, NULL, 0);
     return fmi2OK;
@@ -295,14 +263,10 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 {
     static const char fn[] = "fmi2SerializeFMUstate";
     ENTER(fn, FN_STATE);
-    rc_sa_state *st = rc_as_state(I, fn, FMUstate);
+    rc_sa_state *st = rc_state_of(I, fn, FMUstate);
     if (st == NULL || serializedState == NULL) return fmi2Error;
     const size_t n = rc_write_payload(st, NULL, 0);
-    if (size < n + RC_SER_HEADER) {
-        rc_log(I, fmi2Error, "%s: buffer of %zu bytes is too small, %zu needed", fn, size, n + RC_SER_HEADER);
-        rc_to_error(I);
-        return fmi2Error;
-    }
+    if (!rc_serial_fits(I, size, n)) return fmi2Error;
     rc_write_payload(st, serializedState + RC_SER_HEADER, n);
     rc_serial_frame(serializedState, st->phase, n);
     return fmi2OK;
@@ -311,16 +275,12 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    static const char fn[] = "fmi2DeSerializeFMUstate";
-    ENTER(fn, FN_STATE);
-    const char *why = serializedState == NULL || FMUstate == NULL ? "serializedState or FMUstate is NULL"
-                                                                  : rc_serial_problem(serializedState, size);
+    ENTER("fmi2DeSerializeFMUstate", FN_STATE);
+    const char *why = rc_serial_problem(serializedState, size, FMUstate);
     rc_sa_state *st = NULL;
     if (why == NULL) {
-        st = calloc(1, sizeof *st);
+        st = rc_state_new(sizeof *st, (unsigned char)serializedState[4]);
         if (st == NULL) return fmi2Error;
-        st->magic = RC_SA_MAGIC;
-        st->phase = (unsigned char)serializedState[4];
         rc_rd r = {serializedState + RC_SER_HEADER, size - RC_SER_HEADER, 0, 0};
         if (rc_get_u32(&r) != RC_SA_FORMAT || rc_get_u32(&r) != RC_NVR || rc_get_u32(&r) != MODEL_STATE_LEN) {
             why = "not a state of this FMU's variables";
@@ -350,9 +310,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
             rc_state_release(st);
             free(st);
         }
-        rc_log(I, fmi2Error, "%s: the %zu bytes are not an intact serialized state of this FMU (%s); nothing "
-               "was changed", fn, serializedState ? size : (size_t)0, why);
-        return fmi2Error;
+        return rc_serial_refused(I, serializedState, size, why);
     }
     *FMUstate = st;
     return fmi2OK;

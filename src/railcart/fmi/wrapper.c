@@ -73,6 +73,7 @@
 #include RC_CONFIG_HEADER
 
 #define RC_INST rc_inst
+#define RC_STATE_MAGIC 0x52437374u /* "RCst": an FMU state of a pythonfmu build (rc_state) */
 #include "fmi2_common.c"
 
 /* Expected from the configuration header:
@@ -101,8 +102,7 @@ typedef struct {
 } rc_inst;
 
 typedef struct {
-    unsigned magic;
-    int phase;
+    RC_STATE_FIELDS
     fmi2FMUstate inner;
 } rc_state;
 
@@ -218,16 +218,10 @@ static inline int rc_in_range(fmi2ValueReference v, double x)
 /* ------------------------------------------------------------------------- */
 /* FMI 2.0 functions                                                          */
 
-const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-
-const char *fmi2GetVersion(void) { return fmi2Version; }
-
 static void rc_free_inst(rc_inst *I)
 {
     if (I == NULL) return;
-    for (size_t i = 0; i < I->ncat; i++) free(I->cat[i]);
-    free(I->cat);
-    free(I->name);
+    rc_base_free(I);
     free(I);
 }
 
@@ -237,16 +231,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 {
     if (functions == NULL) return NULL;
     const char *name = instanceName ? instanceName : "";
-    if (fmuType != fmi2CoSimulation) {
-        rc_log_cb(functions, name, fmi2Error, "fmi2Instantiate: " RC_MODEL_IDENTIFIER
-                  " supports co-simulation only (fmuType = %d)", (int)fmuType);
-        return NULL;
-    }
-    if (fmuGUID == NULL || strcmp(fmuGUID, RC_GUID) != 0) {
-        rc_log_cb(functions, name, fmi2Error, "fmi2Instantiate: GUID '%.200s' does not match the FMU's '%s'",
-                  fmuGUID ? fmuGUID : "(null)", RC_GUID);
-        return NULL;
-    }
+    if (rc_instantiate_refused(functions, name, fmuType, fmuGUID)) return NULL;
     if (fmuResourceLocation == NULL) {
         rc_log_cb(functions, name, fmi2Error, "fmi2Instantiate: fmuResourceLocation is NULL");
         return NULL;
@@ -318,13 +303,6 @@ void fmi2FreeInstance(fmi2Component c)
     rc_register_at_exit();
 }
 
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[])
-{
-    ENTER("fmi2SetDebugLogging", FN_SET_DEBUG_LOGGING);
-    return rc_set_debug_logging(I, loggingOn, nCategories, categories);
-}
-
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
@@ -388,106 +366,39 @@ fmi2Status fmi2Reset(fmi2Component c)
 
 /* -- values ------------------------------------------------------------------ */
 
-/* hot path of the getters: every reference a native input or output of the right type */
+#define RC_MAX_NATIVE_GET 64
+
+/* hot path of the getters: every reference a native input or output of the type; 1 when done */
 static int rc_get_native(const rc_inst *I, const fmi2ValueReference vr[], size_t nvr, unsigned char type,
-                         double *tmp)
+                         void *value)
 {
     const rc_plan *p = rc_hot(I);
-    if (p == NULL) return 0;
+    double tmp[RC_MAX_NATIVE_GET];
+    double *x = type == 'R' ? (double *)value : tmp;
+    if (p == NULL || (type != 'R' && nvr > RC_MAX_NATIVE_GET)) return 0;
     for (size_t i = 0; i < nvr; i++) {
         const fmi2ValueReference v = vr[i];
         if (rc_var_type[v] != type) return 0;
-        if (I->slot_out[v]) tmp[i] = p->out[I->slot_out[v] - 1];
-        else if (I->slot_in[v]) tmp[i] = p->in[I->slot_in[v] - 1];
+        if (I->slot_out[v]) x[i] = p->out[I->slot_out[v] - 1];
+        else if (I->slot_in[v]) x[i] = p->in[I->slot_in[v] - 1];
         else return 0;
     }
+    for (size_t i = 0; i < nvr && type != 'R'; i++) {
+        if (type == 'I') ((fmi2Integer *)value)[i] = (fmi2Integer)tmp[i];
+        else ((fmi2Boolean *)value)[i] = tmp[i] != 0.0 ? fmi2True : fmi2False;
+    }
     return 1;
-}
-
-#define RC_MAX_NATIVE_GET 64
-
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
-{
-    static const char fn[] = "fmi2GetReal";
-    ENTER(fn, FN_GET);
-    if (!rc_check_get(I, fn, vr, nvr, 'R')) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    if (value == NULL) {
-        rc_log(I, fmi2Error, "%s: value is NULL", fn);
-        rc_to_error(I);
-        return fmi2Error;
-    }
-    if (rc_get_native(I, vr, nvr, 'R', value)) return fmi2OK;
-    rc_pull(I);
-    fmi2Status s = F.GetReal(I->in->c, vr, nvr, value);
-    return s == fmi2OK ? s : rc_done(I, fn, s);
-}
-
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
-{
-    static const char fn[] = "fmi2GetInteger";
-    ENTER(fn, FN_GET);
-    if (!rc_check_get(I, fn, vr, nvr, 'I')) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    if (value == NULL) {
-        rc_log(I, fmi2Error, "%s: value is NULL", fn);
-        rc_to_error(I);
-        return fmi2Error;
-    }
-    double tmp[RC_MAX_NATIVE_GET];
-    if (nvr <= RC_MAX_NATIVE_GET && rc_get_native(I, vr, nvr, 'I', tmp)) {
-        for (size_t i = 0; i < nvr; i++) value[i] = (fmi2Integer)tmp[i];
-        return fmi2OK;
-    }
-    rc_pull(I);
-    fmi2Status s = F.GetInteger(I->in->c, vr, nvr, value);
-    return s == fmi2OK ? s : rc_done(I, fn, s);
-}
-
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
-{
-    static const char fn[] = "fmi2GetBoolean";
-    ENTER(fn, FN_GET);
-    if (!rc_check_get(I, fn, vr, nvr, 'B')) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    if (value == NULL) {
-        rc_log(I, fmi2Error, "%s: value is NULL", fn);
-        rc_to_error(I);
-        return fmi2Error;
-    }
-    double tmp[RC_MAX_NATIVE_GET];
-    if (nvr <= RC_MAX_NATIVE_GET && rc_get_native(I, vr, nvr, 'B', tmp)) {
-        for (size_t i = 0; i < nvr; i++) value[i] = tmp[i] != 0.0 ? fmi2True : fmi2False;
-        return fmi2OK;
-    }
-    rc_pull(I);
-    fmi2Status s = F.GetBoolean(I->in->c, vr, nvr, value);
-    return s == fmi2OK ? s : rc_done(I, fn, s);
-}
-
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
-{
-    static const char fn[] = "fmi2GetString";
-    ENTER(fn, FN_GET);
-    if (!rc_check_get(I, fn, vr, nvr, 'S')) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    if (value == NULL) {
-        rc_log(I, fmi2Error, "%s: value is NULL", fn);
-        rc_to_error(I);
-        return fmi2Error;
-    }
-    rc_pull(I);
-    fmi2Status s = F.GetString(I->in->c, vr, nvr, value);
-    return s == fmi2OK ? s : rc_done(I, fn, s);
 }
 
 /* hot path of the setters: every reference a native input of the type, every value in its range.
    Returns 1 when done natively. */
 static int rc_set_native(rc_inst *I, const fmi2ValueReference vr[], size_t nvr, unsigned char type,
-                         const fmi2Real *x, const fmi2Integer *k)
+                         const void *value)
 {
     rc_plan *p = rc_hot(I);
-    if (p == NULL) return 0;
+    if (p == NULL || (type != 'R' && type != 'I')) return 0;
+    const fmi2Real *x = type == 'R' ? value : NULL;
+    const fmi2Integer *k = type == 'I' ? value : NULL;
     for (size_t i = 0; i < nvr; i++) {
         const fmi2ValueReference v = vr[i];
         if (!I->slot_in[v] || rc_var_type[v] != type || !rc_in_range(v, x ? x[i] : (double)k[i])) return 0;
@@ -498,65 +409,24 @@ static int rc_set_native(rc_inst *I, const fmi2ValueReference vr[], size_t nvr, 
     return 1;
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+/* fmi2Get* or fmi2Set* after the checks (see fmi2_common.c): natively when the hot path serves it, else
+   pythonfmu's */
+static fmi2Status rc_values(void *inst, const char *fn, int which, unsigned char type, const fmi2ValueReference vr[],
+                            size_t nvr, void *out, const void *in)
 {
-    static const char fn[] = "fmi2SetReal";
-    ENTER(fn, FN_SET);
-    if (!rc_check_set(I, fn, vr, nvr, 'R')) return fmi2Error;
+    rc_inst *I = inst;
     if (nvr == 0) return fmi2OK;
-    if (value == NULL) {
-        rc_log(I, fmi2Error, "%s: value is NULL", fn);
-        rc_to_error(I);
-        return fmi2Error;
-    }
-    if (rc_set_native(I, vr, nvr, 'R', value, NULL)) return fmi2OK;
+    if (which == FN_GET ? rc_get_native(I, vr, nvr, type, out) : rc_set_native(I, vr, nvr, type, in)) return fmi2OK;
     rc_pull(I);
-    fmi2Status s = F.SetReal(I->in->c, vr, nvr, value);
-    return s == fmi2OK ? s : rc_done(I, fn, s);
-}
-
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
-{
-    static const char fn[] = "fmi2SetInteger";
-    ENTER(fn, FN_SET);
-    if (!rc_check_set(I, fn, vr, nvr, 'I')) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    if (value == NULL) {
-        rc_log(I, fmi2Error, "%s: value is NULL", fn);
-        rc_to_error(I);
-        return fmi2Error;
-    }
-    if (rc_set_native(I, vr, nvr, 'I', NULL, value)) return fmi2OK;
-    rc_pull(I);
-    fmi2Status s = F.SetInteger(I->in->c, vr, nvr, value);
-    return s == fmi2OK ? s : rc_done(I, fn, s);
-}
-
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
-{
-    static const char fn[] = "fmi2SetBoolean";
-    ENTER(fn, FN_SET);
-    if (!rc_check_set(I, fn, vr, nvr, 'B')) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    if (value == NULL) {
-        rc_log(I, fmi2Error, "%s: value is NULL", fn);
-        rc_to_error(I);
-        return fmi2Error;
-    }
-    rc_pull(I);
-    fmi2Status s = F.SetBoolean(I->in->c, vr, nvr, value);
-    return s == fmi2OK ? s : rc_done(I, fn, s);
-}
-
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
-{
-    static const char fn[] = "fmi2SetString";
-    ENTER(fn, FN_SET);
-    if (!rc_check_set(I, fn, vr, nvr, 'S')) return fmi2Error;
-    if (!rc_check_strings(I, fn, vr, nvr, value)) return fmi2Error;
-    if (nvr == 0) return fmi2OK;
-    rc_pull(I);
-    return rc_done(I, fn, F.SetString(I->in->c, vr, nvr, value));
+    const fmi2Component p = I->in->c;
+    fmi2Status s;
+    if (which == FN_GET)
+        s = type == 'R' ? F.GetReal(p, vr, nvr, out) : type == 'I' ? F.GetInteger(p, vr, nvr, out)
+          : type == 'B' ? F.GetBoolean(p, vr, nvr, out) : F.GetString(p, vr, nvr, out);
+    else
+        s = type == 'R' ? F.SetReal(p, vr, nvr, in) : type == 'I' ? F.SetInteger(p, vr, nvr, in)
+          : type == 'B' ? F.SetBoolean(p, vr, nvr, in) : F.SetString(p, vr, nvr, in);
+    return rc_done(I, fn, s);
 }
 
 /* -- stepping ----------------------------------------------------------------- */
@@ -567,11 +437,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     static const char fn[] = "fmi2DoStep";
     ENTER(fn, FN_DO_STEP);
     const double t = currentCommunicationPoint, h = communicationStepSize;
-    if (!(h > 0.0) || !isfinite(h)) {
-        rc_log(I, fmi2Error, "%s: communicationStepSize = %g s must be positive and finite", fn, h);
-        rc_to_error(I);
-        return fmi2Error;
-    }
+    if (!rc_step_size_ok(I, h)) return fmi2Error;
     rc_plan *p = rc_hot(I);
     if (p != NULL && isfinite(t) && t + h != t) {
         const int rc = p->step(p->ctx, t, h);
@@ -595,14 +461,6 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         return fmi2Discard;
     }
     return rc_done(I, fn, s);
-}
-
-fmi2Status fmi2CancelStep(fmi2Component c)
-{
-    ENTER("fmi2CancelStep", FN_CANCEL_STEP);
-    rc_log(I, fmi2Error, "fmi2CancelStep: not supported: fmi2DoStep always completes before it returns");
-    rc_to_error(I);
-    return fmi2Error;
 }
 
 /* -- status inquiries (forwarded; they never change the state) ---------------- */
@@ -629,38 +487,17 @@ STATUS_FN(StringStatus, fmi2String)
 
 /* -- FMU state ----------------------------------------------------------------- */
 
-static rc_state *rc_as_state(rc_inst *I, const char *fn, fmi2FMUstate p)
-{
-    rc_state *st = (rc_state *)p;
-    if (st == NULL || st->magic != RC_STATE_MAGIC) {
-        rc_log(I, fmi2Error, "%s: not an FMU state of this FMU", fn);
-        rc_to_error(I);
-        return NULL;
-    }
-    return st;
-}
-
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     static const char fn[] = "fmi2GetFMUstate";
     ENTER(fn, FN_STATE);
-    if (FMUstate == NULL) {
-        rc_log(I, fmi2Error, "%s: FMUstate is NULL", fn);
-        rc_to_error(I);
-        return fmi2Error;
-    }
+    int reused = 0;
+    rc_state *st = rc_state_target(I, FMUstate, sizeof *st, &reused);
+    if (st == NULL) return fmi2Error;
     rc_pull(I);
-    rc_state *st = (rc_state *)*FMUstate;
-    if (st != NULL && st->magic == RC_STATE_MAGIC) { /* overwrite a state given back by the master */
-        if (st->inner != NULL) {
-            fmi2Status s = F.FreeFMUstate(I->in->c, &st->inner);
-            if (s > fmi2Warning) return rc_done(I, fn, s);
-        }
-    } else {
-        st = calloc(1, sizeof *st);
-        if (st == NULL) return fmi2Error;
-        st->magic = RC_STATE_MAGIC;
-        *FMUstate = st;
+    if (reused && st->inner != NULL) { /* overwrite a state given back by the master */
+        fmi2Status s = F.FreeFMUstate(I->in->c, &st->inner);
+        if (s > fmi2Warning) return rc_done(I, fn, s);
     }
     st->inner = NULL;
     fmi2Status s = F.GetFMUstate(I->in->c, &st->inner);
@@ -672,7 +509,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     static const char fn[] = "fmi2SetFMUstate";
     ENTER(fn, FN_STATE);
-    rc_state *st = rc_as_state(I, fn, FMUstate);
+    rc_state *st = rc_state_of(I, fn, FMUstate);
     if (st == NULL) return fmi2Error;
     rc_pull(I);
     fmi2Status s = F.SetFMUstate(I->in->c, st->inner);
@@ -685,30 +522,35 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
     return s;
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+/* fmi2FreeFMUstate's part: pythonfmu's state */
+static fmi2Status rc_state_forget(void *inst, void *state)
 {
-    static const char fn[] = "fmi2FreeFMUstate";
-    ENTER(fn, FN_STATE);
-    if (FMUstate == NULL || *FMUstate == NULL) return fmi2OK;
-    rc_state *st = rc_as_state(I, fn, *FMUstate);
-    if (st == NULL) return fmi2Error;
-    fmi2Status s = fmi2OK;
-    if (st->inner != NULL) s = F.FreeFMUstate(I->in->c, &st->inner);
-    st->magic = 0;
-    free(st);
-    *FMUstate = NULL;
-    return s <= fmi2Warning ? s : rc_done(I, fn, s);
+    rc_inst *I = inst;
+    rc_state *st = state;
+    fmi2Status s = st->inner != NULL ? F.FreeFMUstate(I->in->c, &st->inner) : fmi2OK;
+    return s <= fmi2Warning ? s : rc_done(I, "fmi2FreeFMUstate", s);
+}
+
+/* The state and in *n the size of its inner (pythonfmu's) serialized state; NULL (with the call's status in *s)
+   if it is not one of this FMU's, out is NULL or pythonfmu failed. */
+static rc_state *rc_serial_size(rc_inst *I, const char *fn, fmi2FMUstate FMUstate, const void *out, size_t *n,
+                                fmi2Status *s)
+{
+    rc_state *st = rc_state_of(I, fn, FMUstate);
+    *s = fmi2Error;
+    if (st == NULL || out == NULL) return NULL;
+    *s = F.SerializedFMUstateSize(I->in->c, st->inner, n);
+    if (*s <= fmi2Warning) return st;
+    *s = rc_done(I, fn, *s);
+    return NULL;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
-    static const char fn[] = "fmi2SerializedFMUstateSize";
-    ENTER(fn, FN_STATE);
-    rc_state *st = rc_as_state(I, fn, FMUstate);
-    if (st == NULL || size == NULL) return fmi2Error;
+    ENTER("fmi2SerializedFMUstateSize", FN_STATE);
     size_t n = 0;
-    fmi2Status s = F.SerializedFMUstateSize(I->in->c, st->inner, &n);
-    if (s > fmi2Warning) return rc_done(I, fn, s);
+    fmi2Status s;
+    if (rc_serial_size(I, "fmi2SerializedFMUstateSize", FMUstate, size, &n, &s) == NULL) return s;
     *size = n + RC_SER_HEADER;
     return s;
 }
@@ -717,16 +559,11 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 {
     static const char fn[] = "fmi2SerializeFMUstate";
     ENTER(fn, FN_STATE);
-    rc_state *st = rc_as_state(I, fn, FMUstate);
-    if (st == NULL || serializedState == NULL) return fmi2Error;
     size_t n = 0;
-    fmi2Status s = F.SerializedFMUstateSize(I->in->c, st->inner, &n);
-    if (s > fmi2Warning) return rc_done(I, fn, s);
-    if (size < n + RC_SER_HEADER) {
-        rc_log(I, fmi2Error, "%s: buffer of %zu bytes is too small, %zu needed", fn, size, n + RC_SER_HEADER);
-        rc_to_error(I);
-        return fmi2Error;
-    }
+    fmi2Status s;
+    rc_state *st = rc_serial_size(I, fn, FMUstate, serializedState, &n, &s);
+    if (st == NULL) return s;
+    if (!rc_serial_fits(I, size, n)) return fmi2Error;
     s = F.SerializeFMUstate(I->in->c, st->inner, serializedState + RC_SER_HEADER, n);
     if (s > fmi2Warning) return rc_done(I, fn, s);
     rc_serial_frame(serializedState, st->phase, n);
@@ -738,17 +575,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 {
     static const char fn[] = "fmi2DeSerializeFMUstate";
     ENTER(fn, FN_STATE);
-    const char *why = serializedState == NULL || FMUstate == NULL ? "serializedState or FMUstate is NULL"
-                                                                  : rc_serial_problem(serializedState, size);
-    if (why != NULL) {
-        rc_log(I, fmi2Error, "%s: the %zu bytes are not an intact serialized state of this FMU (%s); nothing "
-               "was changed", fn, serializedState ? size : (size_t)0, why);
-        return fmi2Error;
-    }
-    rc_state *st = calloc(1, sizeof *st);
+    const char *why = rc_serial_problem(serializedState, size, FMUstate);
+    if (why != NULL) return rc_serial_refused(I, serializedState, size, why);
+    rc_state *st = rc_state_new(sizeof *st, (unsigned char)serializedState[4]);
     if (st == NULL) return fmi2Error;
-    st->magic = RC_STATE_MAGIC;
-    st->phase = (unsigned char)serializedState[4];
     fmi2Status s = F.DeSerializeFMUstate(I->in->c, serializedState + RC_SER_HEADER, size - RC_SER_HEADER,
                                          &st->inner);
     if (s > fmi2Warning) {

@@ -290,13 +290,20 @@ def _function(name: str, args: str, doc: str, targets: list[tuple[str, sp.Expr]]
     for key, line in unpack.items():
         if key in args.split(", ") and any(n.startswith(key) and n[1:].isdigit() for n in free):
             lines.append("    " + line)
-    for sym, sub in subexprs:
-        lines.append(f"    {sym} = {sp.pycode(sub, fully_qualified_modules=False)}")
-    for (target, _), e in zip(targets, reduced):
-        lines.append(f"    {target} = {sp.pycode(e, fully_qualified_modules=False)}")
-    if ret:
-        lines.append(f"    return {ret}")
+    lines += _body_lines(subexprs, targets, reduced, ret,
+                         lambda e: sp.pycode(e, fully_qualified_modules=False))
     return "\n".join(lines) + "\n"
+
+
+def _body_lines(subexprs, targets, reduced, ret: str | None, show, decl: str = "",
+                end: str = "") -> list[str]:
+    """A generated function's statements: the common subexpressions (declared with decl), the targets,
+    the return; show prints an expression, end closes a statement."""
+    lines = [f"    {decl}{sym} = {show(sub)}{end}" for sym, sub in subexprs]
+    lines += [f"    {target} = {show(e)}{end}" for (target, _), e in zip(targets, reduced)]
+    if ret:
+        lines.append(f"    return {ret}{end}")
+    return lines
 
 
 def _mass_targets(form: MatrixForm):
@@ -428,12 +435,7 @@ def _c_function(name: str, args: str, doc: str, targets: list[tuple[str, sp.Expr
     for arr in ("A", "Dq", "Dv"):
         if f"double *{arr}" in args:
             lines.append(f"    for (int i = 0; i < 36; i++) {arr}[i] = 0.0;")
-    for sym, sub in subexprs:
-        lines.append(f"    const double {sym} = {printer.doprint(sub)};")
-    for (target, _), e in zip(targets, reduced):
-        lines.append(f"    {target} = {printer.doprint(e)};")
-    if ret:
-        lines.append(f"    return {ret};")
+    lines += _body_lines(subexprs, targets, reduced, ret, printer.doprint, "const double ", ";")
     lines.append("}")
     return "\n".join(lines) + "\n"
 

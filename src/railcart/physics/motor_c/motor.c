@@ -44,9 +44,15 @@ enum { RCM_LINEAR = 1, RCM_KLOSS = 2, RCM_TABLE = 4 }; /* the kinds of cfg's cha
 enum { RCM_IN_W = 0, RCM_IN_DIRECTION = 1 };
 enum { RCM_OUT_M = 0, RCM_OUT_M_MOTOR, RCM_OUT_N_MOTOR, RCM_OUT_SLIP, RCM_OUT_P, RCM_N_OUT };
 
+/* the cfg's doubles the handle keeps as they are (RC_MOTOR_CFG but characteristic and n_nodes) */
+#define RCM_KEPT(X) X(i) X(eta) X(n_ref) X(n_smooth) X(M_start) X(n_0) X(M_k) X(s_k) X(n_s) X(slope_lo) \
+    X(slope_hi) X(M_max)
+#define RCM_FIELD(name) double name;
+#define RCM_TAKE(name) m->name = cfg[RC_CFG_##name];
+
 struct rc_motor {
     int kind, n_nodes;
-    double i, eta, n_ref, n_smooth, M_start, n_0, M_k, s_k, n_s, slope_lo, slope_hi, M_max;
+    RCM_KEPT(RCM_FIELD)
     const double *in;
     double *out;
     char msg[RC_MOTOR_MSG_LEN];
@@ -90,18 +96,7 @@ RC_API rc_motor_t *rc_motor_new(const double *cfg, const double *in, double *out
         return NULL;
     m->kind = kind;
     m->n_nodes = n;
-    m->i = cfg[RC_CFG_i];
-    m->eta = cfg[RC_CFG_eta];
-    m->n_ref = cfg[RC_CFG_n_ref];
-    m->n_smooth = cfg[RC_CFG_n_smooth];
-    m->M_start = cfg[RC_CFG_M_start];
-    m->n_0 = cfg[RC_CFG_n_0];
-    m->M_k = cfg[RC_CFG_M_k];
-    m->s_k = cfg[RC_CFG_s_k];
-    m->n_s = cfg[RC_CFG_n_s];
-    m->slope_lo = cfg[RC_CFG_slope_lo];
-    m->slope_hi = cfg[RC_CFG_slope_hi];
-    m->M_max = cfg[RC_CFG_M_max];
+    RCM_KEPT(RCM_TAKE)
     if (n)
         memcpy(m->table, cfg + RC_CFG_HEADER, 2 * (size_t)n * sizeof(double));
     m->in = in;

@@ -355,27 +355,22 @@ static int rcs_float(const char *s, size_t n, double *x)
     char sig[RCS_MAX_DIGITS + 2];
     int nsig = 0, any = 0, sticky = 0;
     long long point = 0; /* the value is 0.sig 10^point (10^exponent) */
-    for (; rcs_digit(c); c = rcs_get(&src)) {
+    /* the digits and a '.' among them: a digit kept before the '.' raises the point, a leading zero
+       after it lowers it */
+    for (int frac = 0; rcs_digit(c) || (c == '.' && !frac); c = rcs_get(&src)) {
+        if (c == '.') {
+            frac = 1;
+            continue;
+        }
         any = 1;
         if (nsig || c != '0') {
             if (nsig < RCS_MAX_DIGITS)
                 sig[nsig++] = (char)c;
             else
                 sticky |= c != '0';
-            point++;
-        }
-    }
-    if (c == '.') {
-        for (c = rcs_get(&src); rcs_digit(c); c = rcs_get(&src)) {
-            any = 1;
-            if (nsig || c != '0') {
-                if (nsig < RCS_MAX_DIGITS)
-                    sig[nsig++] = (char)c;
-                else
-                    sticky |= c != '0';
-            } else {
-                point--;
-            }
+            point += !frac;
+        } else {
+            point -= frac;
         }
     }
     if (!any) { /* _Py_parse_inf_or_nan, from the start */
