@@ -55,9 +55,6 @@ typedef struct rc_model rc_model; /* the model's own, defined by RC_MODEL_SOURCE
 #define RC_STATUS_VR 0u     /* the hidden Integer _status: the status of the last call */
 #define RC_SA_FORMAT 1u
 
-/* A message of the model to the host: as Slave._log (status >= warning always, else when the
-   category was switched on). Raises the status of the call. */
-
 struct rc_sa {
     RC_BASE_FIELDS
     double v[RC_NVR];         /* Real, Integer and Boolean values by value reference */
@@ -83,6 +80,8 @@ static const char *rc_category_of(fmi2Status s)
     }
 }
 
+/* A message of the model to the host: as Slave._log (status >= warning always, else when the
+   category was switched on). Raises the status of the call. */
 static void rc_say(rc_sa *I, fmi2Status s, const char *category, const char *fmt, ...)
 {
     if ((int)s > I->status) I->status = (int)s;
