@@ -14,7 +14,6 @@ import dataclasses
 import difflib
 import math
 import re
-import tomllib
 import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +24,8 @@ from railcart.physics import cart as cart_model
 from railcart.physics import motor, shaping
 from railcart.physics import parameters as par
 from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS
+
+from .tomlfile import Reader, find_toml, read_toml, show, toml_table
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 _ALGORITHM_ALIASES = {"gauss-seidel": "gauss-seidel", "gauss_seidel": "gauss-seidel", "gs": "gauss-seidel",
@@ -138,11 +139,11 @@ def output_file(folder: str | Path, name: str, suffix: str, prefix: str = "") ->
     """folder / (prefix + name + suffix): a file directly inside folder, else ScenarioError."""
     problem = name_problem(name)
     if problem:
-        raise ScenarioError(f"scenario name {_show(name)} {problem}")
+        raise ScenarioError(f"scenario name {show(name)} {problem}")
     folder = Path(folder)
     path = folder / f"{prefix}{name}{suffix}"
     if path.parent != folder or path.name in (".", ".."):  # cannot happen after name_problem
-        raise ScenarioError(f"scenario name {_show(name)}: {path} is not inside {folder}")
+        raise ScenarioError(f"scenario name {show(name)}: {path} is not inside {folder}")
     return path
 
 
@@ -304,21 +305,7 @@ class Scenario:
 # ---- reading ----------------------------------------------------------------------------
 def find(name_or_path: str | Path) -> Path:
     """A scenario file by path, or by name in the shipped scenarios (``scenario_folder()``)."""
-    return find_toml(name_or_path, scenario_folder(), "scenario", "scenarios")
-
-
-def find_toml(name_or_path: str | Path, folder: Path, kind: str, kinds: str,
-              error: type[Exception] = ScenarioError) -> Path:
-    """A TOML file by path, or by name (with or without .toml) in folder; else error naming the
-    shipped files of that kind (kind and its plural kinds: scenario/scenarios, study/studies)."""
-    p = Path(name_or_path)
-    if p.is_file():
-        return p
-    for cand in (folder / p.name, folder / f"{p.name}.toml"):
-        if cand.is_file():
-            return cand
-    known = ", ".join(sorted(f.stem for f in folder.glob("*.toml"))) if folder.is_dir() else "none"
-    raise error(f"{name_or_path}: no such {kind} file (shipped {kinds}: {known})")
+    return find_toml(name_or_path, scenario_folder(), "scenario", "scenarios", ScenarioError)
 
 
 def scenario_folder() -> Path:
@@ -331,89 +318,11 @@ def scenario_folder() -> Path:
 def load(path: str | Path) -> Scenario:
     """Read and check a scenario file (a path or a shipped scenario's name)."""
     path = find(path)
-    return parse(read_toml(path), path)
+    return parse(read_toml(path, ScenarioError), path)
 
 
 def loads(text: str, name: str = "<string>") -> Scenario:
-    return parse(toml_table(text, name), Path(name))
-
-
-def read_toml(path: Path, error: type[Exception] = ScenarioError) -> dict:
-    """The table of a TOML file (scenario or study); what cannot be read, is not UTF-8 or not
-    TOML raises error naming the file (and the byte and line of a bad byte)."""
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise error(f"{path}: cannot be read: {exc.strerror or exc}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw[:exc.start].count(b"\n") + 1
-        raise error(f"{path}: not UTF-8 text (TOML files are UTF-8): byte {exc.start} "
-                    f"(line {line}) is {raw[exc.start:exc.start + 1]!r}") from None
-    return toml_table(text, str(path), error)
-
-
-def toml_table(text: str, name: str, error: type[Exception] = ScenarioError) -> dict:
-    """The table of TOML text; invalid TOML raises error naming name (also TOML nested more
-    deeply than Python's parser can follow: tomllib recurses per level)."""
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{name}: not valid TOML: {exc}") from None
-    except RecursionError:
-        raise error(f"{name}: cannot be read: its arrays or tables are nested too deeply (more than "
-                    "Python's recursion limit); no scenario or study needs more than a few levels") from None
-
-
-class _Reader:
-    """Error messages with file and key."""
-
-    def __init__(self, path: Path):
-        self.file = str(path)
-
-    def fail(self, key: str, value: Any, problem: str) -> ScenarioError:
-        return ScenarioError(f"{self.file}: {key} = {_show(value)}: {problem}")
-
-    def unknown(self, table: dict, allowed, where: str) -> None:
-        for key in table:
-            if key not in allowed:
-                close = difflib.get_close_matches(key, list(allowed), n=3)
-                hint = f"; did you mean {' or '.join(close)}?" if close else \
-                    f"; known keys: {', '.join(sorted(allowed))}"
-                raise self.fail(f"{where}{key}", table[key], "unknown key" + hint)
-
-    def table(self, data: dict, key: str, where: str = "") -> dict:
-        value = data.get(key, {})
-        if not isinstance(value, dict):
-            raise self.fail(where + key, value, "must be a table ([" + key + "])")
-        return value
-
-    def number(self, key: str, value: Any, positive: bool = False, nonneg: bool = False,
-               unit: str | None = None) -> float:
-        """value as a float; with unit, a text with a unit ("5 t") converted to it (railcart.quantity)."""
-        shown = value
-        if unit is not None and isinstance(value, str):
-            try:
-                value = quantity.in_unit(value, unit, key)
-            except quantity.QuantityError as exc:
-                raise self.fail(key, value, str(exc)) from None
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, value, "must be a number" + (f" (in {unit}, or with a unit, e.g. '5 t')"
-                                                               if unit not in (None, "1") else ""))
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.fail(key, shown, "must be finite")
-        if positive and not x > 0:
-            raise self.fail(key, shown, "must be > 0")
-        if nonneg and x < 0:
-            raise self.fail(key, shown, "must be >= 0")
-        return x
-
-
-def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
+    return parse(toml_table(text, name, ScenarioError), Path(name))
 
 
 TOP_KEYS = ("name", "description", "simulation", "cart", "initial", "motors", "schedule")
@@ -443,7 +352,7 @@ def unit_of(section: str, key: str) -> str | None:
 
 def parse(data: dict, path: Path) -> Scenario:
     """A Scenario from the parsed TOML (a dict); path names the file in messages."""
-    rd = _Reader(path)
+    rd = Reader(path, ScenarioError)
     rd.unknown(data, TOP_KEYS, "")
     name = data.get("name", path.stem)
     problem = name_problem(name)
@@ -580,7 +489,7 @@ def _suggest(name: str) -> str:
     return f"; did you mean {' or '.join(close)}?" if close else "; see `fmpy info build/RailCart.fmu`"
 
 
-def _algorithm(rd: _Reader, value: Any, key: str) -> str:
+def _algorithm(rd: Reader, value: Any, key: str) -> str:
     if not isinstance(value, str) or value.lower() not in _ALGORITHM_ALIASES:
         raise rd.fail(key, value, f"must be one of {', '.join(ALGORITHMS)}")
     return _ALGORITHM_ALIASES[value.lower()]
@@ -588,10 +497,10 @@ def _algorithm(rd: _Reader, value: Any, key: str) -> str:
 
 def normalize_algorithm(value: str) -> str:
     """'gauss-seidel' or 'jacobi' from a name or alias (gs, seidel, gauss_seidel)."""
-    return _algorithm(_Reader(Path("<argument>")), value, "algorithm")
+    return _algorithm(Reader("<argument>", ScenarioError), value, "algorithm")
 
 
-def _cart(rd: _Reader, table: dict) -> dict:
+def _cart(rd: Reader, table: dict) -> dict:
     out = {}
     allowed = {*par.BY_NAME, *CART_SETTINGS, *SCENARIO_CART}
     rd.unknown(table, allowed, "cart.")
@@ -620,7 +529,7 @@ def _cart(rd: _Reader, table: dict) -> dict:
     for msg in par.problems(vals):
         culprit = next((k for k in out if re.search(rf"\b{re.escape(k)}\b", msg)), None)
         key = f"cart.{culprit}" if culprit else "cart"
-        raise ScenarioError(f"{rd.file}: {key} = {_show(out.get(culprit, vals))}: {msg}"
+        raise ScenarioError(f"{rd.file}: {key} = {show(out.get(culprit, vals))}: {msg}"
                             if culprit else f"{rd.file}: [cart]: {msg}")
     problem = _resistance_problem(out)
     if problem:
@@ -638,12 +547,12 @@ def _resistance_problem(cart: dict) -> str | None:
     if msg is None:
         return None
     given = [k for k in ("W_specific", "m1", "m2", "g") if k in cart]
-    keys = ", ".join(f"cart.{k} = {_show(cart[k])}" for k in given) or "the defaults"
+    keys = ", ".join(f"cart.{k} = {show(cart[k])}" for k in given) or "the defaults"
     return (f"{keys}: the travel resistance W_specific (m1 + m2) g = {W:g} N derived from them: {msg}; "
             "give cart.W or a smaller W_specific")
 
 
-def _check_start(rd: _Reader, cart: dict, initial: dict) -> None:
+def _check_start(rd: Reader, cart: dict, initial: dict) -> None:
     """The start values as the cart FMU checks them (finite, within their bounds, rope length
     inside (l_min, l_max), |q[6]| < 90 deg, finite energies): railcart.physics.parameters."""
     vals = {**par.DEFAULTS, **{k: float(v) for k, v in cart.items() if k in par.DEFAULTS}}
@@ -674,7 +583,7 @@ def _designed(d: DriveSetting, cart: dict, initial: dict) -> DriveSetting:
     return dataclasses.replace(d, values={**d.values, "shaper_omega": shaper_design_omega(cart, initial)})
 
 
-def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
+def _drive(rd: Reader, role: str, table: Any) -> DriveSetting:
     where = f"motors.{role}"
     if not isinstance(table, dict):
         raise rd.fail(where, table, "must be a table ([motors." + role + "])")
@@ -731,7 +640,7 @@ def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
     try:  # the characteristic as the FMU builds it (a range the checks above missed)
         motor.drive(values)
     except (ValueError, ArithmeticError) as exc:
-        given = ", ".join(f"{k} = {_show(table[k])}" for k in overrides) or "no overrides"
+        given = ", ".join(f"{k} = {show(table[k])}" for k in overrides) or "no overrides"
         raise ScenarioError(f"{rd.file}: {where} (preset {preset!r}, {given}): the characteristic "
                             f"cannot be built: {type(exc).__name__}: {exc}") from None
     return DriveSetting(role, preset=preset, values=values)
@@ -740,7 +649,7 @@ def _drive(rd: _Reader, role: str, table: Any) -> DriveSetting:
 ENTRY_KEYS = ("name", "at", "when", "after", "travel", "hoist", "travel_brake", "hoist_brake")
 
 
-def _entry(rd: _Reader, k: int, e: dict) -> Entry:
+def _entry(rd: Reader, k: int, e: dict) -> Entry:
     where = f"schedule[{k}]"
     rd.unknown(e, ENTRY_KEYS, where + ".")
     name = e.get("name", f"entry {k}")
@@ -814,7 +723,7 @@ def _check_scenario(sc: Scenario, file: str) -> None:
     """Consistency across tables (after each table was checked on its own)."""
     problem = name_problem(sc.name)
     if problem:
-        raise ScenarioError(f"{file}: name = {_show(sc.name)}: {problem}")
+        raise ScenarioError(f"{file}: name = {show(sc.name)}: {problem}")
     if sc.algorithm not in ALGORITHMS:
         raise ScenarioError(f"{file}: simulation.algorithm = {sc.algorithm!r}: must be one of "
                             f"{', '.join(ALGORITHMS)}")

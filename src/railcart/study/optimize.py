@@ -41,10 +41,11 @@ from typing import Any
 from railcart.cosim import scenario as scn
 from railcart.cosim.report import FIGURES
 from railcart.cosim.scenario import Scenario
+from railcart.cosim.tomlfile import Reader, find_toml, read_toml, toml_table
 from railcart.files import IMAGES, OutputError, check_folder, check_outputs
 
 from . import spec
-from .spec import Param, StudyError, _Reader
+from .spec import Param, StudyError
 
 TOP_KEYS = ("name", "description", "scenario", "base", "variables", "objectives", "constraints",
             "optimizer", "robust")
@@ -178,17 +179,16 @@ def optimization_folder() -> Path:
 
 
 def find(name_or_path: str | Path) -> Path:
-    return scn.find_toml(name_or_path, optimization_folder(), "optimization", "optimizations",
-                         OptimizationError)
+    return find_toml(name_or_path, optimization_folder(), "optimization", "optimizations", OptimizationError)
 
 
 def load(path: str | Path) -> Optimization:
     path = find(path)
-    return parse(scn.read_toml(path, OptimizationError), path)
+    return parse(read_toml(path, OptimizationError), path)
 
 
 def loads(text: str, name: str = "<string>") -> Optimization:
-    return parse(scn.toml_table(text, name, OptimizationError), Path(name))
+    return parse(toml_table(text, name, OptimizationError), Path(name))
 
 
 def unit_of(p: Param) -> str:
@@ -198,7 +198,7 @@ def unit_of(p: Param) -> str:
     return column_unit(p.name)
 
 
-def _settings(changes: dict, rd: _Reader) -> list[str]:
+def _settings(changes: dict, rd: Reader) -> list[str]:
     """The [base] changes as `--set` items (NAME=VALUE), the sections simulate's --set takes."""
     items = []
     for section, table in changes.items():
@@ -232,9 +232,7 @@ def _text(v: Any) -> str:
 
 def parse(data: dict, path: Path) -> Optimization:
     """An Optimization from the parsed TOML; OptimizationError naming file, key and value."""
-    rd = _Reader(str(path))
-    rd.fail = lambda key, value, problem: OptimizationError(
-        f"{rd.file}: {key} = {spec._show(value)}: {problem}")
+    rd = Reader(path, OptimizationError)
     if not isinstance(data, dict):
         raise OptimizationError(f"{path}: an optimization is a table of keys")
     rd.unknown(data, TOP_KEYS, "")
@@ -278,7 +276,7 @@ def parse(data: dict, path: Path) -> Optimization:
         rd.unknown(rng, BOUND_KEYS, key + ".")
         if set(rng) != set(BOUND_KEYS):
             raise rd.fail(key, rng, "a range needs min and max")
-        lo, hi = (rd.number(f"{key}.{k}", rng[k], p.unit) for k in BOUND_KEYS)
+        lo, hi = (rd.number(f"{key}.{k}", rng[k], unit=p.unit) for k in BOUND_KEYS)
         if not lo < hi:
             raise rd.fail(key + ".max", rng["max"], f"must be > min = {rng['min']!r}")
         maker = spec._RunMaker(dataclasses.replace(st, params=[p]), rd)
@@ -311,7 +309,7 @@ def parse(data: dict, path: Path) -> Optimization:
         if not isinstance(bounds, dict) or not bounds:
             raise rd.fail(key, bounds, "must be a bound, e.g. {max = 0.5} or {min = 0.1, max = 0.5}")
         rd.unknown(bounds, BOUND_KEYS, key + ".")
-        b = {k: rd.number(f"{key}.{k}", v, FIGURES[f][0]) for k, v in bounds.items()}
+        b = {k: rd.number(f"{key}.{k}", v, unit=FIGURES[f][0]) for k, v in bounds.items()}
         if "min" in b and "max" in b and not b["min"] < b["max"]:
             raise rd.fail(key + ".max", bounds["max"], f"must be > min = {bounds['min']!r}")
         constraints.append(Constraint(f, b.get("min"), b.get("max")))
@@ -325,9 +323,9 @@ def parse(data: dict, path: Path) -> Optimization:
     algorithm = opt.get("algorithm", "nsga2")
     if algorithm not in ALGORITHMS:
         raise rd.fail("optimizer.algorithm", algorithm, f"must be one of {', '.join(ALGORITHMS)}")
-    population = _integer(rd, "optimizer.population", opt.get("population", 16), 4, 10_000)
-    seed = _integer(rd, "optimizer.seed", opt.get("seed", 1), 0, 2**32 - 1)
-    budget = _integer(rd, "optimizer.budget", opt.get("budget", 6 * population), 1, MAX_BUDGET)
+    population = rd.integer("optimizer.population", opt.get("population", 16), 4, 10_000)
+    seed = rd.integer("optimizer.seed", opt.get("seed", 1), 0, 2**32 - 1)
+    budget = rd.integer("optimizer.budget", opt.get("budget", 6 * population), 1, MAX_BUDGET)
     return Optimization(name=name, base=st.base, base_data=st.base_data, variables=variables,
                         objectives=objectives, constraints=constraints, load_cases=cases, aggregate=aggregate,
                         case_params=case_params, population=population, seed=seed,
@@ -335,7 +333,7 @@ def parse(data: dict, path: Path) -> Optimization:
                         scenario_ref=str(data["scenario"]))
 
 
-def _choice(rd: _Reader, st: spec.Study, p: Param, key: str, rng: dict) -> Variable:
+def _choice(rd: Reader, st: spec.Study, p: Param, key: str, rng: dict) -> Variable:
     """A choice variable ({choices = [...]}: two or more distinct values, each valid alone)."""
     choices = rng["choices"]
     if not isinstance(choices, list) or len(choices) < 2 or len({repr(c) for c in choices}) != len(choices):
@@ -351,7 +349,7 @@ def _choice(rd: _Reader, st: spec.Study, p: Param, key: str, rng: dict) -> Varia
     return Variable(p, 0.0, float(len(choices) - 1), "", tuple(choices))
 
 
-def _robust(rd: _Reader, st: spec.Study, table: Any, variables: list[Variable]):
+def _robust(rd: Reader, st: spec.Study, table: Any, variables: list[Variable]):
     """[robust]: the load cases (the grid of cases = {name = [values]}) and the aggregate."""
     if table is None:
         return [], "worst", []
@@ -388,13 +386,7 @@ def _robust(rd: _Reader, st: spec.Study, table: Any, variables: list[Variable]):
     return cases, aggregate, params
 
 
-def _integer(rd: _Reader, key: str, value: Any, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-        raise rd.fail(key, value, f"must be an integer in [{lo}, {hi}]")
-    return value
-
-
-def _figure(rd: _Reader, key: str, f: str, value: Any) -> None:
+def _figure(rd: Reader, key: str, f: str, value: Any) -> None:
     if f not in FIGURES:
         import difflib
 
@@ -528,7 +520,7 @@ def _maker(op: Optimization) -> spec._RunMaker:
     """Candidates' scenarios, made as a study makes its runs'."""
     return spec._RunMaker(spec.Study(name=op.name, kind="grid", base=op.base, base_data=op.base_data,
                                      params=op.params + op.case_params, runs=[], path=op.path),
-                          _Reader(str(op.path)))
+                          Reader(op.path, StudyError))
 
 
 def scenario_values(op: Optimization, values: dict) -> dict:

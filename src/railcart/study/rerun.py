@@ -27,6 +27,7 @@ from railcart import files
 from railcart.cosim import scenario as scn
 from railcart.cosim import settings
 from railcart.cosim.report import FIGURES
+from railcart.cosim.tomlfile import toml_table
 from railcart.physics import parameters as par
 
 from .spec import Run, Study, StudyError
@@ -117,7 +118,7 @@ def write_base(st: Study, folder: Path) -> Path:
     to read back as that scenario."""
     path = Path(folder) / BASE_FILE
     text = scenario_toml(st.base, f"the base scenario of study {st.name} ({st.path or st.name})")
-    back = scn.parse(scn.toml_table(text, str(path)), path)
+    back = scn.parse(toml_table(text, str(path), scn.ScenarioError), path)
     if _comparable(back) != _comparable(st.base):
         raise StudyError(f"{path}: the base scenario of study {st.name} does not read back as itself")
     files.write_text(path, text)

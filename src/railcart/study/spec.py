@@ -27,6 +27,7 @@ from railcart import quantity
 from railcart.cosim import scenario as scn
 from railcart.cosim.report import FIGURES, SIGNALS
 from railcart.cosim.scenario import Scenario, ScenarioError
+from railcart.cosim.tomlfile import Reader, find_toml, read_toml, show, toml_table
 from railcart.physics import parameters as par
 from railcart.system import DEFAULT_STEP, DRIVES
 
@@ -45,46 +46,6 @@ SUMMARY_COLUMNS = SIGNALS
 
 class StudyError(ScenarioError):
     """A study file or value that cannot be used; the message names file, key and value."""
-
-
-def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
-class _Reader:
-    def __init__(self, label: str):
-        self.file = label
-
-    def fail(self, key: str, value: Any, problem: str) -> StudyError:
-        return StudyError(f"{self.file}: {key} = {_show(value)}: {problem}")
-
-    def unknown(self, table: dict, allowed, where: str) -> None:
-        for key in table:
-            if key not in allowed:
-                close = difflib.get_close_matches(key, list(allowed), n=3)
-                hint = f"; did you mean {' or '.join(close)}?" if close else \
-                    f"; known keys: {', '.join(sorted(allowed))}"
-                raise self.fail(f"{where}{key}", table[key], "unknown key" + hint)
-
-    def number(self, key: str, value: Any, unit: str | None = None) -> float:
-        """value as a float; with unit, a text with a unit ("5 t") in that unit (``railcart.quantity``)."""
-        shown = value
-        if unit is not None and isinstance(value, str):
-            try:
-                value = quantity.in_unit(value, unit, key)
-            except quantity.QuantityError as exc:
-                raise self.fail(key, shown, str(exc)) from None
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, shown, "must be a number")
-        if not math.isfinite(float(value)):
-            raise self.fail(key, shown, "must be finite")
-        return float(value)
-
-    def integer(self, key: str, value: Any, lo: int, hi: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-            raise self.fail(key, value, f"must be an integer in [{lo}, {hi}]")
-        return value
 
 
 # ---- parameters -----------------------------------------------------------------------
@@ -261,7 +222,7 @@ class Distribution:
 DIST_KEYS = ("distribution", "min", "max", "mean", "std", "percent")
 
 
-def distribution(rd: _Reader, key: str, spec: Any, base: Any, unit: str | None = None) -> Distribution:
+def distribution(rd: Reader, key: str, spec: Any, base: Any, unit: str | None = None) -> Distribution:
     """A distribution table: {distribution = "uniform", min, max} or {..., percent} (+-percent of
     the base value), {distribution = "normal", mean (default: the base value), std} or {...,
     percent} (std in percent of the mean). min, max, mean and std may carry a unit ("8 t"): in unit."""
@@ -272,7 +233,7 @@ def distribution(rd: _Reader, key: str, spec: Any, base: Any, unit: str | None =
     kind = spec["distribution"]
     if kind not in DISTRIBUTIONS:
         raise rd.fail(key + ".distribution", kind, f"must be one of {', '.join(DISTRIBUTIONS)}")
-    nums = {k: rd.number(f"{key}.{k}", v, None if k == "percent" else unit)
+    nums = {k: rd.number(f"{key}.{k}", v, unit=None if k == "percent" else unit)
             for k, v in spec.items() if k != "distribution"}
     if "percent" in nums:
         if not 0 < nums["percent"] <= 100:
@@ -376,26 +337,26 @@ def study_folder() -> Path:
 
 def find(name_or_path: str | Path) -> Path:
     """A study file by path, or by name in examples/studies/ of the checkout."""
-    return scn.find_toml(name_or_path, study_folder(), "study", "studies", StudyError)
+    return find_toml(name_or_path, study_folder(), "study", "studies", StudyError)
 
 
 def load(path: str | Path) -> Study:
     """Read and check a study file (a path or a shipped study's name)."""
     path = find(path)
-    return parse(scn.read_toml(path, StudyError), path)
+    return parse(read_toml(path, StudyError), path)
 
 
 def with_base(study: str | Path, base: str | Path) -> Study:
     """The study file with another base scenario (``railcart sweep STUDY --base PATH``): a
     scenario file, an SSP or an .ssv parameter set, in place of its ``scenario`` key."""
     path = find(study)
-    data = scn.read_toml(path, StudyError)
+    data = read_toml(path, StudyError)
     data["scenario"] = str(Path(base).resolve())
     return parse(data, path)
 
 
 def loads(text: str, name: str = "<string>") -> Study:
-    return parse(scn.toml_table(text, name, StudyError), Path(name))
+    return parse(toml_table(text, name, StudyError), Path(name))
 
 
 def _is_dist(value: Any) -> bool:
@@ -414,7 +375,7 @@ def _merge(into: dict, changes: dict) -> None:
 def parse(data: dict, path: Path) -> Study:
     """A Study from the parsed TOML (a dict); path names the file in messages and is where a
     relative base scenario is looked for."""
-    rd = _Reader(str(path))
+    rd = Reader(path, StudyError)
     if not isinstance(data, dict):
         raise StudyError(f"{path}: a study is a table of keys, got {type(data).__name__}")
     rd.unknown(data, TOP_KEYS, "")
@@ -440,7 +401,7 @@ def parse(data: dict, path: Path) -> Study:
         base_path = local if local.is_file() or ssp_input.is_system(local) else scn.find(ref)
         # an SSP (or .ssv on the build's SSP): the scenario it describes (railcart.cosim.ssp_input)
         base_data = ssp_input.scenario_data(base_path) if ssp_input.is_system(base_path) else \
-            scn.read_toml(base_path)
+            read_toml(base_path, ScenarioError)
     except ScenarioError as exc:
         raise rd.fail("scenario", ref, str(exc)) from None
     changes = data.get("base", {})
@@ -557,7 +518,7 @@ def parse(data: dict, path: Path) -> Study:
     return study
 
 
-def _cases(rd: _Reader, cases: Any, base_data: dict, study: Study, maker: _RunMaker) -> list:
+def _cases(rd: Reader, cases: Any, base_data: dict, study: Study, maker: _RunMaker) -> list:
     if not isinstance(cases, list) or not cases or not all(isinstance(c, dict) for c in cases):
         raise rd.fail("cases", cases, "must be one or more [[cases]] tables")
     out, names = [], []
@@ -628,7 +589,7 @@ def saltelli(dists: list[Distribution], n: int, seed: int):
 class _RunMaker:
     """Scenarios of runs from parameter values, as a scenario file with those values is read."""
 
-    def __init__(self, study: Study, rd: _Reader):
+    def __init__(self, study: Study, rd: Reader):
         self.study, self.rd = study, rd
         self.by_name = {p.name: p for p in study.params}
 
@@ -666,7 +627,7 @@ class _RunMaker:
         except ScenarioError as exc:
             if explicit:
                 if key is None:
-                    key = "the combination " + ", ".join(f"{n} = {_show(v)}" for n, v in values.items())
+                    key = "the combination " + ", ".join(f"{n} = {show(v)}" for n, v in values.items())
                     raise StudyError(f"{self.rd.file}: {key}: {self.problem_of(exc)}") from None
                 raise self.rd.fail(key, values, self.problem_of(exc)) from None
             return Run(run_id, values, case, None, self.problem_of(exc))
