@@ -1,111 +1,33 @@
 """Changes to a scenario from the command line: ``--set NAME=VALUE`` and the run options.
 
-Names as the scenario files and docs/parameters.md give them:
+A NAME is a scenario value's address (``railcart.cosim.address``, the same names a study file
+gives: ``cart.m2``, ``motors.travel.M_start``, ``initial.q[6]``, ``simulation.tolerance``,
+``schedule.travel stop.travel_brake``) or a short spelling of it: ``m2`` (bare names are the
+cart's keys and the simulation settings), ``travel.lambda_k``, ``q[6]``. ``travel.preset=NAME``
+starts the drive afresh from that preset, ``travel.torque=N.m`` makes it a constant torque.
 
-    m2=5000                  cart parameter (bare names are the cart's: [cart])
-    cart.L=9                 cart parameter
-    travel.lambda_k=2.2      motor parameter of a drive ([motors.travel]); also hoist.NAME,
-                             motors.travel.NAME; travel.preset=NAME starts the drive afresh from
-                             that preset, travel.torque=N.m makes it a constant torque
-    q[6]=0.05                start value ([initial]; also initial.q[6])
-    simulation.tolerance=1e-8   run setting ([simulation])
-    schedule.travel stop.travel_brake=1500
-                             a key of the schedule's entry of that name (at, when, travel,
-                             hoist, travel_brake, hoist_brake; as a study file names it; ``at``
-                             replaces the entry's ``when`` and the other way round)
-
-Values are read by ``railcart.fmi.ssp.parse_value`` (true/false, an integer, a float), else
-kept as text (a preset, a table, an algorithm, a value with a unit: ``m2=5t``, ``cart.L=600cm``,
+Values are read by ``address.parse_value`` (true/false, an integer, a float), else kept as text
+(a preset, a table, an algorithm, a value with a unit: ``m2=5t``, ``cart.L=600cm``,
 ``travel.n_0=1500rpm``, which the scenario reader converts to the key's unit,
 ``railcart.quantity``). The changed scenario is validated exactly as a file is
-(``scenario.checked``): a bad name or value raises ScenarioError naming the ``--set`` item, the
-key, the value and the allowed range, before anything runs.
+(``scenario.parse``): a bad name or value raises ScenarioError naming the ``--set`` item, the
+key, the value and the allowed range, before anything runs. The recorded columns and the
+``--outputs`` globs: ``columns``, ``expand``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from railcart.physics import parameters as par
-from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS
+from railcart.system import CART_INPUTS, MOTOR_INPUTS, MOTOR_OUTPUTS
 
-from .scenario import (
-    CART_OUTPUTS,
-    CART_SETTINGS,
-    CART_START,
-    DRIVE_KEYS,
-    ENTRY_KEYS,
-    SIMULATION_KEYS,
-    Scenario,
-    ScenarioError,
-    parse,
-    to_data,
-)
-
-#: the keys of a schedule entry --set may change (as a study's schedule.<entry>.<key>)
-SCHEDULE_KEYS = tuple(k for k in ENTRY_KEYS if k not in ("name", "after"))
-#: bare names of --set: the cart's parameters and settings, the start values
-CART_NAMES = (*par.BY_NAME, *CART_SETTINGS)
-_START = re.compile(r"^(d?q)\[\s*([1-6])\s*\]$")
-
-
-def parse_value(text: str) -> Any:
-    """A --set value: ``railcart.fmi.ssp.parse_value`` (bool, int, float), else the text itself."""
-    from railcart.fmi.ssp import parse_value as ssp_value
-
-    try:
-        return ssp_value(text)
-    except ValueError:
-        return text.strip()
-
-
-def resolve(name: str) -> tuple[str, ...]:
-    """The TOML key path of a --set name: ("cart", "m2"), ("motors", "travel", "lambda_k"),
-    ("initial", "q[6]"), ("simulation", "tolerance"); ScenarioError for an unknown name."""
-    name = name.strip()
-    start = _START.match(name.removeprefix("initial."))
-    if start:
-        return ("initial", f"{start[1]}[{start[2]}]")
-    head, dot, rest = name.partition(".")
-    if not dot:
-        if name in CART_NAMES:
-            return ("cart", name)
-        if name in SIMULATION_KEYS:
-            return ("simulation", name)
-        if name in DRIVE_KEYS:
-            raise ScenarioError(f"{name!r} is a motor parameter: give the drive, "
-                                + " or ".join(f"{role}.{name}" for role in DRIVES))
-    elif head == "cart" and rest in CART_NAMES:
-        return ("cart", rest)
-    elif head == "simulation" and rest in SIMULATION_KEYS:
-        return ("simulation", rest)
-    elif head == "schedule":  # schedule.<entry name>.<key>: the entry is found in the scenario
-        entry, _, key = rest.rpartition(".")
-        if entry and key in SCHEDULE_KEYS:
-            return ("schedule", entry, key)
-        raise ScenarioError(f"{name!r}: write schedule.<entry name>.<key> with key one of "
-                            + ", ".join(SCHEDULE_KEYS) + ", e.g. 'schedule.travel stop.travel_brake=1500'")
-    else:
-        if head == "motors":
-            head, _, rest = rest.partition(".")
-        if head in DRIVES and rest in DRIVE_KEYS:
-            return ("motors", head, rest)
-    spellings = [*known_names(), *[f"cart.{n}" for n in CART_NAMES], *[f"initial.{n}" for n in CART_START]]
-    close = difflib.get_close_matches(name, spellings, n=3, cutoff=0.6)
-    hint = f"did you mean {' or '.join(close)}?" if close else \
-        "names: cart parameters (m2, cart.L), travel.NAME / hoist.NAME (motor parameters), " \
-        "q[i] / dq[i] (start values), simulation.NAME"
-    raise ScenarioError(f"unknown name {name!r}; {hint}")
-
-
-def known_names() -> list[str]:
-    """Every name --set takes (one spelling each)."""
-    return [*CART_NAMES, *CART_START, *[f"{role}.{k}" for role in DRIVES for k in DRIVE_KEYS],
-            *[f"simulation.{k}" for k in SIMULATION_KEYS]]
+from .address import Address, parse_value, put, resolve_set
+from .scenario import CART_OUTPUTS, Scenario, ScenarioError, parse, to_data
 
 
 def split(item: str) -> tuple[str, str]:
@@ -119,76 +41,45 @@ def split(item: str) -> tuple[str, str]:
 def apply(sc: Scenario, items: Sequence[str] = (), options: dict[str, Any] | None = None) -> Scenario:
     """sc with ``--set`` items (NAME=VALUE) and options (simulation key -> value, e.g. from
     ``--step``; None values are left out), validated as a file; ScenarioError names the item."""
-    changes: list[tuple[str, tuple[str, ...], Any]] = []
+    data = to_data(sc)
+    changes: list[tuple[str, Address, Any]] = []
     for item in items:
         name, text = split(item)
         try:
-            key = resolve(name)
+            a = resolve_set(name, data)
         except ScenarioError as exc:
             raise ScenarioError(f"--set {item}: {exc}") from None
-        changes.append((f"--set {item}", key, parse_value(text)))
+        changes.append((f"--set {item}", a, parse_value(text)))
     for key, value in (options or {}).items():
         if value is not None:
             flag = "--" + key.replace("_", "-")
             shown = ",".join(value) if isinstance(value, (list, tuple)) else value
-            changes.append((f"{flag} {shown}", ("simulation", key), value))
+            changes.append((f"{flag} {shown}", Address(f"simulation.{key}", "simulation", key), value))
     if not changes:
         return sc
-    data = to_data(sc)
-    # a new preset or a constant torque replaces the drive's table first; the other items go on top
-    for label, key, value in sorted(changes, key=lambda c: not (c[1][0] == "motors" and c[1][2] in
-                                                                ("preset", "torque"))):
-        try:
-            _put(data, key, value)
-        except ScenarioError as exc:
-            raise ScenarioError(f"{label}: {exc}") from None
+    put(data, [(a, value) for _, a, value in changes])
     where = str(sc.path or sc.name)
     try:
         new = parse(data, Path(where))
     except ScenarioError as exc:
         raise _blame(exc, where, changes) from None
-    import dataclasses
-
     return dataclasses.replace(new, path=sc.path)
 
 
-def _put(data: dict, key: tuple[str, ...], value: Any) -> None:
-    if key[0] == "schedule":
-        entries = [e for e in data.get("schedule", []) if isinstance(e, dict)]
-        names = [e.get("name", f"entry {k}") for k, e in enumerate(entries)]
-        if key[1] not in names:
-            raise ScenarioError(f"the scenario has no schedule entry {key[1]!r} (entries: "
-                                f"{', '.join(names) or 'none'})")
-        entry = entries[names.index(key[1])]
-        if key[2] in ("at", "when"):
-            entry.pop("when" if key[2] == "at" else "at", None)
-        entry[key[2]] = value
-        return
-    if key[0] == "motors":
-        role, name = key[1], key[2]
-        drives = data.setdefault("motors", {})
-        if name in ("preset", "torque"):
-            drives[role] = {name: value}
-        else:
-            drives.setdefault(role, {})[name] = value
-        return
-    data.setdefault(key[0], {})[key[1]] = value
-
-
-def _toml_key(key: tuple[str, ...]) -> str:
+def _toml_key(path: tuple[str, ...]) -> str:
     """The key as a scenario message names it: cart.m2, initial."q[6]", motors.travel.lambda_k."""
-    if key[0] == "initial":
-        return f'initial."{key[1]}"'
-    return ".".join(key)
+    if path[0] == "initial":
+        return f'initial."{path[1]}"'
+    return ".".join(path)
 
 
 def _blame(exc: ScenarioError, where: str, changes) -> ScenarioError:
     """The file's message with the --set item (or option) that the failing key came from."""
     text = str(exc)
     rest = text[len(where) + 2:] if text.startswith(where + ": ") else text
-    hits = [label for label, key, _ in changes
-            if rest.startswith(_toml_key(key) + " ") or rest.startswith(_toml_key(key) + ":")
-            or rest.startswith(".".join(key[:2]) + " (")]  # motors.travel (preset ...): ...
+    hits = [label for label, a, _ in changes
+            if rest.startswith(_toml_key(a.path) + " ") or rest.startswith(_toml_key(a.path) + ":")
+            or rest.startswith(".".join(a.path[:2]) + " (")]  # motors.travel (preset ...): ...
     if len(hits) == 1:
         return ScenarioError(f"{hits[0]}: {rest}")
     labels = ", ".join(label for label, _, _ in changes)

@@ -39,13 +39,14 @@ from pathlib import Path
 from typing import Any
 
 from railcart.cosim import scenario as scn
+from railcart.cosim.address import Address, resolve
 from railcart.cosim.report import FIGURES
 from railcart.cosim.scenario import Scenario
 from railcart.cosim.tomlfile import Reader, find_toml, read_toml, toml_table
 from railcart.files import IMAGES, OutputError, check_folder, check_outputs
 
 from . import spec
-from .spec import Param, StudyError
+from .spec import StudyError
 
 TOP_KEYS = ("name", "description", "scenario", "base", "variables", "objectives", "constraints",
             "optimizer", "robust")
@@ -78,7 +79,7 @@ class Variable:
     """A varied parameter: a range [lo, hi], or a choice (``choices``; the optimizer's value is
     the index, lo = 0, hi = len(choices) - 1)."""
 
-    param: Param
+    param: Address
     lo: float
     hi: float
     unit: str = ""
@@ -127,7 +128,7 @@ class Optimization:
     constraints: list[Constraint]
     load_cases: list[dict] = field(default_factory=list)  # [robust] load cases ({name: value}), [] if none
     aggregate: str = "worst"
-    case_params: list[Param] = field(default_factory=list)
+    case_params: list[Address] = field(default_factory=list)
     population: int = 16
     seed: int = 1
     budget: int = 96
@@ -141,7 +142,7 @@ class Optimization:
     cases: list = field(default_factory=list)
 
     @property
-    def params(self) -> list[Param]:
+    def params(self) -> list[Address]:
         return [v.param for v in self.variables]
 
     @property
@@ -191,7 +192,7 @@ def loads(text: str, name: str = "<string>") -> Optimization:
     return parse(toml_table(text, name, OptimizationError), Path(name))
 
 
-def unit_of(p: Param) -> str:
+def unit_of(p: Address) -> str:
     """The unit of a variable (railcart.study.rerun.unit_of: the same for a study's columns)."""
     from .rerun import unit_of as column_unit
 
@@ -264,7 +265,7 @@ def parse(data: dict, path: Path) -> Optimization:
     for vname, rng in spec.flatten(table, lambda v: isinstance(v, dict) and (set(v) <= set(BOUND_KEYS)
                                                                            or set(v) == {"choices"})):
         key = f"variables.{vname}"
-        p = spec.param(vname, st.base_data, lambda problem, k=key, v=rng: rd.fail(k, v, problem))
+        p = resolve(vname, st.base_data, lambda problem, k=key, v=rng: rd.fail(k, v, problem))
         if isinstance(rng, dict) and "choices" in rng:
             variables.append(_choice(rd, st, p, key, rng))
             continue
@@ -333,7 +334,7 @@ def parse(data: dict, path: Path) -> Optimization:
                         scenario_ref=str(data["scenario"]))
 
 
-def _choice(rd: Reader, st: spec.Study, p: Param, key: str, rng: dict) -> Variable:
+def _choice(rd: Reader, st: spec.Study, p: Address, key: str, rng: dict) -> Variable:
     """A choice variable ({choices = [...]}: two or more distinct values, each valid alone)."""
     choices = rng["choices"]
     if not isinstance(choices, list) or len(choices) < 2 or len({repr(c) for c in choices}) != len(choices):
@@ -367,7 +368,7 @@ def _robust(rd: Reader, st: spec.Study, table: Any, variables: list[Variable]):
     params, values = [], []
     for name, vals in spec.flatten(grid, lambda v: not isinstance(v, dict)):
         key = f"robust.cases.{name}"
-        p = spec.param(name, st.base_data, lambda problem, k=key, v=vals: rd.fail(k, v, problem))
+        p = resolve(name, st.base_data, lambda problem, k=key, v=vals: rd.fail(k, v, problem))
         if name in names:
             raise rd.fail(key, vals, "is a variable: a parameter is either optimized or a load case")
         if not isinstance(vals, list) or not vals or len({repr(v) for v in vals}) != len(vals):

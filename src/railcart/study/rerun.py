@@ -26,6 +26,7 @@ from typing import Any
 from railcart import files
 from railcart.cosim import scenario as scn
 from railcart.cosim import settings
+from railcart.cosim.address import SIMULATION_KEYS
 from railcart.cosim.report import FIGURES
 from railcart.cosim.tomlfile import toml_table
 from railcart.physics import parameters as par
@@ -185,8 +186,8 @@ def _diff_items(base, target) -> list[str] | None:
                 items.append(f"{section}.{k}={_text(v)}")
         if set(a[section]) - set(b[section]):
             return None
-    for k in settings.SIMULATION_KEYS:
-        if k != "outputs" and a["simulation"].get(k) != b["simulation"].get(k):
+    for k in SIMULATION_KEYS:
+        if a["simulation"].get(k) != b["simulation"].get(k):
             if b["simulation"].get(k) is None:
                 return None
             items.append(f"simulation.{k}={_text(b['simulation'][k])}")

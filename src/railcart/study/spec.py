@@ -23,22 +23,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from railcart import quantity
 from railcart.cosim import scenario as scn
+from railcart.cosim.address import Address, put, resolve
 from railcart.cosim.report import FIGURES, SIGNALS
 from railcart.cosim.scenario import Scenario, ScenarioError
 from railcart.cosim.tomlfile import Reader, find_toml, read_toml, show, toml_table
 from railcart.physics import parameters as par
-from railcart.system import DEFAULT_STEP, DRIVES
+from railcart.system import DEFAULT_STEP
 
 KINDS = ("grid", "cases", "monte_carlo", "sobol")
 DISTRIBUTIONS = ("uniform", "normal")
-SECTIONS = ("cart", "initial", "simulation", "motors", "schedule")
 TOP_KEYS = ("name", "description", "scenario", "figures", "base", "design", "parameters", "cases")
 DESIGN_KEYS = ("kind", "samples", "seed")
-#: simulation settings a study may vary (outputs are the study's: the figures' columns)
-SIMULATION_PARAMS = ("stop_time", "step", "algorithm", "tolerance", "output_interval")
-ENTRY_PARAMS = ("at", "when", "travel", "hoist", "travel_brake", "hoist_brake")
 MAX_RUNS = 1_000_000
 #: the columns the figures are computed from (every run records only these)
 SUMMARY_COLUMNS = SIGNALS
@@ -49,110 +45,6 @@ class StudyError(ScenarioError):
 
 
 # ---- parameters -----------------------------------------------------------------------
-@dataclass(frozen=True)
-class Param:
-    """A varied parameter: its name (``cart.m2``) and where it goes in a scenario file."""
-
-    name: str
-    section: str  # cart, initial, simulation, motors, schedule
-    key: str  # the key inside the section (for motors and schedule: inside the role / entry)
-    owner: str | None = None  # the drive role (motors) or the schedule entry's name
-
-    def set(self, data: dict, value: Any) -> None:
-        """Put value into the scenario file's data (a dict as read from TOML)."""
-        if self.section in ("cart", "initial", "simulation"):
-            data.setdefault(self.section, {})[self.key] = value
-        elif self.section == "motors":
-            motors = data.setdefault("motors", {})
-            if self.key == "preset":  # a new preset starts from its own values (the base's
-                motors[self.owner] = {"preset": value}  # overrides of this drive are dropped)
-            elif self.key == "torque":
-                motors[self.owner] = {"torque": value}
-            else:
-                motors.setdefault(self.owner, {})[self.key] = value
-        else:
-            entry = _entry(data, self.owner)
-            if self.key in ("at", "when"):
-                entry.pop("when" if self.key == "at" else "at", None)
-            entry[self.key] = value
-
-    @property
-    def unit(self) -> str | None:
-        """The declared unit of its values (``scenario.unit_of``); None: not a number in a unit."""
-        return scn.unit_of(self.section, self.key) if self.numeric_kind else None
-
-    def typed(self, value: Any, fail) -> Any:
-        """A value as the study records it: a text with a unit ("10t") as the float in ``unit``,
-        anything else as it is; fail(problem) makes the error."""
-        if self.unit is None or not isinstance(value, str):
-            return value
-        try:
-            return quantity.in_unit(value, self.unit, self.name)
-        except quantity.QuantityError as exc:
-            raise fail(str(exc)) from None
-
-    @property
-    def numeric_kind(self) -> bool:
-        """Whether its values are numbers (not a preset, algorithm, condition or direction)."""
-        if self.section == "motors":
-            return self.key not in ("preset", "characteristic", "table", "control", "shaper")
-        if self.section == "simulation":
-            return self.key != "algorithm"
-        if self.section == "schedule":
-            return self.key in ("at", "travel_brake", "hoist_brake")
-        if self.section == "cart":
-            return self.key not in ("small_angle", "solver")
-        return True
-
-
-def _entry(data: dict, name: str) -> dict:
-    for k, e in enumerate(data.get("schedule", [])):
-        if isinstance(e, dict) and e.get("name", f"entry {k}") == name:
-            return e
-    raise KeyError(name)
-
-
-def param(name: str, base_data: dict, fail) -> Param:
-    """The Param of a name (``cart.m2``, ``initial.dq[4]``, ``motors.travel.M_start``,
-    ``simulation.stop_time``, ``schedule.<entry name>.travel_brake``); fail(problem) makes the
-    error."""
-    section, _, rest = name.partition(".")
-    if section not in SECTIONS or not rest:
-        close = difflib.get_close_matches(section, SECTIONS, n=1)
-        raise fail("a parameter is named <section>.<key> with section one of " + ", ".join(SECTIONS)
-                   + (f" (did you mean {close[0]}?)" if close else "") + ", e.g. cart.m2")
-    if section == "cart":
-        allowed = {*par.BY_NAME, *scn.CART_SETTINGS, *scn.SCENARIO_CART}
-        _known(rest, allowed, fail, "cart parameter")
-        return Param(name, section, rest)
-    if section == "initial":
-        _known(rest, scn.CART_START, fail, "start value (q[1]..q[6], dq[1]..dq[6])")
-        return Param(name, section, rest)
-    if section == "simulation":
-        _known(rest, SIMULATION_PARAMS, fail, "simulation setting")
-        return Param(name, section, rest)
-    if section == "motors":
-        role, _, key = rest.partition(".")
-        _known(role, DRIVES, fail, "drive")
-        _known(key, scn.DRIVE_KEYS, fail, f"key of motors.{role}")
-        return Param(name, section, key, role)
-    entry, _, key = rest.rpartition(".")
-    names = [e.get("name", f"entry {k}") for k, e in enumerate(base_data.get("schedule", []))
-             if isinstance(e, dict)]
-    if entry not in names:
-        raise fail(f"the base scenario has no schedule entry {entry!r} (entries: {', '.join(names)}); "
-                   "write schedule.<entry name>.<key>, e.g. schedule.travel stop.travel_brake")
-    _known(key, ENTRY_PARAMS, fail, f"key of schedule entry {entry!r}")
-    return Param(name, section, key, entry)
-
-
-def _known(key: str, allowed, fail, what: str) -> None:
-    if key not in allowed:
-        close = difflib.get_close_matches(key, list(allowed), n=3)
-        raise fail(f"unknown {what} {key!r}" + (f"; did you mean {' or '.join(close)}?" if close else
-                                                 f"; known: {', '.join(sorted(allowed))}"))
-
-
 def flatten(table: dict, leaf, prefix: tuple = ()) -> list[tuple[str, Any]]:
     """(name, value) of a nested table of parameters (TOML dotted keys: cart.m2 = ..., or quoted
     whole names: "cart.m2" = ...); leaf(value) says where the nesting stops."""
@@ -166,7 +58,7 @@ def flatten(table: dict, leaf, prefix: tuple = ()) -> list[tuple[str, Any]]:
     return out
 
 
-def base_value(p: Param, sc: Scenario) -> Any:
+def base_value(p: Address, sc: Scenario) -> Any:
     """The base scenario's value of a parameter (for +-% and normal distributions around it)."""
     if p.section == "cart":
         if p.key in par.DEFAULTS:
@@ -299,7 +191,7 @@ class Study:
     kind: str
     base: Scenario
     base_data: dict = field(repr=False)
-    params: list[Param]
+    params: list[Address]
     runs: list[Run] = field(repr=False)
     figures: tuple[str, ...] = tuple(FIGURES)
     description: str = ""
@@ -443,7 +335,7 @@ def parse(data: dict, path: Path) -> Study:
     flat = flatten(table, _is_dist)
     params = {}
     for pname, _value in flat:
-        params[pname] = param(pname, base_data, lambda problem, n=pname, v=_value: rd.fail(
+        params[pname] = resolve(pname, base_data, lambda problem, n=pname, v=_value: rd.fail(
             f"parameters.{n}", v, problem))
     study = Study(name=name, kind=kind, base=base, base_data=base_data, params=list(params.values()),
                   runs=[], figures=tuple(figures), description=description.strip(), path=path)
@@ -532,7 +424,7 @@ def _cases(rd: Reader, cases: Any, base_data: dict, study: Study, maker: _RunMak
         values = {}
         for pname, v in flatten({k2: v2 for k2, v2 in c.items() if k2 != "name"}, lambda _: False):
             key = f"cases[{k}] ('{name}').{pname}"
-            p = param(pname, base_data, lambda problem, key=key, v=v: rd.fail(key, v, problem))
+            p = resolve(pname, base_data, lambda problem, key=key, v=v: rd.fail(key, v, problem))
             if pname in study.grid:
                 raise rd.fail(key, v, "is also a grid parameter")
             if isinstance(v, list):
@@ -595,25 +487,19 @@ class _RunMaker:
 
     def _scenario(self, values: dict, run_id: int) -> Scenario:
         data = copy.deepcopy(self.study.base_data)
-        presets = [self._param(n) for n in values if self._param(n).key in ("preset", "torque")]
-        for p in presets:  # a preset first: the run's other values of that drive go on top
-            p.set(data, values[p.name])
-        for n, v in values.items():
-            p = self._param(n)
-            if p not in presets:
-                p.set(data, v)
+        put(data, [(self._param(n), v) for n, v in values.items()])
         data["name"] = f"{self.study.name}-{run_id}" if run_id >= 0 else self.study.name
         sc = scn.parse(data, Path(str(self.study.base.path)))
         scn.check_grid(sc.step or DEFAULT_STEP, sc.stop_time, sc.output_interval)
         return dataclasses.replace(sc, path=self.study.base.path)
 
-    def _param(self, name: str) -> Param:
+    def _param(self, name: str) -> Address:
         p = self.by_name.get(name)
         if p is None:
             p = self.by_name[name] = next(q for q in self.study.params if q.name == name)
         return p
 
-    def check_single(self, p: Param, value: Any, key: str, shown: Any) -> None:
+    def check_single(self, p: Address, value: Any, key: str, shown: Any) -> None:
         """The base scenario with only this value changed must be valid (a value the user wrote)."""
         try:
             self._scenario({p.name: value}, -1)
