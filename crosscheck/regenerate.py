@@ -138,18 +138,19 @@ def host_files(fmu_dir: Path) -> dict[Path, bytes]:
 
     import railcart.cosim as cosim
     from railcart.fmi import ssp
+    from railcart.system import MODELS, OPERATING_STATE, PARTS
 
     sc = cosim.load(SCENARIO)
     initial, actions = host_files.schedule_actions(sc)
-    if initial != ssp.OPERATING_STATE:
+    if initial != OPERATING_STATE:
         raise ValueError(f"{SCENARIO}: the entries at t = 0 give {initial}; the shipped system structures "
-                         f"start in ssp.OPERATING_STATE = {ssp.OPERATING_STATE}")
-    fmus = {m: Path(fmu_dir) / f"{m}.fmu" for m in ssp.MODELS}
+                         f"start in system.OPERATING_STATE = {OPERATING_STATE}")
+    fmus = {m: Path(fmu_dir) / f"{m}.fmu" for m in MODELS}
     inputs = {HERE / case / f"{case}_in.csv": input_rows(case, fmus[case]).encode() for case in CASES}
     system = ssp.cart_system(fmus)
     system.step = sc.step
     osp_path = SYSTEM / "OspSystemStructure.xml"
-    rel = {p.name: f"../../build/{p.model}.fmu" for p in ssp.PARTS}
+    rel = {p.name: f"../../build/{p.model}.fmu" for p in PARTS}
     columns = {}
     for c in system.components:
         from fmpy import read_model_description

@@ -164,6 +164,7 @@ def fmu(args) -> None:
     from fmpy import read_model_description
     from fmpy.util import read_ref_opt_file
 
+    from railcart.cosim.address import parse_value
     from railcart.fmi import ssp as ssp_mod
 
     opt = read_ref_opt_file(args.options) if args.options else {}
@@ -180,7 +181,7 @@ def fmu(args) -> None:
         initial, actions = host_files.input_actions(path, args.input, start, stop, step, instance)
     for item in args.set or []:
         name, _, text = item.partition("=")
-        initial[name] = ssp_mod.parse_value(text)
+        initial[name] = parse_value(text)
     work = Path(args.work or tempfile.mkdtemp(prefix="railcart_ecos_")).resolve()
     folder = work / md.modelName
     shutil.rmtree(folder, ignore_errors=True)

@@ -122,7 +122,7 @@ def system(args) -> None:
     index = {i.name.decode(): i.index for i in execution.slave_infos()}
     refs = {n: {v.name.decode(): (v.reference, types(v.type)) for v in execution.slave_variables(i)}
             for n, i in index.items()}
-    from railcart.fmi.ssp import parse_value
+    from railcart.cosim.address import parse_value
 
     for item in args.set or []:
         key, _, text = item.partition("=")
@@ -188,7 +188,7 @@ def fmu(args) -> None:
     from fmpy import read_model_description
     from fmpy.util import read_ref_opt_file
 
-    from railcart.fmi import ssp
+    from railcart.cosim.address import parse_value
 
     (Execution, Observer, Manipulator, LocalSlave, types, causalities, log_level, levels) = _libcosim()
     log_level(levels.WARNING)
@@ -210,7 +210,7 @@ def fmu(args) -> None:
         initial, actions = host_files.input_actions(args.path, args.input, start, stop, step, args.instance)
     for item in args.set or []:
         name, _, text = item.partition("=")
-        initial[name] = ssp.parse_value(text)
+        initial[name] = parse_value(text)
     for name, value in initial.items():
         if name not in by_name:
             sys.exit(f"{args.path} has no variable {name!r}")

@@ -46,6 +46,7 @@ from test_hosts import (
 
 import railcart.cosim as cosim
 from railcart.fmi import ssp
+from railcart.system import DEFAULT_STEP
 
 RUNNER = CC / "run_omsimulator.py"
 STOP = 2.5  # s, the system case
@@ -120,12 +121,12 @@ def test_system_in_omsimulator_is_gauss_seidel(oms, fmu_dir, master, tmp_path):
     res = table(read_csv(str(out)))
     cols, rename = system_columns(fmu_dir)
     assert res["time"][-1] == pytest.approx(STOP)
-    assert_tight(compare("OMSimulator RailCartSystem.ssp", res, master["gauss-seidel"], cols, ssp.STEP,
+    assert_tight(compare("OMSimulator RailCartSystem.ssp", res, master["gauss-seidel"], cols, DEFAULT_STEP,
                          rename=rename.get))
     cart = [c for c in cols if "." not in c and c not in ("M1", "M2", "M1st", "M2st")]
     assert_band("OMSimulator", res, SYSTEM_DIR / "RailCartSystem_gs.csv", cart, rename=rename.get)
     jacobi = compare("OMSimulator vs master jacobi", res, master["jacobi"], ["q[1]", "dq[1]", "q[5]"],
-                     ssp.STEP, rename=rename.get)
+                     DEFAULT_STEP, rename=rename.get)
     assert all(w[0] > 100 for w in jacobi.worst), str(jacobi)
 
 
@@ -140,12 +141,12 @@ def test_shipped_ssp_from_the_command_line(oms, fmu_dir, master, tmp_path):
     assert proc.returncode == 0 and "error:" not in log, log
     cols, rows = _runner().read_result(raw, f"{ssp.SYSTEM_NAME}.{ssp.SYSTEM_NAME}.", last=True)
     res = {n: np.array([r[i] for r in rows]) for i, n in enumerate(cols)}
-    keep = res["time"] < FIRST_SWITCH - ssp.STEP / 2  # the CLI ends with a step of 1e-13 s to 1.0 s
+    keep = res["time"] < FIRST_SWITCH - DEFAULT_STEP / 2  # the CLI ends with a step of 1e-13 s to 1.0 s
     res = {n: x[keep] for n, x in res.items()}
-    ref = {n: x[master["gauss-seidel"]["time"] < FIRST_SWITCH - ssp.STEP / 2]
+    ref = {n: x[master["gauss-seidel"]["time"] < FIRST_SWITCH - DEFAULT_STEP / 2]
            for n, x in master["gauss-seidel"].items()}
     names, rename = system_columns(fmu_dir)
-    cmp = compare("OMSimulator CLI RailCartSystem.ssp", res, ref, names, ssp.STEP, rename=rename.get)
+    cmp = compare("OMSimulator CLI RailCartSystem.ssp", res, ref, names, DEFAULT_STEP, rename=rename.get)
     assert cmp.rows == 100, cmp  # the master's rows (every 10th step) before 1 s
     assert_tight(cmp)
 

@@ -43,6 +43,7 @@ from fmpy.util import read_csv, read_ref_opt_file, validate_result
 
 import railcart.cosim as cosim
 from railcart.fmi import ssp
+from railcart.system import DEFAULT_STEP, MODELS
 
 pytestmark = pytest.mark.slow  # end to end: whole runs in other processes and hosts
 
@@ -183,7 +184,7 @@ def python_host_job(layout: Path, fmu_dir: Path, out: Path) -> Path:
     archive = layout / "build" / ssp.ARCHIVE
     params = [(p.name, p.type, p.value) for p in host_files.fmpy_parameter_set(archive).parameters]
     job = {"out": str(out), "cases": cases,
-           "ssp": {"path": str(archive), "stop": FMPY_SSP_STOP, "step": ssp.STEP, "parameters": params}}
+           "ssp": {"path": str(archive), "stop": FMPY_SSP_STOP, "step": DEFAULT_STEP, "parameters": params}}
     (out / "job.json").write_text(json.dumps(job, indent=1))
     return out / "job.json"
 
@@ -296,7 +297,7 @@ def runs(layout, fmu_dir) -> dict[str, HostRun]:
         "ecos RailCartSystem.ssp", [py, ecos, "system", str(archive), "--parameter-set", ssp.PARAMETER_SET,
                                     "--scenario", str(system / "ecos_scenario.xml"),
                                     "--csv-config", str(system / "ecos_csv.xml"),
-                                    "--stop-time", repr(stop), "--step", repr(ssp.STEP),
+                                    "--stop-time", repr(stop), "--step", repr(DEFAULT_STEP),
                                     "--work", str(out / "ecos_system"),
                                     "--output", str(out / "RailCartSystem_ecos.csv")],
         layout, out / "RailCartSystem_ecos.csv", env={**CLEAN_ENV, "HOME": str(out)}, failure=no_ecos)
@@ -403,7 +404,7 @@ def test_build_writes_the_ssp_archive(fmu_dir):
     ssd = read_ssd(str(archive))  # validates SystemStructure.ssd against the SSP 1.0 schema
     with zipfile.ZipFile(archive) as z:
         names = set(z.namelist())
-        for model in ssp.MODELS:  # the FMUs of the same build, byte for byte
+        for model in MODELS:  # the FMUs of the same build, byte for byte
             digest = hashlib.sha1(z.read(f"resources/{model}.fmu")).hexdigest()
             assert digest == hashlib.sha1((fmu_dir / f"{model}.fmu").read_bytes()).hexdigest()
     assert {"SystemStructure.ssd", "resources/cart.ssv", "resources/travel.ssv",
@@ -451,7 +452,7 @@ def test_ssp_tells_omsimulator_its_system_type(fmu_dir):
     assert first.get("type") == "org.openmodelica"
     master = first.find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", ns)
     assert master.get("description") == "oms-ma"
-    assert float(master.get("stepSize")) == ssp.STEP
+    assert float(master.get("stepSize")) == DEFAULT_STEP
     tol = next(v.start for v in read_model_description(str(fmu_dir / "RailCart.fmu")).modelVariables
                if v.name == "default_tolerance")
     assert float(master.get("relativeTolerance")) == float(tol), "the cart's tolerance, as in the other hosts"
@@ -530,7 +531,7 @@ def test_system_in_libcosim(host, runs, master, cart_outputs, motor_outputs):
     cols = cart_outputs + motor_outputs
     rename = {c: (c if c in motor_outputs else f"cart.{c}") for c in cols}
     assert res["time"][-1] == pytest.approx(LIBCOSIM_SSP_STOP if host == "libcosim/ssp" else ref["time"][-1])
-    assert_tight(compare(host, res, ref, cols, ssp.STEP, rename=rename.get))
+    assert_tight(compare(host, res, ref, cols, DEFAULT_STEP, rename=rename.get))
     assert_band(host, res, SYSTEM_DIR / "RailCartSystem_ref.csv", cart_outputs, rename=rename.get)
 
 
@@ -542,7 +543,7 @@ def test_system_in_ecos(runs, master, cart_outputs):
     cols = cart_outputs + ["M1", "M2", "travel.w", "hoist.w"]
     rename = {c: (c if "." in c else f"cart.{c}") for c in cols}
     assert res["time"][-1] == pytest.approx(ref["time"][-1])
-    assert_tight(compare("ecos", res, ref, cols, ssp.STEP, ECOS_ABS, rename=rename.get))
+    assert_tight(compare("ecos", res, ref, cols, DEFAULT_STEP, ECOS_ABS, rename=rename.get))
     assert_band("ecos", res, SYSTEM_DIR / "RailCartSystem_ref.csv", cart_outputs, rename=rename.get)
 
 
@@ -552,14 +553,14 @@ def test_system_in_fmpy_ssp_runner(python_host, master, cart_outputs):
     hold, and it starts every connector at 0.0 (the cart holds M1 = M2 = 0 over the first step):
     compared with the master started the same way; the start's effect is checked separately."""
     res = python_output(python_host, "RailCartSystem_fmpy_ssp.csv")
-    res["time"] = res["time"] + ssp.STEP
+    res["time"] = res["time"] + DEFAULT_STEP
     ref = master["fmpy-ssp-start"]
     cols = cart_outputs + ["M1", "M2", "travel.w", "hoist.w", "travel.M", "hoist.M"]
     rename = {c: (c if "." in c else f"cart.{c}") for c in cols}
-    assert len(res["time"]) == round(FMPY_SSP_STOP / ssp.STEP)
-    assert_tight(compare(f"fmpy SSP ({python_host.name})", res, ref, cols, ssp.STEP, rename=rename.get))
+    assert len(res["time"]) == round(FMPY_SSP_STOP / DEFAULT_STEP)
+    assert_tight(compare(f"fmpy SSP ({python_host.name})", res, ref, cols, DEFAULT_STEP, rename=rename.get))
     # the start with M = 0 is why: against the master's own start the deviation is far outside the tolerance
-    plain = compare("fmpy SSP vs master", res, master["jacobi"], ["dq[1]", "q[5]"], ssp.STEP,
+    plain = compare("fmpy SSP vs master", res, master["jacobi"], ["dq[1]", "q[5]"], DEFAULT_STEP,
                     rename=rename.get)
     assert all(w[0] > 100 for w in plain.worst), str(plain)
 
@@ -570,7 +571,7 @@ def test_jacobi_and_gauss_seidel_differ_far_beyond_the_host_tolerance(master, ca
     a percent on the positions."""
     j, g = master["jacobi"], master["gauss-seidel"]
     cmp = compare("gauss-seidel vs jacobi", g, j, ["q[1]", "q[4]", "q[5]", "q[6]", "dq[4]", "dq[5]"],
-                  ssp.STEP)
+                  DEFAULT_STEP)
     print(cmp)
     assert all(w[0] > 1e3 for w in cmp.worst), str(cmp)
     sc = scales(j)

@@ -18,6 +18,7 @@ from railcart.cosim import scenario as scn
 from railcart.cosim import ssp_input
 from railcart.cosim.master import run
 from railcart.fmi import ssp
+from railcart.system import DEFAULT_STEP
 
 DATA = Path(__file__).parent / "data"
 EQUIVALENT = DATA / "ssp_equivalent.toml"
@@ -26,7 +27,7 @@ STOP = 1.0  # s: the first second of the SSP's 20 s (both drives start, the payl
 
 def _same_rows(a, b) -> None:
     assert a.ok and b.ok, (a.message, b.message)
-    assert a.names == b.names and len(a) == len(b) == int(round(STOP / ssp.STEP)) + 1
+    assert a.names == b.names and len(a) == len(b) == int(round(STOP / DEFAULT_STEP)) + 1
     for name in a.names:
         assert np.array_equal(a[name], b[name]), name  # bit for bit
 
@@ -36,7 +37,7 @@ def test_the_ssp_runs_the_rows_of_its_equivalent_scenario_on_its_own_fmus(fmu_di
     folder = fmu_dir / "standalone" if build == "standalone" else fmu_dir
     system = ssp_input.read(folder / ssp.ARCHIVE, tmp_path / "fmus")
     sc = system.scenario
-    assert (sc.stop_time, sc.step, sc.algorithm) == (ssp.STOP_TIME, ssp.STEP, "gauss-seidel")
+    assert (sc.stop_time, sc.step, sc.algorithm) == (ssp.STOP_TIME, DEFAULT_STEP, "gauss-seidel")
     assert sc.travel.values["lambda_k"] == 2.5 and sc.hoist.values["i"] == 150.0 and sc.cart["W"] == 3100.0
     for model, path in system.fmus.items():  # the SSP's own FMUs: the standalone SSP, the FMUs in C
         assert path.read_bytes() == (folder / f"{model}.fmu").read_bytes()

@@ -595,6 +595,7 @@ def test_the_standalone_ssp_runs_in_ecos_as_the_pythonfmu_one(fmu_dir, tmp_path)
     from fmpy import read_csv as fmpy_read
 
     from railcart.fmi import ssp
+    from railcart.system import DEFAULT_STEP
 
     ecos_binary()
     system = ROOT / "crosscheck" / "RailCartSystem"
@@ -605,7 +606,8 @@ def test_the_standalone_ssp_runs_in_ecos_as_the_pythonfmu_one(fmu_dir, tmp_path)
         csv = tmp_path / f"{build}.csv"
         cmd = [sys.executable, str(ROOT / "crosscheck" / "run_ecos.py"), "system", str(archive),
                "--parameter-set", ssp.PARAMETER_SET, "--scenario", str(system / "ecos_scenario.xml"),
-               "--csv-config", str(system / "ecos_csv.xml"), "--stop-time", "5.0", "--step", repr(ssp.STEP),
+               "--csv-config", str(system / "ecos_csv.xml"), "--stop-time", "5.0",
+               "--step", repr(DEFAULT_STEP),
                "--work", str(tmp_path / f"work_{build}"), "--output", str(csv)]
         res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
         assert res.returncode == 0, f"{res.stdout[-2000:]}\n{res.stderr[-2000:]}"

@@ -9,7 +9,6 @@ from railcart import system
 from railcart.cosim import scenario
 from railcart.cosim.master import SHAFT, Master
 from railcart.cosim.result import INPUT_COLUMNS
-from railcart.fmi import ssp
 
 
 def test_the_system_is_defined_once():
@@ -25,7 +24,6 @@ def test_the_system_is_defined_once():
               for f in (root / folder).rglob("*.py") if f.name != "system.py"
               for m in pattern.finditer(f.read_text())]
     assert copies == []
-    assert scenario.CART_INPUTS is system.CART_INPUTS and ssp.CONNECTIONS is system.CONNECTIONS
     assert SHAFT is system.SHAFT and INPUT_COLUMNS == ("time", *system.CART_INPUTS)
 
 

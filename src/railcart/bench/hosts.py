@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from railcart.system import CART_INPUTS
+from railcart.system import CART_INPUTS, MODELS
 
 from .harness import SCENARIO, benchmarks_dir, load_average
 
@@ -192,7 +192,7 @@ def paper_case_osp(fmu_dir: Path, dest: Path, h: float) -> Path:
     from railcart.physics import motor
 
     sc = load(SCENARIO)
-    system = ssp.cart_system({m: Path(fmu_dir) / f"{m}.fmu" for m in ssp.MODELS})
+    system = ssp.cart_system({m: Path(fmu_dir) / f"{m}.fmu" for m in MODELS})
     system.step = h
     drives = sc.drives()
     for c in system.components:

@@ -61,12 +61,11 @@ from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from railcart.files import write_bytes
-from railcart.system import CONNECTIONS, DEFAULT_STEP, MODELS, OPERATING_STATE, PARTS, Part  # noqa: F401
+from railcart.system import CONNECTIONS, DEFAULT_STEP, MODELS, OPERATING_STATE, PARTS, Part
 
 SYSTEM_NAME = "RailCartSystem"
 ARCHIVE = f"{SYSTEM_NAME}.ssp"
 PARAMETER_SET = "defaults"
-STEP = DEFAULT_STEP  # s, communication step (railcart.system)
 STOP_TIME = 20.0  # s, DefaultExperiment
 
 NS = {
@@ -131,7 +130,7 @@ class System:
     description: str = ""
     start_time: float = 0.0
     stop_time: float = STOP_TIME
-    step: float = STEP
+    step: float = DEFAULT_STEP  # s (railcart.system)
     parameter_set: str = PARAMETER_SET
     units: dict[str, tuple[dict[str, int], float]] = field(default_factory=dict)
     tolerance: float | None = None  # relative tolerance OMSimulator passes to fmi2SetupExperiment
@@ -295,17 +294,6 @@ def _as_bool(x) -> bool:
     if isinstance(x, str):
         return x.strip().lower() in ("true", "1")
     return bool(x)
-
-
-def parse_value(text: str) -> bool | int | float:
-    """A value given on a command line (``--set name=value``): true/false, an integer, else a float."""
-    low = text.strip().lower()
-    if low in ("true", "false"):
-        return low == "true"
-    try:
-        return int(text)
-    except ValueError:
-        return float(text)
 
 
 def unused_parameters(part: Part, values: Mapping[str, object]) -> set[str]:
