@@ -17,9 +17,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from railcart.cosim.report import FIGURES
 from railcart.cosim.scenario import ScenarioError
+from railcart.study import optimization
 from railcart.study import optimize as opt
-from railcart.study.optimize import OptimizationError, function_evaluator
+from railcart.study.optimization import OptimizationError
+from railcart.study.optimize import function_evaluator
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "examples" / "optimizations").glob("*.toml"))
@@ -55,12 +58,12 @@ def zdt1(values: dict) -> dict:
 def test_the_shipped_optimizations_parse():
     assert {p.stem for p in SHIPPED} >= {"soft_start_coupling"}
     for path in SHIPPED:
-        op = opt.load(path)
+        op = optimization.load(path)
         assert op.name == path.stem and op.description and op.variables and op.objectives
 
 
 def test_nsga2_recovers_the_front_of_zdt1(tmp_path):
-    op = opt.loads(ZDT1, "zdt1.toml")
+    op = optimization.loads(ZDT1, "zdt1.toml")
     front = opt.optimize(op, output=tmp_path / "zdt1", evaluate=function_evaluator(zdt1), **QUIET)
     df = front.attrs["evaluations"]
     assert len(df) == 1600 and sorted(df["run"]) == list(range(1600))
@@ -91,7 +94,7 @@ def test_nsga2_recovers_the_front_of_zdt1(tmp_path):
 def test_an_interrupted_optimization_resumes_and_loses_no_evaluation(tmp_path):
     """Ctrl-C in the middle of a generation: the evaluations recorded stay, the rerun repeats none
     of them and ends where an uninterrupted optimization ends (NSGA-II replays its generations)."""
-    op = opt.loads(ZDT1.replace("budget = 1600", "budget = 200"), "zdt1.toml")
+    op = optimization.loads(ZDT1.replace("budget = 1600", "budget = 200"), "zdt1.toml")
     whole = opt.optimize(op, output=tmp_path / "whole", evaluate=function_evaluator(zdt1), **QUIET)
     calls = []
 
@@ -130,7 +133,7 @@ def test_the_simulate_line_makes_the_candidates_scenario():
     from railcart.cosim import settings
     from railcart.cosim.scenario import load, to_data
 
-    op = opt.loads("""
+    op = optimization.loads("""
 scenario = "full_cycle"
 [base.simulation]
 stop_time = 30.0
@@ -246,7 +249,7 @@ def parabola(values: dict) -> dict:
 @pytest.mark.parametrize("aggregate, x_best, f_best", [("worst", 0.5, 0.09),
                                                        ("mean", 1.6 / 3, np.var([0.2, 0.6, 0.8]))])
 def test_a_robust_optimization_minimizes_the_worst_case_or_the_mean(tmp_path, aggregate, x_best, f_best):
-    op = opt.loads(ROBUST.replace("AGGREGATE", aggregate), "robust.toml")
+    op = optimization.loads(ROBUST.replace("AGGREGATE", aggregate), "robust.toml")
     assert op.load_cases == [{"cart.c2": 0.2}, {"cart.c2": 0.6}, {"cart.c2": 0.8}]
     calls = []
 
@@ -278,7 +281,7 @@ def test_a_robust_constraint_holds_in_every_case(tmp_path):
     is (0.3 - 0.8)^2 = 0.25 (unconstrained: 0.09 at x = 0.5)."""
     text = ROBUST.replace("AGGREGATE", "worst").replace("[robust]",
                                                         "[constraints]\nv_max = {max = 0.5}\n[robust]")
-    front = opt.optimize(opt.loads(text, "robust.toml"), output=tmp_path / "c",
+    front = opt.optimize(optimization.loads(text, "robust.toml"), output=tmp_path / "c",
                          evaluate=function_evaluator(parabola), **QUIET)
     assert front["cart.c1"].iloc[0] == pytest.approx(0.3, abs=0.01) and front["cart.c1"].iloc[0] <= 0.3
     assert front["v_max"].iloc[0] == pytest.approx(0.5, abs=0.01)
@@ -289,7 +292,7 @@ def test_a_choice_variable_is_searched_by_its_index_and_written_as_its_value(tmp
     import pandas as pd
     import pyarrow.parquet as pq
 
-    op = opt.loads("""
+    op = optimization.loads("""
 scenario = "full_cycle"
 [variables]
 cart.c1 = {min = 0.0, max = 1.0}
@@ -327,7 +330,7 @@ def test_bad_optimization_files_name_file_key_and_value(tmp_path, text, fragment
     path = tmp_path / "bad_optimization.toml"
     path.write_text(text)
     with pytest.raises(OptimizationError) as info:
-        opt.load(path)
+        optimization.load(path)
     msg = str(info.value)
     assert msg.startswith(f"{path}"), msg
     for frag in fragments:
@@ -362,7 +365,7 @@ def test_the_shipped_optimizations_pareto_points_rerun_by_simulate_give_the_tabl
     from railcart.cli import main
     from railcart.cosim.report import Summary
 
-    op = opt.load("soft_start_coupling")
+    op = optimization.load("soft_start_coupling")
     lines = []
     with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:  # --scheduler
         front = opt.optimize("soft_start_coupling", output=tmp_path / "opt", budget=op.population,
@@ -385,10 +388,10 @@ def test_the_shipped_optimizations_pareto_points_rerun_by_simulate_give_the_tabl
         figures = Summary(**{k: v for k, v in given.items() if k in fields}).figures()
         row = table.iloc[k]
         for f in op.figures:  # the table's, to the last bit
-            unit = opt.FIGURES[f][0]
+            unit = FIGURES[f][0]
             assert figures[f] == row[f"{f} [{unit}]"], (cmd, f)
         recorded = runs.loc[int(row["evaluation"])]  # and every figure the evaluation recorded
-        assert figures == pytest.approx({f: recorded[f] for f in opt.FIGURES}, rel=0, abs=0, nan_ok=True)
+        assert figures == pytest.approx({f: recorded[f] for f in FIGURES}, rel=0, abs=0, nan_ok=True)
 
 
 @pytest.mark.slow
@@ -459,7 +462,7 @@ def test_every_shipped_optimization_has_its_front_and_a_readme_line_of_it():
     and each line is a point of the checked-in Pareto set (its values to the last bit)."""
     lines = _readme_lines()
     for path in SHIPPED:
-        op = opt.load(path)
+        op = optimization.load(path)
         ours = {opt.simulate_line(op, values): figs for values, figs in _front_rows(op)}
         shown = [line for line in lines if line in ours]
         assert shown, f"examples/optimizations/README.md shows no Pareto point of {op.name}"
@@ -477,7 +480,7 @@ def test_a_shipped_optimizations_readme_point_rerun_by_simulate_gives_its_row(pa
     from railcart.cli import main
     from railcart.cosim.report import Summary
 
-    op = opt.load(path)
+    op = optimization.load(path)
     ours = {opt.simulate_line(op, values): (values, figs) for values, figs in _front_rows(op)}
     line = next(line for line in _readme_lines() if line in ours)
     values, expected = ours[line]
@@ -500,7 +503,7 @@ def test_a_shipped_optimizations_readme_point_rerun_by_simulate_gives_its_row(pa
 def test_three_objectives_are_plotted_with_the_third_as_colour(tmp_path):
     """A front of three objectives: pareto.png is written (a plot that fails is only a warning,
     so its file is the check), and the Pareto set is the non-dominated rows of the table."""
-    op = opt.loads(ZDT1.replace('residual_swing = "min"', 'residual_swing = "min"\nt_lost = "min"')
+    op = optimization.loads(ZDT1.replace('residual_swing = "min"', 'residual_swing = "min"\nt_lost = "min"')
                    .replace("budget = 1600", "budget = 80"), "three.toml")
     warnings = []
 

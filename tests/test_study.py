@@ -508,3 +508,50 @@ def test_an_interrupted_study_resumes_without_repeating_or_losing_a_run(fmu_dir,
     # the rows recorded before were not run again: their wall times (never equal twice) are kept
     assert list(kept["wall_time"]) == list(before["wall_time"])
     assert set(df["status"]) == {"ok"}
+
+
+SCHEDULE_CHANGES = {"schedule.travel stop.travel_brake": ("1500", 1500.0),
+                    "schedule.travel stop.when": ("q[4] >= 8", "q[4] >= 8"),
+                    "schedule.start.at": ("0.5", 0.5)}
+
+
+def test_set_of_a_schedule_entry_is_the_study_files_change():
+    """--set schedule.<entry>.<key>=... and a study's schedule.<entry>.<key> are one change
+    (railcart.cosim.address): the same scenario, the same refusals."""
+    from railcart.cosim import settings
+
+    sc = load("full_cycle")
+    lines = "\n".join(f'"{n}" = [{v!r}]'.replace("'", '"') for n, (_, v) in SCHEDULE_CHANGES.items())
+    st = spec.loads(f'scenario = "full_cycle"\n[parameters]\n{lines}\n', "s.toml")
+    by_set = settings.apply(sc, [f"{n}={t}" for n, (t, _) in SCHEDULE_CHANGES.items()])
+    assert len(st.runs) == 1 and st.runs[0].scenario.schedule == by_set.schedule != sc.schedule
+    for name, value, problem in (("schedule.nope.at", 1.0, "the scenario has no schedule entry 'nope' "
+                                  "(entries: start, hoist stop, travel stop)"),
+                                 ("schedule.start.colour", 1.0, "unknown key 'colour' of schedule entry "
+                                  "'start': write schedule.<entry name>.<key> with key one of at, when, "
+                                  "travel, hoist, travel_brake, hoist_brake")):
+        with pytest.raises(ScenarioError) as by_set_error:
+            settings.apply(sc, [f"{name}={value}"])
+        with pytest.raises(StudyError) as by_study_error:
+            spec.loads(f'scenario = "full_cycle"\n[parameters]\n"{name}" = [{value}]\n', "s.toml")
+        assert problem in str(by_set_error.value) and problem in str(by_study_error.value)
+    with pytest.raises(ScenarioError, match="travel_brake = -5.0: must be >= 0"):
+        settings.apply(sc, ["schedule.travel stop.travel_brake=-5.0"])
+    with pytest.raises(StudyError, match="travel_brake = -5.0: must be >= 0"):
+        spec.loads('scenario = "full_cycle"\n[parameters]\n"schedule.travel stop.travel_brake" = [-5.0]\n',
+                   "s.toml")
+
+
+def test_the_scenario_and_study_readmes_name_values_with_one_table():
+    """The table of names is the same in both READMEs and lists what railcart.cosim.address takes."""
+    from railcart.cosim import address
+
+    tables = []
+    for readme in ("scenarios", "studies"):
+        text = (ROOT / "examples" / readme / "README.md").read_text()
+        start = text.index("| name (study and optimization files, `--set`) |")
+        tables.append(text[start:text.index("\n\n", start)])
+    assert tables[0] == tables[1]
+    assert [line.split("`")[1].split(".")[0] for line in tables[0].splitlines()[2:]] == list(address.SECTIONS)
+    for keys in (address.SIMULATION_KEYS, address.SCHEDULE_KEYS):
+        assert all(f"`{k}`" in tables[0] for k in keys)

@@ -25,7 +25,7 @@ from railcart.fmi.units import DISPLAY_UNITS
 from railcart.physics import motor
 from railcart.physics import parameters as par
 from railcart.quantity import QuantityError, in_unit, pint_form, registry
-from railcart.study import optimize, spec
+from railcart.study import optimization, spec
 
 ROOT = Path(__file__).resolve().parents[1]
 #: pi to 60 digits (independent of pint's constant)
@@ -175,14 +175,14 @@ def test_study_values_ranges_and_cases_with_units():
 
 def test_optimization_bounds_and_constraints_with_units():
     text = (ROOT / "examples" / "optimizations" / "soft_start_coupling.toml").read_text()
-    plain = optimize.loads(text)
-    united = optimize.loads(text.replace("cart.c1 = { min = 2.0e6, max = 3.0e7 }",
+    plain = optimization.loads(text)
+    united = optimization.loads(text.replace("cart.c1 = { min = 2.0e6, max = 3.0e7 }",
                                          'cart.c1 = { min = "2e3 kN.m/rad", max = "30 MN.m/rad" }')
                             .replace("t_stop = { max = 22.0 }", 't_stop = { max = "22000 ms" }'))
     assert [(v.name, v.lo, v.hi) for v in united.variables] == [(v.name, v.lo, v.hi) for v in plain.variables]
     assert united.constraints == plain.constraints
-    with pytest.raises(optimize.OptimizationError, match="a torsional stiffness in N.m/rad"):
-        optimize.loads(text.replace("max = 3.0e7", 'max = "3e4 kN.m"'))
+    with pytest.raises(optimization.OptimizationError, match="a torsional stiffness in N.m/rad"):
+        optimization.loads(text.replace("max = 3.0e7", 'max = "3e4 kN.m"'))
 
 
 # ---- the runs: the same to the bit ------------------------------------------------------------

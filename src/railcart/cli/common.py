@@ -17,6 +17,25 @@ def positive(text: str) -> float:
     return x
 
 
+def integer_type(least: int, not_integer: str, too_small: str):
+    """An argparse type: a whole number >= least; the messages follow the text given (repr)."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}{not_integer}") from None
+        if n < least:
+            raise argparse.ArgumentTypeError(f"{text!r}{too_small}")
+        return n
+
+    return parse
+
+
+#: a count of workers, evaluations, ...: 1 or more
+count = integer_type(1, " is not a whole number", " must be at least 1")
+
+
 def ms_list(text: str) -> tuple[float, ...]:
     try:
         steps = tuple(float(x) * 1e-3 for x in text.split(","))

@@ -3,14 +3,15 @@
 from .common import fmu_dir_option, ms_list, overwrite_option, positive
 
 NAME = "error"
+#: what `railcart error --help` says of the command
+ABOUT = ("The co-simulation error of each signal against the monolithic reference, in % of the signal's "
+         "range, for both coupling orders and each step; a run is 'ok' only within the documented "
+         "tolerance (else the table says what exceeds it).")
 
 
 def add(sub) -> None:
-    e = sub.add_parser(NAME, help="co-simulation error against the monolithic reference over step sizes",
-                       description="The co-simulation error of each signal against the monolithic reference, "
-                                   "in % of the signal's range, for both coupling orders and each step; a "
-                                   "run is 'ok' only within the documented tolerance (else the table says "
-                                   "what exceeds it).")
+    e = sub.add_parser(NAME, description=ABOUT,
+                       help="co-simulation error against the monolithic reference over step sizes")
     e.add_argument("scenario", nargs="?", default="paper_start_lifting",
                    help="scenario file or name (default: paper_start_lifting)")
     e.add_argument("--steps", type=ms_list, default=None, help="steps in ms, e.g. 0.5,1,2,5,10,20 (default)")

@@ -1,7 +1,6 @@
 """railcart optimize: a multi-objective design optimization on Dask (railcart.study.optimize.optimize)."""
 
-from .common import fmu_dir_option, overwrite_option, study_run_options
-from .sweep import _workers
+from .common import count, fmu_dir_option, overwrite_option, study_run_options
 
 NAME = "optimize"
 
@@ -15,11 +14,11 @@ def add(sub) -> None:
                        "arrives; the same command resumes. Writes pareto.csv, pareto.parquet and "
                        "pareto.png and prints the `railcart simulate` line of each Pareto point.")
     s.add_argument("optimization", help="optimization file, or the name of one in examples/optimizations/")
-    s.add_argument("--budget", type=_workers, metavar="N",
+    s.add_argument("--budget", type=count, metavar="N",
                    help="evaluations in all, those recorded included (default: the file's optimizer.budget)")
     s.add_argument("--scheduler", metavar="ADDRESS",
                    help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a LocalCluster)")
-    s.add_argument("--workers", type=_workers,
+    s.add_argument("--workers", type=count,
                    help="worker processes of the LocalCluster (default: one per core)")
     s.add_argument("--output", "-o", help="the optimization's folder (default: out/optimizations/<name>)")
     s.add_argument("--fresh", action="store_true", help="discard the evaluations recorded and start over")

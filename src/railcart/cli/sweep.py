@@ -1,32 +1,11 @@
 """railcart sweep: a parameter study on Dask (railcart.study.sweep.sweep)."""
 
-from .common import fmu_dir_option, overwrite_option, study_run_options
+from .common import count, fmu_dir_option, integer_type, overwrite_option, study_run_options
 
 NAME = "sweep"
 
 
-def _workers(text: str) -> int:
-    import argparse
-
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return n
-
-
-def _run_number(text: str) -> int:
-    import argparse
-
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a run number (0, 1, ...)") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: run numbers start at 0")
-    return n
+_run_number = integer_type(0, " is not a run number (0, 1, ...)", ": run numbers start at 0")
 
 
 def add(sub) -> None:
@@ -38,7 +17,7 @@ def add(sub) -> None:
     s.add_argument("study", help="study file, or the name of one in examples/studies/")
     s.add_argument("--scheduler", metavar="ADDRESS",
                    help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a LocalCluster)")
-    s.add_argument("--workers", type=_workers,
+    s.add_argument("--workers", type=count,
                    help="worker processes of the LocalCluster (default: one per core)")
     s.add_argument("--output", "-o", help="the study's folder (default: out/studies/<study name>)")
     s.add_argument("--fresh", action="store_true",

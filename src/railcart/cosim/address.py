@@ -55,6 +55,18 @@ def parse_value(text: str) -> Any:
     return text.strip()
 
 
+def set_text(value: Any) -> str:
+    """A value as ``--set`` writes it (read back by ``parse_value``): true/false, a float's repr,
+    numpy scalars as Python's."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float) or (hasattr(value, "dtype") and value.dtype.kind == "f"):
+        return repr(float(value))
+    if hasattr(value, "item"):
+        value = value.item()
+    return str(value)
+
+
 @dataclass(frozen=True)
 class Address:
     """A scenario value: its name (``cart.m2``) and where it goes in a scenario file."""

@@ -26,7 +26,7 @@ from typing import Any
 from railcart import files
 from railcart.cosim import scenario as scn
 from railcart.cosim import settings
-from railcart.cosim.address import SIMULATION_KEYS
+from railcart.cosim.address import SIMULATION_KEYS, set_text
 from railcart.cosim.report import FIGURES
 from railcart.cosim.tomlfile import toml_table
 from railcart.physics import parameters as par
@@ -127,16 +127,6 @@ def write_base(st: Study, folder: Path) -> Path:
 
 
 # ---- the railcart simulate line ------------------------------------------------------------------
-def _text(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float) or (hasattr(value, "dtype") and value.dtype.kind == "f"):
-        return repr(float(value))
-    if hasattr(value, "item"):
-        value = value.item()
-    return str(value)
-
-
 def _set_name(name: str) -> str:
     """A study parameter's name as --set takes it: motors.travel.M_start -> travel.M_start."""
     return name.removeprefix("motors.")
@@ -183,19 +173,19 @@ def _diff_items(base, target) -> list[str] | None:
     for section in ("cart", "initial"):
         for k, v in b[section].items():
             if a[section].get(k) != v:
-                items.append(f"{section}.{k}={_text(v)}")
+                items.append(f"{section}.{k}={set_text(v)}")
         if set(a[section]) - set(b[section]):
             return None
     for k in SIMULATION_KEYS:
         if a["simulation"].get(k) != b["simulation"].get(k):
             if b["simulation"].get(k) is None:
                 return None
-            items.append(f"simulation.{k}={_text(b['simulation'][k])}")
+            items.append(f"simulation.{k}={set_text(b['simulation'][k])}")
     for role, d in target.drives().items():
         old = base.drives().get(role)
         if not d.is_motor:
             if old is None or old.is_motor or old.torque != d.torque:
-                items.append(f"{role}.torque={_text(d.torque)}")
+                items.append(f"{role}.torque={set_text(d.torque)}")
             continue
         if old is None or not old.is_motor:
             if d.preset is None:
@@ -204,7 +194,7 @@ def _diff_items(base, target) -> list[str] | None:
             start = dict(scn.motor.PRESETS[d.preset].values)
         else:
             start = old.values
-        items += [f"{role}.{k}={_text(v)}" for k, v in d.values.items() if start.get(k) != v]
+        items += [f"{role}.{k}={set_text(v)}" for k, v in d.values.items() if start.get(k) != v]
     if set(base.drives()) - set(target.drives()):
         return None
     ea, eb = base.schedule, target.schedule
@@ -214,7 +204,7 @@ def _diff_items(base, target) -> list[str] | None:
         dx, dy = scn._entry_data(x), scn._entry_data(y)
         for k, v in dy.items():
             if k != "name" and dx.get(k) != v:
-                items.append(f"schedule.{y.name}.{k}={_text(v)}")
+                items.append(f"schedule.{y.name}.{k}={set_text(v)}")
         if set(dx) - set(dy) - {"at", "when"}:
             return None
     return items
@@ -240,7 +230,7 @@ def _study_items(st: Study) -> tuple[list[str] | None, str]:
 
 
 def _run_items(r: Run) -> list[str]:
-    return [f"{_set_name(n)}={_text(v)}" for n, v in r.values.items()]
+    return [f"{_set_name(n)}={set_text(v)}" for n, v in r.values.items()]
 
 
 def simulate_args(st: Study, r: Run, base_file: Path | None = None) -> list[str] | None:
@@ -286,7 +276,7 @@ def rerun(st: Study, n: int, folder: Path | None = None, output=None, fmu_dir=No
     if run.scenario is None:
         raise StudyError(f"study {st.name}, run {n}: {run.problem}")
     line = simulate_line(st, run, Path(folder) / BASE_FILE if folder is not None else None)
-    log(f"study {st.name}, run {n}: " + ", ".join(f"{k} = {_text(v)}" for k, v in run.values.items()))
+    log(f"study {st.name}, run {n}: " + ", ".join(f"{k} = {set_text(v)}" for k, v in run.values.items()))
     log(f"  the same with railcart simulate: {line}" if line else
         f"  no railcart simulate line: {_study_items(st)[1]} (and no {BASE_FILE} in {folder})")
     sc = dataclasses.replace(run.scenario, outputs=None)

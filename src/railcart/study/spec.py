@@ -264,13 +264,10 @@ def _merge(into: dict, changes: dict) -> None:
             into[key] = copy.deepcopy(value)
 
 
-def parse(data: dict, path: Path) -> Study:
-    """A Study from the parsed TOML (a dict); path names the file in messages and is where a
-    relative base scenario is looked for."""
-    rd = Reader(path, StudyError)
-    if not isinstance(data, dict):
-        raise StudyError(f"{path}: a study is a table of keys, got {type(data).__name__}")
-    rd.unknown(data, TOP_KEYS, "")
+def head(rd: Reader, data: dict, path: Path, top_keys) -> tuple[str, str]:
+    """The name (default: the file's stem) and the description of a study or optimization file,
+    its keys checked against top_keys."""
+    rd.unknown(data, top_keys, "")
     name = data.get("name", path.stem)
     problem = scn.name_problem(name)
     if problem:
@@ -278,6 +275,16 @@ def parse(data: dict, path: Path) -> Study:
     description = data.get("description", "")
     if not isinstance(description, str):
         raise rd.fail("description", description, "must be a string")
+    return name, description
+
+
+def parse(data: dict, path: Path) -> Study:
+    """A Study from the parsed TOML (a dict); path names the file in messages and is where a
+    relative base scenario is looked for."""
+    rd = Reader(path, StudyError)
+    if not isinstance(data, dict):
+        raise StudyError(f"{path}: a study is a table of keys, got {type(data).__name__}")
+    name, description = head(rd, data, path, TOP_KEYS)
 
     # the base scenario, with the study's changes
     if "scenario" not in data:
