@@ -22,7 +22,8 @@ The values become a scenario (the format of examples/scenarios/): cart parameter
 ``[cart]`` (W given as the FMU would keep it), start values ``q[i]``, ``dq[i]`` to ``[initial]``, the
 motor parameters to ``[motors.<role>]`` (every one: the set's, else the FMU's start), and the
 inputs no connection drives (the brakes M1st, M2st, the motors' direction) to a schedule entry
-``ssp start`` at t = 0 s. The result is validated as a scenario file is. Every refusal is one
+``ssp start`` at t = 0 s, each by its scenario name (``railcart.cosim.address``, as ``--set`` and
+study files name them). The result is validated as a scenario file is. Every refusal is one
 ``SSPError`` naming the file, the component and the value.
 """
 
@@ -52,6 +53,7 @@ from railcart.system import (
     SHAFT,
 )
 
+from .address import resolve
 from .scenario import CART_SETTINGS, CART_START, Scenario, ScenarioError, name_problem, parse
 
 NS = ssp_out.NS
@@ -421,47 +423,49 @@ def _scenario_data(system, root, comps, mds, values, where) -> dict:
     if step is not None:
         sim["step"] = step
 
-    cart: dict[str, Any] = {}
-    initial: dict[str, float] = {}
-    entry: dict[str, Any] = {"name": ENTRY, "at": 0.0}
+    data: dict[str, Any] = {"name": name, "description": system.get("description", ""), "simulation": sim,
+                            "cart": {}, "initial": {}, "motors": {}, "schedule": [{"name": ENTRY, "at": 0.0}]}
+
+    def change(address: str, value: Any) -> None:  # a value by its name (railcart.cosim.address)
+        resolve(address, data).set(data, value)
+
     cart_md = mds[MODELS[0]]
     cart_vars = {v.name: v for v in cart_md.modelVariables}
     driven = {(e, c) for _, (e, c) in CONNECTIONS if e in comps}
+    brakes = {b: f"schedule.{ENTRY}.{role}_brake" for role, b in BRAKE.items()}
     for pname, (value, label) in values[CART].items():
         if pname in par.BY_NAME or pname in CART_SETTINGS:
-            cart[pname] = value
+            change(f"cart.{pname}", value)
         elif pname in CART_START:
-            initial[pname] = value
-        elif pname in BRAKE.values():
-            role = next(r for r, b in BRAKE.items() if b == pname)
-            entry[f"{role}_brake"] = value
+            change(f"initial.{pname}", value)
+        elif pname in brakes:
+            change(brakes[pname], value)
         elif (CART, pname) in driven:
             raise SSPError(f"{label}: is an input driven by a connection; the master sets it")
         else:
             raise SSPError(f"{label}: is a {cart_vars[pname].causality} of RailCart.fmu, not a parameter or "
                            "start value the master sets")
-    if "W" not in cart:  # the FMU keeps its W (the scenario would derive it from the masses)
-        cart["W"] = float(cart_vars["W"].start)
+    if "W" not in data["cart"]:  # the FMU keeps its W (the scenario would derive it from the masses)
+        change("cart.W", float(cart_vars["W"].start))
+    entry = data["schedule"][0]
     for role in DRIVES:
-        brake = f"{role}_brake"
-        if brake not in entry:
-            entry[brake] = float(cart_vars[BRAKE[role]].start or 0.0)
-    motors: dict[str, Any] = {}
+        if f"{role}_brake" not in entry:
+            change(brakes[BRAKE[role]], float(cart_vars[BRAKE[role]].start or 0.0))
     for role in DRIVES:
         if role not in comps:
             continue
         md = mds[MODELS[1]]
         mvars = {v.name: v for v in md.modelVariables}
-        table: dict[str, Any] = {"preset": _PRESET_OF[role] or next(iter(motor.PRESETS))}
+        change(f"motors.{role}.preset", _PRESET_OF[role] or next(iter(motor.PRESETS)))
         for pname in motor.PARAMETER_NAMES:
             var = mvars.get(pname)
             if var is not None and var.start is not None:
-                table[pname] = _value("Integer" if var.type in ("Integer", "Enumeration") else var.type,
-                                      str(var.start), f"{role}.{pname}")
+                change(f"motors.{role}.{pname}", _value("Integer" if var.type in ("Integer", "Enumeration")
+                                                        else var.type, str(var.start), f"{role}.{pname}"))
         direction = int(mvars["direction"].start or 0)
         for pname, (value, label) in values[role].items():
             if pname in motor.PARAMETER_NAMES:
-                table[pname] = value
+                change(f"motors.{role}.{pname}", value)
             elif pname == "direction":
                 direction = int(value)
             elif (role, pname) in driven:
@@ -469,12 +473,11 @@ def _scenario_data(system, root, comps, mds, values, where) -> dict:
             else:
                 raise SSPError(f"{label}: is a {mvars[pname].causality} of MotorCharacteristic.fmu, not a "
                                "parameter or start value the master sets")
+        table = data["motors"][role]
         if int(table.get("characteristic", motor.DEFAULT_CHARACTERISTIC)) != motor.TABLE:
             table.pop("table", None)  # unused (ssp.unused_parameters): the preset's text stays
-        motors[role] = table
-        entry[role] = direction
-    return {"name": name, "description": system.get("description", ""), "simulation": sim, "cart": cart,
-            "initial": initial, "motors": motors, "schedule": [entry]}
+        change(f"schedule.{ENTRY}.{role}", direction)
+    return data
 
 
 def open_system(path: str | Path, folder: str | Path, fmu_dir: str | Path | None = None,
