@@ -1,4 +1,5 @@
-"""Scenarios as data: a TOML file read into a ``Scenario`` (format: examples/scenarios/README.md).
+"""Scenarios as data: a TOML file read into a ``Scenario`` (format: examples/scenarios/README.md;
+the file and its keys read by ``railcart.cosim.tomlfile``).
 
 Every problem raises ``ScenarioError`` naming the file, the key and the value; a value the
 FMUs would refuse is refused here, before any FMU is loaded (the ranges are those of

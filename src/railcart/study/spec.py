@@ -2,8 +2,9 @@
 
 A study is a base scenario (a scenario file, with changes), the parameters to vary by the names
 of the scenario files (``cart.m2``, ``motors.travel.M_start``, ``simulation.step``,
-``initial.dq[4]``, ``schedule.travel stop.travel_brake``) and a design: a full grid, a list of
-cases (and both), a Monte Carlo sample, or a Sobol/Saltelli sample for sensitivity (SALib).
+``initial.dq[4]``, ``schedule.travel stop.travel_brake``: ``railcart.cosim.address``, as ``--set``
+names them) and a design: a full grid, a list of cases (and both), a Monte Carlo sample, or a
+Sobol/Saltelli sample for sensitivity (SALib).
 Every run is a scenario made the way a scenario file is read (``scenario.parse``), so a value
 the FMUs would refuse is refused before any run, with the message naming the study file, the key
 and the value (``StudyError``, a ``ScenarioError``). A sampled value outside the allowed range
