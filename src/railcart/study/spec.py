@@ -286,8 +286,40 @@ def parse(data: dict, path: Path) -> Study:
     if not isinstance(data, dict):
         raise StudyError(f"{path}: a study is a table of keys, got {type(data).__name__}")
     name, description = head(rd, data, path, TOP_KEYS)
+    base, base_data = _base(rd, data, path, name)
+    figures = _figures(rd, data)
 
-    # the base scenario, with the study's changes
+    design = data.get("design", {})
+    if not isinstance(design, dict):
+        raise rd.fail("design", design, "must be a table ([design])")
+    rd.unknown(design, DESIGN_KEYS, "design.")
+    kind = design.get("kind", "cases" if "cases" in data and "parameters" not in data else "grid")
+    if kind not in KINDS:
+        raise rd.fail("design.kind", kind, f"must be one of {', '.join(KINDS)}")
+
+    table = data.get("parameters", {})
+    if not isinstance(table, dict):
+        raise rd.fail("parameters", table, "must be a table ([parameters])")
+    flat = flatten(table, _is_dist)
+    params = {}
+    for pname, _value in flat:
+        params[pname] = resolve(pname, base_data, lambda problem, n=pname, v=_value: rd.fail(
+            f"parameters.{n}", v, problem))
+    study = Study(name=name, kind=kind, base=base, base_data=base_data, params=list(params.values()),
+                  runs=[], figures=figures, description=description.strip(), path=path)
+    maker = _RunMaker(study, rd)
+    cases = data.get("cases")
+    if kind in ("monte_carlo", "sobol"):
+        if cases is not None:
+            raise rd.fail("cases", cases, f"a {kind} design takes no cases (use kind = \"grid\" with cases)")
+        _sample_design(rd, study, design, flat, params, maker)
+    else:
+        _grid_design(rd, study, design, flat, params, maker, cases)
+    return study
+
+
+def _base(rd: Reader, data: dict, path: Path, name: str) -> tuple[Scenario, dict]:
+    """The base scenario with the study's [base] changes, and its file's data."""
     if "scenario" not in data:
         raise StudyError(f"{path}: scenario is missing: the base scenario, a shipped scenario's name or a "
                          "file (relative to the study file)")
@@ -318,8 +350,10 @@ def parse(data: dict, path: Path) -> Study:
         base = scn.parse(copy.deepcopy(base_data), Path(label))
     except ScenarioError as exc:
         raise StudyError(str(exc)) from None
-    base = dataclasses.replace(base, path=base_path)
+    return dataclasses.replace(base, path=base_path), base_data
 
+
+def _figures(rd: Reader, data: dict) -> tuple[str, ...]:
     figures = data.get("figures", list(FIGURES))
     if not isinstance(figures, list) or not figures or not all(isinstance(f, str) for f in figures):
         raise rd.fail("figures", figures, "must be a list of figure names")
@@ -328,54 +362,40 @@ def parse(data: dict, path: Path) -> Study:
             close = difflib.get_close_matches(f, list(FIGURES), n=2)
             hint = f"; did you mean {' or '.join(close)}?" if close else f"; known: {', '.join(FIGURES)}"
             raise rd.fail(f"figures[{k}]", f, "unknown figure" + hint)
+    return tuple(figures)
 
-    design = data.get("design", {})
-    if not isinstance(design, dict):
-        raise rd.fail("design", design, "must be a table ([design])")
-    rd.unknown(design, DESIGN_KEYS, "design.")
-    kind = design.get("kind", "cases" if "cases" in data and "parameters" not in data else "grid")
-    if kind not in KINDS:
-        raise rd.fail("design.kind", kind, f"must be one of {', '.join(KINDS)}")
 
-    table = data.get("parameters", {})
-    if not isinstance(table, dict):
-        raise rd.fail("parameters", table, "must be a table ([parameters])")
-    flat = flatten(table, _is_dist)
-    params = {}
-    for pname, _value in flat:
-        params[pname] = resolve(pname, base_data, lambda problem, n=pname, v=_value: rd.fail(
-            f"parameters.{n}", v, problem))
-    study = Study(name=name, kind=kind, base=base, base_data=base_data, params=list(params.values()),
-                  runs=[], figures=tuple(figures), description=description.strip(), path=path)
-    maker = _RunMaker(study, rd)
+def _sample_design(rd: Reader, study: Study, design: dict, flat: list, params: dict,
+                   maker: _RunMaker) -> None:
+    """The distributions and the sampled runs of a monte_carlo or sobol design."""
+    if not flat:
+        raise StudyError(f"{study.path}: [parameters] is missing: the distributions of the parameters "
+                         "to vary")
+    samples = rd.integer("design.samples", design.get("samples", 64), 1, MAX_RUNS)
+    seed = rd.integer("design.seed", design.get("seed", 1), 0, 2**32 - 1)
+    study.samples, study.seed = samples, seed
+    for pname, spec in flat:
+        p = params[pname]
+        key = f"parameters.{pname}"
+        if not p.numeric_kind:
+            raise rd.fail(key, spec, "only numeric parameters can be sampled; vary it in a grid")
+        study.distributions[pname] = d = distribution(rd, key, spec, base_value(p, study.base), p.unit)
+        if d.kind == "uniform":  # the ends of the range are values the user gave: must be valid
+            for end, x in (("min", d.a), ("max", d.b)):
+                maker.check_single(p, x, f"{key} (the range's {end}, {x:.6g})", spec)
+    if study.kind == "sobol" and samples & (samples - 1):
+        lo = 1 << (samples.bit_length() - 1)
+        study.notes.append(
+            f"design.samples = {samples} is not a power of two: a Sobol sequence is balanced only at "
+            f"2^k points, so the sensitivity indices converge slower (SALib warns of it); "
+            f"{lo} or {2 * lo} samples would keep its balance properties")
+    study.runs = _sampled(study, maker)
 
-    cases = data.get("cases")
-    if kind in ("monte_carlo", "sobol"):
-        if cases is not None:
-            raise rd.fail("cases", cases, f"a {kind} design takes no cases (use kind = \"grid\" with cases)")
-        if not flat:
-            raise StudyError(f"{path}: [parameters] is missing: the distributions of the parameters to vary")
-        samples = rd.integer("design.samples", design.get("samples", 64), 1, MAX_RUNS)
-        seed = rd.integer("design.seed", design.get("seed", 1), 0, 2**32 - 1)
-        study.samples, study.seed = samples, seed
-        for pname, spec in flat:
-            p = params[pname]
-            key = f"parameters.{pname}"
-            if not p.numeric_kind:
-                raise rd.fail(key, spec, "only numeric parameters can be sampled; vary it in a grid")
-            study.distributions[pname] = d = distribution(rd, key, spec, base_value(p, base), p.unit)
-            if d.kind == "uniform":  # the ends of the range are values the user gave: must be valid
-                for end, x in (("min", d.a), ("max", d.b)):
-                    maker.check_single(p, x, f"{key} (the range's {end}, {x:.6g})", spec)
-        if kind == "sobol" and samples & (samples - 1):
-            lo = 1 << (samples.bit_length() - 1)
-            study.notes.append(
-                f"design.samples = {samples} is not a power of two: a Sobol sequence is balanced only at "
-                f"2^k points, so the sensitivity indices converge slower (SALib warns of it); "
-                f"{lo} or {2 * lo} samples would keep its balance properties")
-        study.runs = _sampled(study, maker)
-        return study
 
+def _grid_design(rd: Reader, study: Study, design: dict, flat: list, params: dict, maker: _RunMaker,
+                 cases: Any) -> None:
+    """The grid, the cases and their runs of a grid or cases design."""
+    kind = study.kind
     if "samples" in design or "seed" in design:
         k = "samples" if "samples" in design else "seed"
         raise rd.fail(f"design.{k}", design[k], f"only a monte_carlo or sobol design takes {k}")
@@ -400,11 +420,11 @@ def parse(data: dict, path: Path) -> Study:
             raise rd.fail(key, values, "lists a value twice")
         grid[pname] = values
     study.grid = grid
-    case_list = _cases(rd, cases, base_data, study, maker) if cases is not None else []
+    case_list = _cases(rd, cases, study.base_data, study, maker) if cases is not None else []
     if kind == "cases" and not case_list:
-        raise StudyError(f"{path}: a cases design needs [[cases]]")
+        raise StudyError(f"{study.path}: a cases design needs [[cases]]")
     if kind == "grid" and not grid and not case_list:
-        raise StudyError(f"{path}: [parameters] is missing: the lists of values of the grid")
+        raise StudyError(f"{study.path}: [parameters] is missing: the lists of values of the grid")
     n = math.prod(len(v) for v in grid.values()) * max(1, len(case_list))
     if n > MAX_RUNS:
         raise rd.fail("parameters", {k: len(v) for k, v in grid.items()}, f"gives {n} runs, more than "
@@ -415,7 +435,6 @@ def parse(data: dict, path: Path) -> Study:
             values = {**case[1], **dict(zip(grid, combo))}
             runs.append(maker.make(len(runs), values, case[0], explicit=True))
     study.runs = runs
-    return study
 
 
 def _cases(rd: Reader, cases: Any, base_data: dict, study: Study, maker: _RunMaker) -> list:
