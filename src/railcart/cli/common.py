@@ -48,16 +48,16 @@ def ms_list(text: str) -> tuple[float, ...]:
 
 
 class _DefaultStep:
-    """master.DEFAULT_STEP (s) as help text shows it, imported only then (the master loads numpy)."""
+    """railcart.system.DEFAULT_STEP (s) as help text shows it, imported only then (with the physics)."""
 
     def __str__(self) -> str:
-        from railcart.cosim.master import DEFAULT_STEP
+        from railcart.system import DEFAULT_STEP
 
         return f"{DEFAULT_STEP:g}"
 
 
 def step_option(p: argparse.ArgumentParser, help: str) -> None:
-    """--step; ``%(default_step)s`` in help is the master's default communication step."""
+    """--step; ``%(default_step)s`` in help is the default communication step (railcart.system)."""
     action = p.add_argument("--step", type=positive, help=help)
     action.default_step = _DefaultStep()
 
