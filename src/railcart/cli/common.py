@@ -17,6 +17,25 @@ def positive(text: str) -> float:
     return x
 
 
+def integer_type(least: int, not_integer: str, too_small: str):
+    """An argparse type: a whole number >= least; the messages follow the text given (repr)."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}{not_integer}") from None
+        if n < least:
+            raise argparse.ArgumentTypeError(f"{text!r}{too_small}")
+        return n
+
+    return parse
+
+
+#: a count of workers, evaluations, ...: 1 or more
+count = integer_type(1, " is not a whole number", " must be at least 1")
+
+
 def ms_list(text: str) -> tuple[float, ...]:
     try:
         steps = tuple(float(x) * 1e-3 for x in text.split(","))
@@ -29,7 +48,7 @@ def ms_list(text: str) -> tuple[float, ...]:
 
 
 class _DefaultStep:
-    """master.DEFAULT_STEP (s) as help text shows it, imported only then (the master loads numpy)."""
+    """railcart.system.DEFAULT_STEP (s) as help text shows it, imported only then (with the physics)."""
 
     def __str__(self) -> str:
         from railcart.system import DEFAULT_STEP
@@ -38,7 +57,7 @@ class _DefaultStep:
 
 
 def step_option(p: argparse.ArgumentParser, help: str) -> None:
-    """--step; ``%(default_step)s`` in help is the master's default communication step."""
+    """--step; ``%(default_step)s`` in help is the default communication step (railcart.system)."""
     action = p.add_argument("--step", type=positive, help=help)
     action.default_step = _DefaultStep()
 

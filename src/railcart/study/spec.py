@@ -2,8 +2,9 @@
 
 A study is a base scenario (a scenario file, with changes), the parameters to vary by the names
 of the scenario files (``cart.m2``, ``motors.travel.M_start``, ``simulation.step``,
-``initial.dq[4]``, ``schedule.travel stop.travel_brake``) and a design: a full grid, a list of
-cases (and both), a Monte Carlo sample, or a Sobol/Saltelli sample for sensitivity (SALib).
+``initial.dq[4]``, ``schedule.travel stop.travel_brake``: ``railcart.cosim.address``, as ``--set``
+names them) and a design: a full grid, a list of cases (and both), a Monte Carlo sample, or a
+Sobol/Saltelli sample for sensitivity (SALib).
 Every run is a scenario made the way a scenario file is read (``scenario.parse``), so a value
 the FMUs would refuse is refused before any run, with the message naming the study file, the key
 and the value (``StudyError``, a ``ScenarioError``). A sampled value outside the allowed range
@@ -23,21 +24,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from railcart import quantity
 from railcart.cosim import scenario as scn
+from railcart.cosim.address import Address, put, resolve
 from railcart.cosim.report import FIGURES, SIGNALS
 from railcart.cosim.scenario import Scenario, ScenarioError
+from railcart.cosim.tomlfile import Reader, find_toml, read_toml, show, toml_table
 from railcart.physics import parameters as par
-from railcart.system import DEFAULT_STEP, DRIVES
+from railcart.system import DEFAULT_STEP
 
 KINDS = ("grid", "cases", "monte_carlo", "sobol")
 DISTRIBUTIONS = ("uniform", "normal")
-SECTIONS = ("cart", "initial", "simulation", "motors", "schedule")
 TOP_KEYS = ("name", "description", "scenario", "figures", "base", "design", "parameters", "cases")
 DESIGN_KEYS = ("kind", "samples", "seed")
-#: simulation settings a study may vary (outputs are the study's: the figures' columns)
-SIMULATION_PARAMS = ("stop_time", "step", "algorithm", "tolerance", "output_interval")
-ENTRY_PARAMS = ("at", "when", "travel", "hoist", "travel_brake", "hoist_brake")
 MAX_RUNS = 1_000_000
 #: the columns the figures are computed from (every run records only these)
 SUMMARY_COLUMNS = SIGNALS
@@ -47,151 +45,7 @@ class StudyError(ScenarioError):
     """A study file or value that cannot be used; the message names file, key and value."""
 
 
-def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
-class _Reader:
-    def __init__(self, label: str):
-        self.file = label
-
-    def fail(self, key: str, value: Any, problem: str) -> StudyError:
-        return StudyError(f"{self.file}: {key} = {_show(value)}: {problem}")
-
-    def unknown(self, table: dict, allowed, where: str) -> None:
-        for key in table:
-            if key not in allowed:
-                close = difflib.get_close_matches(key, list(allowed), n=3)
-                hint = f"; did you mean {' or '.join(close)}?" if close else \
-                    f"; known keys: {', '.join(sorted(allowed))}"
-                raise self.fail(f"{where}{key}", table[key], "unknown key" + hint)
-
-    def number(self, key: str, value: Any, unit: str | None = None) -> float:
-        """value as a float; with unit, a text with a unit ("5 t") in that unit (``railcart.quantity``)."""
-        shown = value
-        if unit is not None and isinstance(value, str):
-            try:
-                value = quantity.in_unit(value, unit, key)
-            except quantity.QuantityError as exc:
-                raise self.fail(key, shown, str(exc)) from None
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(key, shown, "must be a number")
-        if not math.isfinite(float(value)):
-            raise self.fail(key, shown, "must be finite")
-        return float(value)
-
-    def integer(self, key: str, value: Any, lo: int, hi: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-            raise self.fail(key, value, f"must be an integer in [{lo}, {hi}]")
-        return value
-
-
 # ---- parameters -----------------------------------------------------------------------
-@dataclass(frozen=True)
-class Param:
-    """A varied parameter: its name (``cart.m2``) and where it goes in a scenario file."""
-
-    name: str
-    section: str  # cart, initial, simulation, motors, schedule
-    key: str  # the key inside the section (for motors and schedule: inside the role / entry)
-    owner: str | None = None  # the drive role (motors) or the schedule entry's name
-
-    def set(self, data: dict, value: Any) -> None:
-        """Put value into the scenario file's data (a dict as read from TOML)."""
-        if self.section in ("cart", "initial", "simulation"):
-            data.setdefault(self.section, {})[self.key] = value
-        elif self.section == "motors":
-            motors = data.setdefault("motors", {})
-            if self.key == "preset":  # a new preset starts from its own values (the base's
-                motors[self.owner] = {"preset": value}  # overrides of this drive are dropped)
-            elif self.key == "torque":
-                motors[self.owner] = {"torque": value}
-            else:
-                motors.setdefault(self.owner, {})[self.key] = value
-        else:
-            entry = _entry(data, self.owner)
-            if self.key in ("at", "when"):
-                entry.pop("when" if self.key == "at" else "at", None)
-            entry[self.key] = value
-
-    @property
-    def unit(self) -> str | None:
-        """The declared unit of its values (``scenario.unit_of``); None: not a number in a unit."""
-        return scn.unit_of(self.section, self.key) if self.numeric_kind else None
-
-    def typed(self, value: Any, fail) -> Any:
-        """A value as the study records it: a text with a unit ("10t") as the float in ``unit``,
-        anything else as it is; fail(problem) makes the error."""
-        if self.unit is None or not isinstance(value, str):
-            return value
-        try:
-            return quantity.in_unit(value, self.unit, self.name)
-        except quantity.QuantityError as exc:
-            raise fail(str(exc)) from None
-
-    @property
-    def numeric_kind(self) -> bool:
-        """Whether its values are numbers (not a preset, algorithm, condition or direction)."""
-        if self.section == "motors":
-            return self.key not in ("preset", "characteristic", "table", "control", "shaper")
-        if self.section == "simulation":
-            return self.key != "algorithm"
-        if self.section == "schedule":
-            return self.key in ("at", "travel_brake", "hoist_brake")
-        if self.section == "cart":
-            return self.key not in ("small_angle", "solver")
-        return True
-
-
-def _entry(data: dict, name: str) -> dict:
-    for k, e in enumerate(data.get("schedule", [])):
-        if isinstance(e, dict) and e.get("name", f"entry {k}") == name:
-            return e
-    raise KeyError(name)
-
-
-def param(name: str, base_data: dict, fail) -> Param:
-    """The Param of a name (``cart.m2``, ``initial.dq[4]``, ``motors.travel.M_start``,
-    ``simulation.stop_time``, ``schedule.<entry name>.travel_brake``); fail(problem) makes the
-    error."""
-    section, _, rest = name.partition(".")
-    if section not in SECTIONS or not rest:
-        close = difflib.get_close_matches(section, SECTIONS, n=1)
-        raise fail("a parameter is named <section>.<key> with section one of " + ", ".join(SECTIONS)
-                   + (f" (did you mean {close[0]}?)" if close else "") + ", e.g. cart.m2")
-    if section == "cart":
-        allowed = {*par.BY_NAME, *scn.CART_SETTINGS, *scn.SCENARIO_CART}
-        _known(rest, allowed, fail, "cart parameter")
-        return Param(name, section, rest)
-    if section == "initial":
-        _known(rest, scn.CART_START, fail, "start value (q[1]..q[6], dq[1]..dq[6])")
-        return Param(name, section, rest)
-    if section == "simulation":
-        _known(rest, SIMULATION_PARAMS, fail, "simulation setting")
-        return Param(name, section, rest)
-    if section == "motors":
-        role, _, key = rest.partition(".")
-        _known(role, DRIVES, fail, "drive")
-        _known(key, scn.DRIVE_KEYS, fail, f"key of motors.{role}")
-        return Param(name, section, key, role)
-    entry, _, key = rest.rpartition(".")
-    names = [e.get("name", f"entry {k}") for k, e in enumerate(base_data.get("schedule", []))
-             if isinstance(e, dict)]
-    if entry not in names:
-        raise fail(f"the base scenario has no schedule entry {entry!r} (entries: {', '.join(names)}); "
-                   "write schedule.<entry name>.<key>, e.g. schedule.travel stop.travel_brake")
-    _known(key, ENTRY_PARAMS, fail, f"key of schedule entry {entry!r}")
-    return Param(name, section, key, entry)
-
-
-def _known(key: str, allowed, fail, what: str) -> None:
-    if key not in allowed:
-        close = difflib.get_close_matches(key, list(allowed), n=3)
-        raise fail(f"unknown {what} {key!r}" + (f"; did you mean {' or '.join(close)}?" if close else
-                                                 f"; known: {', '.join(sorted(allowed))}"))
-
-
 def flatten(table: dict, leaf, prefix: tuple = ()) -> list[tuple[str, Any]]:
     """(name, value) of a nested table of parameters (TOML dotted keys: cart.m2 = ..., or quoted
     whole names: "cart.m2" = ...); leaf(value) says where the nesting stops."""
@@ -205,7 +59,7 @@ def flatten(table: dict, leaf, prefix: tuple = ()) -> list[tuple[str, Any]]:
     return out
 
 
-def base_value(p: Param, sc: Scenario) -> Any:
+def base_value(p: Address, sc: Scenario) -> Any:
     """The base scenario's value of a parameter (for +-% and normal distributions around it)."""
     if p.section == "cart":
         if p.key in par.DEFAULTS:
@@ -261,7 +115,7 @@ class Distribution:
 DIST_KEYS = ("distribution", "min", "max", "mean", "std", "percent")
 
 
-def distribution(rd: _Reader, key: str, spec: Any, base: Any, unit: str | None = None) -> Distribution:
+def distribution(rd: Reader, key: str, spec: Any, base: Any, unit: str | None = None) -> Distribution:
     """A distribution table: {distribution = "uniform", min, max} or {..., percent} (+-percent of
     the base value), {distribution = "normal", mean (default: the base value), std} or {...,
     percent} (std in percent of the mean). min, max, mean and std may carry a unit ("8 t"): in unit."""
@@ -272,7 +126,7 @@ def distribution(rd: _Reader, key: str, spec: Any, base: Any, unit: str | None =
     kind = spec["distribution"]
     if kind not in DISTRIBUTIONS:
         raise rd.fail(key + ".distribution", kind, f"must be one of {', '.join(DISTRIBUTIONS)}")
-    nums = {k: rd.number(f"{key}.{k}", v, None if k == "percent" else unit)
+    nums = {k: rd.number(f"{key}.{k}", v, unit=None if k == "percent" else unit)
             for k, v in spec.items() if k != "distribution"}
     if "percent" in nums:
         if not 0 < nums["percent"] <= 100:
@@ -338,7 +192,7 @@ class Study:
     kind: str
     base: Scenario
     base_data: dict = field(repr=False)
-    params: list[Param]
+    params: list[Address]
     runs: list[Run] = field(repr=False)
     figures: tuple[str, ...] = tuple(FIGURES)
     description: str = ""
@@ -376,26 +230,26 @@ def study_folder() -> Path:
 
 def find(name_or_path: str | Path) -> Path:
     """A study file by path, or by name in examples/studies/ of the checkout."""
-    return scn.find_toml(name_or_path, study_folder(), "study", "studies", StudyError)
+    return find_toml(name_or_path, study_folder(), "study", "studies", StudyError)
 
 
 def load(path: str | Path) -> Study:
     """Read and check a study file (a path or a shipped study's name)."""
     path = find(path)
-    return parse(scn.read_toml(path, StudyError), path)
+    return parse(read_toml(path, StudyError), path)
 
 
 def with_base(study: str | Path, base: str | Path) -> Study:
     """The study file with another base scenario (``railcart sweep STUDY --base PATH``): a
     scenario file, an SSP or an .ssv parameter set, in place of its ``scenario`` key."""
     path = find(study)
-    data = scn.read_toml(path, StudyError)
+    data = read_toml(path, StudyError)
     data["scenario"] = str(Path(base).resolve())
     return parse(data, path)
 
 
 def loads(text: str, name: str = "<string>") -> Study:
-    return parse(scn.toml_table(text, name, StudyError), Path(name))
+    return parse(toml_table(text, name, StudyError), Path(name))
 
 
 def _is_dist(value: Any) -> bool:
@@ -411,13 +265,10 @@ def _merge(into: dict, changes: dict) -> None:
             into[key] = copy.deepcopy(value)
 
 
-def parse(data: dict, path: Path) -> Study:
-    """A Study from the parsed TOML (a dict); path names the file in messages and is where a
-    relative base scenario is looked for."""
-    rd = _Reader(str(path))
-    if not isinstance(data, dict):
-        raise StudyError(f"{path}: a study is a table of keys, got {type(data).__name__}")
-    rd.unknown(data, TOP_KEYS, "")
+def head(rd: Reader, data: dict, path: Path, top_keys) -> tuple[str, str]:
+    """The name (default: the file's stem) and the description of a study or optimization file,
+    its keys checked against top_keys."""
+    rd.unknown(data, top_keys, "")
     name = data.get("name", path.stem)
     problem = scn.name_problem(name)
     if problem:
@@ -425,8 +276,50 @@ def parse(data: dict, path: Path) -> Study:
     description = data.get("description", "")
     if not isinstance(description, str):
         raise rd.fail("description", description, "must be a string")
+    return name, description
 
-    # the base scenario, with the study's changes
+
+def parse(data: dict, path: Path) -> Study:
+    """A Study from the parsed TOML (a dict); path names the file in messages and is where a
+    relative base scenario is looked for."""
+    rd = Reader(path, StudyError)
+    if not isinstance(data, dict):
+        raise StudyError(f"{path}: a study is a table of keys, got {type(data).__name__}")
+    name, description = head(rd, data, path, TOP_KEYS)
+    base, base_data = _base(rd, data, path, name)
+    figures = _figures(rd, data)
+
+    design = data.get("design", {})
+    if not isinstance(design, dict):
+        raise rd.fail("design", design, "must be a table ([design])")
+    rd.unknown(design, DESIGN_KEYS, "design.")
+    kind = design.get("kind", "cases" if "cases" in data and "parameters" not in data else "grid")
+    if kind not in KINDS:
+        raise rd.fail("design.kind", kind, f"must be one of {', '.join(KINDS)}")
+
+    table = data.get("parameters", {})
+    if not isinstance(table, dict):
+        raise rd.fail("parameters", table, "must be a table ([parameters])")
+    flat = flatten(table, _is_dist)
+    params = {}
+    for pname, _value in flat:
+        params[pname] = resolve(pname, base_data, lambda problem, n=pname, v=_value: rd.fail(
+            f"parameters.{n}", v, problem))
+    study = Study(name=name, kind=kind, base=base, base_data=base_data, params=list(params.values()),
+                  runs=[], figures=figures, description=description.strip(), path=path)
+    maker = _RunMaker(study, rd)
+    cases = data.get("cases")
+    if kind in ("monte_carlo", "sobol"):
+        if cases is not None:
+            raise rd.fail("cases", cases, f"a {kind} design takes no cases (use kind = \"grid\" with cases)")
+        _sample_design(rd, study, design, flat, params, maker)
+    else:
+        _grid_design(rd, study, design, flat, params, maker, cases)
+    return study
+
+
+def _base(rd: Reader, data: dict, path: Path, name: str) -> tuple[Scenario, dict]:
+    """The base scenario with the study's [base] changes, and its file's data."""
     if "scenario" not in data:
         raise StudyError(f"{path}: scenario is missing: the base scenario, a shipped scenario's name or a "
                          "file (relative to the study file)")
@@ -440,7 +333,7 @@ def parse(data: dict, path: Path) -> Study:
         base_path = local if local.is_file() or ssp_input.is_system(local) else scn.find(ref)
         # an SSP (or .ssv on the build's SSP): the scenario it describes (railcart.cosim.ssp_input)
         base_data = ssp_input.scenario_data(base_path) if ssp_input.is_system(base_path) else \
-            scn.read_toml(base_path)
+            read_toml(base_path, ScenarioError)
     except ScenarioError as exc:
         raise rd.fail("scenario", ref, str(exc)) from None
     changes = data.get("base", {})
@@ -457,8 +350,10 @@ def parse(data: dict, path: Path) -> Study:
         base = scn.parse(copy.deepcopy(base_data), Path(label))
     except ScenarioError as exc:
         raise StudyError(str(exc)) from None
-    base = dataclasses.replace(base, path=base_path)
+    return dataclasses.replace(base, path=base_path), base_data
 
+
+def _figures(rd: Reader, data: dict) -> tuple[str, ...]:
     figures = data.get("figures", list(FIGURES))
     if not isinstance(figures, list) or not figures or not all(isinstance(f, str) for f in figures):
         raise rd.fail("figures", figures, "must be a list of figure names")
@@ -467,54 +362,40 @@ def parse(data: dict, path: Path) -> Study:
             close = difflib.get_close_matches(f, list(FIGURES), n=2)
             hint = f"; did you mean {' or '.join(close)}?" if close else f"; known: {', '.join(FIGURES)}"
             raise rd.fail(f"figures[{k}]", f, "unknown figure" + hint)
+    return tuple(figures)
 
-    design = data.get("design", {})
-    if not isinstance(design, dict):
-        raise rd.fail("design", design, "must be a table ([design])")
-    rd.unknown(design, DESIGN_KEYS, "design.")
-    kind = design.get("kind", "cases" if "cases" in data and "parameters" not in data else "grid")
-    if kind not in KINDS:
-        raise rd.fail("design.kind", kind, f"must be one of {', '.join(KINDS)}")
 
-    table = data.get("parameters", {})
-    if not isinstance(table, dict):
-        raise rd.fail("parameters", table, "must be a table ([parameters])")
-    flat = flatten(table, _is_dist)
-    params = {}
-    for pname, _value in flat:
-        params[pname] = param(pname, base_data, lambda problem, n=pname, v=_value: rd.fail(
-            f"parameters.{n}", v, problem))
-    study = Study(name=name, kind=kind, base=base, base_data=base_data, params=list(params.values()),
-                  runs=[], figures=tuple(figures), description=description.strip(), path=path)
-    maker = _RunMaker(study, rd)
+def _sample_design(rd: Reader, study: Study, design: dict, flat: list, params: dict,
+                   maker: _RunMaker) -> None:
+    """The distributions and the sampled runs of a monte_carlo or sobol design."""
+    if not flat:
+        raise StudyError(f"{study.path}: [parameters] is missing: the distributions of the parameters "
+                         "to vary")
+    samples = rd.integer("design.samples", design.get("samples", 64), 1, MAX_RUNS)
+    seed = rd.integer("design.seed", design.get("seed", 1), 0, 2**32 - 1)
+    study.samples, study.seed = samples, seed
+    for pname, spec in flat:
+        p = params[pname]
+        key = f"parameters.{pname}"
+        if not p.numeric_kind:
+            raise rd.fail(key, spec, "only numeric parameters can be sampled; vary it in a grid")
+        study.distributions[pname] = d = distribution(rd, key, spec, base_value(p, study.base), p.unit)
+        if d.kind == "uniform":  # the ends of the range are values the user gave: must be valid
+            for end, x in (("min", d.a), ("max", d.b)):
+                maker.check_single(p, x, f"{key} (the range's {end}, {x:.6g})", spec)
+    if study.kind == "sobol" and samples & (samples - 1):
+        lo = 1 << (samples.bit_length() - 1)
+        study.notes.append(
+            f"design.samples = {samples} is not a power of two: a Sobol sequence is balanced only at "
+            f"2^k points, so the sensitivity indices converge slower (SALib warns of it); "
+            f"{lo} or {2 * lo} samples would keep its balance properties")
+    study.runs = _sampled(study, maker)
 
-    cases = data.get("cases")
-    if kind in ("monte_carlo", "sobol"):
-        if cases is not None:
-            raise rd.fail("cases", cases, f"a {kind} design takes no cases (use kind = \"grid\" with cases)")
-        if not flat:
-            raise StudyError(f"{path}: [parameters] is missing: the distributions of the parameters to vary")
-        samples = rd.integer("design.samples", design.get("samples", 64), 1, MAX_RUNS)
-        seed = rd.integer("design.seed", design.get("seed", 1), 0, 2**32 - 1)
-        study.samples, study.seed = samples, seed
-        for pname, spec in flat:
-            p = params[pname]
-            key = f"parameters.{pname}"
-            if not p.numeric_kind:
-                raise rd.fail(key, spec, "only numeric parameters can be sampled; vary it in a grid")
-            study.distributions[pname] = d = distribution(rd, key, spec, base_value(p, base), p.unit)
-            if d.kind == "uniform":  # the ends of the range are values the user gave: must be valid
-                for end, x in (("min", d.a), ("max", d.b)):
-                    maker.check_single(p, x, f"{key} (the range's {end}, {x:.6g})", spec)
-        if kind == "sobol" and samples & (samples - 1):
-            lo = 1 << (samples.bit_length() - 1)
-            study.notes.append(
-                f"design.samples = {samples} is not a power of two: a Sobol sequence is balanced only at "
-                f"2^k points, so the sensitivity indices converge slower (SALib warns of it); "
-                f"{lo} or {2 * lo} samples would keep its balance properties")
-        study.runs = _sampled(study, maker)
-        return study
 
+def _grid_design(rd: Reader, study: Study, design: dict, flat: list, params: dict, maker: _RunMaker,
+                 cases: Any) -> None:
+    """The grid, the cases and their runs of a grid or cases design."""
+    kind = study.kind
     if "samples" in design or "seed" in design:
         k = "samples" if "samples" in design else "seed"
         raise rd.fail(f"design.{k}", design[k], f"only a monte_carlo or sobol design takes {k}")
@@ -539,11 +420,11 @@ def parse(data: dict, path: Path) -> Study:
             raise rd.fail(key, values, "lists a value twice")
         grid[pname] = values
     study.grid = grid
-    case_list = _cases(rd, cases, base_data, study, maker) if cases is not None else []
+    case_list = _cases(rd, cases, study.base_data, study, maker) if cases is not None else []
     if kind == "cases" and not case_list:
-        raise StudyError(f"{path}: a cases design needs [[cases]]")
+        raise StudyError(f"{study.path}: a cases design needs [[cases]]")
     if kind == "grid" and not grid and not case_list:
-        raise StudyError(f"{path}: [parameters] is missing: the lists of values of the grid")
+        raise StudyError(f"{study.path}: [parameters] is missing: the lists of values of the grid")
     n = math.prod(len(v) for v in grid.values()) * max(1, len(case_list))
     if n > MAX_RUNS:
         raise rd.fail("parameters", {k: len(v) for k, v in grid.items()}, f"gives {n} runs, more than "
@@ -554,10 +435,9 @@ def parse(data: dict, path: Path) -> Study:
             values = {**case[1], **dict(zip(grid, combo))}
             runs.append(maker.make(len(runs), values, case[0], explicit=True))
     study.runs = runs
-    return study
 
 
-def _cases(rd: _Reader, cases: Any, base_data: dict, study: Study, maker: _RunMaker) -> list:
+def _cases(rd: Reader, cases: Any, base_data: dict, study: Study, maker: _RunMaker) -> list:
     if not isinstance(cases, list) or not cases or not all(isinstance(c, dict) for c in cases):
         raise rd.fail("cases", cases, "must be one or more [[cases]] tables")
     out, names = [], []
@@ -571,7 +451,7 @@ def _cases(rd: _Reader, cases: Any, base_data: dict, study: Study, maker: _RunMa
         values = {}
         for pname, v in flatten({k2: v2 for k2, v2 in c.items() if k2 != "name"}, lambda _: False):
             key = f"cases[{k}] ('{name}').{pname}"
-            p = param(pname, base_data, lambda problem, key=key, v=v: rd.fail(key, v, problem))
+            p = resolve(pname, base_data, lambda problem, key=key, v=v: rd.fail(key, v, problem))
             if pname in study.grid:
                 raise rd.fail(key, v, "is also a grid parameter")
             if isinstance(v, list):
@@ -628,31 +508,25 @@ def saltelli(dists: list[Distribution], n: int, seed: int):
 class _RunMaker:
     """Scenarios of runs from parameter values, as a scenario file with those values is read."""
 
-    def __init__(self, study: Study, rd: _Reader):
+    def __init__(self, study: Study, rd: Reader):
         self.study, self.rd = study, rd
         self.by_name = {p.name: p for p in study.params}
 
     def _scenario(self, values: dict, run_id: int) -> Scenario:
         data = copy.deepcopy(self.study.base_data)
-        presets = [self._param(n) for n in values if self._param(n).key in ("preset", "torque")]
-        for p in presets:  # a preset first: the run's other values of that drive go on top
-            p.set(data, values[p.name])
-        for n, v in values.items():
-            p = self._param(n)
-            if p not in presets:
-                p.set(data, v)
+        put(data, [(self._param(n), v) for n, v in values.items()])
         data["name"] = f"{self.study.name}-{run_id}" if run_id >= 0 else self.study.name
         sc = scn.parse(data, Path(str(self.study.base.path)))
         scn.check_grid(sc.step or DEFAULT_STEP, sc.stop_time, sc.output_interval)
         return dataclasses.replace(sc, path=self.study.base.path)
 
-    def _param(self, name: str) -> Param:
+    def _param(self, name: str) -> Address:
         p = self.by_name.get(name)
         if p is None:
             p = self.by_name[name] = next(q for q in self.study.params if q.name == name)
         return p
 
-    def check_single(self, p: Param, value: Any, key: str, shown: Any) -> None:
+    def check_single(self, p: Address, value: Any, key: str, shown: Any) -> None:
         """The base scenario with only this value changed must be valid (a value the user wrote)."""
         try:
             self._scenario({p.name: value}, -1)
@@ -666,7 +540,7 @@ class _RunMaker:
         except ScenarioError as exc:
             if explicit:
                 if key is None:
-                    key = "the combination " + ", ".join(f"{n} = {_show(v)}" for n, v in values.items())
+                    key = "the combination " + ", ".join(f"{n} = {show(v)}" for n, v in values.items())
                     raise StudyError(f"{self.rd.file}: {key}: {self.problem_of(exc)}") from None
                 raise self.rd.fail(key, values, self.problem_of(exc)) from None
             return Run(run_id, values, case, None, self.problem_of(exc))
