@@ -147,8 +147,8 @@ def main() -> None:
     q = 0.2 if args.quick else 1.0
     print(f"machine: {os.cpu_count()} cores; rtol {RTOL:g}; start with lifting, "
           f"M1 = Ms (1 - dq1/w0) sampled per step")
-    if not compiled.available():
-        print(f"compiled stepper unavailable: {compiled.unavailable_reason()}")
+    if not compiled.LIBRARY.available():
+        print(f"compiled stepper unavailable: {compiled.LIBRARY.unavailable_reason()}")
         return
     rows = []
     print("\n1. in-process, no FMI (µs per communication step)")

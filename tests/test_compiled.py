@@ -26,8 +26,8 @@ from railcart.physics.integrate import CartState, Stepper
 from railcart.physics.parameters import DEFAULTS as D
 from railcart.physics.run import simulate
 
-pytestmark = pytest.mark.skipif(not compiled.available(),
-                                reason=f"no compiled stepper: {compiled.unavailable_reason()}")
+pytestmark = pytest.mark.skipif(not compiled.LIBRARY.available(),
+                                reason=f"no compiled stepper: {compiled.LIBRARY.unavailable_reason()}")
 
 M_HOLD = D["m2"] * D["g"] * D["R"]  # drum torque holding the payload (N·m)
 WR = D["W"] * D["r"]  # travel resistance at the slow-speed shaft (N·m)
@@ -64,7 +64,7 @@ def _random_point(rng):
 
 @pytest.mark.parametrize("tag", ["nonlinear", "small_angle"])
 def test_compiled_functions_equal_generated_py_at_random_states(tag):
-    lib = compiled.load()
+    lib = compiled.LIBRARY.get()
     mass_py, forces_py = getattr(gen, f"mass_{tag}"), getattr(gen, f"forces_{tag}")
     rng = random.Random(7)
     for _ in range(50):
@@ -95,7 +95,7 @@ def test_compiled_functions_equal_generated_py_at_random_states(tag):
 @pytest.mark.parametrize("tag", ["nonlinear", "small_angle"])
 def test_generated_jacobian_equals_the_derivation(tag):
     """d(f - A a)/dq and d(f - A a)/dv printed in C against sympy's derivatives, evaluated."""
-    lib = compiled.load()
+    lib = compiled.LIBRARY.get()
     form = d.matrix_form() if tag == "nonlinear" else d.small_angle_form()
     res = (d.accelerations_free(form) - form.A * d.ddq).applyfunc(d._plain)
     qs = [sp.Symbol(f"q{i + 1}") for i in range(6)]
@@ -387,13 +387,13 @@ def test_outputs_equal_cart_outputs():
 def test_without_a_compiler_simulate_falls_back_to_radau_with_a_warning(monkeypatch, tmp_path, caplog):
     import tempfile
 
-    monkeypatch.setattr(compiled, "_lib", None)
-    monkeypatch.setattr(compiled, "_reason", None)
+    monkeypatch.setattr(compiled.LIBRARY, "_lib", None)
+    monkeypatch.setattr(compiled.LIBRARY, "_reason", None)
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
     monkeypatch.setenv("RAILCART_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
-    assert compiled.load(quiet=True) is None
-    monkeypatch.setattr(compiled, "_reason", None)
+    assert compiled.LIBRARY.get(quiet=True) is None
+    monkeypatch.setattr(compiled.LIBRARY, "_reason", None)
     with caplog.at_level(logging.WARNING, logger="railcart"):
         out = simulate(0.1, 0.01, Inputs(M1=1.8 * WR), solver="compiled")
     assert "unavailable" in caplog.text
@@ -464,8 +464,8 @@ def test_fmu_class_bad_inputs_and_steps_fail_with_messages():
 
 
 def test_fmu_class_falls_back_with_a_warning_without_the_compiled_stepper(monkeypatch, tmp_path):
-    monkeypatch.setattr(compiled, "_lib", None)
-    monkeypatch.setattr(compiled, "_reason", "compiled stepper unavailable: test")
+    monkeypatch.setattr(compiled.LIBRARY, "_lib", None)
+    monkeypatch.setattr(compiled.LIBRARY, "_reason", "compiled stepper unavailable: test")
     cls = _railcart_class()
     s = cls(instance_name="cart")
     logged = []
@@ -501,5 +501,5 @@ def test_a_library_with_another_field_order_is_refused(tmp_path):
     lib = compiled.native.Library("railcart_cart", src, compiled.SOURCES, compile=("cart.c",))
     so = lib.compile_into(tmp_path / "out")
     with pytest.raises(RuntimeError, match="layout differs from railcart.physics.layout: .*W,l_min"):
-        compiled._configure(ctypes.CDLL(str(so)))
+        compiled.LIBRARY.configure(ctypes.CDLL(str(so)))
     assert layout.CFG.offset("W") == 17  # the Python side is unchanged

@@ -22,8 +22,8 @@ import pytest
 from railcart.physics import motor, native
 from railcart.physics import motor_native as mn
 
-pytestmark = pytest.mark.skipif(not mn.available(),
-                                reason=f"no native motor library: {mn.unavailable_reason()}")
+pytestmark = pytest.mark.skipif(not mn.LIBRARY.available(),
+                                reason=f"no native motor library: {mn.LIBRARY.unavailable_reason()}")
 
 RTOL = 1e-12
 ATOL = 1e-300  # floor where both are 0
@@ -242,7 +242,7 @@ def _cfg(**change) -> np.ndarray:
     {"i": NAN}, {"n_ref": 0.0}, {"n_nodes": 1.0}, {"n_nodes": 2.5}, {"node1": -5.0}, {"node2": NAN},
 ])
 def test_new_refuses_unusable_configurations(change):
-    lib = mn.load()
+    lib = mn.LIBRARY.get()
     inp, out = np.zeros(2), np.zeros(5)
     good = _cfg()
     h = lib.rc_motor_new(good.ctypes.data, inp.ctypes.data, out.ctypes.data)
@@ -259,7 +259,7 @@ def test_drive_python_cannot_evaluate_is_refused_at_construction():
 
 # ---- layout checked by order -----------------------------------------------------------
 def test_library_layout_is_the_python_layout():
-    assert mn.load().rc_motor_layout().decode() == ",".join(mn.CFG_LAYOUT)
+    assert mn.LIBRARY.get().rc_motor_layout().decode() == ",".join(mn.CFG_LAYOUT)
 
 
 def test_permuted_python_layout_is_refused_at_load(monkeypatch, tmp_path):
@@ -268,13 +268,13 @@ def test_permuted_python_layout_is_refused_at_load(monkeypatch, tmp_path):
     swapped[k], swapped[j] = swapped[j], swapped[k]
     monkeypatch.setattr(mn, "CFG_LAYOUT", tuple(swapped))
     with pytest.raises(RuntimeError, match=r"field 7 is 'M_k' in C, 's_k' in Python"):
-        mn._configure(mn.load())
-    monkeypatch.setattr(mn, "_lib", None)
-    monkeypatch.setattr(mn, "_reason", None)
+        mn.LIBRARY.configure(mn.LIBRARY.get())
+    monkeypatch.setattr(mn.LIBRARY, "_lib", None)
+    monkeypatch.setattr(mn.LIBRARY, "_reason", None)
     monkeypatch.setenv("RAILCART_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
-    assert mn.load(quiet=True) is None
-    assert "does not match motor_native.CFG_LAYOUT" in mn.unavailable_reason()
+    assert mn.LIBRARY.get(quiet=True) is None
+    assert "does not match motor_native.CFG_LAYOUT" in mn.LIBRARY.unavailable_reason()
     with pytest.raises(RuntimeError, match="unavailable"):
         mn.NativeMotor(DRIVES["travel_kloss-char2"])
 
@@ -291,7 +291,7 @@ def test_permuted_c_layout_of_the_same_length_is_refused(tmp_path):
     names = raw.rc_motor_layout().decode().split(",")
     assert len(names) == len(mn.CFG_LAYOUT) and tuple(names) != mn.CFG_LAYOUT  # only the order
     with pytest.raises(RuntimeError, match=r"field 7 is 's_k' in C, 'M_k' in Python"):
-        mn.open_library(path)
+        mn.LIBRARY.open(path)
 
 
 # ---- the library ---------------------------------------------------------------------------
@@ -299,7 +299,7 @@ def test_library_imports_nothing_of_python():
     nm_tool = shutil.which("nm")
     if nm_tool is None:
         pytest.skip("binutils' nm not installed")
-    out = subprocess.run([nm_tool, "-D", "--undefined-only", mn.load().railcart_path],
+    out = subprocess.run([nm_tool, "-D", "--undefined-only", mn.LIBRARY.get().railcart_path],
                          capture_output=True, text=True, check=True).stdout
     used = {line.split()[-1].split("@")[0] for line in out.splitlines() if line.split()[0] == "U"}
     assert used and not {s for s in used if s.startswith(("Py", "_Py"))}
@@ -327,10 +327,10 @@ def test_no_allocation_per_call_not_even_for_refusals(tmp_path):
 
 def test_build_into_puts_the_named_library_in_the_folder(tmp_path):
     logged = []
-    path = mn.build_into(tmp_path / "motor_c", log=logged.append)
-    assert path == tmp_path / "motor_c" / mn.library_name() and path.is_file()
+    path = mn.LIBRARY.build_into(tmp_path / "motor_c", log=logged.append)
+    assert path == tmp_path / "motor_c" / mn.LIBRARY.name() and path.is_file()
     assert logged == [f"compiled {path.name}"]
-    lib = mn.open_library(path)
+    lib = mn.LIBRARY.open(path)
     d = DRIVES["hoist_kloss-char3"]
     assert mn.NativeMotor(d, lib=lib).evaluate(0.9, 1) == d.evaluate_scalar(0.9, 1)
 

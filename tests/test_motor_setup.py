@@ -29,8 +29,8 @@ from railcart.fmi import builder
 from railcart.physics import motor, motor_layout, native
 from railcart.physics import motor_native as mn
 
-pytestmark = pytest.mark.skipif(not mn.available(),
-                                reason=f"no native motor library: {mn.unavailable_reason()}")
+pytestmark = pytest.mark.skipif(not mn.LIBRARY.available(),
+                                reason=f"no native motor library: {mn.LIBRARY.unavailable_reason()}")
 
 ROOT = Path(__file__).resolve().parents[1]
 NAN, INF = float("nan"), float("inf")
@@ -41,7 +41,7 @@ WARNINGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off")
 def _c(values: dict) -> tuple[np.ndarray, list[str]]:
     params, table = mn.params_array(values), mn._table_bytes(values)
     assert params is not None and table is not None, values
-    return mn.configure_c(mn.load(), params, table)
+    return mn.configure_c(mn.LIBRARY.get(), params, table)
 
 
 def _python_view(values: dict) -> dict:
@@ -78,7 +78,7 @@ def test_the_generated_headers_are_current():
 def test_params_order_is_the_integers_then_the_real_parameters():
     integers = ("characteristic", "control", "shaper")
     assert motor_layout.PARAMS == (*integers, *(p.name for p in motor.REAL_PARAMETERS))
-    assert mn.load().rc_motor_params_signature().decode() == motor_layout.signature()
+    assert mn.LIBRARY.get().rc_motor_params_signature().decode() == motor_layout.signature()
 
 
 def test_a_library_of_other_parameters_is_refused_at_load(tmp_path):
@@ -89,7 +89,7 @@ def test_a_library_of_other_parameters_is_refused_at_load(tmp_path):
     path = native.Library("railcart_motor", folder, mn.SOURCES, compile=mn.COMPILE).compile_into(tmp_path)
     with pytest.raises(RuntimeError, match=re.escape(
             "C has 'P_n=W(0.0 200000000.0]', Python 'P_n=W(0.0 100000000.0]'")):
-        mn.open_library(path)
+        mn.LIBRARY.open(path)
 
 
 def test_the_fmu_carries_every_source():
@@ -340,7 +340,7 @@ def test_repr_of_any_table_string():
 
 # ---- the API's edges ----------------------------------------------------------------------------
 def _raw(values: dict, cfg_len: int | None = None, msg_len: int | None = None):
-    lib = mn.load()
+    lib = mn.LIBRARY.get()
     params, table = mn.params_array(values), mn._table_bytes(values)
     cfg_len = lib.rc_motor_cfg_capacity(table) if cfg_len is None else cfg_len
     msg_len = lib.rc_motor_msg_capacity(table) if msg_len is None else msg_len
@@ -371,7 +371,7 @@ def test_short_message_buffers_are_cut_at_a_character_boundary():
 
 
 def test_capacities_suffice_for_the_worst_tables():
-    lib = mn.load()
+    lib = mn.LIBRARY.get()
     for table in ["\x01" * 500 + ":1", "\U000E0001" * 300 + ":1, 2:3", "\x80" * 400, ",;" * 300 + "0:1, 2:3",
                   "'\"\\" * 200 + ":x", "0:1, " * 400]:
         check({"characteristic": motor.TABLE, "table": table, "n_s": NAN, "i": -INF, "eta": 1e300})
@@ -395,7 +395,7 @@ def test_a_short_cfg_is_refused_with_the_length_needed():
 
 
 def test_null_arguments_are_refused():
-    lib = mn.load()
+    lib = mn.LIBRARY.get()
     params = mn.params_array({})
     used = ctypes.c_size_t()
     msg = ctypes.create_string_buffer(200)
@@ -409,7 +409,7 @@ def test_null_arguments_are_refused():
 
 
 def test_invalid_utf8_has_a_message_of_its_own():
-    lib = mn.load()
+    lib = mn.LIBRARY.get()
     params = mn.params_array({"characteristic": motor.TABLE})
     used = ctypes.c_size_t()
     msg = ctypes.create_string_buffer(200)

@@ -3,7 +3,7 @@
 A "planted" library with the compiled stepper's name, whose constructor writes a marker
 file when it is loaded, stands for foreign code: it must never run. Where the rule
 refuses a folder or file, the warning names it and why, and loading falls back (to the
-next cache folder, else to the scipy reference). Each test runs compiled.load() with the
+next cache folder, else to the scipy reference). Each test runs compiled.LIBRARY.get() with the
 sources copied to a folder without a library, an own cache folder and temp folder, and
 (unless it needs one) no compiler.
 """
@@ -41,16 +41,16 @@ def planted_so(tmp_path_factory) -> Path:
 
 @pytest.fixture
 def env(monkeypatch, tmp_path):
-    """compiled.load() from scratch: sources without a library, cache in tmp_path, no compiler."""
+    """compiled.LIBRARY.get() from scratch: sources without a library, cache in tmp_path, no compiler."""
     src = tmp_path / "src" / "cart_c"
     src.mkdir(parents=True)
     for name in compiled.SOURCES:
         shutil.copy(compiled.SOURCE_DIR / name, src / name)
     tmp = tmp_path / "tmp"
     tmp.mkdir(mode=0o700)
-    monkeypatch.setattr(compiled, "SOURCE_DIR", src)
-    monkeypatch.setattr(compiled, "_lib", None)
-    monkeypatch.setattr(compiled, "_reason", None)
+    monkeypatch.setattr(compiled.LIBRARY, "source_dir", src)
+    monkeypatch.setattr(compiled.LIBRARY, "_lib", None)
+    monkeypatch.setattr(compiled.LIBRARY, "_reason", None)
     monkeypatch.setattr("tempfile.tempdir", str(tmp))
     monkeypatch.setenv("RAILCART_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
@@ -71,7 +71,7 @@ def env(monkeypatch, tmp_path):
 
 def _plant(planted_so: Path, folder: Path, mode: int = 0o755) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
-    target = folder / compiled.library_name()
+    target = folder / compiled.LIBRARY.name()
     shutil.copy(planted_so, target)
     os.chmod(target, mode)
     return target
@@ -94,10 +94,11 @@ def test_cache_folder_writable_by_others_is_refused(env, planted_so, caplog, mod
     _plant(planted_so, env.cache)
     os.chmod(env.cache, mode)
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        assert compiled.load(quiet=True) is None
+        assert compiled.LIBRARY.get(quiet=True) is None
     assert not env.marker.exists(), "the planted library was loaded"
     _refused(caplog, env.cache, why)
-    assert str(env.cache) in compiled.unavailable_reason() and why in compiled.unavailable_reason()
+    reason = compiled.LIBRARY.unavailable_reason()
+    assert str(env.cache) in reason and why in reason
 
 
 @as_root
@@ -107,7 +108,7 @@ def test_cache_folder_owned_by_another_user_is_refused(env, planted_so, caplog):
     os.chown(env.cache, OTHER_UID, OTHER_UID)
     os.chmod(env.cache, 0o755)
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        assert compiled.load(quiet=True) is None
+        assert compiled.LIBRARY.get(quiet=True) is None
     assert not env.marker.exists(), "the planted library was loaded"
     _refused(caplog, env.cache, f"owned by uid {OTHER_UID}")
 
@@ -116,11 +117,11 @@ def test_cache_folder_owned_by_another_user_is_refused(env, planted_so, caplog):
 def test_temp_folder_created_first_by_another_user_is_refused(env, planted_so, caplog):
     """The attack of issue 8: /tmp/railcart-<uid> made by someone else, with a library in it."""
     _plant(planted_so, env.fallback)
-    for p in (env.fallback, env.fallback / compiled.library_name()):
+    for p in (env.fallback, env.fallback / compiled.LIBRARY.name()):
         os.chown(p, OTHER_UID, OTHER_UID)
     os.chmod(env.fallback, 0o777)
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        assert compiled.load(quiet=True) is None
+        assert compiled.LIBRARY.get(quiet=True) is None
     assert not env.marker.exists(), "the planted library was loaded"
     _refused(caplog, env.fallback, f"owned by uid {OTHER_UID}")
 
@@ -135,7 +136,7 @@ def test_temp_folder_symlink_planted_by_another_user_is_refused(env, caplog):
     os.chmod(env.cache, 0o777)
     env.use_compiler()
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        assert compiled.load(quiet=True) is None
+        assert compiled.LIBRARY.get(quiet=True) is None
     assert list(mine.iterdir()) == []
     _refused(caplog, env.fallback, f"is a symlink owned by uid {OTHER_UID}")
 
@@ -145,12 +146,12 @@ def test_missing_cache_folder_is_created_private_whatever_the_umask(env):
     env.use_compiler()
     old = os.umask(0)
     try:
-        lib = compiled.load(quiet=True)
+        lib = compiled.LIBRARY.get(quiet=True)
     finally:
         os.umask(old)
     assert lib is not None
     assert stat.S_IMODE(os.stat(env.cache).st_mode) == 0o700
-    so = env.cache / compiled.library_name()
+    so = env.cache / compiled.LIBRARY.name()
     assert stat.S_IMODE(os.stat(so).st_mode) & 0o022 == 0
     assert lib.railcart_path == str(so)
 
@@ -161,9 +162,9 @@ def test_refused_cache_folder_falls_back_to_a_private_temp_folder(env, caplog):
     env.cache.mkdir()
     os.chmod(env.cache, 0o777)
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        lib = compiled.load(quiet=True)
-    assert not (env.cache / compiled.library_name()).exists()  # nothing compiled into the refused one
-    assert lib is not None and lib.railcart_path == str(env.fallback / compiled.library_name())
+        lib = compiled.LIBRARY.get(quiet=True)
+    assert not (env.cache / compiled.LIBRARY.name()).exists()  # nothing compiled into the refused one
+    assert lib is not None and lib.railcart_path == str(env.fallback / compiled.LIBRARY.name())
     assert stat.S_IMODE(os.stat(env.fallback).st_mode) == 0o700
     _refused(caplog, env.cache, "writable by group and others")
 
@@ -171,9 +172,9 @@ def test_refused_cache_folder_falls_back_to_a_private_temp_folder(env, caplog):
 @pytest.mark.slow  # compiles a library
 def test_good_private_cache_folder_is_used(env, caplog):
     env.cache.mkdir(mode=0o700)
-    so = compiled.compile_library(env.cache, cc="gcc")
+    so = compiled.LIBRARY.compile_into(env.cache, cc="gcc")
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        lib = compiled.load()
+        lib = compiled.LIBRARY.get()
     assert lib is not None and lib.railcart_path == str(so)  # no compiler: it must be that one
     assert not caplog.records
     from railcart.physics.cart import Cart
@@ -190,7 +191,7 @@ def test_library_writable_by_others_in_a_good_folder_is_refused(env, planted_so,
     so = _plant(planted_so, env.cache, mode)
     os.chmod(env.cache, 0o700)
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        assert compiled.load(quiet=True) is None
+        assert compiled.LIBRARY.get(quiet=True) is None
     assert not env.marker.exists(), "the planted library was loaded"
     _refused(caplog, so, why)
 
@@ -202,29 +203,29 @@ def test_library_owned_by_another_user_is_refused_also_through_a_symlink(env, pl
     elsewhere.mkdir()
     foreign = _plant(planted_so, elsewhere)
     os.chown(foreign, OTHER_UID, OTHER_UID)
-    (env.cache / compiled.library_name()).symlink_to(foreign)
+    (env.cache / compiled.LIBRARY.name()).symlink_to(foreign)
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        assert compiled.load(quiet=True) is None
+        assert compiled.LIBRARY.get(quiet=True) is None
     assert not env.marker.exists(), "the planted library was loaded"
-    _refused(caplog, env.cache / compiled.library_name(), f"owned by uid {OTHER_UID}")
+    _refused(caplog, env.cache / compiled.LIBRARY.name(), f"owned by uid {OTHER_UID}")
 
 
 def test_library_beside_the_sources_is_used_first(env, caplog):
-    so = compiled.compile_library(env.source, cc="gcc")  # as railcart build does (build_into)
+    so = compiled.LIBRARY.compile_into(env.source, cc="gcc")  # as railcart build does (build_into)
     env.cache.mkdir()
     os.chmod(env.cache, 0o777)  # refused, but not needed
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        lib = compiled.load(quiet=True)
+        lib = compiled.LIBRARY.get(quiet=True)
     assert lib is not None and lib.railcart_path == str(so)
 
 
 def test_group_writable_library_beside_the_sources_is_used(env, caplog):
     """Beside its sources is the FMU's own folder, where the host unzipped it: a umask of 002 leaves
     the file group-writable, and that is the host's choice, not a foreign plant."""
-    so = compiled.compile_library(env.source, cc="gcc")
+    so = compiled.LIBRARY.compile_into(env.source, cc="gcc")
     os.chmod(so, 0o775)
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        lib = compiled.load(quiet=True)
+        lib = compiled.LIBRARY.get(quiet=True)
     assert lib is not None and lib.railcart_path == str(so)
     assert "refused" not in caplog.text
 
@@ -245,14 +246,14 @@ def test_refused_library_falls_back_to_the_scipy_reference_with_a_warning(env, p
 
 def test_motor_library_follows_the_same_rule(env, planted_so, monkeypatch, caplog):
     src = mn.copy_sources(env.source.parent)
-    monkeypatch.setattr(mn, "SOURCE_DIR", src)
-    monkeypatch.setattr(mn, "_lib", None)
-    monkeypatch.setattr(mn, "_reason", None)
+    monkeypatch.setattr(mn.LIBRARY, "source_dir", src)
+    monkeypatch.setattr(mn.LIBRARY, "_lib", None)
+    monkeypatch.setattr(mn.LIBRARY, "_reason", None)
     env.cache.mkdir()
-    shutil.copy(planted_so, env.cache / mn.library_name())
+    shutil.copy(planted_so, env.cache / mn.LIBRARY.name())
     os.chmod(env.cache, 0o775)
     with caplog.at_level(logging.WARNING, logger="railcart"):
-        assert mn.load(quiet=True) is None
+        assert mn.LIBRARY.get(quiet=True) is None
     assert not env.marker.exists()
     _refused(caplog, env.cache, "writable by its group")
 
@@ -298,7 +299,7 @@ def test_compile_replaces_the_file_and_never_writes_into_a_loaded_one(tmp_path):
     finally:
         os.close(fd)
     assert _leftovers(out) == []
-    assert mn.open_library(second).rc_motor_layout()
+    assert mn.LIBRARY.open(second).rc_motor_layout()
 
 
 def test_failed_compile_leaves_the_old_library_and_no_partial_file(tmp_path):
@@ -337,4 +338,4 @@ def test_concurrent_compiles_into_one_folder_all_succeed(tmp_path):
         t.join()
     assert not errors and len(set(results)) == 1
     assert _leftovers(out) == []
-    assert mn.open_library(results[0]).rc_motor_layout()
+    assert mn.LIBRARY.open(results[0]).rc_motor_layout()

@@ -32,14 +32,14 @@ ROOT = Path(__file__).resolve().parents[1]
 #: the compiled stepper (the FMU's default) in the fast loop; the scipy/Python reference marked slow
 SOLVERS = ("compiled", *(pytest.param(s, marks=pytest.mark.slow) for s in ("radau", "bdf", "lsoda", "rk4")))
 M_HOLD = D["m2"] * D["g"] * D["R"]  # drum torque holding the payload (N·m)
-needs_compiled = pytest.mark.skipif(not compiled.available(),
-                                    reason=f"no compiled stepper: {compiled.unavailable_reason()}")
+needs_compiled = pytest.mark.skipif(not compiled.LIBRARY.available(),
+                                    reason=f"no compiled stepper: {compiled.LIBRARY.unavailable_reason()}")
 
 
 def _stepper(cart: Cart, solver: str, rtol: float = 1e-6):
     if solver == "compiled":
-        if not compiled.available():
-            pytest.skip(f"no compiled stepper: {compiled.unavailable_reason()}")
+        if not compiled.LIBRARY.available():
+            pytest.skip(f"no compiled stepper: {compiled.LIBRARY.unavailable_reason()}")
         return compiled.CompiledStepper(cart, rtol=rtol)
     return Stepper(cart, solver, rtol=rtol)
 

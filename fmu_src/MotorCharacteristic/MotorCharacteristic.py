@@ -16,7 +16,7 @@ from railcart.runtime.plan import Native, function_address
 from railcart.runtime.slave import ERROR, OK, WARNING, Slave, SlaveError, Var
 
 #: loaded now, from this FMU's resources (see RailCart.py: a later extraction may be gone by then)
-motor_native.load(quiet=True)
+motor_native.LIBRARY.get(quiet=True)
 #: the units a tool shows them in (a DisplayUnit of their unit: railcart.fmi.units.DISPLAY_UNITS)
 DISPLAY = {"P_n": "kW", "w": "rpm", "P": "kW"}
 
@@ -129,10 +129,10 @@ class MotorCharacteristic(Slave):
             self._log(OK, f"{motor.CONTROLS[values['control']]} ({kind}), shaper "
                           f"{motor.SHAPER_NAMES[values['shaper']]}")
             return []
-        if motor_native.available():  # the configuration built in C, as a standalone FMU builds it
+        if motor_native.LIBRARY.available():  # the configuration built in C, as a standalone FMU builds it
             self.compiled = motor_native.NativeMotor.from_values(values, self.drive)
         else:
-            self._log(OK, f"characteristic evaluated in Python: {motor_native.unavailable_reason()}")
+            self._log(OK, f"characteristic evaluated in Python: {motor_native.LIBRARY.unavailable_reason()}")
         self._log(OK, f"{motor.CHARACTERISTICS[values['characteristic']]}: {motor.summary(self.drive)}")
         return []
 

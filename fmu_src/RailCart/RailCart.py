@@ -24,7 +24,7 @@ SOLVER_NAMES = par.SOLVERS
 #: a later instance of the same FMU (another extraction, whose modules are these) may start
 #: after this extraction was deleted (fmpy's simulate_fmu deletes its folder), and would find
 #: no sources to load it from then (the solver 0 instance after a solver 1 run)
-compiled.load(quiet=True)
+compiled.LIBRARY.get(quiet=True)
 _FAST_STATUS = {compiled.RC_OK_EVENTS: OK, compiled.RC_DISCARD: DISCARD, compiled.RC_ERROR: ERROR}
 BOOLEAN_OUTPUTS = ("brake_holding", "cart_standstill", "hoist_brake_holding")
 
@@ -81,7 +81,7 @@ class RailCart(Slave):
     """Rail-guided cart with rope-suspended payload (6 DOF, Lagrangian model)."""
 
     VARIABLES = _interface()
-    NATIVE_INPUTS = ("M1", "M2", "M1st", "M2st")  # the order of compiled.CompiledStepper.u
+    NATIVE_INPUTS = Inputs._fields  # the order of compiled.CompiledStepper.u
     NATIVE_OUTPUTS = compiled.OUTPUT_NAMES  # the order of compiled.CompiledStepper.out
     NOTES = {p.name: p.why for p in par.ALL}
     DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 20.0, "stepSize": 0.01, "tolerance": 1e-6}
@@ -106,7 +106,7 @@ class RailCart(Slave):
         self._out_vrs = np.array([self.vr[n] for n in compiled.OUTPUT_NAMES], int)
 
     def inputs(self) -> Inputs:
-        return Inputs(self["M1"], self["M2"], self["M1st"], self["M2st"])
+        return Inputs(*(self[name] for name in Inputs._fields))
 
     def setup(self):
         values = {p.name: float(self[p.name]) for p in par.ALL}
@@ -117,7 +117,7 @@ class RailCart(Slave):
         # solver 0: the C core's checks (cart_c/setup.c), as the standalone FMU makes them; the
         # Python ones (the same rules and texts: tests/test_standalone.py) for solvers 1-4 and
         # where no compiled library exists
-        core = compiled if solver == 0 and compiled.available() else par
+        core = compiled if solver == 0 and compiled.LIBRARY.available() else par
         problems = core.problems({**values, **numerics})
         if (msg := par.solver_problem(solver)) is not None:
             problems.append(msg)
@@ -203,7 +203,7 @@ class RailCart(Slave):
                 and np.all(np.isfinite(st.y))):
             raise SlaveError("the saved cart state has non-finite values")
         u = Inputs(*(float(values[n]) for n in self.NATIVE_INPUTS))
-        if compiled.available():  # the C core's check (cart_c/setup.c), as the standalone FMU's
+        if compiled.LIBRARY.available():  # the C core's check (cart_c/setup.c), as the standalone FMU's
             problems = compiled.state_problems({n: float(values[n]) for n in layout.VALUES.names}, st, u)
         else:  # the same rules in Python
             problems = st.problems({p.name: float(values[p.name]) for p in par.ALL}, u)  # as start values are

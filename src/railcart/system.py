@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from railcart.physics import motor
+from railcart.physics.cart import Inputs
 
 #: FMU model names (= model identifiers, the file stems of the built FMUs)
 CART_MODEL = "RailCart"
@@ -23,16 +24,16 @@ MODELS = (CART_MODEL, MOTOR_MODEL)
 #: the drives of the cart, in the order of the master's columns
 DRIVES = ("travel", "hoist")
 #: RailCart.fmu inputs (N.m): travel torque at the slow-speed shaft, hoist torque at the drum,
-#: travel brake moment, hoist brake moment
-CART_INPUTS = ("M1", "M2", "M1st", "M2st")
+#: travel brake moment, hoist brake moment (M1, M2, M1st, M2st: the fields of cart.Inputs)
+CART_INPUTS = Inputs._fields
 #: MotorCharacteristic.fmu inputs: shaft speed w (rad/s), contactor state direction (+1, 0, -1)
 MOTOR_INPUTS = ("w", "direction")
 #: MotorCharacteristic.fmu outputs: M (N.m at the shaft), M_motor (N.m), n_motor (rpm), slip (1), P (W)
 MOTOR_OUTPUTS = motor.DriveOutput._fields
-#: per drive: (cart output feeding the motor's w, cart input taking the motor's M)
-SHAFT = {"travel": ("dq[1]", "M1"), "hoist": ("dq[5]", "M2")}
-#: per drive: the cart input of its brake moment (set by the schedule)
-BRAKE = {"travel": "M1st", "hoist": "M2st"}
+#: per drive: (cart output feeding the motor's w, cart input taking the motor's M: M1, M2)
+SHAFT = dict(zip(DRIVES, zip(("dq[1]", "dq[5]"), CART_INPUTS[:2])))
+#: per drive: the cart input of its brake moment (set by the schedule): M1st, M2st
+BRAKE = dict(zip(DRIVES, CART_INPUTS[2:]))
 
 #: communication step (s) of the master and of the exported system; why 1 ms: railcart.cosim.master
 DEFAULT_STEP = 1e-3

@@ -112,7 +112,7 @@ class CHosts:
             path = self.folder / f"inputs_{tag}.bin"
             np.asarray(inputs[:steps], float).tofile(path)
             extra = [str(path)]
-        lib = Path(compiled.load().railcart_path)
+        lib = Path(compiled.LIBRARY.get().railcart_path)
         args = [str(steps), repr(h), repr(Ms), repr(w0), repr(M2)]
         fmu_cmd = [str(self.fmu_host), str(self.unzipped), self.guid,
                    *(str(self.vr[n]) for n in (*CART_INPUTS, "dq[1]", "v_cart")), *args, *extra]

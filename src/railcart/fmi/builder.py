@@ -326,11 +326,11 @@ def _compile_native(pkg: Path, log, notes: list | None = None) -> None:
     if (pkg / "physics" / "compiled.py").is_file():
         from ..physics import compiled
 
-        compiled.build_into(pkg / "physics" / "cart_c", log=log)
+        compiled.LIBRARY.build_into(pkg / "physics" / "cart_c", log=log)
     if (pkg / "physics" / "motor_native.py").is_file():
         from ..physics import motor_native
 
-        motor_native.build_into(pkg / "physics" / "motor_c", log=log)
+        motor_native.LIBRARY.build_into(pkg / "physics" / "motor_c", log=log)
 
 
 def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=print,

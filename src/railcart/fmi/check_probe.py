@@ -9,7 +9,7 @@ Python can run it, with railcart installed or not, and say at least what it is::
 --resources DIR        an extracted FMU's resources folder: load each compiled library of its
                        bundled physics the way the FMU does (railcart_<tag>/physics/native.py,
                        beside its sources), and check its name and layout with the bundled
-                       module's own library() and _configure when numpy is importable
+                       module's own LIBRARY (its configure) when numpy is importable
 --binary FILE          dlopen FILE (repeatable; an FMU's binaries/<platform>/*.so)
 --site DIR             append DIR to sys.path before the imports (repeatable)
 --home DIR             add the site-packages of the installation DIR before the imports
@@ -86,12 +86,12 @@ def libraries(resources: str) -> list:
                     if not name.endswith(".py"):
                         continue
                     with open(os.path.join(physics, name), encoding="utf-8") as f:
-                        if "\ndef library(" not in f.read():
+                        if "\nLIBRARY = native.Library(" not in f.read():
                             continue
                     mod_name = f"{pkg}.physics.{name[:-3]}"
                     try:
                         mod = importlib.import_module(mod_name)
-                        lib = mod.library()
+                        lib = mod.LIBRARY
                         owners[os.path.join(str(lib.source_dir), lib.name())] = (mod_name, mod)
                     except Exception as exc:  # noqa: BLE001
                         out.append({"file": os.path.join(physics, name), "ok": False,
@@ -102,7 +102,7 @@ def libraries(resources: str) -> list:
             owner = owners.pop(path, None)
             entry = {"file": path, "owner": owner[0] if owner else None, "layout_checked": bool(owner)}
             try:
-                native.open_library(path, getattr(owner[1], "_configure", None) if owner else None,
+                native.open_library(path, owner[1].LIBRARY.configure if owner else None,
                                     own_folder=True)
                 entry["ok"] = True
             except Exception as exc:  # noqa: BLE001 - Untrusted, OSError, a layout mismatch

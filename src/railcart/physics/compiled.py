@@ -4,7 +4,7 @@ The C sources are in ``cart_c/``: ``generated.c`` (printed from the sympy
 derivation by ``python -m railcart.physics.derivation``) and ``stepper.c``
 (friction modes, events and the RODAS4 integrator; see its header comment).
 The library ``railcart_cart_<hash>.so`` (hash of the sources and flags) is
-compiled and loaded by ``railcart.physics.native``: beside the sources, in
+compiled and loaded by ``LIBRARY`` (a ``railcart.physics.native.Library``): beside the sources, in
 ``cart_c/`` (``railcart build`` puts one there, in the FMU's
 ``resources/railcart_<tag>/physics/cart_c/``), else from or into a cache folder
 owned by the current user that group and others cannot write
@@ -13,7 +13,7 @@ owned by the current user that group and others cannot write
 ``$CC`` (default gcc) on first use. A folder or file the trust rule refuses is
 named in a warning.
 
-Without a compiler the stepper is unavailable: ``load()`` returns None, logs
+Without a compiler the stepper is unavailable: ``LIBRARY.get()`` returns None, logs
 a warning once, and callers fall back to the scipy reference (Radau).
 """
 
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import layout, native
+from . import contract, layout, native
 from .cart import I_V, N_STATE, STUCK, Cart, Inputs
 from .integrate import CartState, StepResult
 
@@ -34,8 +34,6 @@ log = logging.getLogger("railcart")
 SOURCE_DIR = Path(__file__).with_name("cart_c")
 SOURCES = ("cart.c", "stepper.c", "friction.c", "rodas4.c", "setup.c", "generated.c", "layout.h", "checks.h",
            "rc_math.h", "../pyrepr.h")
-CFLAGS = native.CFLAGS
-
 # the arrays' layouts (railcart.physics.layout, whose header stepper.c includes; the library's
 # rc_layout_names is compared with layout.signature() at load)
 C_LEN, S_LEN, U_LEN, N_OUT = layout.CFG.length, layout.STATE.length, layout.INPUTS.length, layout.OUT.length
@@ -44,132 +42,43 @@ RC_OK, RC_OK_EVENTS, RC_DISCARD, RC_ERROR, RC_TIME_MISMATCH = 0, 1, 2, 3, 4
 #: names of the output array, in order (those of Cart.outputs)
 OUTPUT_NAMES = layout.OUTPUT_NAMES
 
-_lib = None
-_reason: str | None = None
-
-
-def library() -> native.Library:
-    """The stepper's native library (stepper.c includes generated.c)."""
-    return native.Library("railcart_cart", SOURCE_DIR, SOURCES, compile=("cart.c",), cflags=CFLAGS)
-
-
-def source_hash() -> str:
-    """Hash of the C sources and compiler flags (names the library)."""
-    return library().source_hash()
-
-
-def library_name() -> str:
-    return library().name()
-
-
-def cache_dir() -> Path:
-    """Folder where the library is compiled on first use (native.cache_dir)."""
-    return native.cache_dir()
-
-
-def compile_library(dest: Path, cc: str | None = None) -> Path:
-    """Compile the C sources into dest/railcart_cart_<hash>.so (atomically); returns its path.
-
-    Raises RuntimeError with the compiler's message when that fails.
-    """
-    return library().compile_into(Path(dest), cc)
-
-
-def build_into(folder: Path, log=print) -> Path | None:
-    """For ``railcart build``: compile the library into folder (the FMU's copy of cart_c/)."""
-    try:
-        path = compile_library(Path(folder))
-        log(f"compiled {path.name}")
-        return path
-    except (RuntimeError, OSError) as exc:
-        log(f"warning: compiled stepper not built ({exc}); the FMU compiles it on first use "
-            "or falls back to scipy Radau")
-        return None
+_vp, _dp, _int, _dbl = ctypes.c_void_p, ctypes.POINTER(ctypes.c_double), ctypes.c_int, ctypes.c_double
+_problems_fn = (_int, [_dp, ctypes.c_char_p, ctypes.c_size_t])
+_state_problems_fn = (_int, [_dp, _dp, _dp, ctypes.c_char_p, ctypes.c_size_t])
+#: the library's functions: name -> (restype, argtypes); the generated ones (rc_mass_nonlinear ...)
+#: are compared with generated.py by tests
+FUNCTIONS = {
+    "rc_layout": (_int, [ctypes.POINTER(_int)]), "rc_new": (_vp, [_vp] * 4), "rc_free": (None, [_vp]),
+    "rc_message": (ctypes.c_char_p, [_vp]), "rc_stats": (None, [_vp, ctypes.POINTER(ctypes.c_long)]),
+    "rc_last_event": (None, [_vp, _dp]), "rc_step": (_int, [_vp, _dbl, _dbl]),
+    "rc_outputs": (_int, [_vp]), "rc_resolve": (_int, [_vp]),
+    **dict.fromkeys(("rc_eval_rhs", "rc_eval_events", "rc_eval_resolve"), (_int, [_vp] * 4)),
+    "rc_eval_dynamics": (_int, [_vp] * 5),
+    **{name: fn for tag in ("nonlinear", "small_angle") for name, fn in (
+        (f"rc_mass_{tag}", (None, [_dp] * 3)), (f"rc_forces_{tag}", (None, [_dp, _dp, _dbl, _dbl, _dp, _dp])),
+        (f"rc_model_{tag}", (None, [_dp, _dp, _dbl, _dbl, _dp, _dp, _dp])),
+        (f"rc_jacobian_{tag}", (None, [_dp] * 6)))},
+    "rc_energies": (None, [_dp] * 4), "rc_loss_power": (_dbl, [_dp, _dp]), "rc_payload": (None, [_dp] * 5),
+    "rc_cart_config": (None, [_dp, _int, _dbl, _dp]), "rc_start": (_int, [_vp, _dp, _dp, _dbl]),
+    "rc_cart_problems": _problems_fn, "rc_cart_start_problems": _state_problems_fn,
+    "rc_cart_state_problems": _state_problems_fn,
+}
+#: the library's layouts (rc_layout_names) against railcart.physics.layout
+LAYOUT_CHECK = contract.Check("rc_layout_names", layout.signature, ";",
+                              "library layout differs from railcart.physics.layout: {c} != {py}")
 
 
 def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
-    vp, dp = ctypes.c_void_p, ctypes.POINTER(ctypes.c_double)
-    lib.rc_layout.argtypes = [ctypes.POINTER(ctypes.c_int)]
-    lib.rc_layout.restype = ctypes.c_int
-    lib.rc_new.argtypes = [vp, vp, vp, vp]
-    lib.rc_new.restype = vp
-    lib.rc_free.argtypes = [vp]
-    lib.rc_free.restype = None
-    lib.rc_message.argtypes = [vp]
-    lib.rc_message.restype = ctypes.c_char_p
-    lib.rc_stats.argtypes = [vp, ctypes.POINTER(ctypes.c_long)]
-    lib.rc_stats.restype = None
-    lib.rc_last_event.argtypes = [vp, dp]
-    lib.rc_last_event.restype = None
-    lib.rc_step.argtypes = [vp, ctypes.c_double, ctypes.c_double]
-    lib.rc_step.restype = ctypes.c_int
-    for name in ("rc_outputs", "rc_resolve"):
-        getattr(lib, name).argtypes = [vp]
-        getattr(lib, name).restype = ctypes.c_int
-    for name in ("rc_eval_rhs", "rc_eval_events", "rc_eval_resolve"):
-        getattr(lib, name).argtypes = [vp, vp, vp, vp]
-        getattr(lib, name).restype = ctypes.c_int
-    lib.rc_eval_dynamics.argtypes = [vp, vp, vp, vp, vp]
-    lib.rc_eval_dynamics.restype = ctypes.c_int
-    # generated functions (tests compare them with generated.py)
-    for tag in ("nonlinear", "small_angle"):
-        getattr(lib, f"rc_mass_{tag}").argtypes = [dp, dp, dp]
-        getattr(lib, f"rc_mass_{tag}").restype = None
-        getattr(lib, f"rc_forces_{tag}").argtypes = [dp, dp, ctypes.c_double, ctypes.c_double, dp, dp]
-        getattr(lib, f"rc_forces_{tag}").restype = None
-        getattr(lib, f"rc_model_{tag}").argtypes = [dp, dp, ctypes.c_double, ctypes.c_double, dp, dp, dp]
-        getattr(lib, f"rc_model_{tag}").restype = None
-        getattr(lib, f"rc_jacobian_{tag}").argtypes = [dp, dp, dp, dp, dp, dp]
-        getattr(lib, f"rc_jacobian_{tag}").restype = None
-    lib.rc_energies.argtypes = [dp, dp, dp, dp]
-    lib.rc_energies.restype = None
-    lib.rc_loss_power.argtypes = [dp, dp]
-    lib.rc_loss_power.restype = ctypes.c_double
-    lib.rc_payload.argtypes = [dp, dp, dp, dp, dp]
-    lib.rc_payload.restype = None
-    lib.rc_cart_config.argtypes = [dp, ctypes.c_int, ctypes.c_double, dp]
-    lib.rc_cart_config.restype = None
-    lib.rc_start.argtypes = [vp, dp, dp, ctypes.c_double]
-    lib.rc_start.restype = ctypes.c_int
-    for name in ("rc_cart_problems",):
-        getattr(lib, name).argtypes = [dp, ctypes.c_char_p, ctypes.c_size_t]
-        getattr(lib, name).restype = ctypes.c_int
-    lib.rc_cart_start_problems.argtypes = [dp, dp, dp, ctypes.c_char_p, ctypes.c_size_t]
-    lib.rc_cart_start_problems.restype = ctypes.c_int
-    lib.rc_cart_state_problems.argtypes = [dp, dp, dp, ctypes.c_char_p, ctypes.c_size_t]
-    lib.rc_cart_state_problems.restype = ctypes.c_int
-    lib.rc_layout_names.argtypes = []
-    lib.rc_layout_names.restype = ctypes.c_char_p
-    names = lib.rc_layout_names().decode()
-    if names != layout.signature():
-        ours = layout.signature().split(";")
-        first = next((f"{a} != {b}" for a, b in zip(names.split(";"), ours) if a != b), names)
-        raise RuntimeError(f"library layout differs from railcart.physics.layout: {first}")
+    contract.declare(lib, FUNCTIONS)
+    LAYOUT_CHECK(lib)
     return lib
 
 
-def load(quiet: bool = False) -> ctypes.CDLL | None:
-    """The compiled library, built on first use; None (with a warning) if unavailable."""
-    global _lib, _reason
-    if _lib is not None or _reason is not None:
-        return _lib
-    lib, why = library().load(_configure)
-    if lib is not None:
-        _lib = lib
-        return _lib
-    _reason = "compiled stepper unavailable: " + why
-    if not quiet:
-        log.warning("%s; falling back to the scipy reference stepper", _reason)
-    return None
-
-
-def available() -> bool:
-    return load(quiet=True) is not None
-
-
-def unavailable_reason() -> str | None:
-    load(quiet=True)
-    return _reason
+#: the stepper's native library (cart.c includes the other .c files)
+LIBRARY = native.Library("railcart_cart", SOURCE_DIR, SOURCES, compile=("cart.c",), configure=_configure,
+                         what="compiled stepper", unavailable="compiled stepper unavailable",
+                         fallback="falling back to the scipy reference stepper",
+                         built_fallback="falls back to scipy Radau")
 
 
 def setup_values(values: dict[str, float]) -> np.ndarray:
@@ -180,9 +89,9 @@ def setup_values(values: dict[str, float]) -> np.ndarray:
 def config_array(cart: Cart, rtol: float, lib: ctypes.CDLL | None = None) -> np.ndarray:
     """The configuration array of rc_new: parameters, tolerances (stepper.c layout), made by
     the C core (cart_c/setup.c rc_cart_config, as the standalone FMU makes it)."""
-    lib = lib or load()
+    lib = lib or LIBRARY.get()
     if lib is None:
-        raise RuntimeError(_reason or "compiled stepper unavailable")
+        raise RuntimeError(LIBRARY.unavailable_reason())
     v = setup_values({**cart.values, "W": cart.W, "l_min": cart.l_min, "l_max": cart.l_max,
                       **{p: 0.0 for p in ("rk4_dt", "default_tolerance")}})
     cfg = np.zeros(C_LEN)
@@ -200,12 +109,12 @@ def _problems(fn, *arrays) -> list[str]:
 
 def problems(values: dict[str, float]) -> list[str]:
     """parameters.problems as the C core finds them (every V_ name must be in values)."""
-    return _problems(load().rc_cart_problems, setup_values(values))
+    return _problems(LIBRARY.get().rc_cart_problems, setup_values(values))
 
 
 def start_problems(values: dict[str, float], q0, dq0) -> list[str]:
     """parameters.start_problems as the C core finds them."""
-    return _problems(load().rc_cart_start_problems, setup_values(values), q0, dq0)
+    return _problems(LIBRARY.get().rc_cart_start_problems, setup_values(values), q0, dq0)
 
 
 def state_problems(values: dict[str, float], st: CartState, u: Inputs) -> list[str]:
@@ -215,24 +124,24 @@ def state_problems(values: dict[str, float], st: CartState, u: Inputs) -> list[s
     state[S_T], state[S_HNEXT] = st.t, st.h_next
     state[S_Y:S_Y + N_STATE] = st.y
     state[S_MODES:S_MODES + 3] = st.modes
-    inputs = np.array([u.M1, u.M2, u.M1st, u.M2st], float)
-    return _problems(load().rc_cart_state_problems, setup_values(values), state, inputs)
+    inputs = np.array(u, float)  # cart.Inputs, in the order of layout.INPUTS
+    return _problems(LIBRARY.get().rc_cart_state_problems, setup_values(values), state, inputs)
 
 
 class CompiledStepper:
     """RODAS4 in C over a communication step: same physics and interface as Stepper.
 
     The C side works on three arrays owned here: ``state`` (t, y, modes,
-    h_next, E0), ``u`` (M1, M2, M1st, M2st) and ``out`` (the values of
+    h_next, E0), ``u`` (``cart.Inputs``) and ``out`` (the values of
     ``Cart.outputs`` in the order of ``output_names``).
     """
 
     solver = "compiled"
 
     def __init__(self, cart: Cart, rtol: float = 1e-6, lib: ctypes.CDLL | None = None):
-        lib = lib or load()
+        lib = lib or LIBRARY.get()
         if lib is None:
-            raise RuntimeError(_reason or "compiled stepper unavailable")
+            raise RuntimeError(LIBRARY.unavailable_reason())
         self.lib = lib
         self.cart = cart
         self.rtol = float(rtol)
@@ -281,7 +190,7 @@ class CompiledStepper:
                          [int(m) for m in s[S_MODES:S_MODES + 3]], float(s[S_HNEXT]))
 
     def set_inputs(self, u: Inputs) -> None:
-        self.u[:] = (u.M1, u.M2, u.M1st, u.M2st)
+        self.u[:] = u  # cart.Inputs, in the order of layout.INPUTS
 
     def message(self) -> str:
         return self.lib.rc_message(self.handle).decode()

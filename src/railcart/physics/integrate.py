@@ -49,10 +49,10 @@ class BudgetExceeded(ModelError):
 
 def input_problem(u) -> str | None:
     """Why the inputs u (cart.Inputs) cannot be held over a step, or None."""
-    for name, value in zip(("M1", "M2", "M1st", "M2st"), u):
+    for name, value in zip(Inputs._fields, u):
         if not math.isfinite(value):
             return f"input {name} = {value!r} N.m is not finite"
-        if name in ("M1st", "M2st") and value < 0.0:
+        if name in Inputs._fields[2:] and value < 0.0:  # the brakes M1st, M2st
             return f"input {name} = {value!r} N.m must be >= 0 (a brake moment)"
     return None
 

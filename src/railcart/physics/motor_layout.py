@@ -21,7 +21,7 @@ import sys
 import unicodedata
 from pathlib import Path
 
-from . import motor, shaping
+from . import contract, motor, shaping
 
 FOLDER = Path(__file__).with_name("motor_c")
 PARAMS_HEADER = FOLDER / "params.h"
@@ -39,9 +39,8 @@ def _unit(unit: str) -> str:
 
 
 def _c_string(text: str) -> str:
-    out = text.replace("\\", "\\\\").replace('"', '\\"')
-    assert out.isascii() and out.isprintable(), text
-    return f'"{out}"'
+    assert text.isascii() and text.isprintable(), text
+    return contract.c_string(text)
 
 
 def _c_double(x: float) -> str:
@@ -194,12 +193,8 @@ def unicode_header() -> str:
         "#endif", ""])
 
 
-def main() -> None:
-    PARAMS_HEADER.write_text(params_header())
-    print(f"wrote {PARAMS_HEADER}")
-    UNICODE_HEADER.write_text(unicode_header())
-    print(f"wrote {UNICODE_HEADER}")
-
+HEADERS = (contract.Header(PARAMS_HEADER, params_header), contract.Header(UNICODE_HEADER, unicode_header))
 
 if __name__ == "__main__":
-    main()
+    for h in HEADERS:
+        h.write()

@@ -3,8 +3,8 @@ interpreter, for the MotorCharacteristic FMU's native hot path, and its configur
 FMU's parameters (``motor.problems`` + ``motor.drive``), which a standalone FMU does in C.
 
 The library ``railcart_motor_<hash>.so`` (``motor.c`` and ``setup.c``; API in ``motor.h``) is
-compiled and loaded by ``railcart.physics.native`` (beside ``motor_c/``, else a trusted cache
-folder; see there). ``motor.py`` stays the one definition and the reference:
+compiled and loaded by ``LIBRARY`` (a ``railcart.physics.native.Library``: beside ``motor_c/``,
+else a trusted cache folder; see there). ``motor.py`` stays the one definition and the reference:
 
 * ``configure(values)`` builds rc_motor_new's cfg array in C (``rc_motor_configure``), from the
   parameter values in the order ``motor_layout.PARAMS``; ``problems(values)`` are its messages,
@@ -29,21 +29,16 @@ len)``, ``rc_motor_configure``, ``rc_motor_cfg_capacity``, ``rc_motor_msg_capaci
 from __future__ import annotations
 
 import ctypes
-import logging
 from pathlib import Path
 
 import numpy as np
 
-from . import motor, motor_layout, native
-
-log = logging.getLogger("railcart")
+from . import contract, motor, motor_layout, native
 
 SOURCE_DIR = Path(__file__).with_name("motor_c")
 #: what the library is built from (hashed), relative to SOURCE_DIR; COMPILE: the files compiled
 SOURCES = ("motor.c", "setup.c", "vfd.c", "motor.h", "gear.h", "params.h", "pyunicode.h", "../pyrepr.h")
 COMPILE = ("motor.c", "setup.c", "vfd.c")
-CFLAGS = native.CFLAGS
-
 #: fields of rc_motor_new's cfg array, in order (motor.c's RC_MOTOR_CFG); the table's
 #: n_nodes speeds (rpm) and n_nodes torques (N.m) follow the header
 CFG_LAYOUT = ("characteristic", "i", "eta", "n_ref", "n_smooth", "M_start", "n_0", "M_k", "s_k",
@@ -57,12 +52,42 @@ N_OUT = len(OUTPUT_NAMES)
 RC_OK, RC_ERROR = 0, 3
 RC_CFG_SHORT, RC_USAGE = -1, -2  # rc_motor_configure, besides 0 and the number of problems
 
-_lib = None
-_reason: str | None = None
+_vp, _size, _str = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_char_p
+#: the library's functions: name -> (restype, argtypes)
+FUNCTIONS = {
+    "rc_motor_new": (_vp, [_vp] * 3), "rc_motor_free": (None, [_vp]),
+    "rc_motor_update": (ctypes.c_int, [_vp]),
+    "rc_motor_step": (ctypes.c_int, [_vp, ctypes.c_double, ctypes.c_double]),
+    "rc_motor_message": (_str, [_vp]),
+    "rc_motor_input_problem": (ctypes.c_int, [ctypes.c_double, ctypes.c_double, _str, _size]),
+    "rc_motor_configure": (ctypes.c_int, [_vp, _str, _vp, _size, ctypes.POINTER(_size), _str, _size]),
+    "rc_motor_cfg_capacity": (_size, [_str]), "rc_motor_msg_capacity": (_size, [_str]),
+}
+#: at load: the cfg layout (rc_motor_layout) against CFG_LAYOUT, field by field, and what
+#: motor_c/params.h was generated from (rc_motor_params_signature) against motor_layout.signature()
+CHECKS = (
+    contract.Check("rc_motor_layout", lambda: ",".join(CFG_LAYOUT), ",",
+                   "cfg layout of {path} does not match motor_native.CFG_LAYOUT: field {k} is {c!r} in "
+                   "C, {py!r} in Python (C: {c_all})"),
+    contract.Check("rc_motor_params_signature", motor_layout.signature, ";",
+                   "motor parameters of {path} (motor_c/params.h) do not match railcart.physics.motor: "
+                   "C has {c!r}, Python {py!r} (python -m railcart.physics.motor_layout writes params.h)"),
+)
 
 
-def library() -> native.Library:
-    return native.Library("railcart_motor", SOURCE_DIR, SOURCES, compile=COMPILE, cflags=CFLAGS)
+def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
+    contract.declare(lib, FUNCTIONS)
+    for check in CHECKS:
+        check(lib)
+    return lib
+
+
+#: the motor characteristic's native library
+LIBRARY = native.Library("railcart_motor", SOURCE_DIR, SOURCES, compile=COMPILE, configure=_configure,
+                         what="native motor characteristic",
+                         unavailable="native motor characteristic unavailable",
+                         fallback="the motor characteristic is computed in Python",
+                         built_fallback="computes in Python")
 
 
 def copy_sources(root: Path) -> Path:
@@ -74,109 +99,6 @@ def copy_sources(root: Path) -> Path:
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_bytes((SOURCE_DIR / name).read_bytes())
     return dest
-
-
-def source_hash() -> str:
-    return library().source_hash()
-
-
-def library_name() -> str:
-    return library().name()
-
-
-def compile_library(dest: Path, cc: str | None = None) -> Path:
-    """Compile motor.c, setup.c and vfd.c into dest/railcart_motor_<hash>.so (atomically); its path."""
-    return library().compile_into(Path(dest), cc)
-
-
-def build_into(folder: Path, log=print) -> Path | None:
-    """For ``railcart build``: compile the library into folder (the FMU's copy of motor_c/)."""
-    try:
-        path = compile_library(Path(folder))
-        log(f"compiled {path.name}")
-        return path
-    except (RuntimeError, OSError) as exc:
-        log(f"warning: native motor characteristic not built ({exc}); the FMU compiles it on "
-            "first use or computes in Python")
-        return None
-
-
-def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
-    vp, size = ctypes.c_void_p, ctypes.c_size_t
-    lib.rc_motor_layout.argtypes = []
-    lib.rc_motor_layout.restype = ctypes.c_char_p
-    lib.rc_motor_params_signature.argtypes = []
-    lib.rc_motor_params_signature.restype = ctypes.c_char_p
-    lib.rc_motor_new.argtypes = [vp, vp, vp]
-    lib.rc_motor_new.restype = vp
-    lib.rc_motor_free.argtypes = [vp]
-    lib.rc_motor_free.restype = None
-    lib.rc_motor_update.argtypes = [vp]
-    lib.rc_motor_update.restype = ctypes.c_int
-    lib.rc_motor_step.argtypes = [vp, ctypes.c_double, ctypes.c_double]
-    lib.rc_motor_step.restype = ctypes.c_int
-    lib.rc_motor_message.argtypes = [vp]
-    lib.rc_motor_message.restype = ctypes.c_char_p
-    lib.rc_motor_input_problem.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.c_char_p, size]
-    lib.rc_motor_input_problem.restype = ctypes.c_int
-    lib.rc_motor_configure.argtypes = [vp, ctypes.c_char_p, vp, size, ctypes.POINTER(size),
-                                       ctypes.c_char_p, size]
-    lib.rc_motor_configure.restype = ctypes.c_int
-    lib.rc_motor_cfg_capacity.argtypes = [ctypes.c_char_p]
-    lib.rc_motor_cfg_capacity.restype = size
-    lib.rc_motor_msg_capacity.argtypes = [ctypes.c_char_p]
-    lib.rc_motor_msg_capacity.restype = size
-    names = tuple(lib.rc_motor_layout().decode().split(","))
-    if names != CFG_LAYOUT:
-        diff = next((k for k, (a, b) in enumerate(zip(names, CFG_LAYOUT)) if a != b),
-                    min(len(names), len(CFG_LAYOUT)))
-        c_name = names[diff] if diff < len(names) else "(end)"
-        py_name = CFG_LAYOUT[diff] if diff < len(CFG_LAYOUT) else "(end)"
-        raise RuntimeError(
-            f"cfg layout of {getattr(lib, 'railcart_path', 'the library')} does not match "
-            f"motor_native.CFG_LAYOUT: field {diff} is {c_name!r} in C, {py_name!r} in Python "
-            f"(C: {','.join(names)})")
-    c_sig, py_sig = lib.rc_motor_params_signature().decode(), motor_layout.signature()
-    if c_sig != py_sig:
-        c_items, py_items = c_sig.split(";"), py_sig.split(";")
-        diff = next((k for k, (a, b) in enumerate(zip(c_items, py_items)) if a != b),
-                    min(len(c_items), len(py_items)))
-        raise RuntimeError(
-            f"motor parameters of {getattr(lib, 'railcart_path', 'the library')} (motor_c/params.h) "
-            f"do not match railcart.physics.motor: C has "
-            f"{c_items[diff] if diff < len(c_items) else '(end)'!r}, Python "
-            f"{py_items[diff] if diff < len(py_items) else '(end)'!r} (python -m "
-            "railcart.physics.motor_layout writes params.h)")
-    return lib
-
-
-def open_library(path: Path) -> ctypes.CDLL:
-    """A library file checked by the trust rule, loaded and configured (layout checked)."""
-    return native.open_library(Path(path), _configure)
-
-
-def load(quiet: bool = False) -> ctypes.CDLL | None:
-    """The motor library, built on first use; None (with a warning) if unavailable."""
-    global _lib, _reason
-    if _lib is not None or _reason is not None:
-        return _lib
-    lib, why = library().load(_configure)
-    if lib is not None:
-        _lib = lib
-        return _lib
-    _reason = "native motor characteristic unavailable: " + why
-    if not quiet:
-        log.warning("%s; the motor characteristic is computed in Python", _reason)
-    return None
-
-
-def available() -> bool:
-    return load(quiet=True) is not None
-
-
-def unavailable_reason() -> str | None:
-    load(quiet=True)
-    return _reason
 
 
 def config_array(drive: motor.Drive) -> np.ndarray:
@@ -248,7 +170,7 @@ def configure_c(lib: ctypes.CDLL, params: np.ndarray, table: bytes) -> tuple[np.
 def problems(values: dict, lib: ctypes.CDLL | None = None) -> list[str]:
     """motor.problems(values), found by the C code (rc_motor_configure) when the library loads and
     the values are what an FMU holds (else by motor.problems itself)."""
-    lib = lib or load(quiet=True)
+    lib = lib or LIBRARY.get(quiet=True)
     params, table = params_array(values), _table_bytes(values)
     if lib is None or params is None or table is None:
         return motor.problems(values)
@@ -259,9 +181,9 @@ def configure(values: dict, lib: ctypes.CDLL | None = None) -> np.ndarray:
     """rc_motor_new's cfg array for parameter values (missing ones: motor.DEFAULTS), built in C:
     bit for bit config_array(motor.drive(values)); ValueError naming the problems as motor.drive
     does; RuntimeError without the library or for values no FMU holds (params_array)."""
-    lib = lib or load()
+    lib = lib or LIBRARY.get()
     if lib is None:
-        raise RuntimeError(_reason or "native motor characteristic unavailable")
+        raise RuntimeError(LIBRARY.unavailable_reason())
     params, table = params_array(values), _table_bytes(values)
     if params is None or table is None:
         raise RuntimeError(f"motor parameters no FMU holds: {values!r}")
@@ -273,7 +195,7 @@ def configure(values: dict, lib: ctypes.CDLL | None = None) -> np.ndarray:
 
 def input_problem(w: float, direction: float, lib: ctypes.CDLL | None = None) -> str | None:
     """rc_motor_input_problem: MotorCharacteristic.input_problem's message, or None."""
-    lib = lib or load()
+    lib = lib or LIBRARY.get()
     msg = ctypes.create_string_buffer(256)
     return msg.value.decode() if lib.rc_motor_input_problem(w, direction, msg, len(msg)) else None
 
@@ -285,9 +207,9 @@ class NativeMotor:
     ``config_array(drive)`` unless given (``from_values``: built in C)."""
 
     def __init__(self, drive: motor.Drive, lib: ctypes.CDLL | None = None, cfg: np.ndarray | None = None):
-        lib = lib or load()
+        lib = lib or LIBRARY.get()
         if lib is None:
-            raise RuntimeError(_reason or "native motor characteristic unavailable")
+            raise RuntimeError(LIBRARY.unavailable_reason())
         self.lib = lib
         self.drive = drive
         self.cfg = config_array(drive) if cfg is None else np.ascontiguousarray(cfg, float)
@@ -311,7 +233,7 @@ class NativeMotor:
                     lib: ctypes.CDLL | None = None) -> NativeMotor:
         """The FMU's path: the configuration built in C from the parameter values (configure),
         drive (default motor.drive(values)) for the Python side; ValueError for bad values."""
-        lib = lib or load()
+        lib = lib or LIBRARY.get()
         cfg = configure(values, lib)
         return cls(drive if drive is not None else motor.drive(values), lib, cfg)
 

@@ -30,7 +30,7 @@ import stat
 import subprocess
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 log = logging.getLogger("railcart")
@@ -180,12 +180,16 @@ def open_library(path: Path, configure: Callable[[ctypes.CDLL], ctypes.CDLL] | N
 
 
 # ---- one library ------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass(eq=False)
 class Library:
-    """C sources in source_dir that compile into one shared library ``<stem>_<hash>.so``.
+    """C sources in source_dir that compile into one shared library ``<stem>_<hash>.so``: the one
+    loader of every C library of the project (trust rule, build, cache, load).
 
     sources are hashed (all the files the build reads); compile lists those passed to
-    the compiler (default: sources).
+    the compiler (default: sources). configure declares the functions and runs the contract
+    checks (railcart.physics.contract.Check) of a loaded library; ``get()`` loads it once and,
+    when that fails, warns once: ``<unavailable>: <why>; <fallback>``; ``build_into`` (``railcart
+    build``) says ``<what> not built (...); the FMU compiles it on first use or <built_fallback>``.
     """
 
     stem: str
@@ -194,6 +198,13 @@ class Library:
     compile: tuple[str, ...] | None = None
     cflags: tuple[str, ...] = CFLAGS
     ldlibs: tuple[str, ...] = ("-lm",)
+    configure: Callable[[ctypes.CDLL], ctypes.CDLL] | None = None
+    what: str = "native library"
+    unavailable: str = "native library unavailable"
+    fallback: str = "falling back to Python"
+    built_fallback: str = "falls back to Python"
+    _lib: ctypes.CDLL | None = field(default=None, init=False, repr=False)
+    _reason: str | None = field(default=None, init=False, repr=False)
 
     def source_hash(self) -> str:
         """Hash of the sources and compiler flags (12 hex digits)."""
@@ -236,23 +247,53 @@ class Library:
                 os.unlink(tmp)
         return target
 
-    def build_into(self, folder: Path, what: str, log=print) -> Path | None:
+    def build_into(self, folder: Path, log=print) -> Path | None:
         """For ``railcart build``: compile into folder (the FMU's copy of the sources)."""
         try:
             path = self.compile_into(Path(folder))
             log(f"compiled {path.name}")
             return path
         except (RuntimeError, OSError) as exc:
-            log(f"warning: {what} not built ({exc}); the FMU compiles it on first use "
-                "or falls back to Python")
+            log(f"warning: {self.what} not built ({exc}); the FMU compiles it on first use "
+                f"or {self.built_fallback}")
             return None
 
-    def load(self, configure: Callable[[ctypes.CDLL], ctypes.CDLL]
+    def open(self, path: Path) -> ctypes.CDLL:
+        """A library file checked by the trust rule, loaded and configured (contracts checked)."""
+        return open_library(Path(path), self.configure)
+
+    def get(self, quiet: bool = False) -> ctypes.CDLL | None:
+        """The library, loaded on first use (load); None if unavailable, with a warning once unless
+        quiet: why, and what the caller does instead."""
+        if self._lib is not None or self._reason is not None:
+            return self._lib
+        try:
+            lib, why = self.load()
+        except (OSError, RuntimeError) as exc:  # e.g. no cache folder can be made
+            lib, why = None, str(exc)
+        if lib is not None:
+            self._lib = lib
+            return lib
+        self._reason = f"{self.unavailable}: {why}"
+        if not quiet:
+            log.warning("%s; %s", self._reason, self.fallback)
+        return None
+
+    def available(self) -> bool:
+        return self.get(quiet=True) is not None
+
+    def unavailable_reason(self) -> str | None:
+        self.get(quiet=True)
+        return self._reason
+
+    def load(self, configure: Callable[[ctypes.CDLL], ctypes.CDLL] | None = None
              ) -> tuple[ctypes.CDLL | None, str | None]:
-        """(library, None), or (None, why not): beside the sources, else cached, else compiled.
+        """(library, None), or (None, why not): beside the sources, else cached, else compiled;
+        configured by configure (default: the library's own). Not cached (get() is).
 
         Every refusal by the trust rule is logged as a warning (it names path and reason).
         """
+        configure = configure or self.configure
         name = self.name()
         errors: list[str] = []
 

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from . import motor, motor_native, shaping
+from . import contract, motor, motor_native, shaping
 
 QUEUE = 16  # pending changes of the reference at most (RC_VFD_QUEUE)
 INTEGRATOR, BASE, TARGET, COUNT, TIMES = 0, 1, 2, 3, 4
@@ -149,32 +149,29 @@ def state_problem(state) -> str | None:
     return None
 
 
+_vp, _d, _int, _size = ctypes.c_void_p, ctypes.c_double, ctypes.c_int, ctypes.c_size_t
+#: vfd.c's functions in the motor library: name -> (restype, argtypes)
+FUNCTIONS = {
+    "rc_vfd_size": (_size, []), "rc_vfd_init": (_int, [_vp, _vp]), "rc_vfd_reference": (_d, [_vp, _d]),
+    "rc_vfd_output": (None, [_vp, _d, _d, _d, _vp]),
+    "rc_vfd_step": (_int, [_vp, _d, _d, _d, _d, ctypes.c_char_p, _size]),
+    "rc_vfd_state_problem": (_int, [_vp, _vp, ctypes.c_char_p, _size]), "rc_vfd_state": (_vp, [_vp]),
+    "rc_vfd_shaper": (_int, [_int, _d, _d, _vp, _vp]), "rc_vfd_queue": (_int, []),
+    "rc_vfd_state_len": (_int, []), "rc_vfd_plan_size": (_size, []), "rc_vfd_bind": (None, [_vp, _vp, _vp]),
+    "rc_vfd_set_time": (None, [_vp, _d]),
+}
+
+
 def _configure(lib: ctypes.CDLL) -> None:
-    vp, d = ctypes.c_void_p, ctypes.c_double
-    lib.rc_vfd_size.argtypes, lib.rc_vfd_size.restype = [], ctypes.c_size_t
-    lib.rc_vfd_init.argtypes, lib.rc_vfd_init.restype = [vp, vp], ctypes.c_int
-    lib.rc_vfd_reference.argtypes, lib.rc_vfd_reference.restype = [vp, d], d
-    lib.rc_vfd_output.argtypes, lib.rc_vfd_output.restype = [vp, d, d, d, vp], None
-    lib.rc_vfd_step.argtypes = [vp, d, d, d, d, ctypes.c_char_p, ctypes.c_size_t]
-    lib.rc_vfd_step.restype = ctypes.c_int
-    lib.rc_vfd_state_problem.argtypes = [vp, vp, ctypes.c_char_p, ctypes.c_size_t]
-    lib.rc_vfd_state_problem.restype = ctypes.c_int
-    lib.rc_vfd_state.argtypes, lib.rc_vfd_state.restype = [vp], ctypes.c_void_p
-    lib.rc_vfd_shaper.argtypes = [ctypes.c_int, d, d, vp, vp]
-    lib.rc_vfd_shaper.restype = ctypes.c_int
-    lib.rc_vfd_queue.argtypes, lib.rc_vfd_queue.restype = [], ctypes.c_int
-    lib.rc_vfd_state_len.argtypes, lib.rc_vfd_state_len.restype = [], ctypes.c_int
+    contract.declare(lib, FUNCTIONS)
     if (lib.rc_vfd_queue(), lib.rc_vfd_state_len()) != (QUEUE, STATE_LEN):
         raise RuntimeError(f"vfd.c holds {lib.rc_vfd_queue()} changes and {lib.rc_vfd_state_len()} state "
                            f"values, railcart.physics.vfd {QUEUE} and {STATE_LEN}")
-    lib.rc_vfd_plan_size.argtypes, lib.rc_vfd_plan_size.restype = [], ctypes.c_size_t
-    lib.rc_vfd_bind.argtypes, lib.rc_vfd_bind.restype = [vp, vp, vp], None
-    lib.rc_vfd_set_time.argtypes, lib.rc_vfd_set_time.restype = [vp, d], None
 
 
 def library() -> ctypes.CDLL | None:
     """The motor library with the rc_vfd_* functions declared, or None."""
-    lib = motor_native.load(quiet=True)
+    lib = motor_native.LIBRARY.get(quiet=True)
     if lib is not None and not hasattr(lib, "_railcart_vfd"):
         _configure(lib)
         lib._railcart_vfd = True
@@ -195,7 +192,7 @@ class NativeConverter:
     def __init__(self, values: dict, lib: ctypes.CDLL | None = None):
         self.lib = lib or library()
         if self.lib is None:
-            raise RuntimeError(motor_native.unavailable_reason() or "native motor library unavailable")
+            raise RuntimeError(motor_native.LIBRARY.unavailable_reason())
         params = motor_native.params_array(values)
         if params is None or motor.problems(values):
             raise ValueError(f"converter parameters refused: {motor.problems(values)}")

@@ -1,7 +1,11 @@
-"""The native hot path's plan: ctypes mirror of plan.h (read that header first).
+"""The native hot path's plan: struct rc_plan, declared here and generated into plan.h.
 
-A slave fills one ``Plan`` per instance; the wrapper serves step-mode calls on
-inputs and outputs from it without entering Python while ``active`` is 1.
+``python -m railcart.runtime.plan`` writes ``plan.h`` (``ABOUT``, the constants, the function
+types and ``PLAN``), which the wrapper (``railcart.fmi`` wrapper.c) includes; ``Plan`` is the
+ctypes mirror of the same declaration. A slave fills one ``Plan`` per instance; the wrapper
+serves step-mode calls on inputs and outputs from it without entering Python while ``active``
+is 1. The wrapper refuses a plan whose magic, version or size differ from its plan.h; a test
+keeps plan.h current.
 """
 
 from __future__ import annotations
@@ -12,34 +16,77 @@ from pathlib import Path
 
 import numpy as np
 
+from ..physics import contract
+from ..physics.contract import Field
+
 HEADER = Path(__file__).with_name("plan.h")
 MAGIC = 0x52436E70
 VERSION = 1
 MAX_IN, MAX_OUT = 8, 64
 
+ABOUT = """\
+The native hot path of a railcart FMU: what the Python slave hands its wrapper.
 
-class Plan(ctypes.Structure):
-    """struct rc_plan of plan.h, field for field."""
+The Python slave (railcart.runtime.slave) owns one rc_plan per instance and
+keeps it current at the end of every call it handles (Slave._publish): the
+model's compiled context, its step/update/message functions and the arrays
+that hold the model's inputs and outputs. The wrapper (railcart.fmi wrapper.c)
+reads the plan's address once per Python object (hidden String "_plan") and,
+while `active` is 1 and the instance is in step mode, serves fmi2SetReal /
+fmi2SetInteger on inputs, fmi2DoStep and fmi2Get* on inputs and outputs from
+these arrays without entering the interpreter. After such a call it sets
+`dirty`; before it hands any other call to Python it reads "_plan" again,
+which makes the slave take the values back (Slave._pull).
 
-    _fields_ = [
-        ("magic", ctypes.c_uint32),
-        ("version", ctypes.c_uint32),
-        ("size", ctypes.c_uint32),
-        ("active", ctypes.c_int32),
-        ("dirty", ctypes.c_int32),
-        ("n_in", ctypes.c_int32),
-        ("n_out", ctypes.c_int32),
-        ("reserved", ctypes.c_int32),
-        ("t", ctypes.c_double),
-        ("ctx", ctypes.c_void_p),
-        ("step", ctypes.c_void_p),
-        ("update", ctypes.c_void_p),
-        ("message", ctypes.c_void_p),
-        ("inp", ctypes.POINTER(ctypes.c_double)),  # "in" in C
-        ("out", ctypes.POINTER(ctypes.c_double)),
-        ("in_vr", ctypes.c_uint32 * MAX_IN),
-        ("out_vr", ctypes.c_uint32 * MAX_OUT),
-    ]
+Contract of the model functions (no Python, no allocation, no global state):
+  step(ctx, t, h): advance by h from t with the inputs in `in` held;
+      0: done, outputs written; 1: done, `message` describes events (logEvents);
+      anything else: nothing changed, the wrapper lets Python redo the call
+      (which then reports the error or discard with today's messages).
+  update(ctx): outputs from the inputs (direct feedthrough; NULL: none);
+      0: done; anything else: nothing written, Python redoes the set call.
+  message(ctx): the text of the last step/update (may be NULL).
+The ctypes mirror is railcart.runtime.plan.Plan, from the same declaration."""
+#: the model functions' types (C), named by the fields step, update, message
+FUNCTION_TYPES = ("typedef int (*rc_plan_step_fn)(void *ctx, double t, double h);",
+                  "typedef int (*rc_plan_update_fn)(void *ctx);",
+                  "typedef const char *(*rc_plan_message_fn)(void *ctx);")
+#: struct rc_plan, field for field
+PLAN = contract.Struct("rc_plan", (
+    Field("magic", "uint32_t", comment="RC_PLAN_MAGIC"),
+    Field("version", "uint32_t", comment="RC_PLAN_VERSION"),
+    Field("size", "uint32_t", comment="sizeof(rc_plan) as the Python side laid it out"),
+    Field("active", "int32_t", comment="Python: 1 while the wrapper may run the hot path"),
+    Field("dirty", "int32_t", comment="wrapper: 1 after a native call changed in/out/t"),
+    Field("n_in", "int32_t", comment="entries of in / in_vr"),
+    Field("n_out", "int32_t", comment="entries of out / out_vr"),
+    Field("reserved", "int32_t"),
+    Field("t", "double", comment="time at the end of the last step (s)"),
+    Field("ctx", "void *"),
+    Field("step", "rc_plan_step_fn"),
+    Field("update", "rc_plan_update_fn"),
+    Field("message", "rc_plan_message_fn"),
+    Field("in", "double *", comment="input values (Integer inputs as whole numbers)", py="inp"),
+    Field("out", "double *", comment="output values (Boolean outputs as 0 / 1)"),
+    Field("in_vr", "uint32_t", "RC_PLAN_MAX_IN"),
+    Field("out_vr", "uint32_t", "RC_PLAN_MAX_OUT"),
+), constants=(("RC_PLAN_MAX_IN", MAX_IN), ("RC_PLAN_MAX_OUT", MAX_OUT)))
+Plan = PLAN.ctypes()
+
+
+def header() -> str:
+    """plan.h as python -m railcart.runtime.plan writes it."""
+    return "\n".join([
+        "/* generated by python -m railcart.runtime.plan: do not edit", " *",
+        *(f" * {line}".rstrip() for line in ABOUT.splitlines()), " */",
+        "#ifndef RAILCART_PLAN_H", "#define RAILCART_PLAN_H", "", "#include <stdint.h>", "",
+        f'#define RC_PLAN_MAGIC {MAGIC:#x}u /* "{MAGIC.to_bytes(4, "big").decode()}" */',
+        f"#define RC_PLAN_VERSION {VERSION}u",
+        *(f"#define {name} {value}" for name, value in PLAN.constants), "",
+        *FUNCTION_TYPES, "", PLAN.typedef(), "", "#endif", ""])
+
+
+HEADERS = (contract.Header(HEADER, header),)
 
 
 @dataclass(frozen=True)
@@ -96,3 +143,8 @@ def detach(p: Plan) -> None:
     p.active = 0
     p.ctx = p.step = p.update = p.message = None
     p.inp = p.out = None
+
+
+if __name__ == "__main__":
+    for h in HEADERS:
+        h.write()

@@ -116,6 +116,9 @@ enum {
     V_LEN = 24
 };
 
+/* the names of the U_ fields (cart.Inputs), for messages */
+#define RC_U_NAMES {"M1", "M2", "M1st", "M2st"}
+
 #define RC_LAYOUT_NAMES "C_p[17],W,l_min,l_max,i1,i2,small_angle,rtol,atol[15];S_t,y[15],modes[3],h_next,E0;U_M1,M2,M1st,M2st;O_q[1],q[2],q[3],q[4],q[5],q[6],dq[1],dq[2],dq[3],dq[4],dq[5],dq[6],M_coupling,M_shaft2,M_shaft3,F_traction,M_brake,F_resistance,M_hoist_brake,v_cart,a_cart,swing_deg,rope_length,v_hoist,x_payload,y_payload,rope_tension,n_motor,E_kin,E_pot,E_diss,W_in,E_residual,brake_holding,cart_standstill,hoist_brake_holding;P_J1,J2,J3,J4,m1,m2,L,R,r,c1,c2,c3,b1,b2,b3,b6,g;V_J1,J2,J3,J4,m1,m2,L,R,r,c1,c2,c3,b1,b2,b3,b6,g,W,i1,i2,l_min,l_max,rk4_dt,default_tolerance"
 
 #endif

@@ -289,7 +289,7 @@ RC_API int rc_step(rc_t *m, double t, double h)
                 "stepper at t = %.17g s", h, time_resolution(t), t);
         return RC_ERROR;
     }
-    static const char *U_NAMES[U_LEN] = {"M1", "M2", "M1st", "M2st"};
+    static const char *U_NAMES[U_LEN] = RC_U_NAMES;
     for (int i = 0; i < U_LEN; i++) {
         if (!isfinite(m->u[i])) {
             msg_set(m, "input %s = %g N.m is not finite", U_NAMES[i], m->u[i]);

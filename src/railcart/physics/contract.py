@@ -1,0 +1,166 @@
+"""Python <-> C contracts: every array or structure C shares with Python, declared once here.
+
+A contract is declared in Python as data and its C side generated from it:
+
+* ``Layout``: named fields of one array of doubles (the cart's cfg, state, inputs, outputs;
+  generated as ``enum { PREFIX_name = offset, ..., PREFIX_LEN }``);
+* ``Struct``: a C struct shared by address (the native plan; generated as a ``typedef struct``,
+  and ``Struct.ctypes()`` is the ctypes mirror, field for field);
+* ``Header``: a generated header file (its path and the function that prints it); the module that
+  declares it writes it (``python -m railcart.physics.layout`` ...), a test keeps it current;
+* ``Check``: at load, what a library says it was built from (a ``const char *`` function of it)
+  against the Python declaration's signature; a mismatch is a RuntimeError naming the first
+  differing item, and the loader (``native.Library``) then refuses the library.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Named fields of one double array; (name, length) in order."""
+
+    prefix: str  # of the C names: C_, S_, U_, O_, P_
+    fields: tuple[tuple[str, int], ...]
+
+    def offset(self, name: str) -> int:
+        k = 0
+        for n, size in self.fields:
+            if n == name:
+                return k
+            k += size
+        raise KeyError(name)
+
+    def slice(self, name: str) -> slice:
+        k = self.offset(name)
+        return slice(k, k + dict(self.fields)[name])
+
+    @property
+    def length(self) -> int:
+        return sum(size for _, size in self.fields)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(n for n, _ in self.fields)
+
+    def signature(self) -> str:
+        return ",".join(n if size == 1 else f"{n}[{size}]" for n, size in self.fields)
+
+    def enum(self) -> str:
+        """``enum { PREFIX_name = offset, ..., PREFIX_LEN = length };``"""
+        items, k = [], 0
+        for name, size in self.fields:
+            items.append(f"{self.prefix}{c_name(name)} = {k}")
+            k += size
+        items.append(f"{self.prefix}LEN = {k}")
+        return "enum {\n    " + ",\n    ".join(items) + "\n};"
+
+
+def c_name(name: str) -> str:
+    """q[1] -> q1, M_coupling -> M_coupling (a C identifier)."""
+    return re.sub(r"\W", "", name)
+
+
+def c_string(text: str) -> str:
+    """A C string literal of text."""
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+#: C types of Struct fields and their ctypes; a type ending in _fn is a function pointer
+C_TYPES = {"uint32_t": ctypes.c_uint32, "int32_t": ctypes.c_int32, "double": ctypes.c_double,
+           "void *": ctypes.c_void_p, "double *": ctypes.POINTER(ctypes.c_double)}
+
+
+@dataclass(frozen=True)
+class Field:
+    """One field of a Struct: its C name and type, count (0: a scalar; a str: a constant of the
+    Struct), comment; py: its name in Python when the C name is a Python keyword (``in``)."""
+
+    name: str
+    type: str
+    count: int | str = 0
+    comment: str = ""
+    py: str | None = None
+
+    def decl(self) -> str:
+        sep = "" if self.type.endswith("*") else " "
+        return f"{self.type}{sep}{self.name}" + (f"[{self.count}]" if self.count else "") + ";"
+
+
+@dataclass(frozen=True)
+class Struct:
+    """A C struct shared by address: ``typedef struct { fields } name;`` and its ctypes mirror."""
+
+    name: str
+    fields: tuple[Field, ...]
+    constants: tuple[tuple[str, int], ...] = ()  # (C name, value): what a count may name
+
+    def ctypes(self) -> type[ctypes.Structure]:
+        """The ctypes.Structure of the same fields (Python names), in order."""
+        fields = []
+        for f in self.fields:
+            t = ctypes.c_void_p if f.type.endswith("_fn") else C_TYPES[f.type]
+            n = dict(self.constants)[f.count] if isinstance(f.count, str) else f.count
+            fields.append((f.py or f.name, t * n if n else t))
+        return type(self.name, (ctypes.Structure,), {"_fields_": fields, "__doc__": f"struct {self.name}"})
+
+    def typedef(self) -> str:
+        width = max(len(f.decl()) for f in self.fields if f.comment)
+        return "\n".join(["typedef struct {",
+                          *(f"    {f.decl():<{width}} /* {f.comment} */" if f.comment else f"    {f.decl()}"
+                            for f in self.fields), f"}} {self.name};"])
+
+
+@dataclass(frozen=True)
+class Header:
+    """A generated C header: where it lives and what prints it."""
+
+    path: Path
+    text: Callable[[], str]
+
+    def current(self) -> bool:
+        return self.path.read_text() == self.text()
+
+    def write(self) -> None:
+        self.path.write_text(self.text())
+        print(f"wrote {self.path}")
+
+
+@dataclass(frozen=True)
+class Check:
+    """At load: lib.<function>() (a const char *) must equal expected(), item by item (split by sep).
+
+    message names a mismatch; it may use {path} (the library's file), {k} (the index of the first
+    differing item), {c} and {py} (that item in C and in Python, '(end)' past the last), {c_all}.
+    """
+
+    function: str
+    expected: Callable[[], str]
+    sep: str
+    message: str
+
+    def __call__(self, lib: ctypes.CDLL) -> None:
+        fn = getattr(lib, self.function)
+        fn.argtypes, fn.restype = [], ctypes.c_char_p
+        got, want = fn().decode(), self.expected()
+        if got == want:
+            return
+        c_items, py_items = got.split(self.sep), want.split(self.sep)
+        k = next((j for j, (a, b) in enumerate(zip(c_items, py_items)) if a != b),
+                 min(len(c_items), len(py_items)))
+        raise RuntimeError(self.message.format(
+            path=getattr(lib, "railcart_path", "the library"), k=k, c_all=got,
+            c=c_items[k] if k < len(c_items) else "(end)", py=py_items[k] if k < len(py_items) else "(end)"))
+
+
+def declare(lib: ctypes.CDLL, functions: dict[str, tuple]) -> None:
+    """Set argtypes and restype: functions maps a name to (restype, [argtypes])."""
+    for name, (restype, argtypes) in functions.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = restype, list(argtypes)
