@@ -262,6 +262,11 @@ def test_library_layout_is_the_python_layout():
     assert mn.LIBRARY.get().rc_motor_layout().decode() == ",".join(mn.CFG_LAYOUT)
 
 
+def test_layout_header_is_generated_from_motor_native():
+    """motor_c/layout.h is what `python -m railcart.physics.motor_native` writes."""
+    assert all(h.current() for h in mn.HEADERS)
+
+
 def test_permuted_python_layout_is_refused_at_load(monkeypatch, tmp_path):
     swapped = list(mn.CFG_LAYOUT)
     k, j = swapped.index("M_k"), swapped.index("s_k")
@@ -281,10 +286,10 @@ def test_permuted_python_layout_is_refused_at_load(monkeypatch, tmp_path):
 
 def test_permuted_c_layout_of_the_same_length_is_refused(tmp_path):
     folder = mn.copy_sources(tmp_path / "src")
-    src = (folder / "motor.h").read_text()
+    src = (folder / "layout.h").read_text()
     assert src.count("X(M_k)") == 1 and src.count("X(s_k)") == 1
     permuted = src.replace("X(M_k)", "X(@)").replace("X(s_k)", "X(M_k)").replace("X(@)", "X(s_k)")
-    (folder / "motor.h").write_text(permuted)
+    (folder / "layout.h").write_text(permuted)
     path = native.Library("railcart_motor", folder, mn.SOURCES, compile=mn.COMPILE).compile_into(tmp_path)
     raw = native.open_library(path)
     raw.rc_motor_layout.restype = ctypes.c_char_p

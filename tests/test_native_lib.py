@@ -339,3 +339,11 @@ def test_concurrent_compiles_into_one_folder_all_succeed(tmp_path):
     assert not errors and len(set(results)) == 1
     assert _leftovers(out) == []
     assert mn.LIBRARY.open(results[0]).rc_motor_layout()
+
+
+# ---- the native plan ----------------------------------------------------------------------
+def test_plan_header_is_generated_from_railcart_runtime_plan():
+    """runtime/plan.h is what `python -m railcart.runtime.plan` writes (the wrapper includes it)."""
+    from railcart.runtime import plan
+
+    assert all(h.current() for h in plan.HEADERS)

@@ -46,7 +46,7 @@ DATA_FILES = {
         "rc_math.h"))
     + ("physics/pyrepr.h",),
     "physics/motor_native.py": tuple(f"physics/motor_c/{n}" for n in (
-        "motor.c", "setup.c", "vfd.c", "motor.h", "gear.h", "params.h", "pyunicode.h"))
+        "motor.c", "setup.c", "vfd.c", "motor.h", "layout.h", "gear.h", "params.h", "pyunicode.h"))
     + ("physics/pyrepr.h",),
     "runtime/slave.py": ("runtime/plan.h",),
 }

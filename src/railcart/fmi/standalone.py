@@ -40,7 +40,7 @@ CORES = {
                  "cart_c/setup.c", "cart_c/generated.c", "cart_c/layout.h", "cart_c/checks.h",
                  "cart_c/rc_math.h", "pyrepr.h"),
     "MotorCharacteristic": ("motor_c/motor.c", "motor_c/setup.c", "motor_c/vfd.c", "motor_c/motor.h",
-                            "motor_c/gear.h", "motor_c/params.h",
+                            "motor_c/layout.h", "motor_c/gear.h", "motor_c/params.h",
                             "motor_c/pyunicode.h", "pyrepr.h"),
 }
 #: the same floating-point rules as the pythonfmu build's compiled libraries (native.CFLAGS)

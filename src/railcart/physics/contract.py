@@ -28,6 +28,7 @@ class Layout:
 
     prefix: str  # of the C names: C_, S_, U_, O_, P_
     fields: tuple[tuple[str, int], ...]
+    end: str = "LEN"  # the C name of the length: PREFIX_LEN
 
     def offset(self, name: str) -> int:
         k = 0
@@ -58,7 +59,7 @@ class Layout:
         for name, size in self.fields:
             items.append(f"{self.prefix}{c_name(name)} = {k}")
             k += size
-        items.append(f"{self.prefix}LEN = {k}")
+        items.append(f"{self.prefix}{self.end} = {k}")
         return "enum {\n    " + ",\n    ".join(items) + "\n};"
 
 

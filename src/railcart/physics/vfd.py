@@ -22,10 +22,11 @@ import numpy as np
 
 from . import contract, motor, motor_native, shaping
 
-QUEUE = 16  # pending changes of the reference at most (RC_VFD_QUEUE)
-INTEGRATOR, BASE, TARGET, COUNT, TIMES = 0, 1, 2, 3, 4
-SIZES = TIMES + QUEUE
-STATE_LEN = SIZES + QUEUE
+QUEUE = motor_native.VFD_QUEUE  # pending changes of the reference at most (RC_VFD_QUEUE)
+#: the state's fields (motor_native.VFD_STATE, generated into motor_c/layout.h)
+_STATE = motor_native.VFD_STATE
+INTEGRATOR, BASE, TARGET, COUNT, TIMES, SIZES = map(_STATE.offset, _STATE.names)
+STATE_LEN = _STATE.length
 
 
 def queue_full(time: float) -> str:
