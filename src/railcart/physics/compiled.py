@@ -38,7 +38,7 @@ SOURCES = ("cart.c", "stepper.c", "friction.c", "rodas4.c", "setup.c", "generate
 # rc_layout_names is compared with layout.signature() at load)
 C_LEN, S_LEN, U_LEN, N_OUT = layout.CFG.length, layout.STATE.length, layout.INPUTS.length, layout.OUT.length
 S_T, S_Y, S_MODES, S_HNEXT, S_E0 = (layout.STATE.offset(n) for n in ("t", "y", "modes", "h_next", "E0"))
-RC_OK, RC_OK_EVENTS, RC_DISCARD, RC_ERROR, RC_TIME_MISMATCH = 0, 1, 2, 3, 4
+RC_OK, RC_OK_EVENTS, RC_DISCARD, RC_ERROR, RC_TIME_MISMATCH = layout.RETURN_CODES.values()
 #: names of the output array, in order (those of Cart.outputs)
 OUTPUT_NAMES = layout.OUTPUT_NAMES
 
@@ -76,7 +76,7 @@ def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
 
 #: the stepper's native library (cart.c includes the other .c files)
 LIBRARY = native.Library("railcart_cart", SOURCE_DIR, SOURCES, compile=("cart.c",), configure=_configure,
-                         what="compiled stepper", unavailable="compiled stepper unavailable",
+                         what="compiled stepper",
                          fallback="falling back to the scipy reference stepper",
                          built_fallback="falls back to scipy Radau")
 

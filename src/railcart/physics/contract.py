@@ -63,6 +63,11 @@ class Layout:
         return "enum {\n    " + ",\n    ".join(items) + "\n};"
 
 
+def c_enum(prefix: str, values: dict[str, int]) -> str:
+    """``enum { PREFIXname = value, ... };`` (constants such as return codes)."""
+    return "enum { " + ", ".join(f"{prefix}{name} = {value}" for name, value in values.items()) + " };"
+
+
 def c_name(name: str) -> str:
     """q[1] -> q1, M_coupling -> M_coupling (a C identifier)."""
     return re.sub(r"\W", "", name)

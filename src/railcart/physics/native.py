@@ -17,6 +17,10 @@ owned by someone else, or writable by group or others, is refused with a warning
 names it and says why, and the next place is tried. The .so is opened once, checked
 through that descriptor (fstat) and loaded through it (``/proc/self/fd/N``), so the
 file checked is the file loaded.
+
+``Library`` is that loader: every C library of the project is one instance of it (the cart's
+``compiled.LIBRARY``, the motor's ``motor_native.LIBRARY``), which builds, caches and loads it
+and checks its contracts (``railcart.physics.contract``) at load.
 """
 
 from __future__ import annotations
@@ -200,7 +204,7 @@ class Library:
     ldlibs: tuple[str, ...] = ("-lm",)
     configure: Callable[[ctypes.CDLL], ctypes.CDLL] | None = None
     what: str = "native library"
-    unavailable: str = "native library unavailable"
+    unavailable: str | None = None  # default: '<what> unavailable'
     fallback: str = "falling back to Python"
     built_fallback: str = "falls back to Python"
     _lib: ctypes.CDLL | None = field(default=None, init=False, repr=False)
@@ -274,7 +278,7 @@ class Library:
         if lib is not None:
             self._lib = lib
             return lib
-        self._reason = f"{self.unavailable}: {why}"
+        self._reason = f"{self.unavailable or self.what + ' unavailable'}: {why}"
         if not quiet:
             log.warning("%s; %s", self._reason, self.fallback)
         return None

@@ -116,6 +116,9 @@ enum {
     V_LEN = 24
 };
 
+/* rc_step's return codes (layout.RETURN_CODES) */
+enum { RC_OK = 0, RC_OK_EVENTS = 1, RC_DISCARD = 2, RC_ERROR = 3, RC_TIME_MISMATCH = 4 };
+
 /* the names of the U_ fields (cart.Inputs), for messages */
 #define RC_U_NAMES {"M1", "M2", "M1st", "M2st"}
 

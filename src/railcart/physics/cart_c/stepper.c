@@ -68,7 +68,6 @@
 #include "layout.h"
 
 /* return codes of rc_step */
-enum { RC_OK = 0, RC_OK_EVENTS = 1, RC_DISCARD = 2, RC_ERROR = 3, RC_TIME_MISMATCH = 4 };
 
 /* RODAS4 (Hairer & Wanner 1996, rodas.f METH = 1) */
 static const double GAM = 0.25;

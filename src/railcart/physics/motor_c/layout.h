@@ -34,4 +34,8 @@ enum {
     RC_VFD_STATE_LEN = 36
 };
 
+/* return codes (motor_native.RETURN_CODES): RC_MOTOR_OK, RC_MOTOR_ERROR = fmi2OK, fmi2Error;
+ * rc_motor_configure's besides 0 and n > 0 problems */
+enum { RC_MOTOR_OK = 0, RC_MOTOR_ERROR = 3, RC_MOTOR_CFG_SHORT = -1, RC_MOTOR_USAGE = -2 };
+
 #endif
