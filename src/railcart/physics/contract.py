@@ -1,16 +1,20 @@
-"""Python <-> C contracts: every array or structure C shares with Python, declared once here.
+"""Python <-> C contracts: how every array or structure C shares with Python is declared once,
+in Python, as data, and its C side generated from it and checked at load.
 
-A contract is declared in Python as data and its C side generated from it:
-
-* ``Layout``: named fields of one array of doubles (the cart's cfg, state, inputs, outputs;
-  generated as ``enum { PREFIX_name = offset, ..., PREFIX_LEN }``);
-* ``Struct``: a C struct shared by address (the native plan; generated as a ``typedef struct``,
-  and ``Struct.ctypes()`` is the ctypes mirror, field for field);
-* ``Header``: a generated header file (its path and the function that prints it); the module that
-  declares it writes it (``python -m railcart.physics.layout`` ...), a test keeps it current;
+* ``Layout``: named fields of one array of doubles (generated as ``enum { PREFIX_name = offset,
+  ..., PREFIX_LEN }``); ``c_enum``: named constants (return codes);
+* ``Struct``: a C struct shared by address (generated as a ``typedef struct``; ``Struct.ctypes()``
+  is its ctypes mirror, field for field);
+* ``Header``: a generated header (its path and the function that prints it); the module that
+  declares the contract writes it (``python -m <module>``), a test keeps it current;
+* ``declare``: a library's functions (restype, argtypes) from a table;
 * ``Check``: at load, what a library says it was built from (a ``const char *`` function of it)
   against the Python declaration's signature; a mismatch is a RuntimeError naming the first
   differing item, and the loader (``native.Library``) then refuses the library.
+
+The contracts: the cart's arrays and return codes (``layout``: ``cart_c/layout.h``), the motor's
+cfg, converter state and return codes (``motor_native``: ``motor_c/layout.h``), the motor's
+parameters (``motor_layout``: ``motor_c/params.h``), the native plan (``runtime.plan``: ``plan.h``).
 """
 
 from __future__ import annotations
@@ -37,10 +41,6 @@ class Layout:
                 return k
             k += size
         raise KeyError(name)
-
-    def slice(self, name: str) -> slice:
-        k = self.offset(name)
-        return slice(k, k + dict(self.fields)[name])
 
     @property
     def length(self) -> int:
@@ -79,8 +79,8 @@ def c_string(text: str) -> str:
 
 
 #: C types of Struct fields and their ctypes; a type ending in _fn is a function pointer
-C_TYPES = {"uint32_t": ctypes.c_uint32, "int32_t": ctypes.c_int32, "double": ctypes.c_double,
-           "void *": ctypes.c_void_p, "double *": ctypes.POINTER(ctypes.c_double)}
+C_TYPES = {"uint32_t": ctypes.c_uint32, "int32_t": ctypes.c_int32, "int64_t": ctypes.c_int64,
+           "double": ctypes.c_double, "void *": ctypes.c_void_p, "double *": ctypes.POINTER(ctypes.c_double)}
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,13 @@ else a trusted cache folder; see there). ``motor.py`` stays the one definition a
   Python (Kloss data already resolved from a nameplate, table slopes and limit as ``motor.Table``
   computed them, ``motor.N_SMOOTH``), in the order ``CFG_LAYOUT``.
 
-At load the library's layouts are checked against Python's: ``CFG_LAYOUT`` field by field against
-``rc_motor_layout``, and ``motor_layout.signature()`` (parameters, ranges, constants, the range
-of w; generated into ``motor_c/params.h``) against ``rc_motor_params_signature``.
+What C shares with Python is declared here: the cfg fields (``CFG``), the converter's state
+(``VFD_STATE``, ``VFD_QUEUE``) and the return codes (``RETURN_CODES``); ``python -m
+railcart.physics.motor_native`` writes them into ``motor_c/layout.h``, which motor.h includes (a
+test keeps it current). At load (``CHECKS``) the library's layouts are checked against Python's:
+``CFG_LAYOUT`` field by field against ``rc_motor_layout``, and ``motor_layout.signature()``
+(parameters, ranges, constants, the range of w; generated into ``motor_c/params.h``) against
+``rc_motor_params_signature``; ``vfd`` checks the converter's state lengths.
 
 C API (motor.h; return codes 0 ok, 3 invalid input with the message set and ``out`` untouched):
 ``rc_motor_new(cfg, in, out)`` (NULL for an unusable configuration), ``rc_motor_free``,
