@@ -20,7 +20,6 @@ a warning once, and callers fall back to the scipy reference (Radau).
 from __future__ import annotations
 
 import ctypes
-import logging
 from pathlib import Path
 
 import numpy as np
@@ -28,8 +27,6 @@ import numpy as np
 from . import contract, layout, native
 from .cart import I_V, N_STATE, STUCK, Cart, Inputs
 from .integrate import CartState, StepResult
-
-log = logging.getLogger("railcart")
 
 SOURCE_DIR = Path(__file__).with_name("cart_c")
 SOURCES = ("cart.c", "stepper.c", "friction.c", "rodas4.c", "setup.c", "generated.c", "layout.h", "checks.h",
