@@ -18,7 +18,7 @@ import pytest
 import sympy as sp
 from conftest import random_point
 
-from railcart.physics import compiled
+from railcart.physics import compiled, layout
 from railcart.physics import derivation as d
 from railcart.physics import generated as gen
 from railcart.physics.cart import FRICTION_COORDS, I_V, Cart, Inputs
@@ -378,8 +378,8 @@ def test_outputs_equal_cart_outputs():
         cs.set_inputs(u)
         out = cs.compute_outputs()
         ref = cart.outputs(y, u, modes, 123.0)
-        assert list(ref) == list(compiled.OUTPUT_NAMES)
-        np.testing.assert_allclose(out, [ref[k] for k in compiled.OUTPUT_NAMES], rtol=1e-12, atol=1e-9)
+        assert list(ref) == list(layout.OUTPUT_NAMES)
+        np.testing.assert_allclose(out, [ref[k] for k in layout.OUTPUT_NAMES], rtol=1e-12, atol=1e-9)
 
 
 # -- fallback ---------------------------------------------------------------------------------
@@ -479,8 +479,6 @@ def test_fmu_class_falls_back_with_a_warning_without_the_compiled_stepper(monkey
 
 def test_layout_header_is_generated_from_railcart_physics_layout():
     """cart_c/layout.h is what `python -m railcart.physics.layout` writes."""
-    from railcart.physics import layout
-
     assert layout.HEADER.read_text() == layout.header()
 
 
@@ -488,8 +486,6 @@ def test_layout_header_is_generated_from_railcart_physics_layout():
 def test_a_library_with_another_field_order_is_refused(tmp_path):
     """Same lengths, two fields swapped: the load refuses it, naming the first difference."""
     import shutil
-
-    from railcart.physics import layout
 
     src = tmp_path / "cart_c"
     shutil.copytree(compiled.SOURCE_DIR, src, ignore=shutil.ignore_patterns("*.so"))

@@ -82,7 +82,7 @@ class RailCart(Slave):
 
     VARIABLES = _interface()
     NATIVE_INPUTS = Inputs._fields  # the order of compiled.CompiledStepper.u
-    NATIVE_OUTPUTS = compiled.OUTPUT_NAMES  # the order of compiled.CompiledStepper.out
+    NATIVE_OUTPUTS = layout.OUTPUT_NAMES  # the order of compiled.CompiledStepper.out
     NOTES = {p.name: p.why for p in par.ALL}
     DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 20.0, "stepSize": 0.01, "tolerance": 1e-6}
     description = "Rail-guided cart with rope-suspended payload (6-DOF Lagrangian model)"
@@ -103,7 +103,7 @@ class RailCart(Slave):
         self.state = None
         self.fast = None  # compiled.CompiledStepper when solver = 0
         self.E0 = 0.0
-        self._out_vrs = np.array([self.vr[n] for n in compiled.OUTPUT_NAMES], int)
+        self._out_vrs = np.array([self.vr[n] for n in layout.OUTPUT_NAMES], int)
 
     def inputs(self) -> Inputs:
         return Inputs(*(self[name] for name in Inputs._fields))

@@ -36,8 +36,6 @@ SOURCES = ("cart.c", "stepper.c", "friction.c", "rodas4.c", "setup.c", "generate
 C_LEN, S_LEN, U_LEN, N_OUT = layout.CFG.length, layout.STATE.length, layout.INPUTS.length, layout.OUT.length
 S_T, S_Y, S_MODES, S_HNEXT, S_E0 = (layout.STATE.offset(n) for n in ("t", "y", "modes", "h_next", "E0"))
 RC_OK, RC_OK_EVENTS, RC_DISCARD, RC_ERROR, RC_TIME_MISMATCH = layout.RETURN_CODES.values()
-#: names of the output array, in order (those of Cart.outputs)
-OUTPUT_NAMES = layout.OUTPUT_NAMES
 
 _vp, _dp, _int, _dbl = ctypes.c_void_p, ctypes.POINTER(ctypes.c_double), ctypes.c_int, ctypes.c_double
 _problems_fn = (_int, [_dp, ctypes.c_char_p, ctypes.c_size_t])
@@ -130,7 +128,7 @@ class CompiledStepper:
 
     The C side works on three arrays owned here: ``state`` (t, y, modes,
     h_next, E0), ``u`` (``cart.Inputs``) and ``out`` (the values of
-    ``Cart.outputs`` in the order of ``output_names``).
+    ``Cart.outputs`` in the order of ``layout.OUTPUT_NAMES``).
     """
 
     solver = "compiled"

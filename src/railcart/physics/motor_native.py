@@ -71,7 +71,8 @@ CFG_HEADER = len(CFG)
 VFD_QUEUE = 16
 VFD_STATE = contract.Layout("RC_VFD_", (("INTEGRATOR", 1), ("BASE", 1), ("TARGET", 1), ("COUNT", 1),
                                         ("TIMES", VFD_QUEUE), ("SIZES", VFD_QUEUE)), end="STATE_LEN")
-IN_W, IN_DIRECTION, N_IN = 0, 1, 2
+#: entries of NativeMotor.inp: w (rad/s), direction (motor.c's RCM_IN_W, RCM_IN_DIRECTION)
+N_IN = 2
 #: entries of NativeMotor.out, in order (motor.DriveOutput, MotorCharacteristic.OUTPUTS)
 OUTPUT_NAMES = motor.DriveOutput._fields
 N_OUT = len(OUTPUT_NAMES)

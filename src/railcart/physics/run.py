@@ -93,7 +93,7 @@ def simulate(
 
 def _simulate_compiled(fast, st: CartState, E0: float, n: int, h: float, u_at) -> dict[str, np.ndarray]:
     """The loop of simulate() on the compiled stepper's arrays (outputs as Cart.outputs)."""
-    from . import compiled
+    from . import compiled, layout
 
     fast.load_state(st, E0)
     state, y = fast.state, fast.state[compiled.S_Y:compiled.S_Y + 15]
@@ -115,7 +115,7 @@ def _simulate_compiled(fast, st: CartState, E0: float, n: int, h: float, u_at) -
             raise ModelError(f"{status} at t = {t:g} s: {fast.message()}")
         record(i + 1)
     out = {"time": times}
-    out.update({name: table[:, j].copy() for j, name in enumerate(compiled.OUTPUT_NAMES)})
+    out.update({name: table[:, j].copy() for j, name in enumerate(layout.OUTPUT_NAMES)})
     return out
 
 
