@@ -46,7 +46,7 @@ DATA_FILES = {
         "rc_math.h"))
     + ("physics/pyrepr.h",),
     "physics/motor_native.py": tuple(f"physics/motor_c/{n}" for n in (
-        "motor.c", "setup.c", "vfd.c", "motor.h", "gear.h", "params.h", "pyunicode.h"))
+        "motor.c", "setup.c", "vfd.c", "motor.h", "layout.h", "gear.h", "params.h", "pyunicode.h"))
     + ("physics/pyrepr.h",),
     "runtime/slave.py": ("runtime/plan.h",),
 }
@@ -322,11 +322,11 @@ def _compile_native(pkg: Path, log, notes: list | None = None) -> None:
     if (pkg / "physics" / "compiled.py").is_file():
         from ..physics import compiled
 
-        compiled.build_into(pkg / "physics" / "cart_c", log=log)
+        compiled.LIBRARY.build_into(pkg / "physics" / "cart_c", log=log)
     if (pkg / "physics" / "motor_native.py").is_file():
         from ..physics import motor_native
 
-        motor_native.build_into(pkg / "physics" / "motor_c", log=log)
+        motor_native.LIBRARY.build_into(pkg / "physics" / "motor_c", log=log)
 
 
 def build_model(spec: ModelSpec, dest: Path, doc_html: str | None = None, log=print,

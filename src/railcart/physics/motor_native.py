@@ -3,8 +3,8 @@ interpreter, for the MotorCharacteristic FMU's native hot path, and its configur
 FMU's parameters (``motor.problems`` + ``motor.drive``), which a standalone FMU does in C.
 
 The library ``railcart_motor_<hash>.so`` (``motor.c`` and ``setup.c``; API in ``motor.h``) is
-compiled and loaded by ``railcart.physics.native`` (beside ``motor_c/``, else a trusted cache
-folder; see there). ``motor.py`` stays the one definition and the reference:
+compiled and loaded by ``LIBRARY`` (a ``railcart.physics.native.Library``: beside ``motor_c/``,
+else a trusted cache folder; see there). ``motor.py`` stays the one definition and the reference:
 
 * ``configure(values)`` builds rc_motor_new's cfg array in C (``rc_motor_configure``), from the
   parameter values in the order ``motor_layout.PARAMS``; ``problems(values)`` are its messages,
@@ -14,9 +14,13 @@ folder; see there). ``motor.py`` stays the one definition and the reference:
   Python (Kloss data already resolved from a nameplate, table slopes and limit as ``motor.Table``
   computed them, ``motor.N_SMOOTH``), in the order ``CFG_LAYOUT``.
 
-At load the library's layouts are checked against Python's: ``CFG_LAYOUT`` field by field against
-``rc_motor_layout``, and ``motor_layout.signature()`` (parameters, ranges, constants, the range
-of w; generated into ``motor_c/params.h``) against ``rc_motor_params_signature``.
+What C shares with Python is declared here: the cfg fields (``CFG``), the converter's state
+(``VFD_STATE``, ``VFD_QUEUE``) and the return codes (``RETURN_CODES``); ``python -m
+railcart.physics.motor_native`` writes them into ``motor_c/layout.h``, which motor.h includes (a
+test keeps it current). At load (``CHECKS``) the library's layouts are checked against Python's:
+``CFG_LAYOUT`` field by field against ``rc_motor_layout``, and ``motor_layout.signature()``
+(parameters, ranges, constants, the range of w; generated into ``motor_c/params.h``) against
+``rc_motor_params_signature``; ``vfd`` checks the converter's state lengths.
 
 C API (motor.h; return codes 0 ok, 3 invalid input with the message set and ``out`` untouched):
 ``rc_motor_new(cfg, in, out)`` (NULL for an unusable configuration), ``rc_motor_free``,
@@ -29,40 +33,112 @@ len)``, ``rc_motor_configure``, ``rc_motor_cfg_capacity``, ``rc_motor_msg_capaci
 from __future__ import annotations
 
 import ctypes
-import logging
 from pathlib import Path
 
 import numpy as np
 
-from . import motor, motor_layout, native
-
-log = logging.getLogger("railcart")
+from . import contract, motor, motor_layout, native
 
 SOURCE_DIR = Path(__file__).with_name("motor_c")
 #: what the library is built from (hashed), relative to SOURCE_DIR; COMPILE: the files compiled
-SOURCES = ("motor.c", "setup.c", "vfd.c", "motor.h", "gear.h", "params.h", "pyunicode.h", "../pyrepr.h")
+SOURCES = ("motor.c", "setup.c", "vfd.c", "motor.h", "layout.h", "gear.h", "params.h", "pyunicode.h",
+           "../pyrepr.h")
 COMPILE = ("motor.c", "setup.c", "vfd.c")
-CFLAGS = native.CFLAGS
-
-#: fields of rc_motor_new's cfg array, in order (motor.c's RC_MOTOR_CFG); the table's
-#: n_nodes speeds (rpm) and n_nodes torques (N.m) follow the header
-CFG_LAYOUT = ("characteristic", "i", "eta", "n_ref", "n_smooth", "M_start", "n_0", "M_k", "s_k",
-              "n_s", "slope_lo", "slope_hi", "M_max", "n_nodes", "table_n[n_nodes]",
-              "table_M[n_nodes]")
-CFG_HEADER = len(CFG_LAYOUT) - 2
-IN_W, IN_DIRECTION, N_IN = 0, 1, 2
+LAYOUT_HEADER = SOURCE_DIR / "layout.h"
+#: rc_motor_new's cfg array: (field, what it holds) in order; the table's n_nodes speeds (rpm)
+#: and n_nodes torques (N.m) follow (python -m railcart.physics.motor_native writes motor_c/layout.h)
+CFG = (
+    ("characteristic", "1 linear, 2 Kloss, 4 table (motor.LINEAR, KLOSS, TABLE)"),
+    ("i", "gear ratio, motor / shaft speed (1)"),
+    ("eta", "gear efficiency (1)"),
+    ("n_ref", "speed the slip refers to (rpm)"),
+    ("n_smooth", "efficiency band, motor.N_SMOOTH (rpm)"),
+    ("M_start", "linear: torque at standstill (N.m)"),
+    ("n_0", "linear: no-load speed (rpm)"),
+    ("M_k", "Kloss: breakdown torque (N.m)"),
+    ("s_k", "Kloss: breakdown slip (1)"),
+    ("n_s", "Kloss: synchronous speed (rpm)"),
+    ("slope_lo", "table: slope of the first segment (N.m/rpm)"),
+    ("slope_hi", "table: slope of the last segment (N.m/rpm)"),
+    ("M_max", "table: largest |M_j| (N.m)"),
+    ("n_nodes", "table: number of nodes (0 otherwise)"),
+)
+#: the names rc_motor_layout returns, in order
+CFG_LAYOUT = (*(name for name, _ in CFG), "table_n[n_nodes]", "table_M[n_nodes]")
+CFG_HEADER = len(CFG)
+#: the converter's state (vfd.c, what fmi2GetFMUstate saves): the integrator (N.m), base, target
+#: (rad/s), the number of pending changes, their times (s) and sizes (rad/s); VFD_QUEUE at most
+VFD_QUEUE = 16
+VFD_STATE = contract.Layout("RC_VFD_", (("INTEGRATOR", 1), ("BASE", 1), ("TARGET", 1), ("COUNT", 1),
+                                        ("TIMES", VFD_QUEUE), ("SIZES", VFD_QUEUE)), end="STATE_LEN")
+#: entries of NativeMotor.inp: w (rad/s), direction (motor.c's RCM_IN_W, RCM_IN_DIRECTION)
+N_IN = 2
 #: entries of NativeMotor.out, in order (motor.DriveOutput, MotorCharacteristic.OUTPUTS)
 OUTPUT_NAMES = motor.DriveOutput._fields
 N_OUT = len(OUTPUT_NAMES)
-RC_OK, RC_ERROR = 0, 3
-RC_CFG_SHORT, RC_USAGE = -1, -2  # rc_motor_configure, besides 0 and the number of problems
+#: return codes (RC_MOTOR_ prefixed in C): ok and error (= fmi2OK, fmi2Error); rc_motor_configure's
+#: besides 0 and the number of problems: cfg too short, a misuse
+RETURN_CODES = {"OK": 0, "ERROR": 3, "CFG_SHORT": -1, "USAGE": -2}
+RC_OK, RC_ERROR, RC_CFG_SHORT, RC_USAGE = RETURN_CODES.values()
 
-_lib = None
-_reason: str | None = None
+_vp, _size, _str = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_char_p
+#: the library's functions: name -> (restype, argtypes)
+FUNCTIONS = {
+    "rc_motor_new": (_vp, [_vp] * 3), "rc_motor_free": (None, [_vp]),
+    "rc_motor_update": (ctypes.c_int, [_vp]),
+    "rc_motor_step": (ctypes.c_int, [_vp, ctypes.c_double, ctypes.c_double]),
+    "rc_motor_message": (_str, [_vp]),
+    "rc_motor_input_problem": (ctypes.c_int, [ctypes.c_double, ctypes.c_double, _str, _size]),
+    "rc_motor_configure": (ctypes.c_int, [_vp, _str, _vp, _size, ctypes.POINTER(_size), _str, _size]),
+    "rc_motor_cfg_capacity": (_size, [_str]), "rc_motor_msg_capacity": (_size, [_str]),
+}
+#: at load: the cfg layout (rc_motor_layout) against CFG_LAYOUT, field by field, and what
+#: motor_c/params.h was generated from (rc_motor_params_signature) against motor_layout.signature()
+CHECKS = (
+    contract.Check("rc_motor_layout", lambda: ",".join(CFG_LAYOUT), ",",
+                   "cfg layout of {path} does not match motor_native.CFG_LAYOUT: field {k} is {c!r} in "
+                   "C, {py!r} in Python (C: {c_all})"),
+    contract.Check("rc_motor_params_signature", motor_layout.signature, ";",
+                   "motor parameters of {path} (motor_c/params.h) do not match railcart.physics.motor: "
+                   "C has {c!r}, Python {py!r} (python -m railcart.physics.motor_layout writes params.h)"),
+)
 
 
-def library() -> native.Library:
-    return native.Library("railcart_motor", SOURCE_DIR, SOURCES, compile=COMPILE, cflags=CFLAGS)
+def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
+    contract.declare(lib, FUNCTIONS)
+    for check in CHECKS:
+        check(lib)
+    return lib
+
+
+def layout_header() -> str:
+    """motor_c/layout.h: the cfg fields as the X-macro RC_MOTOR_CFG, the converter's state, the
+    return codes."""
+    width = max(len(name) for name, _ in CFG) + 3
+    return "\n".join([
+        "/* generated by python -m railcart.physics.motor_native: do not edit */",
+        "#ifndef RAILCART_MOTOR_LAYOUT_H", "#define RAILCART_MOTOR_LAYOUT_H", "",
+        "/* rc_motor_new's cfg array: these fields in this order (motor_native.CFG, checked at load",
+        " * by name through rc_motor_layout), then the table's n_nodes speeds (rpm) and n_nodes",
+        " * torques (N.m) */",
+        "#define RC_MOTOR_CFG(X) \\",
+        *(f"    {f'X({name})':<{width}} /* {what} */ \\" for name, what in CFG[:-1]),
+        f"    {f'X({CFG[-1][0]})':<{width}} /* {CFG[-1][1]} */", "",
+        "/* the converter's state (motor_native.VFD_STATE); RC_VFD_QUEUE: pending changes of the speed",
+        " * reference at most */",
+        f"#define RC_VFD_QUEUE {VFD_QUEUE}", VFD_STATE.enum(), "",
+        "/* return codes (motor_native.RETURN_CODES): RC_MOTOR_OK, RC_MOTOR_ERROR = fmi2OK, fmi2Error;",
+        " * rc_motor_configure's besides 0 and n > 0 problems */",
+        contract.c_enum("RC_MOTOR_", RETURN_CODES), "", "#endif", ""])
+
+
+HEADERS = (contract.Header(LAYOUT_HEADER, layout_header),)
+
+#: the motor characteristic's native library
+LIBRARY = native.Library("railcart_motor", SOURCE_DIR, SOURCES, compile=COMPILE, configure=_configure,
+                         what="native motor characteristic",
+                         fallback="the motor characteristic is computed in Python",
+                         built_fallback="computes in Python")
 
 
 def copy_sources(root: Path) -> Path:
@@ -74,109 +150,6 @@ def copy_sources(root: Path) -> Path:
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_bytes((SOURCE_DIR / name).read_bytes())
     return dest
-
-
-def source_hash() -> str:
-    return library().source_hash()
-
-
-def library_name() -> str:
-    return library().name()
-
-
-def compile_library(dest: Path, cc: str | None = None) -> Path:
-    """Compile motor.c, setup.c and vfd.c into dest/railcart_motor_<hash>.so (atomically); its path."""
-    return library().compile_into(Path(dest), cc)
-
-
-def build_into(folder: Path, log=print) -> Path | None:
-    """For ``railcart build``: compile the library into folder (the FMU's copy of motor_c/)."""
-    try:
-        path = compile_library(Path(folder))
-        log(f"compiled {path.name}")
-        return path
-    except (RuntimeError, OSError) as exc:
-        log(f"warning: native motor characteristic not built ({exc}); the FMU compiles it on "
-            "first use or computes in Python")
-        return None
-
-
-def _configure(lib: ctypes.CDLL) -> ctypes.CDLL:
-    vp, size = ctypes.c_void_p, ctypes.c_size_t
-    lib.rc_motor_layout.argtypes = []
-    lib.rc_motor_layout.restype = ctypes.c_char_p
-    lib.rc_motor_params_signature.argtypes = []
-    lib.rc_motor_params_signature.restype = ctypes.c_char_p
-    lib.rc_motor_new.argtypes = [vp, vp, vp]
-    lib.rc_motor_new.restype = vp
-    lib.rc_motor_free.argtypes = [vp]
-    lib.rc_motor_free.restype = None
-    lib.rc_motor_update.argtypes = [vp]
-    lib.rc_motor_update.restype = ctypes.c_int
-    lib.rc_motor_step.argtypes = [vp, ctypes.c_double, ctypes.c_double]
-    lib.rc_motor_step.restype = ctypes.c_int
-    lib.rc_motor_message.argtypes = [vp]
-    lib.rc_motor_message.restype = ctypes.c_char_p
-    lib.rc_motor_input_problem.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.c_char_p, size]
-    lib.rc_motor_input_problem.restype = ctypes.c_int
-    lib.rc_motor_configure.argtypes = [vp, ctypes.c_char_p, vp, size, ctypes.POINTER(size),
-                                       ctypes.c_char_p, size]
-    lib.rc_motor_configure.restype = ctypes.c_int
-    lib.rc_motor_cfg_capacity.argtypes = [ctypes.c_char_p]
-    lib.rc_motor_cfg_capacity.restype = size
-    lib.rc_motor_msg_capacity.argtypes = [ctypes.c_char_p]
-    lib.rc_motor_msg_capacity.restype = size
-    names = tuple(lib.rc_motor_layout().decode().split(","))
-    if names != CFG_LAYOUT:
-        diff = next((k for k, (a, b) in enumerate(zip(names, CFG_LAYOUT)) if a != b),
-                    min(len(names), len(CFG_LAYOUT)))
-        c_name = names[diff] if diff < len(names) else "(end)"
-        py_name = CFG_LAYOUT[diff] if diff < len(CFG_LAYOUT) else "(end)"
-        raise RuntimeError(
-            f"cfg layout of {getattr(lib, 'railcart_path', 'the library')} does not match "
-            f"motor_native.CFG_LAYOUT: field {diff} is {c_name!r} in C, {py_name!r} in Python "
-            f"(C: {','.join(names)})")
-    c_sig, py_sig = lib.rc_motor_params_signature().decode(), motor_layout.signature()
-    if c_sig != py_sig:
-        c_items, py_items = c_sig.split(";"), py_sig.split(";")
-        diff = next((k for k, (a, b) in enumerate(zip(c_items, py_items)) if a != b),
-                    min(len(c_items), len(py_items)))
-        raise RuntimeError(
-            f"motor parameters of {getattr(lib, 'railcart_path', 'the library')} (motor_c/params.h) "
-            f"do not match railcart.physics.motor: C has "
-            f"{c_items[diff] if diff < len(c_items) else '(end)'!r}, Python "
-            f"{py_items[diff] if diff < len(py_items) else '(end)'!r} (python -m "
-            "railcart.physics.motor_layout writes params.h)")
-    return lib
-
-
-def open_library(path: Path) -> ctypes.CDLL:
-    """A library file checked by the trust rule, loaded and configured (layout checked)."""
-    return native.open_library(Path(path), _configure)
-
-
-def load(quiet: bool = False) -> ctypes.CDLL | None:
-    """The motor library, built on first use; None (with a warning) if unavailable."""
-    global _lib, _reason
-    if _lib is not None or _reason is not None:
-        return _lib
-    lib, why = library().load(_configure)
-    if lib is not None:
-        _lib = lib
-        return _lib
-    _reason = "native motor characteristic unavailable: " + why
-    if not quiet:
-        log.warning("%s; the motor characteristic is computed in Python", _reason)
-    return None
-
-
-def available() -> bool:
-    return load(quiet=True) is not None
-
-
-def unavailable_reason() -> str | None:
-    load(quiet=True)
-    return _reason
 
 
 def config_array(drive: motor.Drive) -> np.ndarray:
@@ -248,7 +221,7 @@ def configure_c(lib: ctypes.CDLL, params: np.ndarray, table: bytes) -> tuple[np.
 def problems(values: dict, lib: ctypes.CDLL | None = None) -> list[str]:
     """motor.problems(values), found by the C code (rc_motor_configure) when the library loads and
     the values are what an FMU holds (else by motor.problems itself)."""
-    lib = lib or load(quiet=True)
+    lib = lib or LIBRARY.get(quiet=True)
     params, table = params_array(values), _table_bytes(values)
     if lib is None or params is None or table is None:
         return motor.problems(values)
@@ -259,9 +232,9 @@ def configure(values: dict, lib: ctypes.CDLL | None = None) -> np.ndarray:
     """rc_motor_new's cfg array for parameter values (missing ones: motor.DEFAULTS), built in C:
     bit for bit config_array(motor.drive(values)); ValueError naming the problems as motor.drive
     does; RuntimeError without the library or for values no FMU holds (params_array)."""
-    lib = lib or load()
+    lib = lib or LIBRARY.get()
     if lib is None:
-        raise RuntimeError(_reason or "native motor characteristic unavailable")
+        raise RuntimeError(LIBRARY.unavailable_reason())
     params, table = params_array(values), _table_bytes(values)
     if params is None or table is None:
         raise RuntimeError(f"motor parameters no FMU holds: {values!r}")
@@ -273,7 +246,7 @@ def configure(values: dict, lib: ctypes.CDLL | None = None) -> np.ndarray:
 
 def input_problem(w: float, direction: float, lib: ctypes.CDLL | None = None) -> str | None:
     """rc_motor_input_problem: MotorCharacteristic.input_problem's message, or None."""
-    lib = lib or load()
+    lib = lib or LIBRARY.get()
     msg = ctypes.create_string_buffer(256)
     return msg.value.decode() if lib.rc_motor_input_problem(w, direction, msg, len(msg)) else None
 
@@ -285,9 +258,9 @@ class NativeMotor:
     ``config_array(drive)`` unless given (``from_values``: built in C)."""
 
     def __init__(self, drive: motor.Drive, lib: ctypes.CDLL | None = None, cfg: np.ndarray | None = None):
-        lib = lib or load()
+        lib = lib or LIBRARY.get()
         if lib is None:
-            raise RuntimeError(_reason or "native motor characteristic unavailable")
+            raise RuntimeError(LIBRARY.unavailable_reason())
         self.lib = lib
         self.drive = drive
         self.cfg = config_array(drive) if cfg is None else np.ascontiguousarray(cfg, float)
@@ -311,7 +284,7 @@ class NativeMotor:
                     lib: ctypes.CDLL | None = None) -> NativeMotor:
         """The FMU's path: the configuration built in C from the parameter values (configure),
         drive (default motor.drive(values)) for the Python side; ValueError for bad values."""
-        lib = lib or load()
+        lib = lib or LIBRARY.get()
         cfg = configure(values, lib)
         return cls(drive if drive is not None else motor.drive(values), lib, cfg)
 
@@ -339,3 +312,8 @@ class NativeMotor:
         if self._update(self._h):
             raise ValueError(self.message())
         return motor.DriveOutput(*self.out.tolist())
+
+
+if __name__ == "__main__":
+    for h in HEADERS:
+        h.write()

@@ -68,7 +68,6 @@
 #include "layout.h"
 
 /* return codes of rc_step */
-enum { RC_OK = 0, RC_OK_EVENTS = 1, RC_DISCARD = 2, RC_ERROR = 3, RC_TIME_MISMATCH = 4 };
 
 /* RODAS4 (Hairer & Wanner 1996, rodas.f METH = 1) */
 static const double GAM = 0.25;
@@ -289,7 +288,7 @@ RC_API int rc_step(rc_t *m, double t, double h)
                 "stepper at t = %.17g s", h, time_resolution(t), t);
         return RC_ERROR;
     }
-    static const char *U_NAMES[U_LEN] = {"M1", "M2", "M1st", "M2st"};
+    static const char *U_NAMES[U_LEN] = RC_U_NAMES;
     for (int i = 0; i < U_LEN; i++) {
         if (!isfinite(m->u[i])) {
             msg_set(m, "input %s = %g N.m is not finite", U_NAMES[i], m->u[i]);
