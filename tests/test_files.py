@@ -503,7 +503,7 @@ def test_a_failed_run_is_reported_on_stderr(capsys, tmp_path, fmu_dir):
 
 def test_each_result_format_writes_the_file_named_and_nothing_beside_it(tmp_path):
     """Through the temporary file: `-o r.MAT` is r.MAT (scipy's savemat would add .mat)."""
-    from railcart.cosim import formats
+    from railcart.cosim import formats, result
     from railcart.cosim.result import Result, table_from_columns
 
     res = Result(table_from_columns({"time": [0.0, 1.0], "v_cart": [0.0, 0.5]}), "r", "gauss-seidel", 1.0,
@@ -511,5 +511,5 @@ def test_each_result_format_writes_the_file_named_and_nothing_beside_it(tmp_path
     for name in ("r.csv", "r.MAT", "r.parquet", "r.pq"):
         path = formats.write(res, tmp_path / name)
         assert sorted(p.name for p in tmp_path.iterdir()) == [name]
-        assert list(formats.read(path)["v_cart"]) == [0.0, 0.5] and files.kind(path) is not None
+        assert list(result.read(path)["v_cart"]) == [0.0, 0.5] and files.kind(path) is not None
         path.unlink()

@@ -18,7 +18,7 @@ import pytest
 
 from railcart import files
 from railcart.cli import main
-from railcart.cosim import formats
+from railcart.cosim import formats, result
 from railcart.cosim.error import TOLERANCE, Point, Sweep
 from railcart.cosim.result import Result, table_from_columns
 
@@ -51,7 +51,7 @@ def _small() -> Result:
 def test_a_mat_result_is_the_modelica_layout_dymat_reads_equal_to_the_csv(fmu_dir):
     """`-o r.csv -o r.mat` in one run: DyMat (Dymola's and OpenModelica's reader) finds every signal
     of the CSV, equal to the bit, with the unit at the end of its description, and the run's
-    parameters in data_1; formats.read gives the same table back."""
+    parameters in data_1; result.read gives the same table back."""
     DyMat = pytest.importorskip("DyMat")
     from scipy.io import loadmat
 
@@ -59,7 +59,7 @@ def test_a_mat_result_is_the_modelica_layout_dymat_reads_equal_to_the_csv(fmu_di
                           "--set", "m2=5000", "-o", "r.csv", "-o", "r.mat")
     assert code == 0, err
     assert "wrote r.csv" in out and "wrote r.mat" in out
-    csv = formats.read("r.csv")
+    csv = result.read("r.csv")
     m = loadmat("r.mat", chars_as_strings=False)
     assert [k for k in m if not k.startswith("__")] == ["Aclass", "name", "description", "dataInfo", "data_1",
                                                         "data_2"]
@@ -75,7 +75,7 @@ def test_a_mat_result_is_the_modelica_layout_dymat_reads_equal_to_the_csv(fmu_di
     assert d.description("q[4]").endswith("[m]") and d.description("travel.M").endswith("[N.m]")
     assert d.block("cart.m2") == 1 and list(d["cart.m2"]) == [5000.0, 5000.0]
     assert d.description("cart.m2").endswith("[kg]")
-    back = formats.read("r.mat")
+    back = result.read("r.mat")
     assert back.names == csv.names and back.units["travel.M"] == "N.m"
     assert all(u == csv.units[n] for n, u in back.units.items() if u), (back.units, csv.units)
     assert all(np.array_equal(back[n], csv[n]) for n in csv.names)
@@ -87,7 +87,7 @@ def test_a_modelica_result_of_another_tool_is_read_and_plotted():
     """The checked-in file in OpenModelica's/OMSimulator's layout (written byte by byte, not by
     railcart): signals with units from the descriptions (a display unit after '|' dropped), a
     negated alias, der(), parameters from data_1; `railcart plot` lists and draws it."""
-    res = formats.read(FIXTURE)
+    res = result.read(FIXTURE)
     cart = "RailCartSystem.cart."
     assert res.names == ("time", cart + "v_cart", cart + "q[4]", cart + "v_back", f"der({cart}q[4])")
     assert np.allclose(res.time, np.linspace(0, 1, 6))
@@ -113,7 +113,7 @@ def test_the_column_vector_mat_stays_available_as_format_matlab(tmp_path):
     m = loadmat(path)
     assert np.array_equal(m["q_4"][:, 0], res["q[4]"])
     assert np.array_equal(m["travel_M"][:, 0], res["travel.M"])
-    back = formats.read(path)  # by its content
+    back = result.read(path)  # by its content
     assert back.names == res.names and back.units == res.units
     assert formats.format_of("x.mat") == "mat" and formats.format_of("x.mat", "matlab") == "matlab"
 
@@ -147,13 +147,13 @@ def test_the_csv_header_is_plain_names_and_csv_units_gives_name_unit(tmp_path):
     united = res.write(tmp_path / "units.csv", csv_units=True)
     assert united.read_text().splitlines()[0] == '"time [s]","q[4] [m]","v_cart [m/s]","travel.M [N.m]"'
     for path in (plain, united):  # both read back with their units, both railcart's own
-        back = formats.read(path)
+        back = result.read(path)
         assert back.names == res.names and back.units == res.units, path
         assert all(np.array_equal(back[n], res[n]) for n in res.names)
         assert files.kind(path) == "csv"
     old = tmp_path / "old.csv"  # a file of an earlier railcart
     old.write_text("time [s],v_cart [m/s],brake_holding\n0,0,1\n1,0.5,0\n")
-    back = formats.read(old)
+    back = result.read(old)
     assert back.names == ("time", "v_cart", "brake_holding") and back.units["v_cart"] == "m/s"
     assert files.kind(old) == "csv"
 
@@ -187,7 +187,7 @@ def test_a_csv_of_the_inputs_drives_fmpy_simulate_as_the_master_drove_the_cart(f
     assert inputs.dtype.names == ("time", "M1", "M2", "M1st", "M2st")
     f = simulate_fmu(str(railcart_fmu), input=inputs, stop_time=2.0, output_interval=1e-3,
                      output=["q[4]", "v_cart", "swing_deg", "rope_length", "M_coupling"])
-    master = formats.read("master.csv")
+    master = result.read("master.csv")
     idx = np.searchsorted(master.time, f["time"] - 1e-9)
     assert np.allclose(master.time[idx], f["time"], atol=1e-9)
     tol = {"q[4]": 0.002, "v_cart": 0.005, "swing_deg": 0.005, "rope_length": 0.002, "M_coupling": 0.05}
@@ -278,7 +278,7 @@ def test_a_summary_with_outputs_records_what_it_needs(fmu_dir):
     assert data["summary"] is not None and data["summary"]["peak_coupling"] > 0
     assert ("recorded also swing_deg, q[4], M1st, brake_holding, M_brake, E_diss, q[6], dq[6], rope_length "
             "for the summary") in out
-    assert formats.read("z.csv").names == ("time", "v_cart", "M_coupling")
+    assert result.read("z.csv").names == ("time", "v_cart", "M_coupling")
 
 
 def test_a_summary_that_cannot_be_made_says_why(tmp_path):
@@ -310,7 +310,7 @@ def test_a_plot_with_outputs_has_what_its_panels_need(fmu_dir, monkeypatch):
     assert code == 0, err
     assert {"M_coupling", "v_cart", "swing_deg", "rope_length"} <= set(drawn["names"])
     assert "recorded also M_coupling, swing_deg, rope_length for the plot" in out
-    assert formats.read("p.csv").names == ("time", "v_cart")
+    assert result.read("p.csv").names == ("time", "v_cart")
 
 
 def test_the_overview_of_the_same_run_is_the_same_image(tmp_path):
@@ -335,7 +335,7 @@ def test_the_speed_of_a_held_cart_is_taken_after_the_stop_only(fmu_dir):
     assert code == 0, err
     s = json.loads(Path("f.json").read_text())["summary"]
     assert s["t_stop"] is not None and 14 - s["t_stop"] < s["swing_period"]
-    res = formats.read("f.csv")
+    res = result.read("f.csv")
     held = res.time >= s["t_stop"]
     assert s["v_end"] == pytest.approx(float(np.max(np.abs(res["v_cart"][held]))))
     assert s["v_end"] < 0.01 and s["v_end_window"] == pytest.approx(14 - s["t_stop"])
@@ -405,7 +405,7 @@ def test_solver_4_runs_without_scipy_and_a_scipy_solver_says_what_is_missing(fmu
 
     rk4 = run("4", "rk4.csv")
     assert rk4.returncode == 0, rk4.stderr
-    res = formats.read(tmp_path / "rk4.csv")
+    res = result.read(tmp_path / "rk4.csv")
     assert res.t_end == pytest.approx(0.3) and np.max(res["v_cart"]) > 0
     radau = run("1", "radau.csv")
     assert radau.returncode == 1
@@ -449,7 +449,7 @@ def test_a_dymola_result_saved_as_binnormal_is_read(tmp_path):
                    "data_2": np.column_stack([t, 0.1 * t, -t])}, format="4")
     d = DyMat.DyMatFile(str(path))  # the reference reader agrees
     assert np.array_equal(d["cart.v_cart"], 0.1 * t) and np.array_equal(d["cart.swing_deg"], t)
-    res = formats.read(path)
+    res = result.read(path)
     assert res.names == ("time", "cart.v_cart", "cart.swing_deg") and np.array_equal(res.time, t)
     assert np.array_equal(res["cart.swing_deg"], t) and res.units["cart.swing_deg"] == "deg"
     assert res.parameters == {"cart.J1": (56.0, "kg.m2", "inertia")}

@@ -17,7 +17,7 @@ import pytest
 from matplotlib.image import imread
 
 from railcart.cli import main
-from railcart.cosim import animation, formats, jobs, plotting, settings
+from railcart.cosim import animation, formats, jobs, plotting, result, settings
 from railcart.cosim.result import Result, RunError, table_from_columns
 from railcart.cosim.scenario import Action, Entry, ScenarioError, checked, load, loads, parse, to_data
 from railcart.physics.parameters import DEFAULTS as D
@@ -174,7 +174,7 @@ def test_csv_has_plain_names_lf_endings_and_reads_back_equal(run, tmp_path):
     assert list(df.columns) == list(res.names)
     for title in df.columns:
         assert np.array_equal(df[title].to_numpy(), res[title]), title  # the same doubles
-    back = formats.read(out / "run.csv")  # the units by name: the cart's and the motors' interfaces
+    back = result.read(out / "run.csv")  # the units by name: the cart's and the motors' interfaces
     assert back.names == res.names and back.units["v_cart"] == "m/s" and back.units["travel.M"] == "N.m"
     united = res.write(tmp_path / "units.csv", csv_units=True)  # --csv-units: name [unit]
     header = united.read_text().split("\n", 1)[0]
@@ -183,7 +183,7 @@ def test_csv_has_plain_names_lf_endings_and_reads_back_equal(run, tmp_path):
     for title in pd.read_csv(united).columns:
         name, unit = formats.split_header(title)
         assert unit == res.units[name]
-    back = formats.read(united)
+    back = result.read(united)
     assert back.names == res.names and back.units == res.units
 
 
@@ -219,7 +219,7 @@ def test_matlab_and_parquet_read_back_equal(run, suffix, tmp_path):
         schema = pq.read_schema(path)
         assert schema.field("v_cart").metadata == {b"unit": b"m/s"}
         assert json.loads(schema.metadata[b"railcart"])["status"] == "ok"
-    back = formats.read(path)
+    back = result.read(path)
     assert back.names == res.names and back.units == {**res.units}
     assert all(np.array_equal(back[n], res[n]) for n in res.names)
 
@@ -260,7 +260,7 @@ def test_the_format_follows_the_extension(fmu_dir, tmp_path):
                           "-o", "x.mat", "--outputs", "q[*],v_cart,travel.*", "--output-interval", "0.01")
     assert code == 0, err
     assert Path("x.mat").read_bytes()[20:27] == b"Aclass\x00"  # MAT v4, Modelica layout: not a CSV
-    res = formats.read("x.mat")
+    res = result.read("x.mat")
     assert res.names == ("time", *[f"q[{i}]" for i in range(1, 7)], "v_cart", "travel.w", "travel.direction",
                          "travel.M", "travel.M_motor", "travel.n_motor", "travel.slip", "travel.P")
     assert np.allclose(res.time, np.arange(11) * 0.01, rtol=0, atol=1e-12)
@@ -295,7 +295,7 @@ def test_check_raises_on_a_failed_run_after_writing(fmu_dir):
                       check=True, log=lambda *a: None)
     res = info.value.result
     assert res.status == "failed" and 0.5 < res.t_end < 1.0
-    back = formats.read("fail.parquet")
+    back = result.read("fail.parquet")
     assert len(back) == len(res) and back.status == "failed"
     assert json.loads(Path("fail.json").read_text())["ok"] is False
     job = jobs.simulate(sc, stop_time=2.0, output="fail.csv", fmu_dir=fmu_dir, log=lambda *a: None)
@@ -347,7 +347,7 @@ def test_plot_reads_fmpys_csv(tmp_path):
     arr["brake_holding"] = t > 0.5
     write_csv(str(tmp_path / "f.csv"), arr)
     assert "True" in (tmp_path / "f.csv").read_text()
-    res = formats.read(tmp_path / "f.csv")
+    res = result.read(tmp_path / "f.csv")
     assert res.units == {"time": "s", "v_cart": "m/s", "brake_holding": "1", "q[4]": "m"}
     assert np.array_equal(res["brake_holding"], (t > 0.5).astype(float))
     assert np.array_equal(res["v_cart"], np.sin(t))
@@ -387,7 +387,7 @@ def test_animate_draws_the_payload_to_scale(run, tmp_path):
     assert code == 0, err
     im = Image.open(tmp_path / "a.gif")
     assert im.size == (480, 360) and im.n_frames == int(RUN_STOP * 5) + 1 and im.info["duration"] == 200
-    film = animation.scene(formats.read(out / "run.csv"), fps=5, size=(480, 360))
+    film = animation.scene(result.read(out / "run.csv"), fps=5, size=(480, 360))
     ax, r = film.fig.axes[0], film.wheel_radius
     (x0, y0), (x1, y1) = ax.transData.transform([(0.0, 0.0), (1.0, 1.0)])
     assert x1 - x0 == pytest.approx(y1 - y0, rel=1e-9)  # px per m, the same along and across the rail
@@ -461,4 +461,4 @@ def test_the_readme_from_python_block_runs(fmu_dir, monkeypatch):
     res, df = scope["res"], scope["df"]
     assert res.ok and res.t_end == pytest.approx(10.0) and res["q[6]"][0] == 0.05
     assert scope["sc"].cart["m2"] == 5000.0 and df.attrs["units"]["v_cart"] == "m/s"
-    assert np.array_equal(formats.read("out/heavy.parquet")["v_cart"], res["v_cart"])
+    assert np.array_equal(result.read("out/heavy.parquet")["v_cart"], res["v_cart"])

@@ -280,7 +280,7 @@ def test_parameter_units_are_units_pint_reads():
     """Every declared unit of a parameter, start value and signal is one in_unit converts to."""
     units = {p.unit for p in par.BY_NAME.values()} | {p.unit for p in motor.REAL_PARAMETERS}
     units |= {u for _, _, u in par.START_BOUNDS.values()}
-    from railcart.cosim.formats import known_units
+    from railcart.cosim.signals import known_units
 
     units |= set(known_units(motors=True).values()) - {""}
     ureg = registry()

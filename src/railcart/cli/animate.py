@@ -28,13 +28,13 @@ def add(sub) -> None:
 
 def run(args) -> int:
     from railcart import files
-    from railcart.cosim import animation, formats
+    from railcart.cosim import animation, result
 
     out = Path(args.output) if args.output else Path(args.result).with_suffix(".gif")
     animation.kind_of(out)  # before reading anything: an unknown extension, MP4 without ffmpeg
     files.check_outputs([("film", out)], [("the result file being filmed", args.result)], args.overwrite,
                         {out: files.FILMS})
-    res = formats.read(args.result, args.format)
+    res = result.read(args.result, args.format)
     path = animation.animate(res, out, fps=args.fps, speed=args.speed, start=args.start, end=args.end,
                              size=args.size or animation.DEFAULT_SIZE)
     print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")

@@ -47,13 +47,14 @@ def add(sub) -> None:
 def run(args) -> int:
     from railcart import files
     from railcart.cosim import formats, plotting
+    from railcart.cosim.result import read
 
     result = Path(args.result)
     out = Path(args.output) if args.output else result.with_name(result.stem + "_plot.png")
     if args.signals:  # before reading: never over the result, nor over a file railcart did not write
         files.check_outputs([("image", out)], [("the result file being plotted", result)], args.overwrite,
                             {out: files.IMAGES})
-    res = formats.read(args.result, args.format)
+    res = read(args.result, args.format)
     if not args.signals:  # names and units of another tool's file: printable, never raw bytes
         show = formats.printable
         print(f"{show(str(args.result))}: {len(res)} rows, t = {res.time[0]:g} .. {res.t_end:g} s; signals:")

@@ -42,12 +42,16 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from railcart import files
 
-from .result import Result, table_from_columns
+from .signals import known_descriptions, known_units
+
+if TYPE_CHECKING:
+    from .result import Result
 
 #: format -> file name extensions (the first is the default)
 FORMATS = {"csv": (".csv",), "mat": (".mat",), "matlab": (".mat",), "parquet": (".parquet", ".pq")}
@@ -220,9 +224,10 @@ def _write_parquet(res: Result, path: Path, cols: list[str]) -> None:
 
 
 # ---- reading ------------------------------------------------------------------------------------
-def read(path: str | Path, format: str | None = None) -> Result:
-    """A result file (CSV, MAT, Parquet as written here, or fmpy's CSV) as a Result: columns
-    as float64 (booleans 0/1), units from the file; a file with none gets the cart's by name."""
+def read_parts(path: str | Path, format: str | None = None) -> tuple[dict, dict, dict]:
+    """A result file (CSV, MAT, Parquet as written here, or fmpy's CSV) as (columns as float64
+    (booleans 0/1), units from the file, railcart's metadata); a file with no units gets the cart's
+    by name. ``railcart.cosim.result.read`` makes a Result of them."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such result file")
@@ -242,13 +247,7 @@ def read(path: str | Path, format: str | None = None) -> Result:
     if not any(units.values()):  # a file without units (fmpy's CSV, railcart's plain CSV): by name
         known = known_units(motors=any(c.startswith(("travel.", "hoist.")) for c in columns))
         units = {c: known.get(c, "") for c in columns}
-    t = columns["time"]
-    step = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    res = Result(table_from_columns(columns), meta.get("scenario") or path.stem, meta.get("algorithm", ""),
-                 meta.get("step", step), meta.get("status", "ok"), meta.get("message", ""),
-                 units=units, stop_time=meta.get("stop_time", float(t[-1]) if len(t) else 0.0),
-                 parameters=meta.get("parameters", {}))
-    return res
+    return columns, units, meta
 
 
 def printable(text: str, limit: int = 300) -> str:
@@ -373,52 +372,6 @@ def _read_parquet(path: Path):
         units[f.name] = (f.metadata or {}).get(b"unit", b"").decode()
     meta = json.loads((table.schema.metadata or {}).get(b"railcart", b"{}"))
     return columns, units, meta
-
-
-def known_units(motors: bool = False) -> dict[str, str]:
-    """Units of the cart's signals by name (RailCart.fmu's outputs and inputs, from railcart.physics);
-    motors: also the motors' (``travel.M``, ``hoist.n_motor``: MotorCharacteristic.fmu's interface)."""
-    from railcart.physics import cart as cart_model
-    from railcart.physics.parameters import START_BOUNDS
-    from railcart.system import CART_INPUTS
-
-    units = {"time": "s", **{k: v[2] for k, v in START_BOUNDS.items()},
-             **{name: unit for name, unit, _ in cart_model.OUTPUTS}}
-    units.update({name: "N.m" for name in CART_INPUTS})
-    if motors:
-        units.update({name: unit for name, (unit, _) in _motor_interface().items()})
-    return units
-
-
-_MOTOR: dict[str, tuple[str, str]] = {}
-
-
-def _motor_interface() -> dict[str, tuple[str, str]]:
-    """``travel.NAME``/``hoist.NAME`` -> (unit, description) of MotorCharacteristic.fmu's inputs
-    and outputs, from its VARIABLES (the interface's one home); empty where it cannot be read."""
-    if not _MOTOR:
-        try:
-            from railcart import paths
-            from railcart.docgen import model_class
-
-            cls = model_class(paths.fmu_src().parent, "MotorCharacteristic")
-            for v in cls.VARIABLES:
-                if v.causality in ("input", "output"):
-                    for role in ("travel", "hoist"):
-                        _MOTOR[f"{role}.{v.name}"] = (v.unit or ("1" if v.type == "Real" else ""),
-                                                      v.description or "")
-        except Exception:  # noqa: BLE001 - units are a help here, never a reason to fail a read
-            return {}
-    return _MOTOR
-
-
-def known_descriptions() -> dict[str, str]:
-    """Descriptions of the cart's signals by name (RailCart.fmu's outputs, from railcart.physics)."""
-    from railcart.physics import cart as cart_model
-
-    out = {name: text for name, (_, text) in _motor_interface().items()}
-    out.update({name: text for name, _, text in cart_model.OUTPUTS})
-    return out
 
 
 def json_safe(value):

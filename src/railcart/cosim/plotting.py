@@ -1,6 +1,6 @@
 """Any signals of a result against time: one axis per unit (``railcart plot``).
 
-Reads what ``railcart.cosim.formats.read`` reads (the tool's CSV, MAT, Parquet, fmpy's CSV).
+Reads what ``railcart.cosim.result.read`` reads (the tool's CSV, MAT, Parquet, fmpy's CSV).
 Images of exactly ``size`` pixels (width, height); the format from the extension (PNG, SVG,
 PDF, ...). matplotlib without pyplot (no GUI backend).
 """

@@ -9,6 +9,7 @@ import numpy as np
 
 from railcart.system import CART_INPUTS
 
+from . import formats
 from .fmus import LogRecord
 from .schedule import Event
 
@@ -110,17 +111,13 @@ class Result:
     def to_csv(self, path: str | Path, columns=None, units: bool = False) -> Path:
         """Write the table (or some columns) as CSV (``railcart.cosim.formats``: a header of the
         plain names, LF line endings); units=True: titles of ``name [unit]``. Returns the path."""
-        from .formats import write_csv
-
-        return write_csv(self, path, columns, units)
+        return formats.write_csv(self, path, columns, units)
 
     def write(self, path: str | Path, format: str | None = None, columns=None,
               csv_units: bool = False) -> Path:
         """Write the table as CSV, MAT (Modelica layout), MATLAB or Parquet (format from the
         extension unless given; they must agree); csv_units: CSV titles ``name [unit]``."""
-        from .formats import write
-
-        return write(self, path, format, columns, csv_units)
+        return formats.write(self, path, format, columns, csv_units)
 
     def write_inputs_csv(self, path: str | Path, interval: float | None = 0.01, average: bool = True) -> Path:
         """time, M1, M2, M1st, M2st every ``interval`` s (None: every row): an input file for
@@ -169,10 +166,21 @@ class RunError(RuntimeError):
         super().__init__(result.describe())
 
 
+def read(path: str | Path, format: str | None = None) -> Result:
+    """A result file (CSV, MAT, Parquet as written here, or fmpy's CSV) as a Result: columns
+    as float64 (booleans 0/1), units from the file; a file with none gets the cart's by name."""
+    columns, units, meta = formats.read_parts(path, format)
+    t = columns["time"]
+    step = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    return Result(table_from_columns(columns), meta.get("scenario") or Path(path).stem,
+                  meta.get("algorithm", ""), meta.get("step", step), meta.get("status", "ok"),
+                  meta.get("message", ""),
+                  units=units, stop_time=meta.get("stop_time", float(t[-1]) if len(t) else 0.0),
+                  parameters=meta.get("parameters", {}))
+
+
 def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     """A CSV written by ``Result.to_csv`` (or fmpy) back as columns by name (units dropped)."""
-    from .formats import read
-
     return read(path, "csv").to_dict()
 
 

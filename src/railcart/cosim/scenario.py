@@ -706,7 +706,7 @@ def parse_condition(text: Any, fail=None) -> Condition:
     try:
         x = float(value)
     except ValueError:  # a value with a unit: in the signal's unit ("q[4] >= 600 cm")
-        from .formats import known_units
+        from .signals import known_units
 
         unit = known_units(motors=True).get(signal)
         if unit is None:
