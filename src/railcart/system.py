@@ -38,6 +38,12 @@ BRAKE = {"travel": "M1st", "hoist": "M2st"}
 DEFAULT_STEP = 1e-3
 
 
+def step_of(step: float | None, scenario) -> float:
+    """The communication step (s) of a run: step if given, else the scenario's ``step``, else
+    DEFAULT_STEP."""
+    return float(step if step is not None else scenario.step or DEFAULT_STEP)
+
+
 @dataclass(frozen=True)
 class Part:
     """A component of the cart system: an instance of one of the project's FMUs."""

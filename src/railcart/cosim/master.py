@@ -10,7 +10,7 @@ Orders. Gauss-Seidel (default): at t_n the motors get w(t_n), their torque
 holds M(w(t_n)) over the step. Jacobi: all outputs are read first, then all
 inputs set, then every FMU steps: the cart holds M(w(t_{n-1})), one step older.
 
-Fixed communication step h (``DEFAULT_STEP`` = 1 ms), shortened only to land
+Fixed communication step h (``railcart.system.DEFAULT_STEP`` = 1 ms), shortened only to land
 on a time entry of the schedule or the stop time. Why 1 ms: the motor torque is
 held over a step, so the slope dM/dw of the characteristic acts on the rotor
 inertia J1 as an explicit (delayed) damper, stable only for h < 2 J1/|dM/dw|
@@ -44,7 +44,7 @@ import time as _time
 from collections.abc import Callable
 from pathlib import Path
 
-from railcart.system import CART_INPUTS, DEFAULT_STEP, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT
+from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT, step_of
 
 from . import cstream, recorder, stability
 from .fmus import EchoLog, FMUCallError, Instance, Instances, LogRecord, fmu_paths, fmu_warnings
@@ -148,7 +148,6 @@ class Master:
             self._links.append((role, CART_INPUTS.index(SHAFT[role][1]), m, *calls, drives[role],
                                 self.cart_outputs.index(SHAFT[role][0])))
         self._direction_set: dict[str, int] = {}
-        self._steppers = [inst.stepper() for inst in (*self.motors.values(), self.cart)]
         #: the plain stretches (``stretch``), in C when the library loads (see stream)
         self._stretch = Stretch(self, cstream.load() if choice == "c" else None)
         self._plan()
@@ -349,9 +348,9 @@ class Master:
         return self._stretch.run(k, every, t_end, rows, bar)
 
     def do_step(self, h: float) -> None:
+        """Every FMU from self.t by h (s): the step ops of the programs (``Stretch.do_step``)."""
         t = self.t
-        for step in self._steppers:  # motors, then the cart; the motors are stateless: the order
-            step(t, h)               # only matters through what _connect read before
+        self._stretch.do_step(t, h)
         self.t = t + h
         self.steps += 1
 
@@ -390,7 +389,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     (fmu_dir/standalone: the FMUs in C, solver 0 only).
     """
     started = _time.perf_counter()
-    h = float(step if step is not None else scenario.step or DEFAULT_STEP)
+    h = step_of(step, scenario)
     alg = normalize_algorithm(algorithm or scenario.algorithm)
     timeout = check_timeout(timeout)
     t_end = float(stop_time if stop_time is not None else scenario.stop_time)

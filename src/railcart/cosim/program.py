@@ -89,6 +89,12 @@ class Program:
         """HIT when fn(t) is true (Python only: the override's call)."""
         self._add((OP_HOOK, fn), None)
 
+    def extend(self, other: Program) -> None:
+        """other's ops after these."""
+        self.ops += other.ops
+        self.c_ops += other.c_ops
+        self.who += other.who
+
     def row(self) -> None:
         """state[0] = t; the state appended to the row buffer."""
         self._add((OP_ROW,), (OP_ROW, 0, None, None, None, None, 0.0))
@@ -125,7 +131,8 @@ class Interpreter:
         t_stop, t_fire = t_end - eps, self.due - eps
         state, view = self.state, self.view
         plain, recording = self.plain.ops, self.recording.ops
-        nt, steps, recorded, rec, stepping = s.nt, 0, 0, s.rec, 0
+        nt, steps, rec = s.nt, 0, s.rec
+        s.recorded = s.stepping = 0
         reason = None
         k_check, k_last = k, k + max_steps  # below k_check every check of the grid passes
         try:
@@ -157,40 +164,47 @@ class Interpreter:
                     reason = FULL
                     break
                 rec = k % every == 0
-                for i, op in enumerate(recording if rec else plain):
-                    code = op[0]
-                    if code == OP_CALL:
-                        mark = count[0]
-                        status = op[1](*op[2])
-                        if status > WARNING:
-                            reason, s.failed_op, s.status, s.log_mark = FAIL, i, int(status), mark
-                            break
-                    elif code == OP_COPY:
-                        op[1][op[2]] = op[3][op[4]]
-                    elif code == OP_STEP:
-                        mark = count[0]
-                        stepping = 1
-                        status = op[1](op[2], t, step, 1)
-                        if status > WARNING:
-                            reason, s.failed_op, s.status, s.log_mark = FAIL, i, int(status), mark
-                            break
-                        stepping = 0
-                    elif code == OP_COND:
-                        if op[3](t if op[1] is None else op[1][op[2]], op[4]):
-                            reason = HIT
-                            break
-                    elif code == OP_ROW:
-                        state[0] = t
-                        rows.data[rows.n] = view
-                        rows.n += 1
-                        recorded += 1
-                    elif op[1](t):  # OP_HOOK
-                        reason = HIT
-                        break
+                reason = execute(recording if rec else plain, t, step, count, s, state, view, rows)
                 if reason is not None:
                     break
                 steps += 1
                 k += 1
         finally:
-            s.k, s.nt, s.steps, s.rec, s.recorded, s.stepping = k, nt, steps, int(rec), recorded, stepping
+            s.k, s.nt, s.steps, s.rec = k, nt, steps, int(rec)
         return reason
+
+
+def execute(ops: list, t: float, step: float, count, s: State, state=None, view=None,
+            rows=None) -> int | None:
+    """The ops of one step once at time t (step: the doSteps' step, s); None when they all ran, else
+    the reason (HIT, FAIL with ``s.failed_op``, ``s.status`` and ``s.log_mark``); s.stepping is 1
+    while a doStep runs (and when it failed), s.recorded counts the rows (state into rows)."""
+    for i, op in enumerate(ops):
+        code = op[0]
+        if code == OP_CALL:
+            mark = count[0]
+            status = op[1](*op[2])
+            if status > WARNING:
+                s.failed_op, s.status, s.log_mark = i, int(status), mark
+                return FAIL
+        elif code == OP_COPY:
+            op[1][op[2]] = op[3][op[4]]
+        elif code == OP_STEP:
+            mark = count[0]
+            s.stepping = 1
+            status = op[1](op[2], t, step, 1)
+            if status > WARNING:
+                s.failed_op, s.status, s.log_mark = i, int(status), mark
+                return FAIL
+            s.stepping = 0
+        elif code == OP_COND:
+            if op[3](t if op[1] is None else op[1][op[2]], op[4]):
+                return HIT
+        elif code == OP_ROW:
+            state[0] = t
+            rows.data[rows.n] = view
+            rows.n += 1
+            s.recorded += 1
+        elif op[1](t):  # OP_HOOK
+            return HIT
+    return None

@@ -22,7 +22,7 @@ from railcart.system import CART_INPUTS, MOTOR_OUTPUTS, SHAFT
 
 from . import cstream
 from .fmus import FMUCallError
-from .program import CHUNK, FAIL, FULL, HIT, Interpreter, Program, address
+from .program import CHUNK, FAIL, FULL, HIT, Interpreter, Program, State, address, execute
 from .recorder import Rows
 from .schedule import TIME_EPS
 
@@ -116,8 +116,12 @@ class Stretch:
             raw = (m_.raw("fmi2SetReal"), m_.raw("fmi2GetReal"), m_.component, address(vr_w),
                    address(vr_out), address(vr_M))
             self.drives.append((role, k_M, *cols_of, m_, raw))
-        self.steppers = [(inst.raw("fmi2DoStep"), inst.component, inst)
-                         for inst in (*m.motors.values(), cart)]
+        #: the doSteps of a communication step: motors, then the cart (the motors are stateless: the
+        #: order only matters through what the exchange read before); the general exchange's too
+        self.steps = Program()
+        for inst in (*m.motors.values(), cart):
+            self.steps.step(inst.raw("fmi2DoStep"), inst.component, inst)
+        self._once = State()  # what do_step's run of self.steps left
         self.keep = keep
 
     # -- the plan and its programs -----------------------------------------------------------
@@ -249,8 +253,7 @@ class Stretch:
             for _, _, col_w, _, _, col_dq, _, _ in self.drives:  # the motor's w = the shaft speed
                 p.copy(state, col_w, state, col_dq)
             p.row()
-        for fn, comp, inst in self.steppers:
-            p.step(fn, comp, inst)
+        p.extend(self.steps)
         return p
 
     def _runner(self, P: _Plan, every: int, t_end: float):
@@ -279,6 +282,14 @@ class Stretch:
         return all(m._direction_set.get(role) == int(getattr(s, role)) for role in m.motors)
 
     # -- running ---------------------------------------------------------------------------------
+    def do_step(self, t: float, h: float) -> None:
+        """The general exchange's step: the step ops once (``program.execute``) from t by h (s); a
+        failure raises FMUCallError naming t, with the messages of the failed call."""
+        s = self._once
+        if execute(self.steps.ops, t, h, self.log_count, s) is not None:
+            inst, function, _ = self.steps.who[s.failed_op]
+            inst.fail(function, s.status, t, len(self.m.log) - (self.log_count[0] - s.log_mark))
+
     def run(self, k: int, every: int, t_end: float, rows: Rows, bar=None) -> tuple[int, list | None, int]:
         """``Master.stream``: chunks of steps until the interpreter stops, a condition or the
         override holds or a call fails; then what the general exchange does at that point (the
