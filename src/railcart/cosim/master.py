@@ -134,19 +134,10 @@ class Master:
         self._out = {role: [0.0] * len(self._out_names(role)) for role in self._roles}
         self._override: dict[str, dict] = {}  # by instance: name -> value, for this exchange
         self._recorded = False  # whether self.row is the last exchange's
-        # prebuilt FMI calls: one per instance and exchange; a direction only when it changes
-        self._get_cart = self.cart.getter(self.cart_outputs)
-        self._set_cart = self.cart.real_setter(list(CART_INPUTS))
         #: per drive: role, index of its torque in CART_INPUTS, motor instance (None: a torque
-        #: source) and its calls (set w, set direction, get M, get all outputs), the DriveSetting,
-        #: the index of its shaft speed among the cart outputs
-        self._links = []
-        for role in self._roles:
-            m = self.motors.get(role)
-            calls = (m.scalar_setter("w"), m.scalar_setter("direction"), m.getter(["M"]),
-                     m.getter(list(MOTOR_OUTPUTS))) if m is not None else (None,) * 4
-            self._links.append((role, CART_INPUTS.index(SHAFT[role][1]), m, *calls, drives[role],
-                                self.cart_outputs.index(SHAFT[role][0])))
+        #: source), the DriveSetting, the index of its shaft speed among the cart outputs
+        self._links = [(role, CART_INPUTS.index(SHAFT[role][1]), self.motors.get(role), drives[role],
+                        self.cart_outputs.index(SHAFT[role][0])) for role in self._roles]
         self._direction_set: dict[str, int] = {}
         #: the plain stretches (``stretch``), in C when the library loads (see stream)
         self._stretch = Stretch(self, cstream.load() if choice == "c" else None)
@@ -207,50 +198,38 @@ class Master:
     # -- one communication point -----------------------------------------------------------
     def _connect(self, w: list[float], full: bool, initial: bool = False) -> None:
         """Set motor and cart inputs from the shaft speeds w (in the order of the drives) and the
-        schedule; full: read every motor output (else M, and what a signal needs)."""
-        s = self.schedule.settings
-        gs = self._gs or initial
-        inputs = [0.0, 0.0, float(s.travel_brake), float(s.hoist_brake)]
-        for (role, k_M, m, set_w, set_direction, get_M, get_all, drive, _), wr in zip(self._links, w):
+        schedule; full: w from the cart's full read, every motor output read (else M, and what a
+        signal needs). The calls are the connect ops of the programs (``Stretch.connect``)."""
+        s, cin = self.schedule.settings, self._stretch.cin
+        cin[2], cin[3] = float(s.travel_brake), float(s.hoist_brake)
+        dirs, sets = {}, {}
+        for (role, k_M, m, drive, _), wr in zip(self._links, w):
             direction = int(getattr(s, role))
             self._w[role], self._direction[role] = wr, direction
             if m is None:  # a constant torque source
                 M = drive.torque_at(wr, direction)
                 self._out[role] = [M]
+                cin[k_M] = M
+                continue
+            extra = self._override.get(role)
+            if extra:
+                sets[role] = {"w": wr, "direction": direction, **extra}
+                self._direction_set.pop(role, None)  # set again at the next exchange
+                self._in_extra[role] = extra
             else:
-                out = self._out[role]
-                if not gs:  # Jacobi: the torque the motor computed from the previous exchange; all
-                    out[:] = get_all()  # five, as the row holds them (one call either way)
-                extra = self._override.get(role)
-                if extra:
-                    m.set({"w": wr, "direction": direction, **extra})
-                    self._direction_set.pop(role, None)  # set again at the next exchange
-                    self._in_extra[role] = extra
-                else:
-                    if self._in_extra:
-                        self._in_extra.pop(role, None)
-                    if self._direction_set.get(role) != direction:
-                        set_direction(direction)
-                        self._direction_set[role] = direction
-                    set_w(wr)
-                if gs:
-                    if full or role in self.need.motor_all:
-                        out[:] = get_all()
-                    else:
-                        out[0] = get_M()[0]
-                M = out[0]
-            inputs[k_M] = M
-        self._inputs = inputs
+                if self._in_extra:
+                    self._in_extra.pop(role, None)
+                if self._direction_set.get(role) != direction:
+                    dirs[role] = self._direction_set[role] = direction
         extra = self._override.get("cart")
+        self._stretch.connect(w, full, self._gs or initial, dirs, sets, bool(extra))
         if extra:
-            values = {**dict(zip(CART_INPUTS, inputs)), **extra}
-            self.cart.set(values)
             self._cart_extra = extra
-            self._inputs = [values[n] for n in CART_INPUTS]
+            self._inputs = [self._stretch.cart_values[n] for n in CART_INPUTS]
         else:
             if self._cart_extra:
                 self._cart_extra = {}
-            self._set_cart(inputs)
+            self._inputs = cin[:]
 
     def exchange(self, record: bool = True) -> list:
         """Read the cart at self.t, fire the schedule, connect; returns the events fired.
@@ -258,12 +237,9 @@ class Master:
         record: read every output and keep the values of columns() in ``row`` (also done when an
         entry of the schedule fires); otherwise only what the connections and signals need.
         """
-        cart_vals = lean = None
-        if record or self.need.all_signals:
-            cart_vals = self._get_cart()
-        else:
-            lean = self.need.get_lean()
-        return self._exchanged(cart_vals, lean, record)
+        full = record or self.need.all_signals
+        values = self._stretch.read(full)
+        return self._exchanged(values if full else None, None if full else values, record)
 
     def _exchanged(self, cart_vals: list | None, lean: list | None, record: bool, result=CALL) -> list:
         """exchange() once the cart is read: all outputs (cart_vals) or the lean read (lean);
@@ -284,7 +260,7 @@ class Master:
         if events:
             self._plan()
             if cart_vals is None:
-                cart_vals = self._get_cart()
+                cart_vals = self._stretch.read(True)
         if cart_vals is not None:
             self._connect([cart_vals[link[-1]] for link in self._links], full=True)
         else:
@@ -314,10 +290,9 @@ class Master:
             return self.row
         mark = len(self.log)
         try:
-            cart_vals = self._get_cart()
-            for role, _, m, _, _, _, get_all, _, _ in self._links:
-                if m is not None and self._gs:  # (Jacobi read all five at the exchange, before the new input)
-                    self._out[role][:] = get_all()
+            cart_vals = self._stretch.read(True)
+            if self._gs:  # (Jacobi read all five at the exchange, before the new input)
+                self._stretch.read_motors()
             row = self._row(cart_vals)
         except FMUCallError:
             row = [math.nan] * len(self.columns())

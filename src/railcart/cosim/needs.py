@@ -14,7 +14,7 @@ from railcart.system import CART_INPUTS, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT
 class Needs:
     """The signals an exchange of master m reads now: ``names``; ``all_signals``: every one (an
     override without declared signals); ``any``: some; where each comes from (``sig_*``), the lean
-    read of the cart (``lean_names``, ``get_lean``, the shaft speeds at ``w_lean``), the motors
+    read of the cart (``lean_names``, the shaft speeds at ``w_lean``), the motors
     whose every output is read (``motor_all``) and the first time entry due (``due``, s)."""
 
     def __init__(self, m):
@@ -28,7 +28,6 @@ class Needs:
             names.add("time")
         shafts = [w for w, _ in SHAFT.values()]
         lean = self.lean_names = shafts + [n for n in m.cart_outputs if n in names and n not in shafts]
-        self.get_lean = m.cart.getter(lean)
         self.w_lean = [lean.index(SHAFT[role][0]) for role in m._roles]
         #: the motors first (in the order of drives()), torque sources after
         self.out_order = [*m.motors, *[r for r in m._roles if r not in m.motors]]

@@ -21,7 +21,7 @@ import numpy as np
 from railcart.system import CART_INPUTS, MOTOR_OUTPUTS, SHAFT
 
 from . import cstream
-from .fmus import FMUCallError
+from .fmus import _SETTER, FMUCallError
 from .program import CHUNK, FAIL, FULL, HIT, Interpreter, Program, State, address, execute
 from .recorder import Rows
 from .schedule import TIME_EPS
@@ -101,6 +101,12 @@ class Stretch:
         keep.append(vr_torques)
         self.set_cart = (cart.raw("fmi2SetReal"), (cart.component, address(vr_torques), 2,
                                                     address(self.cin)))
+        vr_inputs = cart.vr_array(list(CART_INPUTS))  # the general exchange sets the brakes too
+        keep.append(vr_inputs)
+        self.set_inputs = (cart.raw("fmi2SetReal"), (cart.component, address(vr_inputs), len(CART_INPUTS),
+                                                      address(self.cin)))
+        #: per motor: its direction's setter (function, args, name) and the value it sets
+        self.directions = {}
         #: per drive: role, index of its torque in CART_INPUTS, columns of w, direction, M and the
         #: shaft speed, the motor (None: a torque source) and its raw calls
         self.drives = []
@@ -116,12 +122,19 @@ class Stretch:
             raw = (m_.raw("fmi2SetReal"), m_.raw("fmi2GetReal"), m_.component, address(vr_w),
                    address(vr_out), address(vr_M))
             self.drives.append((role, k_M, *cols_of, m_, raw))
+            function, ctype = _SETTER[m_.types["direction"]]
+            vr_d, val_d = m_.vr_array(["direction"]), (ctype * 1)()
+            keep += [vr_d, val_d]
+            self.directions[role] = (m_.raw(function), (m_.component, address(vr_d), 1, address(val_d)),
+                                     function, val_d)
         #: the doSteps of a communication step: motors, then the cart (the motors are stateless: the
         #: order only matters through what the exchange read before); the general exchange's too
         self.steps = Program()
         for inst in (*m.motors.values(), cart):
             self.steps.step(inst.raw("fmi2DoStep"), inst.component, inst)
-        self._once = State()  # what do_step's run of self.steps left
+        self._once = State()  # what the last program run once (execute) left
+        self._sets: dict[str, dict] = {}  # the general exchange: by motor, what it sets by name
+        self.cart_values: dict = {}  # the cart's inputs as set with the override's values
         self.keep = keep
 
     # -- the plan and its programs -----------------------------------------------------------
@@ -188,6 +201,7 @@ class Stretch:
         # keep: then the general exchange runs every step
         P.fast = not need.all_signals and not any(key == "w" for _, _, key in need.sig_in)
         P.runner, P.hooks = None, {False: None, True: None}
+        P.once = {}  # the general exchange's programs (read, connect), by key
         sched = m.schedule  # the times Schedule.next_time looks at (none fires in a stretch)
         P.times = sorted(e.at for e in sched.entries if e.name not in sched.fired and e.at is not None)
         try:
@@ -229,17 +243,7 @@ class Stretch:
         exchange: read, conditions, the override, the motors, the cart's torques, the row, the
         steps."""
         state, cin, cart = self.state, self.cin, self.m.cart
-        p = Program()
-        if rec:  # every output, Booleans (and Reals off their columns) through a scatter
-            for fn, args, tmp, scatter, function in self.full:
-                p.call(fn, args, cart, function)
-                for col, j in scatter:
-                    p.copy(state, col, tmp, j)
-        else:
-            for fn, args, function in P.lean_reads:
-                p.call(fn, args, cart, function)
-            for j in range(P.n_ints):
-                p.copy(P.lean_f, j, P.lean_i, j)
+        p = self._read(P, rec)
         for arr, j, op, value in P.conds[rec]:
             p.cond(arr, j, op, value)
         if P.hooks[rec] is not None:
@@ -254,6 +258,22 @@ class Stretch:
                 p.copy(state, col_w, state, col_dq)
             p.row()
         p.extend(self.steps)
+        return p
+
+    def _read(self, P: _Plan, full: bool) -> Program:
+        """The cart's read: every output into the row (full; Booleans, and Reals off their columns,
+        through a scatter), else plan P's lean read (its integers as floats)."""
+        p, cart = Program(), self.m.cart
+        if full:
+            for fn, args, tmp, scatter, function in self.full:
+                p.call(fn, args, cart, function)
+                for col, j in scatter:
+                    p.copy(self.state, col, tmp, j)
+        else:
+            for fn, args, function in P.lean_reads:
+                p.call(fn, args, cart, function)
+            for j in range(P.n_ints):
+                p.copy(P.lean_f, j, P.lean_i, j)
         return p
 
     def _runner(self, P: _Plan, every: int, t_end: float):
@@ -281,14 +301,119 @@ class Stretch:
         s = m.schedule.settings
         return all(m._direction_set.get(role) == int(getattr(s, role)) for role in m.motors)
 
+    # -- the general exchange: the same ops, run once (program.execute) ----------------------------
+    def _now(self) -> _Plan:
+        if self.plan is None:
+            self.plan = self._make_plan()
+        return self.plan
+
+    def _once_run(self, p: Program, t: float, h: float = 0.0) -> None:
+        """p's ops once at t (h: the doSteps' step, s); a failed call raises FMUCallError with its
+        messages (naming t for a doStep)."""
+        s = self._once
+        if execute(p.ops, t, h, self.log_count, s) is not None:
+            inst, function, stepping = p.who[s.failed_op]
+            inst.fail(function, s.status, t if stepping else None,
+                      len(self.m.log) - (self.log_count[0] - s.log_mark))
+
+    def read(self, full: bool) -> list[float]:
+        """The general exchange's read of the cart: every output in the order of cart_outputs (full),
+        else the lean read in the order of ``need.lean_names``."""
+        P = self._now()
+        p = P.once.get(full)
+        if p is None:
+            p = P.once[full] = self._read(P, full)
+        self._once_run(p, self.m.t)
+        if full:
+            return self.view[1:1 + len(self.m.cart_outputs)].tolist()
+        return [arr[j] for arr, j in P.lean_where]
+
+    def _connect_program(self, P: _Plan, key: tuple) -> Program:
+        """The connect ops of the general exchange for key (full, gs, motors whose direction is set,
+        motors set by name, whether the cart is): per motor in Jacobi its outputs read first, then
+        its inputs set (the direction when it changed, w from the cart's read), in Gauss-Seidel its
+        outputs read after (every one when full or a signal needs them, else M); the cart's inputs."""
+        full, gs, dirs, named, cart_named = key
+        m, state, cin = self.m, self.state, self.cin
+        p = Program()
+        for role, k_M, _, _, col_M, col_dq, motor, raw in self.drives:
+            if motor is None:
+                continue
+            set_w, get, comp, a_w, a_out, a_M = raw
+            w_at = address(state, col_dq) if full else address(P.lean_r, P.w_lean[role])
+            if not gs:
+                p.call(get, (comp, a_out, len(MOTOR_OUTPUTS), address(state, col_M)), motor, "fmi2GetReal")
+            if role in named:
+                p.hook(lambda t, motor=motor, role=role: motor.set(self._sets[role]))
+            else:
+                if role in dirs:
+                    fn, args, function, _ = self.directions[role]
+                    p.call(fn, args, motor, function)
+                p.call(set_w, (comp, a_w, 1, w_at), motor, "fmi2SetReal")
+            if gs and (full or role in m.need.motor_all):
+                p.call(get, (comp, a_out, len(MOTOR_OUTPUTS), address(state, col_M)), motor, "fmi2GetReal")
+            elif gs:
+                p.call(get, (comp, a_M, 1, address(cin, k_M)), motor, "fmi2GetReal")
+                continue
+            p.copy(cin, k_M, state, col_M)
+        if cart_named:
+            p.hook(self._set_cart_named)
+        else:
+            p.call(*self.set_inputs, m.cart, "fmi2SetReal")
+        return p
+
+    def _set_cart_named(self, t: float) -> None:
+        self.cart_values = {**dict(zip(CART_INPUTS, self.cin[:])), **self.m._override["cart"]}
+        self.m.cart.set(self.cart_values)
+
+    def connect(self, w: list, full: bool, gs: bool, dirs: dict, sets: dict, cart_named: bool) -> None:
+        """The general exchange's connect ops run once (``_connect_program``): the shaft speeds w (in
+        the order of the drives) from the cart's read (full: all outputs, else the lean one), the
+        directions that changed (dirs) and what the override sets by name (sets: by motor; the
+        cart's from ``Master._override``) with the brakes and torque sources in cin; the motor
+        outputs as read into the master's ``_out``."""
+        P, state, cin = self._now(), self.state, self.cin
+        for (role, _, _, _, _, col_dq, motor, _), wr in zip(self.drives, w):
+            if motor is not None:
+                if full:
+                    state[col_dq] = wr
+                if role in dirs:
+                    self.directions[role][3][0] = dirs[role]
+        self._sets = sets
+        key = (full, gs, tuple(dirs), tuple(sets), cart_named)
+        p = P.once.get(key)
+        if p is None:
+            p = P.once[key] = self._connect_program(P, key)
+        self._once_run(p, self.m.t)
+        need = self.m.need
+        for role, k_M, _, _, col_M, _, motor, _ in self.drives:
+            if motor is not None:
+                if not gs or full or role in need.motor_all:
+                    self.m._out[role][:] = state[col_M:col_M + len(MOTOR_OUTPUTS)]
+                else:
+                    self.m._out[role][0] = cin[k_M]
+
+    def read_motors(self) -> None:
+        """Every motor output into the master's ``_out`` (after a failed step: ``Master.last_row``)."""
+        P = self._now()
+        p = P.once.get("motors")
+        if p is None:
+            p = P.once["motors"] = Program()
+            for _, _, _, _, col_M, _, motor, raw in self.drives:
+                if motor is not None:
+                    _, get, comp, _, a_out, _ = raw
+                    p.call(get, (comp, a_out, len(MOTOR_OUTPUTS), address(self.state, col_M)), motor,
+                           "fmi2GetReal")
+        self._once_run(p, self.m.t)
+        for role, _, _, _, col_M, _, motor, _ in self.drives:
+            if motor is not None:
+                self.m._out[role] = self.state[col_M:col_M + len(MOTOR_OUTPUTS)]
+
     # -- running ---------------------------------------------------------------------------------
     def do_step(self, t: float, h: float) -> None:
         """The general exchange's step: the step ops once (``program.execute``) from t by h (s); a
         failure raises FMUCallError naming t, with the messages of the failed call."""
-        s = self._once
-        if execute(self.steps.ops, t, h, self.log_count, s) is not None:
-            inst, function, _ = self.steps.who[s.failed_op]
-            inst.fail(function, s.status, t, len(self.m.log) - (self.log_count[0] - s.log_mark))
+        self._once_run(self.steps, t, h)
 
     def run(self, k: int, every: int, t_end: float, rows: Rows, bar=None) -> tuple[int, list | None, int]:
         """``Master.stream``: chunks of steps until the interpreter stops, a condition or the
