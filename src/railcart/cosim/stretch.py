@@ -216,43 +216,20 @@ class Stretch:
                            for rec in (False, True)}
         except KeyError:
             P.fast = False
-        # the calls of an exchange after the read, by mode: (function, args, instance, name); then
-        # the copies cin[j] = state[col]
-        P.calls, P.copies = {}, {}
         P.w_lean = {role: reals.index(SHAFT[role][0]) for role in m._roles}
-        for rec in (False, True):
-            calls, copies = [], []
-            for role, k_M, _, _, col_M, col_dq, motor, raw in self.drives:
-                if motor is None:
-                    continue
-                set_w, get, comp, a_w, a_out, a_M = raw
-                w_at = address(state, col_dq) if rec else address(P.lean_r, P.w_lean[role])
-                put = (set_w, (comp, a_w, 1, w_at), motor, "fmi2SetReal")
-                if not m._gs or rec or role in need.motor_all:
-                    read = (get, (comp, a_out, len(MOTOR_OUTPUTS), address(state, col_M)), motor,
-                            "fmi2GetReal")
-                    copies.append((k_M, col_M))
-                else:
-                    read = (get, (comp, a_M, 1, address(cin, k_M)), motor, "fmi2GetReal")
-                calls += [put, read] if m._gs else [read, put]
-            P.calls[rec], P.copies[rec] = calls, copies
         return P
 
     def _program(self, P: _Plan, rec: bool) -> Program:
         """The ops of one step of plan P (rec: one that records), in the order of the general
         exchange: read, conditions, the override, the motors, the cart's torques, the row, the
         steps."""
-        state, cin, cart = self.state, self.cin, self.m.cart
+        state = self.state
         p = self._read(P, rec)
         for arr, j, op, value in P.conds[rec]:
             p.cond(arr, j, op, value)
         if P.hooks[rec] is not None:
             p.hook(P.hooks[rec])
-        for fn, args, inst, function in P.calls[rec]:
-            p.call(fn, args, inst, function)
-        for j, col in P.copies[rec]:
-            p.copy(cin, j, state, col)
-        p.call(*self.set_cart, cart, "fmi2SetReal")
+        p.extend(self._connect_program(P, (rec, self.m._gs, (), (), False, False)))
         if rec:
             for _, _, col_w, _, _, col_dq, _, _ in self.drives:  # the motor's w = the shaft speed
                 p.copy(state, col_w, state, col_dq)
@@ -329,20 +306,23 @@ class Stretch:
         return [arr[j] for arr, j in P.lean_where]
 
     def _connect_program(self, P: _Plan, key: tuple) -> Program:
-        """The connect ops of the general exchange for key (full, gs, motors whose direction is set,
-        motors set by name, whether the cart is): per motor in Jacobi its outputs read first, then
-        its inputs set (the direction when it changed, w from the cart's read), in Gauss-Seidel its
-        outputs read after (every one when full or a signal needs them, else M); the cart's inputs."""
-        full, gs, dirs, named, cart_named = key
+        """The connect ops of one step for key (full, gs, motors whose direction is set, motors set
+        by name, whether the cart is, whether the brakes are): per motor in Jacobi its outputs read
+        first, then its inputs set (the direction when it changed, w from the cart's read: full or
+        plan P's lean one), in Gauss-Seidel its outputs read after (every one when full or a signal
+        needs them, else M); the torques into cin; the cart's inputs (the brakes only when they may
+        have changed: at the general exchange)."""
+        full, gs, dirs, named, cart_named, brakes = key
         m, state, cin = self.m, self.state, self.cin
-        p = Program()
+        p, copies = Program(), []
         for role, k_M, _, _, col_M, col_dq, motor, raw in self.drives:
             if motor is None:
                 continue
             set_w, get, comp, a_w, a_out, a_M = raw
             w_at = address(state, col_dq) if full else address(P.lean_r, P.w_lean[role])
+            read_all = (get, (comp, a_out, len(MOTOR_OUTPUTS), address(state, col_M)), motor, "fmi2GetReal")
             if not gs:
-                p.call(get, (comp, a_out, len(MOTOR_OUTPUTS), address(state, col_M)), motor, "fmi2GetReal")
+                p.call(*read_all)
             if role in named:
                 p.hook(lambda t, motor=motor, role=role: motor.set(self._sets[role]))
             else:
@@ -350,16 +330,18 @@ class Stretch:
                     fn, args, function, _ = self.directions[role]
                     p.call(fn, args, motor, function)
                 p.call(set_w, (comp, a_w, 1, w_at), motor, "fmi2SetReal")
-            if gs and (full or role in m.need.motor_all):
-                p.call(get, (comp, a_out, len(MOTOR_OUTPUTS), address(state, col_M)), motor, "fmi2GetReal")
-            elif gs:
+            if gs and not (full or role in m.need.motor_all):
                 p.call(get, (comp, a_M, 1, address(cin, k_M)), motor, "fmi2GetReal")
                 continue
-            p.copy(cin, k_M, state, col_M)
+            if gs:
+                p.call(*read_all)
+            copies.append((k_M, col_M))
+        for j, col in copies:
+            p.copy(cin, j, state, col)
         if cart_named:
             p.hook(self._set_cart_named)
         else:
-            p.call(*self.set_inputs, m.cart, "fmi2SetReal")
+            p.call(*(self.set_inputs if brakes else self.set_cart), m.cart, "fmi2SetReal")
         return p
 
     def _set_cart_named(self, t: float) -> None:
@@ -380,7 +362,7 @@ class Stretch:
                 if role in dirs:
                     self.directions[role][3][0] = dirs[role]
         self._sets = sets
-        key = (full, gs, tuple(dirs), tuple(sets), cart_named)
+        key = (full, gs, tuple(dirs), tuple(sets), cart_named, True)
         p = P.once.get(key)
         if p is None:
             p = P.once[key] = self._connect_program(P, key)
