@@ -14,7 +14,7 @@ from railcart.cosim.reference import reference
 from railcart.cosim.result import read_csv
 from railcart.physics.motor import N_SMOOTH
 from railcart.physics.parameters import DEFAULTS
-from railcart.system import DEFAULT_STEP
+from railcart.system import DEFAULT_STEP, step_of
 
 T = 1.5  # s: the start transient (peak coupling torque at 0.05 s) and the first swing (max at 1.4 s)
 REF_STEP = 0.005  # s: the reference is recorded (and compared) every 5 ms
@@ -200,6 +200,12 @@ def test_step_above_stability_limit_is_noted(paper):
     assert check_step(paper, DEFAULT_STEP, "jacobi") == []
     notes = check_step(paper, 0.05, "jacobi")
     assert notes and "stability limit" in notes[0]
+
+
+def test_the_step_falls_back_to_the_scenario_then_the_default(paper):
+    assert step_of(2e-3, paper.replace(step=5e-3)) == 2e-3
+    assert step_of(None, paper.replace(step=5e-3)) == 5e-3
+    assert step_of(None, paper.replace(step=None)) == DEFAULT_STEP
 
 
 def test_bad_arguments(paper, fmu_dir):

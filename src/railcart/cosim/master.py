@@ -27,13 +27,14 @@ Speed. ``run()`` does the communication points where the schedule fires, the
 step is shortened, the stop time is reached or the override returns values with
 ``Master.exchange``; the stretches in between with ``Master.stream``
 (``stretch``): the program of one step (``program``), raw FMI calls on prebuilt
-arguments, the same calls in the same order with the same values, rows recorded
-into the Recorder's buffer (``recorder``). C runs that program (``cstream``,
-``stream_c/stream.c``: many steps per ctypes call, about 1.2 x the cart's C stepper
-alone per step at 1 ms) unless RAILCART_STREAM=python, the library cannot be built
+arguments, rows recorded into the Recorder's buffer (``recorder``). C runs that
+program (``cstream``, ``stream_c/stream.c``: many steps per ctypes call, about 1.2 x
+the cart's C stepper alone per step at 1 ms) unless RAILCART_STREAM=python, the library cannot be built
 or an override is called; else Python interprets it (each FMI call about 1.5 us of
-ctypes, about 6 x the stepper). The system itself (parts, wiring, names, default
-step): ``railcart.system``.
+ctypes, about 6 x the stepper). The general exchange runs the same ops once (its
+read, its connect, the doSteps), with what the schedule and the override decide in
+Python around them. The system itself (parts, wiring, names, default step,
+``step_of``): ``railcart.system``.
 """
 
 from __future__ import annotations

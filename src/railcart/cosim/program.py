@@ -10,6 +10,7 @@ runs (an override's call, a condition C would not compare as Python does). Both 
 reason: ``STOP`` (a step the caller must make), ``HIT`` (a condition or the override holds after
 the read), ``FAIL`` (a call returned worse than fmi2Warning: which op, its status, the log count
 before it), ``FULL`` (the row buffer, before a step that records) or ``CHUNK`` (max_steps done).
+``execute`` runs a program's ops once: the Interpreter's step, and the master's general exchange.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The master's plain stretches: the program of one communication step, run by C or by Python.
+"""The master's communication step as ops: the plain stretches, run by C or by Python, and the
+general exchange, the same ops run once.
 
 Between the points where the schedule, the override's values or the stop time need the general
 exchange (``Master.exchange``), ``Stretch.run`` makes the same FMI calls from prebuilt arrays:
@@ -7,10 +8,14 @@ motor M -> cart M1), the brakes M1st/M2st are not set again (the cart holds them
 schedule changes them, at a general exchange), a recorded row is assembled in place and copied
 into the run's buffer. The ops of a step are built once per state of the schedule as two
 ``program.Program`` (a step that records, one that does not) and run by ``cstream.Runner`` (in
-C) or ``program.Interpreter`` (in Python): one description, two interpreters. The master's
-attributes (its w, outputs, inputs, row) are brought up to date whenever a stretch stops.
+C) or ``program.Interpreter`` (in Python): one description, two interpreters. The general
+exchange runs the same pieces once each (``program.execute``): the cart's read (``read``), the
+connect (``connect``: the stretch's ops plus Jacobi's pre-read at the start, a direction that
+changed, the brakes and the override's values set by name) and the doSteps (``do_step``); what
+the schedule decides (brakes, directions, torque sources) is written into the arrays first.
+The master's attributes (its w, outputs, inputs, row) are brought up to date whenever a
+stretch stops.
 """
-
 from __future__ import annotations
 
 import math
