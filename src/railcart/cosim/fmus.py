@@ -271,41 +271,6 @@ class Instance:
         """The value references of names as a ctypes array (keep it alive while it is used)."""
         return (c_uint * len(names))(*[self.vr[k] for k in names])
 
-    def real_setter(self, names: list[str]):
-        """A function setting the Real variables names (values in that order) with one fmi2SetReal."""
-        if any(self.types[n] != "Real" for n in names):
-            raise ValueError(f"{self.name}: real_setter takes Real variables only: {names}")
-        n = len(names)
-        vrs, vals = (c_uint * n)(*[self.vr[k] for k in names]), (c_double * n)()
-        fn, comp, log = self._fn["fmi2SetReal"], self.component, self.log
-        a_vrs, a_vals = addressof(vrs), addressof(vals)
-
-        def put(values) -> None:
-            vals[:] = values
-            mark = len(log)
-            status = fn(comp, a_vrs, n, a_vals)
-            if status > WARNING:
-                self._fail("fmi2SetReal", status, None, mark)
-        put.arrays = vrs, vals  # alive as long as the addresses are used
-        return put
-
-    def scalar_setter(self, name: str):
-        """A function setting one variable (Real, Integer or Boolean) with one call."""
-        typ = self.types[name]
-        function, ctype = _SETTER[typ]
-        vrs, vals = (c_uint * 1)(self.vr[name]), (ctype * 1)()
-        fn, comp, log = self._fn[function], self.component, self.log
-        a_vrs, a_vals = addressof(vrs), addressof(vals)
-
-        def put(value) -> None:
-            vals[0] = value
-            mark = len(log)
-            status = fn(comp, a_vrs, 1, a_vals)
-            if status > WARNING:
-                self._fail(function, status, None, mark)
-        put.arrays = vrs, vals
-        return put
-
     def getter(self, names: list[str]):
         """A function returning the values of names (floats; Booleans as 0/1) as a new list in
         that order: one call per variable type."""
