@@ -10,7 +10,7 @@ Orders. Gauss-Seidel (default): at t_n the motors get w(t_n), their torque
 holds M(w(t_n)) over the step. Jacobi: all outputs are read first, then all
 inputs set, then every FMU steps: the cart holds M(w(t_{n-1})), one step older.
 
-Fixed communication step h (``DEFAULT_STEP`` = 1 ms), shortened only to land
+Fixed communication step h (``railcart.system.DEFAULT_STEP`` = 1 ms), shortened only to land
 on a time entry of the schedule or the stop time. Why 1 ms: the motor torque is
 held over a step, so the slope dM/dw of the characteristic acts on the rotor
 inertia J1 as an explicit (delayed) damper, stable only for h < 2 J1/|dM/dw|
@@ -27,13 +27,14 @@ Speed. ``run()`` does the communication points where the schedule fires, the
 step is shortened, the stop time is reached or the override returns values with
 ``Master.exchange``; the stretches in between with ``Master.stream``
 (``stretch``): the program of one step (``program``), raw FMI calls on prebuilt
-arguments, the same calls in the same order with the same values, rows recorded
-into the Recorder's buffer (``recorder``). C runs that program (``cstream``,
-``stream_c/stream.c``: many steps per ctypes call, about 1.2 x the cart's C stepper
-alone per step at 1 ms) unless RAILCART_STREAM=python, the library cannot be built
+arguments, rows recorded into the Recorder's buffer (``recorder``). C runs that
+program (``cstream``, ``stream_c/stream.c``: many steps per ctypes call, about 1.2 x
+the cart's C stepper alone per step at 1 ms) unless RAILCART_STREAM=python, the library cannot be built
 or an override is called; else Python interprets it (each FMI call about 1.5 us of
-ctypes, about 6 x the stepper). The system itself (parts, wiring, names, default
-step): ``railcart.system``.
+ctypes, about 6 x the stepper). The general exchange runs the same ops once (its
+read, its connect, the doSteps), with what the schedule and the override decide in
+Python around them. The system itself (parts, wiring, names, default step,
+``step_of``): ``railcart.system``.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ import time as _time
 from collections.abc import Callable
 from pathlib import Path
 
-from railcart.system import CART_INPUTS, DEFAULT_STEP, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT
+from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT, step_of
 
 from . import cstream, recorder, stability
 from .fmus import EchoLog, FMUCallError, Instance, Instances, LogRecord, fmu_paths, fmu_warnings
@@ -134,21 +135,11 @@ class Master:
         self._out = {role: [0.0] * len(self._out_names(role)) for role in self._roles}
         self._override: dict[str, dict] = {}  # by instance: name -> value, for this exchange
         self._recorded = False  # whether self.row is the last exchange's
-        # prebuilt FMI calls: one per instance and exchange; a direction only when it changes
-        self._get_cart = self.cart.getter(self.cart_outputs)
-        self._set_cart = self.cart.real_setter(list(CART_INPUTS))
         #: per drive: role, index of its torque in CART_INPUTS, motor instance (None: a torque
-        #: source) and its calls (set w, set direction, get M, get all outputs), the DriveSetting,
-        #: the index of its shaft speed among the cart outputs
-        self._links = []
-        for role in self._roles:
-            m = self.motors.get(role)
-            calls = (m.scalar_setter("w"), m.scalar_setter("direction"), m.getter(["M"]),
-                     m.getter(list(MOTOR_OUTPUTS))) if m is not None else (None,) * 4
-            self._links.append((role, CART_INPUTS.index(SHAFT[role][1]), m, *calls, drives[role],
-                                self.cart_outputs.index(SHAFT[role][0])))
+        #: source), the DriveSetting, the index of its shaft speed among the cart outputs
+        self._links = [(role, CART_INPUTS.index(SHAFT[role][1]), self.motors.get(role), drives[role],
+                        self.cart_outputs.index(SHAFT[role][0])) for role in self._roles]
         self._direction_set: dict[str, int] = {}
-        self._steppers = [inst.stepper() for inst in (*self.motors.values(), self.cart)]
         #: the plain stretches (``stretch``), in C when the library loads (see stream)
         self._stretch = Stretch(self, cstream.load() if choice == "c" else None)
         self._plan()
@@ -208,50 +199,38 @@ class Master:
     # -- one communication point -----------------------------------------------------------
     def _connect(self, w: list[float], full: bool, initial: bool = False) -> None:
         """Set motor and cart inputs from the shaft speeds w (in the order of the drives) and the
-        schedule; full: read every motor output (else M, and what a signal needs)."""
-        s = self.schedule.settings
-        gs = self._gs or initial
-        inputs = [0.0, 0.0, float(s.travel_brake), float(s.hoist_brake)]
-        for (role, k_M, m, set_w, set_direction, get_M, get_all, drive, _), wr in zip(self._links, w):
+        schedule; full: w from the cart's full read, every motor output read (else M, and what a
+        signal needs). The calls are the connect ops of the programs (``Stretch.connect``)."""
+        s, cin = self.schedule.settings, self._stretch.cin
+        cin[2], cin[3] = float(s.travel_brake), float(s.hoist_brake)
+        dirs, sets = {}, {}
+        for (role, k_M, m, drive, _), wr in zip(self._links, w):
             direction = int(getattr(s, role))
             self._w[role], self._direction[role] = wr, direction
             if m is None:  # a constant torque source
                 M = drive.torque_at(wr, direction)
                 self._out[role] = [M]
+                cin[k_M] = M
+                continue
+            extra = self._override.get(role)
+            if extra:
+                sets[role] = {"w": wr, "direction": direction, **extra}
+                self._direction_set.pop(role, None)  # set again at the next exchange
+                self._in_extra[role] = extra
             else:
-                out = self._out[role]
-                if not gs:  # Jacobi: the torque the motor computed from the previous exchange; all
-                    out[:] = get_all()  # five, as the row holds them (one call either way)
-                extra = self._override.get(role)
-                if extra:
-                    m.set({"w": wr, "direction": direction, **extra})
-                    self._direction_set.pop(role, None)  # set again at the next exchange
-                    self._in_extra[role] = extra
-                else:
-                    if self._in_extra:
-                        self._in_extra.pop(role, None)
-                    if self._direction_set.get(role) != direction:
-                        set_direction(direction)
-                        self._direction_set[role] = direction
-                    set_w(wr)
-                if gs:
-                    if full or role in self.need.motor_all:
-                        out[:] = get_all()
-                    else:
-                        out[0] = get_M()[0]
-                M = out[0]
-            inputs[k_M] = M
-        self._inputs = inputs
+                if self._in_extra:
+                    self._in_extra.pop(role, None)
+                if self._direction_set.get(role) != direction:
+                    dirs[role] = self._direction_set[role] = direction
         extra = self._override.get("cart")
+        self._stretch.connect(w, full, self._gs or initial, dirs, sets, bool(extra))
         if extra:
-            values = {**dict(zip(CART_INPUTS, inputs)), **extra}
-            self.cart.set(values)
             self._cart_extra = extra
-            self._inputs = [values[n] for n in CART_INPUTS]
+            self._inputs = [self._stretch.cart_values[n] for n in CART_INPUTS]
         else:
             if self._cart_extra:
                 self._cart_extra = {}
-            self._set_cart(inputs)
+            self._inputs = cin[:]
 
     def exchange(self, record: bool = True) -> list:
         """Read the cart at self.t, fire the schedule, connect; returns the events fired.
@@ -259,12 +238,9 @@ class Master:
         record: read every output and keep the values of columns() in ``row`` (also done when an
         entry of the schedule fires); otherwise only what the connections and signals need.
         """
-        cart_vals = lean = None
-        if record or self.need.all_signals:
-            cart_vals = self._get_cart()
-        else:
-            lean = self.need.get_lean()
-        return self._exchanged(cart_vals, lean, record)
+        full = record or self.need.all_signals
+        values = self._stretch.read(full)
+        return self._exchanged(values if full else None, None if full else values, record)
 
     def _exchanged(self, cart_vals: list | None, lean: list | None, record: bool, result=CALL) -> list:
         """exchange() once the cart is read: all outputs (cart_vals) or the lean read (lean);
@@ -285,7 +261,7 @@ class Master:
         if events:
             self._plan()
             if cart_vals is None:
-                cart_vals = self._get_cart()
+                cart_vals = self._stretch.read(True)
         if cart_vals is not None:
             self._connect([cart_vals[link[-1]] for link in self._links], full=True)
         else:
@@ -315,10 +291,9 @@ class Master:
             return self.row
         mark = len(self.log)
         try:
-            cart_vals = self._get_cart()
-            for role, _, m, _, _, _, get_all, _, _ in self._links:
-                if m is not None and self._gs:  # (Jacobi read all five at the exchange, before the new input)
-                    self._out[role][:] = get_all()
+            cart_vals = self._stretch.read(True)
+            if self._gs:  # (Jacobi read all five at the exchange, before the new input)
+                self._stretch.read_motors()
             row = self._row(cart_vals)
         except FMUCallError:
             row = [math.nan] * len(self.columns())
@@ -349,9 +324,9 @@ class Master:
         return self._stretch.run(k, every, t_end, rows, bar)
 
     def do_step(self, h: float) -> None:
+        """Every FMU from self.t by h (s): the step ops of the programs (``Stretch.do_step``)."""
         t = self.t
-        for step in self._steppers:  # motors, then the cart; the motors are stateless: the order
-            step(t, h)               # only matters through what _connect read before
+        self._stretch.do_step(t, h)
         self.t = t + h
         self.steps += 1
 
@@ -390,7 +365,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     (fmu_dir/standalone: the FMUs in C, solver 0 only).
     """
     started = _time.perf_counter()
-    h = float(step if step is not None else scenario.step or DEFAULT_STEP)
+    h = step_of(step, scenario)
     alg = normalize_algorithm(algorithm or scenario.algorithm)
     timeout = check_timeout(timeout)
     t_end = float(stop_time if stop_time is not None else scenario.stop_time)
