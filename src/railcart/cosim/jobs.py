@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from railcart.files import IMAGES, RESULTS, check_folder, check_outputs, write_text
-from railcart.system import DEFAULT_STEP
+from railcart.system import DEFAULT_STEP, step_of
 
 from .fmus import ensure
 from .formats import FORMATS, format_of, json_safe
@@ -89,7 +89,7 @@ def _announce(sc: Scenario, fmus: dict[str, Path], log, step: float | None = Non
     """Log the run about to start (length, step, steps, order, FMUs) and the stability warning
     (master.check_step), before the run; returns the warnings logged. step, stop_time (s):
     the run's, if not the scenario's."""
-    h = step or sc.step or DEFAULT_STEP
+    h = step_of(step, sc)
     T = stop_time or sc.stop_time
     n = math.ceil(T / h - 1e-9)
     every = f"every {sc.output_interval:g} s" if sc.output_interval else "every step"
@@ -283,7 +283,7 @@ def _check_image(path: Path) -> None:
 def _check_run(sc: Scenario, step: float | None, stop_time: float | None) -> None:
     """The run's time grid (arguments over the scenario's, else the master's default step)
     within scenario.MIN_STEP, MAX_STEPS and MAX_ROWS; ScenarioError naming the limit."""
-    h = step if step is not None else sc.step or DEFAULT_STEP
+    h = step_of(step, sc)
     check_grid(h, stop_time if stop_time is not None else sc.stop_time, sc.output_interval)
     if sc.output_interval is not None and sc.step is None:  # (the file's check needs its step)
         n = sc.output_interval / h

@@ -272,7 +272,7 @@ class Scenario:
     hoist: DriveSetting | None = None
     cart: dict = field(default_factory=dict)  # RailCart.fmu parameter overrides
     initial: dict = field(default_factory=dict)  # start values q[i], dq[i]
-    step: float | None = None  # communication step (s); None: master.DEFAULT_STEP
+    step: float | None = None  # communication step (s); None: railcart.system.DEFAULT_STEP
     algorithm: str = "gauss-seidel"
     tolerance: float | None = None  # relative tolerance passed to fmi2SetupExperiment
     output_interval: float | None = None  # s; None: every communication point

@@ -30,7 +30,7 @@ from railcart.cosim.report import FIGURES, SIGNALS
 from railcart.cosim.scenario import Scenario, ScenarioError
 from railcart.cosim.tomlfile import Reader, find_toml, read_toml, show, toml_table
 from railcart.physics import parameters as par
-from railcart.system import DEFAULT_STEP
+from railcart.system import step_of
 
 KINDS = ("grid", "cases", "monte_carlo", "sobol")
 DISTRIBUTIONS = ("uniform", "normal")
@@ -71,7 +71,7 @@ def base_value(p: Address, sc: Scenario) -> Any:
         return float(sc.initial.get(p.key, 0.0))
     if p.section == "simulation":
         if p.key == "step":
-            return sc.step or DEFAULT_STEP
+            return step_of(None, sc)
         return getattr(sc, p.key)
     if p.section == "motors":
         d = sc.drives().get(p.owner)
@@ -517,7 +517,7 @@ class _RunMaker:
         put(data, [(self._param(n), v) for n, v in values.items()])
         data["name"] = f"{self.study.name}-{run_id}" if run_id >= 0 else self.study.name
         sc = scn.parse(data, Path(str(self.study.base.path)))
-        scn.check_grid(sc.step or DEFAULT_STEP, sc.stop_time, sc.output_interval)
+        scn.check_grid(step_of(None, sc), sc.stop_time, sc.output_interval)
         return dataclasses.replace(sc, path=self.study.base.path)
 
     def _param(self, name: str) -> Address:
