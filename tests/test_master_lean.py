@@ -530,16 +530,14 @@ def test_a_motor_error_inside_a_c_stretch(fmu_dir, monkeypatch, streamed, stream
 def test_without_the_library_the_stretches_run_in_python(fmu_dir, tmp_path, monkeypatch, caplog, streamed):
     """No C compiler and no library built: one log line says so, every run goes on in Python with
     the same rows."""
+    import dataclasses
     import logging
-
-    from railcart.physics import native
 
     src = tmp_path / "stream_c"
     src.mkdir()
     (src / "stream.c").write_text("/* a source no library was built from */\n")
-    monkeypatch.setattr(cstream, "library", lambda: native.Library("railcart_stream", src, ("stream.c",)))
-    monkeypatch.setattr(cstream, "_lib", None)
-    monkeypatch.setattr(cstream, "_reason", None)
+    monkeypatch.setattr(cstream, "LIBRARY", dataclasses.replace(cstream.LIBRARY, source_dir=src,
+                                                                 sources=("stream.c",)))
     monkeypatch.setenv("CC", str(tmp_path / "no-cc"))
     monkeypatch.setenv("RAILCART_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.delenv("RAILCART_STREAM")  # the default: C when it can
@@ -573,6 +571,12 @@ def test_the_c_structures_are_checked_at_load():
     lib = SimpleNamespace(rc_stream_layout=lambda: names.encode(), rc_stream_sizes=sizes,
                           rc_stream_run=lambda s: 0)
     assert cstream._configure(lib) is lib
+
+
+def test_the_stream_header_is_current():
+    """stream_c/layout.h is what cstream declares (python -m railcart.cosim.cstream writes it)."""
+    assert all(h.current() for h in cstream.HEADERS)
+    assert f'"{cstream.signature()}"' in cstream.HEADER.read_text()
 
 
 def test_unknown_stream_is_refused(fmu_dir, monkeypatch):

@@ -14,7 +14,8 @@ in Python, as data, and its C side generated from it and checked at load.
 
 The contracts: the cart's arrays and return codes (``layout``: ``cart_c/layout.h``), the motor's
 cfg, converter state and return codes (``motor_native``: ``motor_c/layout.h``), the motor's
-parameters (``motor_layout``: ``motor_c/params.h``), the native plan (``runtime.plan``: ``plan.h``).
+parameters (``motor_layout``: ``motor_c/params.h``), the native plan (``runtime.plan``: ``plan.h``),
+the master's C stream (``railcart.cosim`` ``cstream``: ``stream_c/layout.h``).
 """
 
 from __future__ import annotations
@@ -78,7 +79,8 @@ def c_string(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-#: C types of Struct fields and their ctypes; a type ending in _fn is a function pointer
+#: C types of Struct fields and their ctypes; a type ending in _fn is a function pointer, another
+#: pointer type (``const rc_op *``) an address (c_void_p)
 C_TYPES = {"uint32_t": ctypes.c_uint32, "int32_t": ctypes.c_int32, "int64_t": ctypes.c_int64,
            "double": ctypes.c_double, "void *": ctypes.c_void_p, "double *": ctypes.POINTER(ctypes.c_double)}
 
@@ -111,7 +113,9 @@ class Struct:
         """The ctypes.Structure of the same fields (Python names), in order."""
         fields = []
         for f in self.fields:
-            t = ctypes.c_void_p if f.type.endswith("_fn") else C_TYPES[f.type]
+            # a function pointer, or a pointer the Python side sets as an address
+            t = ctypes.c_void_p if f.type.endswith("_fn") or f.type not in C_TYPES and f.type.endswith("*") \
+                else C_TYPES[f.type]
             n = dict(self.constants)[f.count] if isinstance(f.count, str) else f.count
             fields.append((f.py or f.name, t * n if n else t))
         return type(self.name, (ctypes.Structure,), {"_fields_": fields, "__doc__": f"struct {self.name}"})

@@ -32,67 +32,12 @@
 typedef int (*rc_io_fn)(void *component, const void *vr, size_t n, void *value);
 typedef int (*rc_step_fn)(void *component, double t, double h, int no_prior_state);
 
-enum { OP_CALL = 0, OP_COPY = 1, OP_COPY_INT = 2, OP_COND = 3, OP_ROW = 4, OP_STEP = 5 };
-enum { CMP_LE = 0, CMP_GE = 1, CMP_LT = 2, CMP_GT = 3 };
-enum { STOP = 0, HIT = 1, FAIL = 2, FULL = 3, CHUNK = 4 };
 #define FMI2_WARNING 1
 
-/* one op; every field 8 bytes (the layout is checked from Python) */
-typedef struct {
-    int64_t code;  /* OP_* */
-    int64_t arg;   /* OP_CALL: number of values; OP_COND: CMP_* */
-    void *fn;      /* OP_CALL: fmi2Get/Set*; OP_STEP: fmi2DoStep */
-    void *comp;    /* OP_CALL, OP_STEP: the fmi2Component */
-    void *a;       /* OP_CALL: vr[]; OP_COPY*: destination (double); OP_COND: the value (NULL: t) */
-    void *b;       /* OP_CALL: value[]; OP_COPY: source (double); OP_COPY_INT: source (int) */
-    double value;  /* OP_COND: the threshold */
-} rc_op;
+/* the op and comparison codes, the reasons, rc_op and rc_stream: declared in railcart.cosim.cstream */
+#include "layout.h"
 
-#define RC_STREAM_FIELDS(X) \
-    X(plain) X(n_plain) X(recording) X(n_recording) \
-    X(h) X(t_end) X(due) X(eps) X(times) X(n_times) X(every) \
-    X(state) X(n_cols) X(data) X(capacity) X(rows) X(log_count) \
-    X(k) X(max_steps) X(nt) \
-    X(steps) X(reason) X(rec) X(recorded) X(failed_op) X(status) X(log_mark) X(stepping)
-
-typedef struct {
-    /* the plan */
-    const rc_op *plain;      /* the program of a step that does not record */
-    int64_t n_plain;
-    const rc_op *recording;  /* ... of a step that records (k % every == 0) */
-    int64_t n_recording;
-    double h;                /* s, communication step */
-    double t_end;            /* s, stop time */
-    double due;              /* s, the first armed time entry (inf: none) */
-    double eps;              /* s, schedule.TIME_EPS */
-    const double *times;     /* s, the time entries not fired, sorted (Schedule.next_time's) */
-    int64_t n_times;
-    int64_t every;           /* record at k % every == 0 */
-    double *state;           /* the row being assembled (columns() of the master) */
-    int64_t n_cols;
-    double *data;            /* the run's row buffer (result.Rows.data), capacity x n_cols */
-    int64_t capacity;
-    int64_t rows;            /* rows in data (in and out) */
-    const volatile int64_t *log_count;  /* messages the FMUs logged so far (fmus: the logger) */
-    /* the loop (in and out) */
-    int64_t k;               /* grid point: t = k h */
-    int64_t max_steps;       /* return after this many steps (CHUNK) */
-    double nt;               /* s, the next time entry after t (-inf: not known yet) */
-    /* what happened (out) */
-    int64_t steps;           /* steps done by this call */
-    int64_t reason;          /* STOP, HIT, FAIL, FULL, CHUNK */
-    int64_t rec;             /* the last step begun recorded (in and out) */
-    int64_t recorded;        /* rows written by this call */
-    int64_t failed_op;       /* FAIL: index of the op in its program */
-    int64_t status;          /* FAIL: the status it returned */
-    int64_t log_mark;        /* FAIL: *log_count before the call */
-    int64_t stepping;        /* FAIL: in a doStep (the exchange at t was done) */
-} rc_stream;
-
-#define RC_NAME(name) #name ","
-static const char LAYOUT[] = RC_STREAM_FIELDS(RC_NAME);
-
-RC_API const char *rc_stream_layout(void) { return LAYOUT; }
+RC_API const char *rc_stream_layout(void) { return RC_STREAM_SIGNATURE; }
 
 /* sizeof(rc_op), sizeof(rc_stream) */
 RC_API void rc_stream_sizes(int64_t *out)
