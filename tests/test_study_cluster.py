@@ -223,8 +223,8 @@ def test_the_bench_judges_the_speed_up_on_the_64_run_study_only():
 def test_the_machines_ceiling_runs_the_same_runs_in_plain_processes(fmu_dir):
     """The ceiling beside the study's speed-up: the study's runs in one process and in two at once
     (no Dask); the report quotes it with the verdict."""
+    from railcart.bench import study as bench
     from railcart.bench.report import Report, verdicts_issue17
-    from railcart.study import bench
 
     walls = bench.ceiling(runs=4, stop_time=0.2, fmu_dir=fmu_dir)
     assert set(walls) == {1, 2} and all(w > 0 for w in walls.values())

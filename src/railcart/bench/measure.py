@@ -566,7 +566,7 @@ def study_speedup(fmu_dir: Path, runs: int = STUDY_RUNS, workers=STUDY_WORKERS,
     study on a LocalCluster of each size; here its wall times (s per worker count, the kept and
     every round's), the cluster start-up times, the batches and the load before and after.
     """
-    from railcart import study
+    from . import study
 
     load_ = load_average()
     res = study.speedup(runs=runs, workers=tuple(workers), stop_time=stop_time, fmu_dir=fmu_dir,

@@ -10,7 +10,7 @@ package loads nothing heavy: pandas, dask and SALib come with the module that ne
 
 from __future__ import annotations
 
-__all__ = ["sweep", "optimize", "speedup", "load", "StudyError"]
+__all__ = ["sweep", "optimize", "load", "StudyError"]
 
 
 def __getattr__(name: str):
@@ -22,10 +22,6 @@ def __getattr__(name: str):
         from .optimize import optimize
 
         return optimize
-    if name == "speedup":
-        from .bench import speedup
-
-        return speedup
     if name in ("load", "StudyError"):
         from . import spec
 

@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterator
 
 from railcart.cosim.scenario import Scenario
 
-PER_SLOT = 4  # batches per worker thread at each moment (the remaining runs over this many)
+PER_SLOT = 2  # batches per worker thread at each moment (the remaining runs over this many)
 MAX_BATCH = 8  # runs per batch at most: an interrupted batch's runs are run again (lost work only)
 
 

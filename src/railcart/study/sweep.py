@@ -275,16 +275,41 @@ def _sigint_ignored():
 PRELOAD = ["railcart.study.worker"]
 
 
+#: dask settings of the LocalCluster a study starts: on 2 cores every periodic wake-up of a
+#: worker, of its nanny or of the scheduler (both in the driver) takes CPU from a run. Off: the
+#: workers' statistical profiler (a stack sample every 10 ms: 15 % of a run's CPU); rarer: the
+#: event-loop tick (20 ms), the system monitor (0.5 s, also reads /proc/diskstats), the memory
+#: monitor of each worker and nanny (0.1 s; 1 s still stops a worker past its memory limit) and
+#: the heartbeat (1 s).
+CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.disk": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+HEARTBEAT = "5s"  # a worker's heartbeat to the scheduler
+
+
+def local_cluster(n: int):
+    """A LocalCluster of n worker processes of one thread each (``PRELOAD``, ``CLUSTER_CONFIG``),
+    ignoring SIGINT: Ctrl-C stops the driver, which closes them."""
+    import dask
+    from distributed import LocalCluster
+
+    with _sigint_ignored(), dask.config.set(CLUSTER_CONFIG):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                            silence_logs=logging.ERROR, preload=PRELOAD, heartbeat_interval=HEARTBEAT)
+
+
 @contextmanager
 def _client(scheduler, workers: int | None, log):
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if scheduler is None:
         n = int(workers or os.cpu_count() or 1)
         t0 = time.perf_counter()
-        with _sigint_ignored():  # the workers inherit it: Ctrl-C stops the driver, which closes them
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=logging.ERROR, preload=PRELOAD)
+        cluster = local_cluster(n)
         client = Client(cluster)
         log(f"  LocalCluster of {n} worker process(es) started in {time.perf_counter() - t0:.1f} s")
         try:

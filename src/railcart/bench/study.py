@@ -5,13 +5,13 @@ scenario) on a fresh LocalCluster of each number of workers and measures the stu
 the whole ``sweep`` call (FMUs sent to the workers, their first instantiation, the batches, the
 Parquet rows, the summary), the cluster's start measured apart and the driver's imports done
 before. With ``rounds`` > 1 the worker counts are measured in turn that many times and each
-one's shortest wall time kept (the least disturbed by other processes). Measured, not asserted:
-on a machine shared with other processes the ratio says more than the seconds.
+one's shortest wall time kept (the least disturbed by other processes), with the CPU the driver
+and the workers spent beside the runs (what takes a core from a run on a busy machine). Measured,
+not asserted: on a machine shared with other processes the ratio says more than the seconds.
 """
 
 from __future__ import annotations
 
-import logging
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -34,6 +34,10 @@ class SpeedUp:
     #: the machine's ceiling: the same runs in plain processes (no Dask, warm instances), wall (s) of
     #: all of them in one process and of half of them in each of two at once (``plain``)
     plain: dict[int, float] = field(default_factory=dict)
+    #: CPU (s) spent beside the runs during the kept round: the driver process (the study's own
+    #: work, the scheduler and the nannies of a LocalCluster) and the workers outside their runs
+    driver_cpu: dict[int, float] = field(default_factory=dict)
+    worker_cpu: dict[int, float] = field(default_factory=dict)
 
     @property
     def speedup(self) -> dict[int, float]:
@@ -47,10 +51,12 @@ class SpeedUp:
             rt = self.runs * self.stop_time / self.wall[n]
             rounds = self.walls.get(n, [])
             every = f" (rounds: {', '.join(f'{w:.2f}' for w in rounds)} s)" if len(rounds) > 1 else ""
+            beside = (f"; CPU beside the runs: driver {self.driver_cpu[n]:.2f} s, workers "
+                      f"{self.worker_cpu[n]:.2f} s" if n in self.driver_cpu else "")
             out.append(f"  {n} worker(s): {self.wall[n]:.2f} s{every} ({rt:.0f} x real time), speed-up "
                        f"{self.speedup[n]:.2f}; {self.batches.get(n, '?')} batches; a run "
                        f"{self.per_run[n]:.3f} s wall, {self.cpu_per_run[n]:.3f} s CPU; cluster start "
-                       f"{self.start[n]:.1f} s")
+                       f"{self.start[n]:.1f} s{beside}")
         if 1 in self.plain and 2 in self.plain:
             ceiling = self.plain[1] / self.plain[2]
             dask = f"; Dask's 2 workers reach {self.speedup[2] / ceiling:.0%} of it" if 2 in self.wall else ""
@@ -111,12 +117,11 @@ def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "
     ``rounds``; returns a SpeedUp (``.speedup[n]`` = wall(1) / wall(n)). fmu_dir: the FMUs
     (default build/, built if missing)."""
     import pandas  # noqa: F401 - imported by the first sweep otherwise: its wall time only
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     from railcart.cosim.fmus import ensure
-
-    from . import analysis, batches  # noqa: F401 - the same
-    from .sweep import PRELOAD, _sigint_ignored, sweep
+    from railcart.study import analysis, batches  # noqa: F401 - the same
+    from railcart.study.sweep import local_cluster, sweep
 
     paths = ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
     folder = paths["RailCart"].parent
@@ -126,19 +131,19 @@ def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "
     result = SpeedUp(runs, scenario, float(stop_time))
     for n in [n for _ in range(max(1, int(rounds))) for n in workers]:
         t0 = time.perf_counter()
-        with _sigint_ignored():
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=logging.ERROR, preload=PRELOAD)
+        cluster = local_cluster(n)
         try:
             with Client(cluster) as client:
                 client.wait_for_workers(n)
                 start = time.perf_counter() - t0
                 threads = batches.slots(client)
                 with tempfile.TemporaryDirectory(prefix="railcart-speedup-") as out:
-                    t1 = time.perf_counter()
+                    cpu0 = client.run(time.process_time)
+                    t1, driver = time.perf_counter(), time.process_time()
                     df = sweep(study, output=out, scheduler=client, fmu_dir=folder, progress=False,
                                plots=False, log=lambda *a: None)
-                    wall = time.perf_counter() - t1
+                    wall, driver = time.perf_counter() - t1, time.process_time() - driver
+                    cpu1 = client.run(time.process_time)
         finally:
             cluster.close()
         ok = df[df["status"] == "ok"]
@@ -151,6 +156,8 @@ def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "
             result.per_run[n] = float(ok["wall_time"].mean())
             result.cpu_per_run[n] = float(ok["cpu_time"].mean())
             result.batches[n] = len(batches.plan(runs, threads))
+            result.driver_cpu[n] = driver
+            result.worker_cpu[n] = sum(cpu1[w] - cpu0[w] for w in cpu1) - float(ok["cpu_time"].sum())
         log(f"  {n} worker(s): {wall:.2f} s")
     if set(workers) >= {1, 2}:
         result.plain = ceiling(runs, scenario, stop_time, folder)
@@ -158,6 +165,6 @@ def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "
     return result
 
 
-if __name__ == "__main__":  # python -m railcart.study.bench
+if __name__ == "__main__":  # python -m railcart.bench.study
     for line in speedup(rounds=2).lines():
         print(line)
