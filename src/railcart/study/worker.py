@@ -122,9 +122,17 @@ def where() -> str:
 
 
 def dask_setup(worker=None) -> None:
-    """At a worker's start (``--preload railcart.study.worker``): import what a run needs, so
-    that the first run of a study does not pay for it."""
-    import railcart.cosim.master  # noqa: F401 - fmpy, numpy, the schedule, the stream
+    """At a worker's start (``--preload railcart.study.worker``): import what a run needs, also
+    what its first instantiation and summary import on the way (0.1 s of CPU), so that the first
+    run of a study does not pay for it."""
+    import fmpy.fmi2  # noqa: F401 - an instance
+    import fmpy.validation  # noqa: F401 - reading a model description (lxml)
+    import numpy.ma  # noqa: F401 - the summary's median
+
+    import railcart.cosim.cstream  # noqa: F401 - the C stream
+    import railcart.cosim.master  # noqa: F401 - the master, the schedule
+    import railcart.fmi.builder  # noqa: F401 - the FMUs' check
+    import railcart.physics.native  # noqa: F401 - the native library's loading
 
 
 def run_one(sha: str, run_id: int, sc: Scenario, timeout: float | None = None) -> dict:
