@@ -88,6 +88,25 @@ def test_a_batch_runs_in_a_row_on_the_kept_instances_and_a_run_not_recorded_ends
                                                              nan_ok=True)
 
 
+def test_a_studys_local_cluster_spares_the_cores_for_the_runs():
+    """The LocalCluster a study starts: no statistical profiler on its workers, the periodic
+    wake-ups of its servers rarer than dask's defaults (sweep.CLUSTER_CONFIG)."""
+    import dask
+    from distributed import Client
+
+    from railcart.study import sweep
+
+    def settings(dask_worker):
+        w = dask_worker
+        return ("profile" in w.periodic_callbacks, w.periodic_callbacks["tick"].callback_time,
+                dask.config.get("distributed.worker.memory.monitor-interval"))
+
+    with sweep.local_cluster(1) as cluster, Client(cluster) as client:
+        (profiled, tick_ms, memory), = client.run(settings).values()
+        scheduler_tick_ms = cluster.scheduler.periodic_callbacks["tick"].callback_time
+    assert not profiled and tick_ms == scheduler_tick_ms == 1000 and memory == "1s"
+
+
 # ---- the cluster of separate processes -----------------------------------------------------------
 def dask_cli() -> str:
     exe = Path(sys.executable).parent / "dask"

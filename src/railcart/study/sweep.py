@@ -279,8 +279,8 @@ PRELOAD = ["railcart.study.worker"]
 #: worker, of its nanny or of the scheduler (both in the driver) takes CPU from a run. Off: the
 #: workers' statistical profiler (a stack sample every 10 ms: 15 % of a run's CPU); rarer: the
 #: event-loop tick (20 ms), the system monitor (0.5 s, also reads /proc/diskstats), the memory
-#: monitor of each worker and nanny (0.1 s; 1 s still stops a worker past its memory limit) and
-#: the heartbeat (1 s).
+#: monitor of each worker and nanny (0.1 s; 1 s still stops a worker past its memory limit).
+#: (The heartbeat's interval, 0.5 s for a few workers, is the scheduler's to set.)
 CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
@@ -288,7 +288,6 @@ CLUSTER_CONFIG = {
     "distributed.admin.system-monitor.disk": False,
     "distributed.worker.memory.monitor-interval": "1s",
 }
-HEARTBEAT = "5s"  # a worker's heartbeat to the scheduler
 
 
 def local_cluster(n: int):
@@ -299,7 +298,7 @@ def local_cluster(n: int):
 
     with _sigint_ignored(), dask.config.set(CLUSTER_CONFIG):
         return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                            silence_logs=logging.ERROR, preload=PRELOAD, heartbeat_interval=HEARTBEAT)
+                            silence_logs=logging.ERROR, preload=PRELOAD)
 
 
 @contextmanager
