@@ -174,10 +174,11 @@ class Store:
         """Write the buffered rows as one part (atomically)."""
         if not self._buffer:
             return
-        cols = {f.name: [_cell(row.get(f.name), f.type) for row in self._buffer] for f in self.schema}
+        # the buffer emptied first: a Ctrl-C once the part is in place must not write it again
+        rows, self._buffer, self._first = self._buffer, [], None
+        cols = {f.name: [_cell(row.get(f.name), f.type) for row in rows] for f in self.schema}
         table = pa.table(cols, schema=self.schema)
         self._write(table, self._part_name())
-        self._buffer, self._first = [], None
         if len(self.parts()) > MAX_PARTS:
             self.compact()
 
