@@ -280,7 +280,7 @@ def rerun(st: Study, n: int, folder: Path | None = None, output=None, fmu_dir=No
     log(f"  the same with railcart simulate: {line}" if line else
         f"  no railcart simulate line: {_study_items(st)[1]} (and no {BASE_FILE} in {folder})")
     sc = dataclasses.replace(run.scenario, outputs=None)
-    from .sweep import study_fmus
+    from .spec import study_fmus
 
     fmus = study_fmus(st, fmu_dir, log)
     job = jobs.simulate(sc, output=output, fmu_dir=fmus["RailCart"].parent, log=log, overwrite=overwrite)

@@ -551,3 +551,24 @@ class _RunMaker:
         (the key as in a scenario file)."""
         text, label = str(exc), f"{self.study.base.path}: "
         return text[len(label):] if text.startswith(label) else text
+
+
+def study_fmus(st: Study, fmu_dir=None, log=print) -> dict[str, Path]:
+    """The FMUs of the study's runs: an SSP base's own (read into a temporary folder: the
+    caller reads them before it is gone), else those of fmu_dir (built there if needed)."""
+    from railcart.cosim import ssp_input
+
+    if ssp_input.own_fmus(st.base.path):
+        if fmu_dir is not None:
+            raise StudyError(f"the base {st.base.path} brings its own FMUs; --fmu-dir is for the others")
+        import tempfile
+
+        folder = Path(tempfile.mkdtemp(prefix="railcart-ssp-"))
+        import atexit
+        import shutil
+
+        atexit.register(shutil.rmtree, folder, True)
+        return ssp_input.read(st.base.path, folder).fmus
+    from railcart.cosim.fmus import ensure
+
+    return ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)

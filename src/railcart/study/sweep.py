@@ -19,7 +19,6 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from railcart.cosim.fmus import ensure
 from railcart.cosim.report import FIGURES
 from railcart.cosim.scenario import output_file
 from railcart.files import IMAGES, OutputError, check_folder, check_outputs
@@ -35,25 +34,6 @@ def load_study(study: str | Path | dict | Study) -> Study:
     if isinstance(study, dict):
         return spec.parse(study, Path(f"<study {study.get('name', 'dict')}>"))
     return spec.load(study)
-
-
-def study_fmus(st: Study, fmu_dir=None, log=print) -> dict[str, Path]:
-    """The FMUs of the study's runs: an SSP base's own (read into a temporary folder: the
-    caller reads them before it is gone), else those of fmu_dir (built there if needed)."""
-    from railcart.cosim import ssp_input
-
-    if ssp_input.own_fmus(st.base.path):
-        if fmu_dir is not None:
-            raise StudyError(f"the base {st.base.path} brings its own FMUs; --fmu-dir is for the others")
-        import tempfile
-
-        folder = Path(tempfile.mkdtemp(prefix="railcart-ssp-"))
-        import atexit
-        import shutil
-
-        atexit.register(shutil.rmtree, folder, True)
-        return ssp_input.read(st.base.path, folder).fmus
-    return ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)
 
 
 def study_folder(st: Study, output: str | Path | None = None) -> Path:
@@ -122,7 +102,7 @@ def sweep(study: str | Path | dict | Study, *, output: str | Path | None = None,
         if todo:
             from . import worker
 
-            sha, data = worker.payload(study_fmus(st, fmu_dir, log))
+            sha, data = worker.payload(spec.study_fmus(st, fmu_dir, log))
             with _client(scheduler, workers, log) as client:
                 n, lost, instances = _run(client, st, todo, store, sha, data, progress, log, timeout)
                 ran += n
