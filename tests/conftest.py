@@ -1,5 +1,5 @@
 """Shared fixtures and the FMU test harness: the FMUs are built as a user builds them, once per
-state of the sources (kept in pytest's cache); ``Fmu``/``Log`` drive an extracted FMU through
+state of the sources (kept in the user's cache folder, fmu_cache); ``Fmu``/``Log`` drive an extracted FMU through
 fmpy's low-level API."""
 
 import importlib.util
@@ -113,8 +113,17 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: item.get_closest_marker("first") is None)
 
 
-#: pytest's cache folder of the built FMUs (one build per source state: FMU_KEY)
-FMU_CACHE = "railcart-fmus"
+#: the built FMUs are kept in fmu_cache(), one build per source state (FMU_KEY)
+def fmu_cache() -> Path:
+    """Where this checkout's built FMUs are kept between runs: the user's cache folder (never under
+    the checkout, so that paths in the runs' output stay as a user's FMUs outside it would be),
+    one folder per checkout, made for the user alone."""
+    import hashlib
+
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    folder = base / "railcart-tests" / hashlib.sha256(str(HERE.parent.resolve()).encode()).hexdigest()[:12]
+    folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+    return folder
 
 
 def fmu_key() -> str:
@@ -140,9 +149,9 @@ def pytest_sessionfinish(session):
     """The cached FMUs of other sources go (by the controller, when no test runs)."""
     import shutil
 
-    if os.environ.get("PYTEST_XDIST_WORKER") or session.config.cache is None:
+    if os.environ.get("PYTEST_XDIST_WORKER"):
         return
-    cache = Path(session.config.cache.mkdir(FMU_CACHE))
+    cache = fmu_cache()
     for old in cache.iterdir():
         if old.is_dir() and old.name != FMU_KEY:
             shutil.rmtree(old)
@@ -152,16 +161,13 @@ def pytest_sessionfinish(session):
 
 @pytest.fixture(scope="session")
 def fmu_dir(request, tmp_path_factory) -> Path:
-    """Folder with every FMU of fmu_src/ built by the project's builder, kept in pytest's cache
+    """Folder with every FMU of fmu_src/ built by the project's builder, kept in fmu_cache()
     for the sources they were built from (fmu_key): the first run builds them (pytest -n: one
     worker, the others wait), later runs on the same sources reuse them."""
     import fcntl
     import shutil
 
-    if request.config.cache is None:  # -p no:cacheprovider: built for this session only
-        cache = tmp_path_factory.mktemp("fmus")
-    else:
-        cache = Path(request.config.cache.mkdir(FMU_CACHE))
+    cache = fmu_cache()
     dest = cache / FMU_KEY
     done = dest.with_name(dest.name + ".built")
     with open(cache / ".lock", "w") as lock:

@@ -473,7 +473,7 @@ def test_an_interrupted_study_resumes_without_repeating_or_losing_a_run(fmu_dir,
 
     path = tmp_path / "resume.toml"
     path.write_text(SMALL.replace('name = "small"', 'name = "resume"')
-                    .replace("stop_time = 6.0", "stop_time = 60.0")  # long enough to interrupt (C stream)
+                    .replace("stop_time = 6.0", "stop_time = 150.0")  # long enough to interrupt (C stream)
                     .replace('cart.m2 = [5000.0, 20000.0]',
                              'cart.m2 = [2000.0, 5000.0, 10000.0, 15000.0, 20000.0]')
                     .replace('["q[4] >= 1.0", "q[4] >= 1.5"]',
