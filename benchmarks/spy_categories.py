@@ -18,7 +18,7 @@ import sys
 from collections import Counter
 
 LAYERS = (  # (pattern in the frame's file, layer), first match wins
-    ("railcart/cosim/stability.py", "master: check_step (stability of the step)"),
+    ("railcart/cosim/engine/stability.py", "master: check_step (stability of the step)"),
     ("railcart/cosim/", "master (railcart.cosim: master, fmus, schedule)"),
     ("physics/motor.py", "our FMU code: motor characteristic (physics/motor.py)"),
     ("MotorCharacteristic", "our FMU code: MotorCharacteristic slave"),
@@ -62,7 +62,7 @@ def classify(stack: list[str]) -> str:
 
 
 SETUP = ("Master.__init__", "Master.initialize", "check_step", "Master.close", "_bootstrap",
-         "Instance.__init__", "fmu_paths", "load (railcart/cosim/scenario.py")
+         "Instance.__init__", "fmu_paths", "load (railcart/cosim/scenarios/scenario.py")
 
 
 def phase(stack: list[str], frame: str | None = None) -> str:
@@ -70,7 +70,7 @@ def phase(stack: list[str], frame: str | None = None) -> str:
         return "loop" if any(frame in f for f in stack) else "other"
     if any(any(s in f for s in SETUP) for f in stack):
         return "setup"
-    if any("Master.exchange" in f or "Master.do_step" in f or "run (railcart/cosim/master.py" in f
+    if any("Master.exchange" in f or "Master.do_step" in f or "run (railcart/cosim/engine/master.py" in f
            for f in stack):
         return "loop"
     return "other"

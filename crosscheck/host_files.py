@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from railcart.cosim.scenario import Scenario
+from railcart.cosim.scenarios.scenario import Scenario
 from railcart.fmi.ssp import ECOS_SCENARIO_NS, PARAMETER_SET, SYSTEM_NAME, pretty_xml
 from railcart.system import BRAKE, CART, OPERATING_STATE
 

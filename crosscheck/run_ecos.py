@@ -164,7 +164,7 @@ def fmu(args) -> None:
     from fmpy import read_model_description
     from fmpy.util import read_ref_opt_file
 
-    from railcart.cosim.address import parse_value
+    from railcart.cosim.scenarios.address import parse_value
     from railcart.fmi import ssp as ssp_mod
 
     opt = read_ref_opt_file(args.options) if args.options else {}

@@ -122,7 +122,7 @@ def system(args) -> None:
     index = {i.name.decode(): i.index for i in execution.slave_infos()}
     refs = {n: {v.name.decode(): (v.reference, types(v.type)) for v in execution.slave_variables(i)}
             for n, i in index.items()}
-    from railcart.cosim.address import parse_value
+    from railcart.cosim.scenarios.address import parse_value
 
     for item in args.set or []:
         key, _, text = item.partition("=")
@@ -188,7 +188,7 @@ def fmu(args) -> None:
     from fmpy import read_model_description
     from fmpy.util import read_ref_opt_file
 
-    from railcart.cosim.address import parse_value
+    from railcart.cosim.scenarios.address import parse_value
 
     (Execution, Observer, Manipulator, LocalSlave, types, causalities, log_level, levels) = _libcosim()
     log_level(levels.WARNING)

@@ -1,5 +1,6 @@
 """Shared fixtures and the FMU test harness: the FMUs are built as a user builds them, once per
-state of the sources (kept in the user's cache folder, fmu_cache); ``Fmu``/``Log`` drive an extracted FMU through
+state of the sources (kept in the user's cache folder, fmu_cache); ``Fmu``/``Log`` drive an
+extracted FMU through
 fmpy's low-level API."""
 
 import importlib.util

@@ -9,9 +9,10 @@ import time as _time
 
 import numpy as np
 
-from railcart.cosim.fmus import FMUCallError, Instance, LogRecord, fmu_paths
-from railcart.cosim.scenario import normalize_algorithm
-from railcart.cosim.schedule import TIME_EPS, Schedule
+from railcart.cosim.engine.fmus import FMUCallError, Instance, fmu_paths
+from railcart.cosim.results.result import LogRecord
+from railcart.cosim.scenarios.scenario import normalize_algorithm
+from railcart.cosim.scenarios.schedule import TIME_EPS, Schedule
 from railcart.system import CART_INPUTS, DEFAULT_STEP, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT
 
 

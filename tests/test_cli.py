@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from railcart.cli import main
-from railcart.cosim import stability
-from railcart.cosim.master import check_step
-from railcart.cosim.report import find_peaks
-from railcart.cosim.scenario import MAX_ROWS, MIN_STEP, ScenarioError, check_grid, load, output_file
+from railcart.cosim.engine import stability
+from railcart.cosim.engine.master import check_step
+from railcart.cosim.results.report import find_peaks
+from railcart.cosim.scenarios.scenario import MAX_ROWS, MIN_STEP, ScenarioError, check_grid, load, output_file
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
@@ -202,11 +202,11 @@ def test_help_imports_neither_numpy_nor_the_master():
                           "with contextlib.redirect_stdout(io.StringIO()):\n"
                           "    try:\n        main(['--help'])\n    except SystemExit:\n        pass")
     assert _heavy(mods, "numpy", "scipy", "matplotlib", "fmpy") == []
-    assert "railcart.cosim.master" not in mods
+    assert "railcart.cosim.engine.master" not in mods
 
 
 def test_the_simulate_job_imports_neither_matplotlib_nor_scipy_signal():
-    mods = _modules_after("import railcart.cosim.jobs, railcart.cosim.report")
+    mods = _modules_after("import railcart.cosim.presentation.jobs, railcart.cosim.results.report")
     assert _heavy(mods, "matplotlib", "scipy") == []  # the plots and the stability limit import them
 
 
@@ -289,7 +289,8 @@ def test_a_broken_or_foreign_cache_is_not_used(cache, monkeypatch):
 @pytest.mark.slow  # a new process
 def test_with_a_cached_limit_a_new_process_does_not_import_scipy(cache):
     env = {"RAILCART_CACHE_DIR": str(cache.parent)}
-    code = ("from railcart.cosim.master import check_step\nfrom railcart.cosim.scenario import load\n"
+    code = ("from railcart.cosim.engine.master import check_step\n"
+            "from railcart.cosim.scenarios.scenario import load\n"
             "print(check_step(load('paper_start_lifting'), 0.05, 'jacobi'))")
     first = _modules_after(code, env)
     assert "scipy.linalg" in first  # computed: scipy is imported for it

@@ -17,7 +17,7 @@ import pytest
 from matplotlib.image import imread
 
 from railcart.cli import main
-from railcart.cosim.result import read_csv
+from railcart.cosim.results.result import read_csv
 from railcart.physics.parameters import DEFAULTS as D
 
 pytestmark = pytest.mark.slow  # end to end: whole runs in other processes and hosts

@@ -1,4 +1,4 @@
-"""The figures the optimizations need (cosim/report.py: residual_amplitude, t_travel, t_lost,
+"""The figures the optimizations need (cosim/results/report.py: residual_amplitude, t_travel, t_lost,
 brake_held, brake_use)
 against hand-made runs whose answers are known by construction."""
 
@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from railcart.cosim.report import FIGURES, SETTLED, SIGNALS, summarize, swing_amplitude, travel_time
-from railcart.cosim.result import Result, table_from_columns
+from railcart.cosim.results.report import FIGURES, SETTLED, SIGNALS, summarize, swing_amplitude, travel_time
+from railcart.cosim.results.result import Result, table_from_columns
 from railcart.physics.parameters import DEFAULTS
 
 G = 9.81

@@ -423,7 +423,7 @@ def test_a_deeply_nested_toml_is_one_line(capsys, tmp_path, no_fmus, command):
 
 
 def test_an_unforeseen_error_is_one_line_that_says_how_to_see_more(capsys, monkeypatch, scenario):
-    from railcart.cosim import jobs
+    from railcart.cosim.presentation import jobs
 
     def boom(*args, **kw):
         raise RuntimeError("boom\nsecond line")
@@ -503,8 +503,8 @@ def test_a_failed_run_is_reported_on_stderr(capsys, tmp_path, fmu_dir):
 
 def test_each_result_format_writes_the_file_named_and_nothing_beside_it(tmp_path):
     """Through the temporary file: `-o r.MAT` is r.MAT (scipy's savemat would add .mat)."""
-    from railcart.cosim import formats, result
-    from railcart.cosim.result import Result, table_from_columns
+    from railcart.cosim.results import formats, result
+    from railcart.cosim.results.result import Result, table_from_columns
 
     res = Result(table_from_columns({"time": [0.0, 1.0], "v_cart": [0.0, 0.5]}), "r", "gauss-seidel", 1.0,
                  units={"time": "s", "v_cart": "m/s"})

@@ -126,7 +126,8 @@ def test_non_ascii_tmpdir_in_fmpy_and_the_master(fmu_dir, tmp_path):
                           "--output-file", str(tmp_path / "out.csv")],
                          capture_output=True, text=True, env=env, timeout=300)
     assert res.returncode == 0 and (tmp_path / "out.csv").is_file(), res.stdout + res.stderr
-    code = ("import sys; from railcart.cosim import master, scenario; "
+    code = ("import sys; from railcart.cosim.engine import master; "
+            "from railcart.cosim.scenarios import scenario; "
             "r = master.run(scenario.load(scenario.find('paper_start_lifting')), stop_time=0.05, "
             "fmu_dir=sys.argv[1], build=False, progress=False); print(r.status, len(r))")
     res = subprocess.run([sys.executable, "-c", code, str(fmu_dir)], capture_output=True, text=True, env=env,

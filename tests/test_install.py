@@ -56,7 +56,8 @@ def test_wheel_in_a_fresh_venv_builds_runs_and_finds_the_scenarios(tmp_path):
     out = _run([bin_ / "railcart", "--version"], run, env)
     assert out.startswith("railcart 0.1") and "installed package" in out and str(venv) in out, out
     where = json.loads(_run([bin_ / "python", "-c", (
-        "import json; from railcart import paths; from railcart.cosim import scenario, fmus; "
+        "import json; from railcart import paths; from railcart.cosim.scenarios import scenario; "
+        "from railcart.cosim.engine import fmus; "
         "print(json.dumps({'checkout': str(paths.checkout()), 'data': str(paths.data_root()), "
         "'scenarios': str(scenario.scenario_folder()), 'fmu_src': str(paths.fmu_src()), "
         "'examples': str(paths.examples()), 'build': str(fmus.default_dir()), "

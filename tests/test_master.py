@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from railcart.cosim import RunError, load, loads, run
-from railcart.cosim.error import TOLERANCE, compare, within_tolerance
-from railcart.cosim.master import check_step
-from railcart.cosim.reference import reference
-from railcart.cosim.result import read_csv
+from railcart.cosim.engine.master import check_step
+from railcart.cosim.judge.error import TOLERANCE, compare, within_tolerance
+from railcart.cosim.judge.reference import reference
+from railcart.cosim.results.result import read_csv
 from railcart.physics.motor import N_SMOOTH
 from railcart.physics.parameters import DEFAULTS
 from railcart.system import DEFAULT_STEP, step_of
@@ -217,7 +217,7 @@ def test_bad_arguments(paper, fmu_dir):
 
 def test_run_refuses_a_grid_beyond_the_limits_before_loading_an_fmu(paper, tmp_path):
     """master.run itself (not only the CLI) refuses a step below MIN_STEP and too many rows."""
-    from railcart.cosim.scenario import MAX_ROWS, MIN_STEP, ScenarioError
+    from railcart.cosim.scenarios.scenario import MAX_ROWS, MIN_STEP, ScenarioError
 
     with pytest.raises(ScenarioError, match="step"):
         run(paper, step=1e-300, fmu_dir=tmp_path / "nothing", build=False)
@@ -226,7 +226,7 @@ def test_run_refuses_a_grid_beyond_the_limits_before_loading_an_fmu(paper, tmp_p
 
 
 def test_run_with_check_raises_on_a_failed_run(paper, fmu_dir, tmp_path):
-    from railcart.cosim.result import RunError
+    from railcart.cosim.results.result import RunError
 
     bad = paper.replace(cart={"l_min": 5.9})  # lifting: the drum winds up fully within seconds
     out = tmp_path / "partial.csv"

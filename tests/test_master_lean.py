@@ -4,8 +4,8 @@
 (commit 9659a20: every output read at every exchange through fmpy's per-call wrappers, every
 exchange made into a row); each case runs both on the same FMUs and compares the tables exactly
 (NaN equal to NaN), the events, status, message, step count and the FMU log. Every test runs
-twice: with the plain stretches in C (RAILCART_STREAM=c, railcart.cosim.cstream) and in Python
-(RAILCART_STREAM=python, railcart.cosim.program.Interpreter): the same step programs.
+twice: with the plain stretches in C (RAILCART_STREAM=c, railcart.cosim.engine.cstream) and in Python
+(RAILCART_STREAM=python, railcart.cosim.engine.program.Interpreter): the same step programs.
 """
 
 from __future__ import annotations
@@ -17,9 +17,10 @@ import pytest
 from fmpy import read_model_description
 from old_master import old_run
 
-from railcart.cosim import cstream, load, loads, program, run
-from railcart.cosim import fmus as fmus_module
-from railcart.cosim.scenario import Action, Condition, Entry
+from railcart.cosim import load, loads, run
+from railcart.cosim.engine import cstream, program
+from railcart.cosim.engine import fmus as fmus_module
+from railcart.cosim.scenarios.scenario import Action, Condition, Entry
 
 
 # ---- the two streams ---------------------------------------------------------------------------------
@@ -180,7 +181,7 @@ def test_reads_per_step_only_what_the_connections_need(fmu_dir, counted_reads, s
     sc = sc.replace(output_interval=0.01, schedule=(
         sc.schedule[0], Entry("hoist stop", Action(hoist=0, hoist_brake=20000.0),
                               when=Condition("time", ">=", 0.0555))))
-    from railcart.cosim.master import Master
+    from railcart.cosim.engine.master import Master
 
     seen = {}
     real_init = Master.__init__
@@ -239,7 +240,7 @@ def test_condition_and_declared_override_signals_are_read(fmu_dir, counted_reads
 def streamed(monkeypatch, stream):
     """[communication steps done by Master.stream, of them in C], summed over the runs of a test;
     checks that the Python stream made none in C."""
-    from railcart.cosim.master import Master
+    from railcart.cosim.engine.master import Master
 
     count = [0, 0]
     real = Master.stream
@@ -368,8 +369,8 @@ def test_the_stream_gives_the_old_rows(fmu_dir, streamed, stream, case, algorith
 def test_the_row_buffer_grows_in_the_stream(fmu_dir, streamed, stream, reasons, monkeypatch):
     """A buffer of 1 row, doubled whenever it is full (also between two rows of one stretch; the C
     loop returns for it before the step that records)."""
-    from railcart.cosim import recorder
-    from railcart.cosim.recorder import Rows
+    from railcart.cosim.results import recorder
+    from railcart.cosim.results.recorder import Rows
 
     monkeypatch.setattr(recorder, "Rows", lambda n_cols, capacity=1: Rows(n_cols, 1))
     sc = many_sources(load("full_cycle")).replace(output_interval=0.01)
@@ -574,7 +575,7 @@ def test_the_c_structures_are_checked_at_load():
 
 
 def test_the_stream_header_is_current():
-    """stream_c/layout.h is what cstream declares (python -m railcart.cosim.cstream writes it)."""
+    """stream_c/layout.h is what cstream declares (python -m railcart.cosim.engine.cstream writes it)."""
     assert all(h.current() for h in cstream.HEADERS)
     assert f'"{cstream.signature()}"' in cstream.HEADER.read_text()
 

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from railcart.cosim.report import FIGURES
-from railcart.cosim.scenario import ScenarioError
+from railcart.cosim.results.report import FIGURES
+from railcart.cosim.scenarios.scenario import ScenarioError
 from railcart.study import optimization
 from railcart.study import optimize as opt
 from railcart.study.optimization import OptimizationError
@@ -130,8 +130,8 @@ def test_an_interrupted_optimization_resumes_and_loses_no_evaluation(tmp_path):
 def test_the_simulate_line_makes_the_candidates_scenario():
     """The printed `railcart simulate` line (the base scenario, the [base] changes and the values
     as --set items, also a schedule entry's) gives the scenario the candidate ran, key for key."""
-    from railcart.cosim import settings
-    from railcart.cosim.scenario import load, to_data
+    from railcart.cosim.scenarios import settings
+    from railcart.cosim.scenarios.scenario import load, to_data
 
     op = optimization.loads("""
 scenario = "full_cycle"
@@ -363,7 +363,7 @@ def test_the_shipped_optimizations_pareto_points_rerun_by_simulate_give_the_tabl
     from distributed import LocalCluster
 
     from railcart.cli import main
-    from railcart.cosim.report import Summary
+    from railcart.cosim.results.report import Summary
 
     op = optimization.load("soft_start_coupling")
     lines = []
@@ -478,7 +478,7 @@ def test_a_shipped_optimizations_readme_point_rerun_by_simulate_gives_its_row(pa
     import dataclasses
 
     from railcart.cli import main
-    from railcart.cosim.report import Summary
+    from railcart.cosim.results.report import Summary
 
     op = optimization.load(path)
     ours = {opt.simulate_line(op, values): (values, figs) for values, figs in _front_rows(op)}

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from railcart import cli, paths
-from railcart.cosim import fmus, scenario
+from railcart.cosim.engine import fmus
+from railcart.cosim.scenarios import scenario
 from railcart.fmi import builder
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""The monolithic reference (railcart.cosim.reference) and the schedule's public API it runs on.
+"""The monolithic reference (railcart.cosim.judge.reference) and the schedule's public API it runs on.
 
 The reference is the judge of the co-simulation's error and the benchmarks' baseline: here it is
 checked against the FMU's own stepper (railcart.physics.run.simulate, a different integration code
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from railcart.cosim import load, loads
-from railcart.cosim.reference import reference
-from railcart.cosim.schedule import Schedule
+from railcart.cosim.judge.reference import reference
+from railcart.cosim.scenarios.schedule import Schedule
 from railcart.physics.cart import Inputs, ModelError
 from railcart.physics.run import simulate
 

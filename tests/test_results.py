@@ -18,9 +18,9 @@ import pytest
 
 from railcart import files
 from railcart.cli import main
-from railcart.cosim import formats, result
-from railcart.cosim.error import TOLERANCE, Point, Sweep
-from railcart.cosim.result import Result, table_from_columns
+from railcart.cosim.judge.error import TOLERANCE, Point, Sweep
+from railcart.cosim.results import formats, result
+from railcart.cosim.results.result import Result, table_from_columns
 
 DATA = Path(__file__).resolve().parent / "data"
 FIXTURE = DATA / "modelica_result.mat"  # made by tests/data/make_modelica_result.py (its docstring: how)
@@ -282,8 +282,8 @@ def test_a_summary_with_outputs_records_what_it_needs(fmu_dir):
 
 
 def test_a_summary_that_cannot_be_made_says_why(tmp_path):
-    from railcart.cosim import jobs
-    from railcart.cosim.scenario import load
+    from railcart.cosim.presentation import jobs
+    from railcart.cosim.scenarios.scenario import load
 
     one = Result(table_from_columns({"time": [0.0], "v_cart": [0.0]}), "x", "gauss-seidel", 1e-3)
     data = json.loads(jobs.write_summary(tmp_path / "z.json", load("paper_start_lifting"), one, None)
@@ -295,7 +295,7 @@ def test_a_summary_that_cannot_be_made_says_why(tmp_path):
 def test_a_plot_with_outputs_has_what_its_panels_need(fmu_dir, monkeypatch):
     """`--plot` with `--outputs v_cart` drew three empty panels: the overview's signals are recorded
     too (and said); the result file holds only the --outputs."""
-    from railcart.cosim import plots
+    from railcart.cosim.presentation import plots
 
     drawn = {}
     real = plots.overview
@@ -317,7 +317,7 @@ def test_the_overview_of_the_same_run_is_the_same_image(tmp_path):
     """No wall-clock time in the title: two runs of one scenario give one image."""
     import dataclasses
 
-    from railcart.cosim import plots
+    from railcart.cosim.presentation import plots
 
     t = np.linspace(0.0, 1.0, 11)
     cols = {n: np.sin(t + k) for k, n in enumerate(("M_coupling", "v_cart", "swing_deg", "rope_length"))}
@@ -358,8 +358,8 @@ def test_the_example_readmes_send_no_one_to_what_is_missing():
 
 def test_set_takes_a_schedule_entry_as_a_study_file_does(tmp_path):
     """`--set schedule.*` was refused while a study's parameters take schedule.<entry>.<key>."""
-    from railcart.cosim import settings
-    from railcart.cosim.scenario import load, loads
+    from railcart.cosim.scenarios import settings
+    from railcart.cosim.scenarios.scenario import load, loads
 
     sc = load("full_cycle")
     got = settings.apply(sc, ["schedule.travel stop.travel_brake=1500", "schedule.travel stop.when=q[4] >= 8",
@@ -392,7 +392,8 @@ def test_solver_4_runs_without_scipy_and_a_scipy_solver_says_what_is_missing(fmu
     import sys
 
     env = {**os.environ, "RAILCART_CACHE_DIR": str(tmp_path / "cache")}
-    code = ("from railcart.cosim import stability\nfrom railcart.cosim.scenario import load\n"
+    code = ("from railcart.cosim.engine import stability\n"
+            "from railcart.cosim.scenarios.scenario import load\n"
             "sc = load('paper_start_lifting')\nd = sc.drives()\n"
             "stability.limit(sc.cart_values(), d['travel'].physics(), d['hoist'].physics())")
     subprocess.run([sys.executable, "-c", code], env=env, check=True)  # the stability limit, with scipy

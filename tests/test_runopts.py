@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from railcart.cosim import fmus as fmus_mod
-from railcart.cosim import load, run, watch
-from railcart.cosim.scenario import Scenario
-from railcart.cosim.settings import apply
+from railcart.cosim import load, run
+from railcart.cosim.engine import fmus as fmus_mod
+from railcart.cosim.engine import watch
+from railcart.cosim.scenarios.scenario import Scenario
+from railcart.cosim.scenarios.settings import apply
 
 
 def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from railcart.cosim import ScenarioError, load, loads, run
-from railcart.cosim.report import summarize
-from railcart.cosim.scenario import find, scenario_folder
+from railcart.cosim.results.report import summarize
+from railcart.cosim.scenarios.scenario import find, scenario_folder
 from railcart.physics import motor
 from railcart.physics.parameters import DEFAULTS
 

@@ -272,7 +272,7 @@ def test_codes_are_the_names():
 
 
 def test_the_sensitivity_plot_is_written(tmp_path):
-    from railcart.cosim.plots import shaper_sensitivity
+    from railcart.cosim.presentation.plots import shaper_sensitivity
 
     path = shaper_sensitivity(tmp_path / "s.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000
@@ -283,8 +283,8 @@ def _cruise_swing(fmu_dir, items: list[str], t_from: float, stop: float):
     """The swing amplitude (rad, phase-free, referred to t_from) of vfd_start_stop while the cart
     cruises: the scenario cut to ``stop`` s, before its travel stop at 5.5 m."""
     from railcart.cosim import load, run
-    from railcart.cosim.report import residual_amplitude
-    from railcart.cosim.settings import apply as apply_settings
+    from railcart.cosim.results.report import residual_amplitude
+    from railcart.cosim.scenarios.settings import apply as apply_settings
 
     sc = apply_settings(load("vfd_start_stop"), [f"simulation.stop_time={stop!r}", *items])
     res = run(sc, fmu_dir=fmu_dir, check=True)

@@ -1,4 +1,4 @@
-"""An SSP as the input of a run (railcart.cosim.ssp_input, ``railcart simulate PATH.ssp``).
+"""An SSP as the input of a run (railcart.cosim.scenarios.ssp_input, ``railcart simulate PATH.ssp``).
 
 Truth: the scenario the SSP describes, written by hand (tests/data/ssp_equivalent.toml), run on the
 same FMUs; the rows must be the same bit for bit. The SSPs are those ``railcart build`` writes (the
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from railcart.cli import main
-from railcart.cosim import scenario as scn
-from railcart.cosim import ssp_input
-from railcart.cosim.master import run
+from railcart.cosim.engine.master import run
+from railcart.cosim.scenarios import scenario as scn
+from railcart.cosim.scenarios import ssp_input
 from railcart.fmi import ssp
 from railcart.system import DEFAULT_STEP
 

@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from railcart.cosim import jobs
-from railcart.cosim.fmus import Instances
-from railcart.cosim.master import run
-from railcart.cosim.report import FIGURES
-from railcart.cosim.scenario import Action, DriveSetting, Entry, ScenarioError, load, loads
+from railcart.cosim.engine.fmus import Instances
+from railcart.cosim.engine.master import run
+from railcart.cosim.presentation import jobs
+from railcart.cosim.results.report import FIGURES
+from railcart.cosim.scenarios.scenario import Action, DriveSetting, Entry, ScenarioError, load, loads
 from railcart.physics import parameters as par
 from railcart.study import spec
 from railcart.study.spec import StudyError
@@ -91,7 +91,7 @@ def test_master_runs_on_given_instances_resets_them_and_keeps_todays_results(fmu
 
 
 def test_an_instance_that_cannot_be_reset_is_freed(fmu_dir):
-    from railcart.cosim.fmus import Instance
+    from railcart.cosim.engine.fmus import Instance
 
     with Instances() as pool:
         inst = pool.take(fmu_dir / "MotorCharacteristic.fmu", "travel", [])
@@ -517,8 +517,8 @@ SCHEDULE_CHANGES = {"schedule.travel stop.travel_brake": ("1500", 1500.0),
 
 def test_set_of_a_schedule_entry_is_the_study_files_change():
     """--set schedule.<entry>.<key>=... and a study's schedule.<entry>.<key> are one change
-    (railcart.cosim.address): the same scenario, the same refusals."""
-    from railcart.cosim import settings
+    (railcart.cosim.scenarios.address): the same scenario, the same refusals."""
+    from railcart.cosim.scenarios import settings
 
     sc = load("full_cycle")
     lines = "\n".join(f'"{n}" = [{v!r}]'.replace("'", '"') for n, (_, v) in SCHEDULE_CHANGES.items())
@@ -543,8 +543,9 @@ def test_set_of_a_schedule_entry_is_the_study_files_change():
 
 
 def test_the_scenario_and_study_readmes_name_values_with_one_table():
-    """The table of names is the same in both READMEs and lists what railcart.cosim.address takes."""
-    from railcart.cosim import address
+    """The table of names is the same in both READMEs and lists what
+    railcart.cosim.scenarios.address takes."""
+    from railcart.cosim.scenarios import address
 
     tables = []
     for readme in ("scenarios", "studies"):

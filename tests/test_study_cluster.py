@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from railcart.cosim.report import FIGURES
+from railcart.cosim.results.report import FIGURES
 from railcart.study import batches, spec
 
 ROOT = Path(__file__).resolve().parents[1]

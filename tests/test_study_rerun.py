@@ -17,9 +17,9 @@ import pytest
 
 import railcart
 from railcart.cli import main
-from railcart.cosim import jobs
-from railcart.cosim.report import FIGURES
-from railcart.cosim.result import read_csv
+from railcart.cosim.presentation import jobs
+from railcart.cosim.results.report import FIGURES
+from railcart.cosim.results.result import read_csv
 from railcart.fmi import ssp
 from railcart.study import rerun, spec, store
 

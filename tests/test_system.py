@@ -6,9 +6,9 @@ from __future__ import annotations
 from fmpy import read_model_description
 
 from railcart import system
-from railcart.cosim import scenario
-from railcart.cosim.master import Master
-from railcart.cosim.result import INPUT_COLUMNS
+from railcart.cosim.engine.master import Master
+from railcart.cosim.results.result import INPUT_COLUMNS
+from railcart.cosim.scenarios import scenario
 
 
 def test_the_system_is_defined_once():

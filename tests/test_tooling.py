@@ -17,9 +17,20 @@ import pytest
 from matplotlib.image import imread
 
 from railcart.cli import main
-from railcart.cosim import animation, formats, jobs, plotting, result, settings
-from railcart.cosim.result import Result, RunError, table_from_columns
-from railcart.cosim.scenario import Action, Entry, ScenarioError, checked, load, loads, parse, to_data
+from railcart.cosim.presentation import animation, jobs, plotting
+from railcart.cosim.results import formats, result
+from railcart.cosim.results.result import Result, RunError, table_from_columns
+from railcart.cosim.scenarios import settings
+from railcart.cosim.scenarios.scenario import (
+    Action,
+    Entry,
+    ScenarioError,
+    checked,
+    load,
+    loads,
+    parse,
+    to_data,
+)
 from railcart.physics.parameters import DEFAULTS as D
 from railcart.physics.parameters import travel_resistance
 
@@ -451,7 +462,7 @@ def test_the_readme_from_python_block_runs(fmu_dir, monkeypatch):
     import matplotlib
 
     matplotlib.use("Agg")
-    from railcart.cosim import fmus
+    from railcart.cosim.engine import fmus
 
     monkeypatch.setattr(fmus, "default_dir", lambda: fmu_dir)  # run(sc) without fmu_dir: the test's FMUs
     text = (ROOT / "README.md").read_text()

@@ -18,9 +18,10 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from railcart.cosim import master, settings
-from railcart.cosim import scenario as scn
-from railcart.cosim.scenario import ScenarioError
+from railcart.cosim.engine import master
+from railcart.cosim.scenarios import scenario as scn
+from railcart.cosim.scenarios import settings
+from railcart.cosim.scenarios.scenario import ScenarioError
 from railcart.fmi.units import DISPLAY_UNITS
 from railcart.physics import motor
 from railcart.physics import parameters as par
@@ -214,7 +215,7 @@ def test_the_command_line_run_with_a_unit_equals_the_plain_one(fmu_dir, tmp_path
 
 def test_plain_values_do_not_import_pint():
     """A run's preparation with plain --set values loads no pint (its import costs 1-3 s here)."""
-    code = ("from railcart.cosim import scenario, settings\n"
+    code = ("from railcart.cosim.scenarios import scenario; from railcart.cosim.scenarios import settings\n"
             "sc = settings.apply(scenario.load('paper_start_lifting'), ['m2=5000', 'cart.L=6'])\n"
             "from railcart.study import spec; spec.load('coupling_load')\n"
             "import sys, json; print(json.dumps(['pint' in sys.modules]))\n"
@@ -280,7 +281,7 @@ def test_parameter_units_are_units_pint_reads():
     """Every declared unit of a parameter, start value and signal is one in_unit converts to."""
     units = {p.unit for p in par.BY_NAME.values()} | {p.unit for p in motor.REAL_PARAMETERS}
     units |= {u for _, _, u in par.START_BOUNDS.values()}
-    from railcart.cosim.signals import known_units
+    from railcart.cosim.scenarios.signals import known_units
 
     units |= set(known_units(motors=True).values()) - {""}
     ureg = registry()

@@ -21,7 +21,7 @@ import scipy.linalg
 from conftest import Run
 
 from railcart.cosim import load, run
-from railcart.cosim.settings import apply
+from railcart.cosim.scenarios.settings import apply
 from railcart.physics import motor, paper, shaping, vfd
 from railcart.physics.parameters import DEFAULTS as D
 from railcart.physics.symbols import PARAM_NAMES, P, q

@@ -35,7 +35,7 @@ SHAFT = dict(zip(DRIVES, zip(("dq[1]", "dq[5]"), CART_INPUTS[:2])))
 #: per drive: the cart input of its brake moment (set by the schedule): M1st, M2st
 BRAKE = dict(zip(DRIVES, CART_INPUTS[2:]))
 
-#: communication step (s) of the master and of the exported system; why 1 ms: railcart.cosim.master
+#: communication step (s) of the master and of the exported system; why 1 ms: railcart.cosim.engine.master
 DEFAULT_STEP = 1e-3
 
 

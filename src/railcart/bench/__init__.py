@@ -13,7 +13,7 @@ the compiled stepper alone, libcosim and the monolithic baseline.
     cli       the command line
 
 The benchmarks measure; they own no solver: the monolithic baseline and the judge of every
-error is ``railcart.cosim.reference``. Results of full runs: benchmarks/RESULTS.md.
+error is ``railcart.cosim.judge.reference``. Results of full runs: benchmarks/RESULTS.md.
 """
 
 from .cli import main

@@ -1,5 +1,5 @@
 """A step's FMI calls alone: the three FMUs of the paper's case set up as the master sets them up
-(``railcart.cosim.fmus.Instance``), then the calls of each step in a bare loop of raw calls from
+(``railcart.cosim.engine.fmus.Instance``), then the calls of each step in a bare loop of raw calls from
 Python (``bench_fmi_calls``) and in a C loop (``bench_fmi_calls_c``, the bare C host): what a
 master in Python, and one in C, cannot go below.
 """
@@ -13,13 +13,14 @@ from .harness import SCENARIO, Measurement, load_average, measurement, timed
 
 
 def _bare_system(fmu_dir: Path, t_end: float, log: list, opened: list):
-    """The three FMUs of the paper's case set up as the master sets them up (railcart.cosim.fmus.Instance,
+    """The three FMUs of the paper's case set up as the master sets them up
+    (railcart.cosim.engine.fmus.Instance,
     appended to opened), both motors on; returns a setup() giving (kept arrays, their addresses, the raw
     functions, the components) for a bare loop of a step's FMI calls."""
     from ctypes import addressof, c_double, c_int
 
     from railcart.cosim import load
-    from railcart.cosim.fmus import Instance, fmu_paths
+    from railcart.cosim.engine.fmus import Instance, fmu_paths
 
     sc = load(SCENARIO)
     paths = fmu_paths(fmu_dir, build=False)
@@ -81,7 +82,7 @@ def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) ->
     them up, in a bare loop of raw calls (int addresses, statuses checked): cart get dq[1], dq[5],
     rope_length; per motor set w, get M; cart set M1, M2; 3 doSteps; the hoist stop at
     rope_length <= 5 m by hand. What a Python master cannot go below (the master's own share is
-    the co-simulation's step over this one). Built on railcart.cosim.fmus.Instance."""
+    the co-simulation's step over this one). Built on railcart.cosim.engine.fmus.Instance."""
     load_ = load_average()
     log: list = []
     opened: list = []
@@ -117,16 +118,16 @@ def bench_fmi_calls(fmu_dir: Path, h: float, t_end: float, path: str = K.HOT) ->
 
 
 def bench_fmi_calls_c(fmu_dir: Path, h: float, t_end: float) -> Measurement | str:
-    """The same FMI calls as bench_fmi_calls in a C loop (railcart.cosim.cstream's library, one ctypes
+    """The same FMI calls as bench_fmi_calls in a C loop (railcart.cosim.engine.cstream's library, one ctypes
     call for the whole run; the hoist stop at rope_length <= 5 m made from Python when the loop
     returns for it): what a master in C costs on these FMUs, the bare C host. A str: why not
     measured (no C stream library)."""
     from ctypes import c_double, c_int64
 
-    from railcart.cosim import cstream
-    from railcart.cosim import program as prog
-    from railcart.cosim.recorder import Rows
-    from railcart.cosim.schedule import TIME_EPS
+    from railcart.cosim.engine import cstream
+    from railcart.cosim.engine import program as prog
+    from railcart.cosim.results.recorder import Rows
+    from railcart.cosim.scenarios.schedule import TIME_EPS
 
     lib = cstream.load()
     if lib is None:

@@ -1,7 +1,7 @@
 """What the measurements stand on: the FMUs to measure, two ways to call an FMU from Python
 (fmpy's FMU2Slave wrappers, raw ctypes calls), the recorded inputs, timing and memory probes.
 
-Nothing here integrates anything: the monolithic run is ``railcart.cosim.reference``.
+Nothing here integrates anything: the monolithic run is ``railcart.cosim.judge.reference``.
 """
 
 from __future__ import annotations
@@ -148,7 +148,7 @@ def prepare_fmus(tmp: Path, fmu_dir: str | Path | None, log=print) -> dict[str, 
     Copies: a rebuild of build/ by someone else during the run cannot touch what is measured."""
     from pythonfmu import FmuBuilder
 
-    from railcart.cosim.fmus import default_dir, ensure, stale
+    from railcart.cosim.engine.fmus import default_dir, ensure, stale
     from railcart.fmi.builder import STANDALONE_DIR
 
     src = Path(fmu_dir) if fmu_dir else default_dir()
@@ -237,12 +237,12 @@ class RawSlave:
 
 
 class CtypesSlave:
-    """An FMU through ``railcart.cosim.fmus.Instance``: the FMI functions as raw ctypes function
+    """An FMU through ``railcart.cosim.engine.fmus.Instance``: the FMI functions as raw ctypes function
     pointers called with int addresses of prebuilt arrays (what the master's stream calls)."""
 
     def __init__(self, fmu: Path, values: dict | None = None, inputs: dict | None = None,
                  tolerance: float | None = RTOL):
-        from railcart.cosim.fmus import Instance
+        from railcart.cosim.engine.fmus import Instance
 
         self.log: list = []
         self.inst = inst = Instance(fmu, "bench", self.log)
@@ -265,7 +265,7 @@ def recorded_inputs(log=print, fmu_dir: Path | None = None, t_end: float = 30.0)
     else recorded from a master run at 10 ms into a temporary file; and where they came from."""
     from railcart import paths
     from railcart.cosim import load, run
-    from railcart.cosim.result import read_csv
+    from railcart.cosim.results.result import read_csv
 
     folder = paths.inputs_folder()
     csv = folder / f"{SCENARIO}.csv"

@@ -27,8 +27,8 @@ STUDY = "study"  # a 64-run parameter study of 10 s runs on 1 and 2 Dask workers
 ACCURACY_SIGNALS = ("q[4]", "v_cart", "dq[1]", "q[6]", "rope_length", "M_coupling")
 #: the stream comparison (key setting "streams"): (step s, output interval s or None) measured
 STREAM_CASES = ((1e-3, None), (1e-3, 1e-2), (1e-2, None))
-STREAMS = ("python", "c")  # railcart.cosim.master.STREAMS
-BARE_C = "bare C host"  # the setting of the FMI calls alone in a C loop (railcart.cosim.cstream)
+STREAMS = ("python", "c")  # railcart.cosim.engine.master.STREAMS
+BARE_C = "bare C host"  # the setting of the FMI calls alone in a C loop (railcart.cosim.engine.cstream)
 
 
 def key(kind: str, h: float | None = None, path: str | None = None, setting: str | None = None) -> str:

@@ -14,7 +14,7 @@ before each measurement. What is measured (keys: ``railcart.bench.keys``):
    settings); the master's stream in Python against the stream in C and against the bare C host
    (the FMI calls alone in a C loop), recording every step and every 10 ms (``streams``);
 3. the native hot path against the Python path (RAILCART_HOT_PATH=0), each in a fresh process;
-4. the monolithic baseline: ``railcart.cosim.reference`` timed at rtol 1e-6 (and coarser), and
+4. the monolithic baseline: ``railcart.cosim.judge.reference`` timed at rtol 1e-6 (and coarser), and
    the accuracy of every run against it at rtol 1e-9;
 5. memory and cost per simulated second in fresh processes (10 s against 300 s);
 6. the speed-up of a 64-run parameter study (10 s runs) on 1 and 2 Dask workers (``study_speedup``).
@@ -183,9 +183,9 @@ def errors(run: dict, ref: dict, grid: float = GRID) -> dict[str, float]:
 
 
 def bench_reference(t_end: float, rtol: float, method: str, label: str) -> tuple[Measurement, object]:
-    """railcart.cosim.reference timed: the monolithic run on the GRID, conditions located."""
+    """railcart.cosim.judge.reference timed: the monolithic run on the GRID, conditions located."""
     from railcart.cosim import load
-    from railcart.cosim.reference import reference
+    from railcart.cosim.judge.reference import reference
 
     load_ = load_average()
     res, wall, cpu = timed(lambda: reference(load(SCENARIO), GRID, stop_time=t_end, rtol=rtol, method=method))
@@ -484,7 +484,7 @@ def _the_streams(rep: Report, cfg: Config, cosim_dir: Path, pr: Progress) -> Non
     """The master's stream in Python and in C, recording every step and every 10 ms, and the bare C
     host, in interleaved rounds (the least disturbed kept); whether both streams record the same
     table (rep.same_rows)."""
-    from railcart.cosim import cstream
+    from railcart.cosim.engine import cstream
 
     T = cfg.t_sim
     first = load_average()
@@ -568,18 +568,20 @@ def _the_paths(rep: Report, cfg: Config, fmus: dict, cosim_dir: Path, cols: dict
 def _the_baseline(rep: Report, cfg: Config, pr: Progress) -> None:
     T = cfg.t_sim
     first = load_average()
-    pr.start(f"baseline: the monolithic reference (railcart.cosim.reference, {BASE_METHOD}) timed, {T:g} s, "
+    pr.start(f"baseline: the monolithic reference (railcart.cosim.judge.reference, {BASE_METHOD}) timed, "
+             f"{T:g} s, "
              f"rtol {RTOL:g} (and {', '.join(f'{r:g}' for r in LOOSE_RTOLS)}); the tight reference "
              f"({REF_METHOD} rtol {REF_RTOL:g})")
     bench_reference(min(T, 0.05), RTOL, BASE_METHOD, "warm-up")  # scipy's imports, not timed
     base = {}
     for rtol in (RTOL, *LOOSE_RTOLS):
         row, res = bench_reference(T, rtol, BASE_METHOD,
-                                   f"baseline: railcart.cosim.reference, {BASE_METHOD} rtol {rtol:g}")
+                                   f"baseline: railcart.cosim.judge.reference, {BASE_METHOD} rtol {rtol:g}")
         rep.add(K.baseline(rtol), row)
         base[rtol] = res
     row, ref = bench_reference(T, REF_RTOL, REF_METHOD,
-                               f"tight reference: railcart.cosim.reference, {REF_METHOD} rtol {REF_RTOL:g}")
+                               f"tight reference: railcart.cosim.judge.reference, {REF_METHOD} "
+                               f"rtol {REF_RTOL:g}")
     rep.add(K.REFERENCE, row)
     r = ref.to_dict()
     for rtol, res in base.items():

@@ -69,9 +69,10 @@ class SpeedUp:
 def _plain_runs(ids: list[int], runs: int, scenario: str, stop_time: float, fmu_dir: str) -> float:
     """Wall time (s) of the runs ``ids`` of the speed-up study in this process, one after the other
     on kept instances (warmed by one run first, as a worker's plugin does)."""
-    from railcart.cosim import master, settings
-    from railcart.cosim import scenario as scenarios
-    from railcart.cosim.fmus import Instances
+    from railcart.cosim.engine import master
+    from railcart.cosim.engine.fmus import Instances
+    from railcart.cosim.scenarios import scenario as scenarios
+    from railcart.cosim.scenarios import settings
 
     pool = Instances()
     base = settings.apply(scenarios.load(scenario), [f"simulation.stop_time={stop_time!r}"])
@@ -95,7 +96,7 @@ def ceiling(runs: int = 64, scenario: str = "paper_start_lifting", stop_time: fl
     plain process, and of half of them in each of two processes at once ({1: ..., 2: ...})."""
     from multiprocessing import get_context
 
-    from railcart.cosim.fmus import ensure
+    from railcart.cosim.engine.fmus import ensure
 
     paths = ensure(Path(fmu_dir) if fmu_dir else None, log=lambda *a: None, stale_ok=True)
     folder = str(paths["RailCart"].parent)
@@ -120,7 +121,7 @@ def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "
     from distributed import Client
 
     from railcart.cosim import ssp_input  # noqa: F401 - the same
-    from railcart.cosim.fmus import ensure
+    from railcart.cosim.engine.fmus import ensure
     from railcart.study import analysis, batches, rerun, store, worker  # noqa: F401 - the same
     from railcart.study.sweep import local_cluster, sweep
 

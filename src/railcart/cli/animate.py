@@ -1,4 +1,5 @@
-"""railcart animate: cart, rope and payload of a result file as GIF or MP4 (railcart.cosim.animation)."""
+"""railcart animate: cart, rope and payload of a result file as GIF or MP4
+(railcart.cosim.presentation.animation)."""
 
 from __future__ import annotations
 
@@ -28,7 +29,8 @@ def add(sub) -> None:
 
 def run(args) -> int:
     from railcart import files
-    from railcart.cosim import animation, result
+    from railcart.cosim.presentation import animation
+    from railcart.cosim.results import result
 
     out = Path(args.output) if args.output else Path(args.result).with_suffix(".gif")
     animation.kind_of(out)  # before reading anything: an unknown extension, MP4 without ffmpeg

@@ -126,8 +126,8 @@ def one_line(text: str) -> str:
 def run_command(name: str, fn, args) -> int:
     """fn(args); any error ends in one line ``railcart NAME: error: ...`` on stderr (exit 1), with
     the traceback before it only under --debug; Ctrl-C is exit 130."""
-    from railcart.cosim.fmus import FMUCallError
-    from railcart.cosim.scenario import ScenarioError
+    from railcart.cosim.engine.fmus import FMUCallError
+    from railcart.cosim.scenarios.scenario import ScenarioError
     from railcart.physics.cart import ModelError
 
     try:

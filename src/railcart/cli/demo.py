@@ -1,4 +1,5 @@
-"""railcart demo: the paper's case and a full cycle, CSV and Figs. 4-6 (railcart.cosim.jobs.demo)."""
+"""railcart demo: the paper's case and a full cycle, CSV and Figs. 4-6
+(railcart.cosim.presentation.jobs.demo)."""
 
 from .common import CommandFailed, fmu_dir_option, overwrite_option, positive, step_option
 
@@ -16,7 +17,7 @@ def add(sub) -> None:
 
 
 def run(args) -> int:
-    from railcart.cosim import jobs
+    from railcart.cosim.presentation import jobs
 
     job = jobs.demo(args.output, fmu_dir=args.fmu_dir, step=args.step, stop_time=args.stop_time,
                     overwrite=args.overwrite)

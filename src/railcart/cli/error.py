@@ -22,8 +22,8 @@ def add(sub) -> None:
 
 
 def run(args) -> int:
-    from railcart.cosim import jobs
-    from railcart.cosim.error import DEFAULT_STEPS
+    from railcart.cosim.judge.error import DEFAULT_STEPS
+    from railcart.cosim.presentation import jobs
 
     job, _ = jobs.error_sweep(args.scenario, args.steps or DEFAULT_STEPS, args.stop_time, args.output,
                               fmu_dir=args.fmu_dir, overwrite=args.overwrite)

@@ -1,4 +1,5 @@
-"""railcart plot: signals of a result file against time, one axis per unit (railcart.cosim.plotting)."""
+"""railcart plot: signals of a result file against time, one axis per unit
+(railcart.cosim.presentation.plotting)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ def size(text: str) -> tuple[int, int]:
     if not m:
         raise argparse.ArgumentTypeError(f"{text!r}: give WIDTHxHEIGHT in pixels, e.g. 1200x800")
     w, h = int(m[1]), int(m[2])
-    from railcart.cosim.plotting import MAX_SIZE, MIN_SIZE
+    from railcart.cosim.presentation.plotting import MAX_SIZE, MIN_SIZE
 
     if not (MIN_SIZE <= w <= MAX_SIZE and MIN_SIZE <= h <= MAX_SIZE):
         raise argparse.ArgumentTypeError(f"{text!r}: each side must lie in [{MIN_SIZE}, {MAX_SIZE}] px")
@@ -46,8 +47,9 @@ def add(sub) -> None:
 
 def run(args) -> int:
     from railcart import files
-    from railcart.cosim import formats, plotting
-    from railcart.cosim.result import read
+    from railcart.cosim.presentation import plotting
+    from railcart.cosim.results import formats
+    from railcart.cosim.results.result import read
 
     result = Path(args.result)
     out = Path(args.output) if args.output else result.with_name(result.stem + "_plot.png")

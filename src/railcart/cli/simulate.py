@@ -1,4 +1,5 @@
-"""railcart simulate: one scenario file through the co-simulation master (railcart.cosim.jobs.simulate)."""
+"""railcart simulate: one scenario file through the co-simulation master
+(railcart.cosim.presentation.jobs.simulate)."""
 
 from .common import (
     TIMEOUT_STATUS,
@@ -60,7 +61,7 @@ def add(sub) -> None:
 
 
 def run(args) -> int:
-    from railcart.cosim import jobs
+    from railcart.cosim.presentation import jobs
 
     job = jobs.simulate(args.scenario, step=args.step, algorithm=args.algorithm, stop_time=args.stop_time,
                         output=args.output, plot=args.plot, fmu_dir=args.fmu_dir, settings=args.settings,

@@ -17,7 +17,7 @@ def add(sub) -> None:
 
 
 def run(args) -> int:
-    from railcart.cosim import jobs
+    from railcart.cosim.presentation import jobs
 
     kw = {"F": args.force} if args.force else {}
     job, _ = jobs.verification(args.output, stop_time=args.stop_time, step=args.step,

@@ -1,38 +1,30 @@
-"""Co-simulation of the cart: scenarios as data, the fmpy master, its error against a monolithic run.
+"""Co-simulation of the cart, in five floors, each importing only the floors below it:
 
-Modules, each importing only those above it:
-  scenario   TOML scenario files -> Scenario (ScenarioError names file, key, value)
-  settings   --set items (names as users know them) applied to a Scenario, checked as a file is
-  schedule   entries that fire at a time or on a condition; settings they switch
-  fmus       fmpy FMU2Slave instances with the FMU log captured; build when needed
-  result     the recorded table (numpy structured array), to pandas
-  formats    result files: CSV with units, MAT, Parquet, fmpy's CSV (read and write)
-  stability  stability limit of the explicit motor coupling (communication step)
-  master     the master: Gauss-Seidel / Jacobi, fixed step, recording, failures
-  reference  the same scenario in one integration (railcart.physics.run.Continuous): the judge
-  error      co-simulation error: master against reference, sweep over the step
-  verify     the paper's verification against the classical 2-DOF model (Eq. 13)
-  report     summary figures of a run (peak coupling torque, swing, speeds)
-  plots      the figures of the demo and the verification (matplotlib)
-  plotting   any signals of a result against time, one axis per unit (railcart plot)
-  animation  the motion to scale: rail, cart, rope, payload (railcart animate)
-  jobs       demo, simulate, verify and error sweep as the CLI runs them
+  scenarios/     the scenario as data: files, --set items, the schedule, an SSP as input
+  results/       a run's results: the recorded table, its file formats, its summary figures
+  engine/        the engine: FMU instances, the master, its C stream, the wall-clock watch
+  judge/         the judges: the monolithic reference, the error sweep, the verification
+  presentation/  what a person reads: plots, the animation, the jobs behind the CLI
 
-The names below are imported on first use (``import railcart.cosim.scenario`` does not
-load the master, fmpy or numpy's users).
+Each subpackage's docstring lists its modules. The Python API below (``railcart.cosim.run``,
+``load`` ...) is imported on first use, so ``import railcart.cosim.scenarios.scenario`` does not
+load the master, fmpy or numpy's users.
 """
 
 import importlib
 
-_EXPORTS = {"run": "master", "Result": "result", "RunError": "result",
-            "Scenario": "scenario", "ScenarioError": "scenario", "load": "scenario", "loads": "scenario"}
+_EXPORTS = {"run": "railcart.cosim.engine.master",
+            "Result": "railcart.cosim.results.result", "RunError": "railcart.cosim.results.result",
+            "Scenario": "railcart.cosim.scenarios.scenario",
+            "ScenarioError": "railcart.cosim.scenarios.scenario",
+            "load": "railcart.cosim.scenarios.scenario", "loads": "railcart.cosim.scenarios.scenario"}
 
 __all__ = list(_EXPORTS)
 
 
 def __getattr__(name: str):
     if name in _EXPORTS:
-        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -9,7 +9,7 @@
     resources/MotorCharacteristic.fmu
     resources/<component>.ssv      parameter set "defaults" per component
 
-The system is the one the co-simulation master runs (``railcart.cosim.master``):
+The system is the one the co-simulation master runs (``railcart.cosim.engine.master``):
 
     cart.dq[1] -> travel.w,  travel.M -> cart.M1      (travel drive)
     cart.dq[5] -> hoist.w,   hoist.M  -> cart.M2      (hoist drive)

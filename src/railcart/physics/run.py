@@ -7,7 +7,7 @@ and the steppers against.
 ``Continuous``: one error-controlled integration across output points (no restart at each),
 the inputs a function of the state at every stage, stick-slip friction, stops at once and rope
 limits as located events, extra conditions ending an advance where they cross zero: the
-integrator of the monolithic reference of a scenario (``railcart.cosim.reference``, the judge
+integrator of the monolithic reference of a scenario (``railcart.cosim.judge.reference``, the judge
 of the co-simulation's error and the benchmarks' baseline).
 """
 

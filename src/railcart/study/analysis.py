@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from railcart import files
-from railcart.cosim.report import FIGURES
+from railcart.cosim.results.report import FIGURES
 
 from .spec import Study, salib_problem
 

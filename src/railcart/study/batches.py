@@ -17,7 +17,7 @@ from __future__ import annotations
 import uuid
 from collections.abc import Callable, Iterator
 
-from railcart.cosim.scenario import Scenario
+from railcart.cosim.scenarios.scenario import Scenario
 
 PER_SLOT = 2  # batches per worker thread at each moment (the remaining runs over this many)
 MAX_BATCH = 8  # runs per batch at most: an interrupted batch's runs are run again (lost work only)

@@ -1,7 +1,7 @@
 """An optimization file as data (format: examples/optimizations/README.md): ``load``, ``loads``,
 ``parse`` into an ``Optimization`` (its base study, variables, objectives, constraints, load
 cases); every problem an ``OptimizationError`` naming the file, the key and the value. The
-variables are named as a study's parameters (``railcart.cosim.address``) and checked as a study
+variables are named as a study's parameters (``railcart.cosim.scenarios.address``) and checked as a study
 checks them; the run itself: ``railcart.study.optimize``.
 """
 
@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from railcart.cosim.address import Address, resolve, set_text
-from railcart.cosim.report import FIGURES
-from railcart.cosim.scenario import Scenario
-from railcart.cosim.tomlfile import Reader, find_toml, read_toml, toml_table
+from railcart.cosim.results.report import FIGURES
+from railcart.cosim.scenarios.address import Address, resolve, set_text
+from railcart.cosim.scenarios.scenario import Scenario
+from railcart.cosim.scenarios.tomlfile import Reader, find_toml, read_toml, toml_table
 
 from . import spec
 from .spec import StudyError

@@ -36,11 +36,11 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from railcart.cosim import scenario as scn
-from railcart.cosim.address import set_text
-from railcart.cosim.report import FIGURES
-from railcart.cosim.scenario import Scenario
-from railcart.cosim.tomlfile import Reader
+from railcart.cosim.results.report import FIGURES
+from railcart.cosim.scenarios import scenario as scn
+from railcart.cosim.scenarios.address import set_text
+from railcart.cosim.scenarios.scenario import Scenario
+from railcart.cosim.scenarios.tomlfile import Reader
 from railcart.files import IMAGES, OutputError, check_folder, check_outputs
 
 from . import spec
@@ -245,7 +245,7 @@ def optimize(optimization: str | Path | dict | Optimization, *, output: str | Pa
     a rerun with the same budget runs nothing, a larger one goes on. scheduler and workers as
     ``railcart.sweep``; evaluate: an evaluator in place of Dask (``function_evaluator``); timeout:
     each candidate run's wall-clock limit in s (past it: failed, with the reason); progress as
-    ``railcart.sweep`` ("json": a line per evaluation, ``railcart.cosim.watch.StudyLines``).
+    ``railcart.sweep`` ("json": a line per evaluation, ``railcart.cosim.engine.watch.StudyLines``).
 
     The DataFrame's attrs: folder, evaluations (the whole table), ran (by this call),
     recorded_before, files, commands (the simulate line of each Pareto point), case_commands
@@ -465,7 +465,7 @@ class _evaluator:
 
     def __call__(self, batch):
         if self._dask is None:
-            from railcart.cosim.fmus import ensure
+            from railcart.cosim.engine.fmus import ensure
 
             from . import sweep as sw
             from . import worker
@@ -484,11 +484,11 @@ class _evaluator:
 
 def _bar(progress, op: Optimization, budget: int):
     """A tqdm bar of the evaluations (progress None: on a terminal; True or "bar": always), JSON lines
-    ("json": ``railcart.cosim.watch.StudyLines`` on stderr) or None (False, "none")."""
+    ("json": ``railcart.cosim.engine.watch.StudyLines`` on stderr) or None (False, "none")."""
     if progress is False or progress == "none":
         return None
     if progress == "json":
-        from railcart.cosim.watch import StudyLines
+        from railcart.cosim.engine.watch import StudyLines
 
         return StudyLines("optimize", op.name, budget)
     from tqdm import tqdm

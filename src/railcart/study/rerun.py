@@ -24,11 +24,11 @@ from pathlib import Path
 from typing import Any
 
 from railcart import files
-from railcart.cosim import scenario as scn
-from railcart.cosim import settings
-from railcart.cosim.address import SIMULATION_KEYS, set_text
-from railcart.cosim.report import FIGURES
-from railcart.cosim.tomlfile import toml_table
+from railcart.cosim.results.report import FIGURES
+from railcart.cosim.scenarios import scenario as scn
+from railcart.cosim.scenarios import settings
+from railcart.cosim.scenarios.address import SIMULATION_KEYS, set_text
+from railcart.cosim.scenarios.tomlfile import toml_table
 from railcart.physics import parameters as par
 
 from .spec import Run, Study, StudyError
@@ -146,7 +146,7 @@ def _base_ref(st: Study) -> str:
 
 def _file_scenario(st: Study):
     """The base scenario as the line's first argument runs it (the file, or the SSP)."""
-    from railcart.cosim import ssp_input
+    from railcart.cosim.scenarios import ssp_input
 
     path = st.base.path
     if ssp_input.is_system(path):
@@ -268,7 +268,7 @@ def rerun(st: Study, n: int, folder: Path | None = None, output=None, fmu_dir=No
     """Run n of the study alone, recording every signal; the job of ``jobs.simulate`` (its result
     file default out/<study>-<n>.csv). The figures are compared with the row of
     ``folder/runs.parquet`` when it has one (StudyError when they differ)."""
-    from railcart.cosim import jobs
+    from railcart.cosim.presentation import jobs
 
     run = next((r for r in st.runs if r.id == n), None)
     if run is None:

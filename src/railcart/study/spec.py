@@ -2,7 +2,7 @@
 
 A study is a base scenario (a scenario file, with changes), the parameters to vary by the names
 of the scenario files (``cart.m2``, ``motors.travel.M_start``, ``simulation.step``,
-``initial.dq[4]``, ``schedule.travel stop.travel_brake``: ``railcart.cosim.address``, as ``--set``
+``initial.dq[4]``, ``schedule.travel stop.travel_brake``: ``railcart.cosim.scenarios.address``, as ``--set``
 names them) and a design: a full grid, a list of cases (and both), a Monte Carlo sample, or a
 Sobol/Saltelli sample for sensitivity (SALib).
 Every run is a scenario made the way a scenario file is read (``scenario.parse``), so a value
@@ -24,11 +24,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from railcart.cosim import scenario as scn
-from railcart.cosim.address import Address, put, resolve
-from railcart.cosim.report import FIGURES, SIGNALS
-from railcart.cosim.scenario import Scenario, ScenarioError
-from railcart.cosim.tomlfile import Reader, find_toml, read_toml, show, toml_table
+from railcart.cosim.results.report import FIGURES, SIGNALS
+from railcart.cosim.scenarios import scenario as scn
+from railcart.cosim.scenarios.address import Address, put, resolve
+from railcart.cosim.scenarios.scenario import Scenario, ScenarioError
+from railcart.cosim.scenarios.tomlfile import Reader, find_toml, read_toml, show, toml_table
 from railcart.physics import parameters as par
 from railcart.system import step_of
 
@@ -327,11 +327,11 @@ def _base(rd: Reader, data: dict, path: Path, name: str) -> tuple[Scenario, dict
     if not isinstance(ref, str) or not ref.strip():
         raise rd.fail("scenario", ref, "must be a scenario name or file")
     local = path.parent / ref
-    from railcart.cosim import ssp_input
+    from railcart.cosim.scenarios import ssp_input
 
     try:
         base_path = local if local.is_file() or ssp_input.is_system(local) else scn.find(ref)
-        # an SSP (or .ssv on the build's SSP): the scenario it describes (railcart.cosim.ssp_input)
+        # an SSP (or .ssv on the build's SSP): the scenario it describes (railcart.cosim.scenarios.ssp_input)
         base_data = ssp_input.scenario_data(base_path) if ssp_input.is_system(base_path) else \
             read_toml(base_path, ScenarioError)
     except ScenarioError as exc:
@@ -556,7 +556,7 @@ class _RunMaker:
 def study_fmus(st: Study, fmu_dir=None, log=print) -> dict[str, Path]:
     """The FMUs of the study's runs: an SSP base's own (read into a temporary folder: the
     caller reads them before it is gone), else those of fmu_dir (built there if needed)."""
-    from railcart.cosim import ssp_input
+    from railcart.cosim.scenarios import ssp_input
 
     if ssp_input.own_fmus(st.base.path):
         if fmu_dir is not None:
@@ -569,6 +569,6 @@ def study_fmus(st: Study, fmu_dir=None, log=print) -> dict[str, Path]:
 
         atexit.register(shutil.rmtree, folder, True)
         return ssp_input.read(st.base.path, folder).fmus
-    from railcart.cosim.fmus import ensure
+    from railcart.cosim.engine.fmus import ensure
 
     return ensure(Path(fmu_dir) if fmu_dir else None, log=log, stale_ok=True)

@@ -26,7 +26,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from railcart import files
-from railcart.cosim.report import FIGURES
+from railcart.cosim.results.report import FIGURES
 
 from .spec import Study, StudyError
 

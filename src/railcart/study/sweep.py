@@ -19,8 +19,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from railcart.cosim.report import FIGURES
-from railcart.cosim.scenario import output_file
+from railcart.cosim.results.report import FIGURES
+from railcart.cosim.scenarios.scenario import output_file
 from railcart.files import IMAGES, OutputError, check_folder, check_outputs
 
 from . import spec
@@ -356,11 +356,11 @@ def _run(client, st: Study, todo: list[spec.Run], store, sha: str, data: dict, p
 
 def _bar(progress, st: Study, done: int, failed: int):
     """A tqdm bar of the runs (progress None: on a terminal; True or "bar": always), JSON lines
-    ("json": ``railcart.cosim.watch.StudyLines`` on stderr) or None (False, "none")."""
+    ("json": ``railcart.cosim.engine.watch.StudyLines`` on stderr) or None (False, "none")."""
     if progress is False or progress == "none":
         return None
     if progress == "json":
-        from railcart.cosim.watch import StudyLines
+        from railcart.cosim.engine.watch import StudyLines
 
         return StudyLines("study", st.name, len(st.runs), done, failed)
     from tqdm import tqdm

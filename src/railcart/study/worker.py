@@ -23,9 +23,9 @@ from pathlib import Path
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from railcart.cosim.fmus import Instances
-from railcart.cosim.report import FIGURES, summarize
-from railcart.cosim.scenario import Scenario, ScenarioError
+from railcart.cosim.engine.fmus import Instances
+from railcart.cosim.results.report import FIGURES, summarize
+from railcart.cosim.scenarios.scenario import Scenario, ScenarioError
 from railcart.system import MODELS
 
 #: statuses a run's row can have: ok, failed (the run or an FMU call failed), invalid (the
@@ -129,8 +129,8 @@ def dask_setup(worker=None) -> None:
     import fmpy.validation  # noqa: F401 - reading a model description (lxml)
     import numpy.ma  # noqa: F401 - the summary's median
 
-    import railcart.cosim.cstream  # noqa: F401 - the C stream
-    import railcart.cosim.master  # noqa: F401 - the master, the schedule
+    import railcart.cosim.engine.cstream  # noqa: F401 - the C stream
+    import railcart.cosim.engine.master  # noqa: F401 - the master, the schedule
     import railcart.fmi.builder  # noqa: F401 - the FMUs' check
     import railcart.physics.native  # noqa: F401 - the native library's loading
 
@@ -143,7 +143,7 @@ def run_one(sha: str, run_id: int, sc: Scenario, timeout: float | None = None) -
     raises NotRecorded when the FMUs were not installed here, and for a run interrupted on the
     worker (it is then not recorded and runs again).
     """
-    from railcart.cosim.master import run
+    from railcart.cosim.engine.master import run
 
     with _lock:
         inst = _installed.get(sha)

@@ -1,6 +1,6 @@
 """Changes to a scenario from the command line: ``--set NAME=VALUE`` and the run options.
 
-A NAME is a scenario value's address (``railcart.cosim.address``, the same names a study file
+A NAME is a scenario value's address (``railcart.cosim.scenarios.address``, the same names a study file
 gives: ``cart.m2``, ``motors.travel.M_start``, ``initial.q[6]``, ``simulation.tolerance``,
 ``schedule.travel stop.travel_brake``) or a short spelling of it: ``m2`` (bare names are the
 cart's keys and the simulation settings), ``travel.lambda_k``, ``q[6]``. ``travel.preset=NAME``
@@ -24,10 +24,9 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from railcart.cosim.scenarios.address import Address, parse_value, put, resolve_set
+from railcart.cosim.scenarios.scenario import CART_OUTPUTS, Scenario, ScenarioError, parse, to_data
 from railcart.system import CART_INPUTS, MOTOR_INPUTS, MOTOR_OUTPUTS
-
-from .address import Address, parse_value, put, resolve_set
-from .scenario import CART_OUTPUTS, Scenario, ScenarioError, parse, to_data
 
 
 def split(item: str) -> tuple[str, str]:

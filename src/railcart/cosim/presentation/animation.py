@@ -20,9 +20,8 @@ from typing import Any
 import numpy as np
 
 from railcart import files
-
-from .plotting import DPI, figure
-from .result import Result
+from railcart.cosim.presentation.plotting import DPI, figure
+from railcart.cosim.results.result import Result
 
 DEFAULT_SIZE = (960, 720)  # px
 CART_LENGTH = 2.4  # m, drawn

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .result import Result
+from railcart.cosim.results.result import Result
 
 
 @dataclass

@@ -23,13 +23,22 @@ from ctypes import c_double, c_int, c_int64, sizeof
 
 import numpy as np
 
+from railcart.cosim.engine import cstream
+from railcart.cosim.engine.fmus import _SETTER, FMUCallError
+from railcart.cosim.engine.program import (
+    CHUNK,
+    FAIL,
+    FULL,
+    HIT,
+    Interpreter,
+    Program,
+    State,
+    address,
+    execute,
+)
+from railcart.cosim.results.recorder import Rows
+from railcart.cosim.scenarios.schedule import TIME_EPS
 from railcart.system import CART_INPUTS, MOTOR_OUTPUTS, SHAFT
-
-from . import cstream
-from .fmus import _SETTER, FMUCallError
-from .program import CHUNK, FAIL, FULL, HIT, Interpreter, Program, State, address, execute
-from .recorder import Rows
-from .schedule import TIME_EPS
 
 C_CHUNK = 1 << 14  # without a bar, a stretch returns to Python every this many steps (Ctrl-C)
 CALL = object()  # Master._exchanged: call the override (no result given)

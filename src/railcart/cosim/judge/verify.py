@@ -18,12 +18,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from railcart.cosim.engine.master import run
+from railcart.cosim.results.report import swing_period
+from railcart.cosim.results.result import Result
+from railcart.cosim.scenarios.scenario import Action, DriveSetting, Entry, Scenario
 from railcart.physics.parameters import DEFAULTS
-
-from .master import run
-from .report import swing_period
-from .result import Result
-from .scenario import Action, DriveSetting, Entry, Scenario
 
 NEGLIGIBLE = {"J1": 1e-3, "J2": 1e-3, "J3": 1e-3, "J4": 1e-3}
 HOLD = 1e6  # N.m, hoist brake: holds the drum against any rope force of the model

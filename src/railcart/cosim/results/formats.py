@@ -47,11 +47,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from railcart import files
-
-from .signals import known_descriptions, known_units
+from railcart.cosim.scenarios.signals import known_descriptions, known_units
 
 if TYPE_CHECKING:
-    from .result import Result
+    from railcart.cosim.results.result import Result
 
 #: format -> file name extensions (the first is the default)
 FORMATS = {"csv": (".csv",), "mat": (".mat",), "matlab": (".mat",), "parquet": (".parquet", ".pq")}
@@ -227,7 +226,7 @@ def _write_parquet(res: Result, path: Path, cols: list[str]) -> None:
 def read_parts(path: str | Path, format: str | None = None) -> tuple[dict, dict, dict]:
     """A result file (CSV, MAT, Parquet as written here, or fmpy's CSV) as (columns as float64
     (booleans 0/1), units from the file, railcart's metadata); a file with no units gets the cart's
-    by name. ``railcart.cosim.result.read`` makes a Result of them."""
+    by name. ``railcart.cosim.results.result.read`` makes a Result of them."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such result file")

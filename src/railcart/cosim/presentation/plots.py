@@ -11,11 +11,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from railcart import files
-
-from .error import COMPARED, Sweep
-from .report import Summary
-from .result import Result
-from .verify import Verification
+from railcart.cosim.judge.error import COMPARED, Sweep
+from railcart.cosim.judge.verify import Verification
+from railcart.cosim.results.report import Summary
+from railcart.cosim.results.result import Result
 
 DPI = 120
 LABELS = {"M_coupling": "coupling torque", "v_cart": "cart velocity", "swing_deg": "swing angle",

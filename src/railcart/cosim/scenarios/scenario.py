@@ -1,5 +1,5 @@
 """Scenarios as data: a TOML file read into a ``Scenario`` (format: examples/scenarios/README.md;
-the file and its keys read by ``railcart.cosim.tomlfile``).
+the file and its keys read by ``railcart.cosim.scenarios.tomlfile``).
 
 Every problem raises ``ScenarioError`` naming the file, the key and the value; a value the
 FMUs would refuse is refused here, before any FMU is loaded (the ranges are those of
@@ -21,12 +21,11 @@ from pathlib import Path
 from typing import Any
 
 from railcart import quantity
+from railcart.cosim.scenarios.tomlfile import Reader, find_toml, read_toml, show, toml_table
 from railcart.physics import cart as cart_model
 from railcart.physics import motor, shaping
 from railcart.physics import parameters as par
 from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS
-
-from .tomlfile import Reader, find_toml, read_toml, show, toml_table
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 _ALGORITHM_ALIASES = {"gauss-seidel": "gauss-seidel", "gauss_seidel": "gauss-seidel", "gs": "gauss-seidel",
@@ -706,7 +705,7 @@ def parse_condition(text: Any, fail=None) -> Condition:
     try:
         x = float(value)
     except ValueError:  # a value with a unit: in the signal's unit ("q[4] >= 600 cm")
-        from .signals import known_units
+        from railcart.cosim.scenarios.signals import known_units
 
         unit = known_units(motors=True).get(signal)
         if unit is None:

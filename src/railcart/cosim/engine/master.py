@@ -21,7 +21,7 @@ for the linearized 6-DOF cart; 1 ms keeps a factor of about 10 (Gauss-Seidel)
 and 5 (Jacobi), resolves the 10 Hz torsional mode of the driveline (slow-speed
 shaft c3) that carries the peak coupling torque with 100 points per period and the
 130 Hz mode of the coupling c1 (J1, J2) with 8. Accuracy at 1 ms against the
-monolithic run: ``railcart.cosim.error`` (TOLERANCE, and the stiffer Kloss motors).
+monolithic run: ``railcart.cosim.judge.error`` (TOLERANCE, and the stiffer Kloss motors).
 
 Speed. ``run()`` does the communication points where the schedule fires, the
 step is shortened, the stop time is reached or the override returns values with
@@ -45,17 +45,25 @@ import time as _time
 from collections.abc import Callable
 from pathlib import Path
 
+from railcart.cosim.engine import cstream, stability
+from railcart.cosim.engine.fmus import (
+    EchoLog,
+    FMUCallError,
+    Instance,
+    Instances,
+    LogRecord,
+    fmu_paths,
+    fmu_warnings,
+)
+from railcart.cosim.engine.needs import Needs
+from railcart.cosim.engine.stretch import CALL, Stretch
+from railcart.cosim.engine.watch import RunTimeout, check_timeout, watch
+from railcart.cosim.results import recorder
+from railcart.cosim.results.recorder import Recorder, Rows
+from railcart.cosim.results.result import Result
+from railcart.cosim.scenarios.scenario import SIGNALS, Scenario, check_grid, normalize_algorithm
+from railcart.cosim.scenarios.schedule import TIME_EPS, Schedule
 from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS, SHAFT, step_of
-
-from . import cstream, recorder, stability
-from .fmus import EchoLog, FMUCallError, Instance, Instances, LogRecord, fmu_paths, fmu_warnings
-from .needs import Needs
-from .recorder import Recorder, Rows
-from .result import Result
-from .scenario import SIGNALS, Scenario, check_grid, normalize_algorithm
-from .schedule import TIME_EPS, Schedule
-from .stretch import CALL, Stretch
-from .watch import RunTimeout, check_timeout, watch
 
 PROGRESS_STEPS = 2000  # show a progress bar from this many communication steps on
 PROGRESS_EVERY = 500  # the stream updates the bar every this many steps
@@ -350,7 +358,7 @@ def run(scenario: Scenario, step: float | None = None, algorithm: str | None = N
     ``output``), as ``raise_for_status()`` does. The step and the number of rows are checked
     against the limits (scenario.check_grid) before any FMU is loaded.
     progress: None shows a bar on long runs when stderr is a terminal; True or "bar" a bar, False or
-    "none" nothing, "json" one JSON object per line on stderr (``railcart.cosim.watch``).
+    "none" nothing, "json" one JSON object per line on stderr (``railcart.cosim.engine.watch``).
     timeout: a wall-clock limit in s (from the call), checked between communication steps (the C
     stream's calls are shortened to about 0.1 s each to see it): past it the run stops cleanly,
     ``status == "timeout"``, the rows so far kept, the FMUs terminated and freed.

@@ -7,13 +7,26 @@ from pathlib import Path
 
 import numpy as np
 
+from railcart.cosim.results import formats
+from railcart.cosim.scenarios.schedule import Event
+from railcart.runtime.status import Status
 from railcart.system import CART_INPUTS
 
-from . import formats
-from .fmus import LogRecord
-from .schedule import Event
-
 INPUT_COLUMNS = ("time", *CART_INPUTS)
+
+
+@dataclass(frozen=True)
+class LogRecord:
+    """A message an FMU sent to the logger callback."""
+
+    instance: str
+    status: int  # fmi2Status: 0 ok, 1 warning, 2 discard, 3 error, 4 fatal
+    category: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"[{self.instance}] {Status(self.status).label if 0 <= self.status < 6 else self.status}: " \
+               f"{self.message}"
 
 
 @dataclass
@@ -109,7 +122,7 @@ class Result:
 
     # -- files -------------------------------------------------------------------------------
     def to_csv(self, path: str | Path, columns=None, units: bool = False) -> Path:
-        """Write the table (or some columns) as CSV (``railcart.cosim.formats``: a header of the
+        """Write the table (or some columns) as CSV (``railcart.cosim.results.formats``: a header of the
         plain names, LF line endings); units=True: titles of ``name [unit]``. Returns the path."""
         return formats.write_csv(self, path, columns, units)
 

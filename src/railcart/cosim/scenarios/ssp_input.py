@@ -22,7 +22,7 @@ The values become a scenario (the format of examples/scenarios/): cart parameter
 ``[cart]`` (W given as the FMU would keep it), start values ``q[i]``, ``dq[i]`` to ``[initial]``, the
 motor parameters to ``[motors.<role>]`` (every one: the set's, else the FMU's start), and the
 inputs no connection drives (the brakes M1st, M2st, the motors' direction) to a schedule entry
-``ssp start`` at t = 0 s, each by its scenario name (``railcart.cosim.address``, as ``--set`` and
+``ssp start`` at t = 0 s, each by its scenario name (``railcart.cosim.scenarios.address``, as ``--set`` and
 study files name them). The result is validated as a scenario file is. Every refusal is one
 ``SSPError`` naming the file, the component and the value.
 """
@@ -37,6 +37,15 @@ from pathlib import Path, PurePosixPath
 from typing import Any
 from xml.etree import ElementTree as ET
 
+from railcart.cosim.scenarios.address import resolve
+from railcart.cosim.scenarios.scenario import (
+    CART_SETTINGS,
+    CART_START,
+    Scenario,
+    ScenarioError,
+    name_problem,
+    parse,
+)
 from railcart.fmi import ssp as ssp_out
 from railcart.physics import motor
 from railcart.physics import parameters as par
@@ -52,9 +61,6 @@ from railcart.system import (
     PARTS,
     SHAFT,
 )
-
-from .address import resolve
-from .scenario import CART_SETTINGS, CART_START, Scenario, ScenarioError, name_problem, parse
 
 NS = ssp_out.NS
 SSD = "SystemStructure.ssd"
@@ -426,7 +432,7 @@ def _scenario_data(system, root, comps, mds, values, where) -> dict:
     data: dict[str, Any] = {"name": name, "description": system.get("description", ""), "simulation": sim,
                             "cart": {}, "initial": {}, "motors": {}, "schedule": [{"name": ENTRY, "at": 0.0}]}
 
-    def change(address: str, value: Any) -> None:  # a value by its name (railcart.cosim.address)
+    def change(address: str, value: Any) -> None:  # a value by its name (railcart.cosim.scenarios.address)
         resolve(address, data).set(data, value)
 
     cart_md = mds[MODELS[0]]
@@ -478,24 +484,6 @@ def _scenario_data(system, root, comps, mds, values, where) -> dict:
             table.pop("table", None)  # unused (ssp.unused_parameters): the preset's text stays
         change(f"schedule.{ENTRY}.{role}", direction)
     return data
-
-
-def open_system(path: str | Path, folder: str | Path, fmu_dir: str | Path | None = None,
-                fmus: str | None = None) -> System:
-    """``read`` for the command line: an .ssp/.ssd/folder brings its own FMUs (fmu_dir and fmus
-    are refused with it); an .ssv is applied to RailCartSystem.ssp of the build fmus in fmu_dir
-    (built there when missing)."""
-    path = Path(path)
-    if path.suffix.lower() != ".ssv":
-        if fmu_dir is not None or fmus is not None:
-            raise SSPError(f"{path}: an SSP runs its own FMUs; --fmu-dir and --fmus are for scenario files "
-                           "and .ssv parameter sets")
-        return read(path, folder)
-    from .fmus import ensure
-
-    paths = ensure(Path(fmu_dir) if fmu_dir else None, log=lambda *a: None, stale_ok=True,
-                   build=fmus or "pythonfmu")
-    return read(path, folder, base=paths[MODELS[0]].parent / ssp_out.ARCHIVE)
 
 
 def describe(system: System) -> str:

@@ -1,6 +1,6 @@
 """Any signals of a result against time: one axis per unit (``railcart plot``).
 
-Reads what ``railcart.cosim.result.read`` reads (the tool's CSV, MAT, Parquet, fmpy's CSV).
+Reads what ``railcart.cosim.results.result.read`` reads (the tool's CSV, MAT, Parquet, fmpy's CSV).
 Images of exactly ``size`` pixels (width, height); the format from the extension (PNG, SVG,
 PDF, ...). matplotlib without pyplot (no GUI backend).
 """
@@ -13,8 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from railcart import files
-
-from .result import Result
+from railcart.cosim.results.result import Result
 
 DPI = 100
 DEFAULT_SIZE = (1200, 800)  # px
@@ -70,7 +69,7 @@ def signals(res: Result, names: Sequence[str], path: str | Path, size: tuple[int
 def signals_figure(res: Result, names: Sequence[str], size: tuple[int, int] = DEFAULT_SIZE,
                    title: str | None = None, where: str = "the result"):
     """The Figure of ``signals``: an axis per unit (its label the unit), a legend of the names."""
-    from .settings import expand
+    from railcart.cosim.scenarios.settings import expand
 
     chosen = expand(names, list(res.names), "signal", where)
     if not chosen:

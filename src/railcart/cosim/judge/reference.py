@@ -1,7 +1,7 @@
 """The monolithic reference: the scenario in one integration, motors inside it. The judge.
 
 This module is the one monolithic run of the project: the co-simulation error
-(``railcart.cosim.error``, ``railcart error``), the master's tests and the benchmarks'
+(``railcart.cosim.judge.error``, ``railcart error``), the master's tests and the benchmarks'
 accuracy figures and baseline (``railcart bench``) are all measured against ``reference()``.
 
 The motor characteristics (``railcart.physics.motor``, the code MotorCharacteristic.fmu runs,
@@ -11,7 +11,7 @@ step and no coupling error. The integration is ``railcart.physics.run.Continuous
 error-controlled scipy integrator (LSODA, Radau or BDF) across the output points, friction
 stick-slip, stops at once and rope limits as located events, as in RailCart.fmu's solvers 1-3.
 
-The schedule runs through its public API (``railcart.cosim.schedule.Schedule``): the
+The schedule runs through its public API (``railcart.cosim.scenarios.schedule.Schedule``): the
 integration ends at every time entry and switches there; an entry fired at t_e acts for
 t > t_e (the row at t_e shows the inputs after it). Condition entries either
 
@@ -29,14 +29,13 @@ import time as _time
 
 import numpy as np
 
+from railcart.cosim.results.result import Result, table_from_columns
+from railcart.cosim.scenarios.scenario import Scenario
+from railcart.cosim.scenarios.schedule import TIME_EPS, Event, Schedule, Settings
 from railcart.physics.cart import I_V, Cart, Inputs, ModelError
 from railcart.physics.integrate import CartState
 from railcart.physics.run import Continuous
 from railcart.system import CART_INPUTS, DRIVES, MOTOR_OUTPUTS, SHAFT
-
-from .result import Result, table_from_columns
-from .scenario import Scenario
-from .schedule import TIME_EPS, Event, Schedule, Settings
 
 #: RailCart.fmu's solver parameter -> the reference's integrator; any other (0 = compiled): Radau
 METHODS = {1: "Radau", 2: "BDF", 3: "LSODA"}

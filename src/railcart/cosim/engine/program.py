@@ -22,8 +22,8 @@ from ctypes import addressof
 
 import numpy as np
 
-from .fmus import WARNING
-from .scenario import _OPS
+from railcart.cosim.engine.fmus import WARNING
+from railcart.cosim.scenarios.scenario import _OPS
 
 OP_CALL, OP_COPY, OP_COPY_INT, OP_COND, OP_ROW, OP_STEP, OP_HOOK = range(7)  # OP_HOOK: Python only
 CMP = {"<=": 0, ">=": 1, "<": 2, ">": 3}  # the comparisons C makes (scenario._OPS)

@@ -39,10 +39,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .master import run
-from .reference import reference
-from .result import Result
-from .scenario import Scenario
+from railcart.cosim.engine.master import run
+from railcart.cosim.judge.reference import reference
+from railcart.cosim.results.result import Result
+from railcart.cosim.scenarios.scenario import Scenario
 
 #: the signals compared with the monolithic reference (relative to their range)
 COMPARED = ("M_coupling", "v_cart", "swing_deg", "rope_length")
@@ -145,7 +145,7 @@ def sweep(scenario: Scenario, steps=DEFAULT_STEPS, algorithms=("gauss-seidel", "
     The reference is recorded at the smallest step (every step is a multiple of it)
     and recomputed only when a run's condition entries fire at other times.
     """
-    from . import stability
+    from railcart.cosim.engine import stability
 
     t_end = float(stop_time or scenario.stop_time)
     h_ref = min(steps)

@@ -9,10 +9,10 @@ import atexit
 import itertools
 import shutil
 from ctypes import CFUNCTYPE, addressof, byref, c_double, c_int, c_size_t, c_uint, c_void_p
-from dataclasses import dataclass
 from pathlib import Path
 
 from railcart import paths
+from railcart.cosim.results.result import LogRecord
 from railcart.runtime.status import Status
 from railcart.system import MODELS
 
@@ -31,20 +31,6 @@ _GETTER = {"Real": ("fmi2GetReal", c_double), "Integer": ("fmi2GetInteger", c_in
 _SETTER = {"Real": ("fmi2SetReal", c_double), "Integer": ("fmi2SetInteger", c_int),
            "Enumeration": ("fmi2SetInteger", c_int), "Boolean": ("fmi2SetBoolean", c_int)}
 _CAST = {"Real": float, "Integer": int, "Enumeration": int, "Boolean": bool}
-
-
-@dataclass(frozen=True)
-class LogRecord:
-    """A message an FMU sent to the logger callback."""
-
-    instance: str
-    status: int  # fmi2Status: 0 ok, 1 warning, 2 discard, 3 error, 4 fatal
-    category: str
-    message: str
-
-    def __str__(self) -> str:
-        return f"[{self.instance}] {STATUS[self.status] if 0 <= self.status < 6 else self.status}: " \
-               f"{self.message}"
 
 
 class EchoLog(list):

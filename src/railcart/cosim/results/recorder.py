@@ -10,9 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from railcart.cosim.results.result import table_from_columns
 from railcart.system import CART_INPUTS, DRIVES, MOTOR_INPUTS, MOTOR_OUTPUTS
-
-from .result import table_from_columns
 
 
 class Rows:

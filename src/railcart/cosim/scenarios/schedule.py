@@ -20,7 +20,7 @@ import bisect
 import math
 from dataclasses import dataclass
 
-from .scenario import Entry
+from railcart.cosim.scenarios.scenario import Entry
 
 TIME_EPS = 1e-9  # s: a time entry fires when t >= at - TIME_EPS
 

@@ -25,10 +25,17 @@ from dataclasses import dataclass
 from typing import Any
 
 from railcart import quantity
+from railcart.cosim.scenarios.scenario import (
+    CART_SETTINGS,
+    CART_START,
+    DRIVE_KEYS,
+    ENTRY_KEYS,
+    SCENARIO_CART,
+    ScenarioError,
+    unit_of,
+)
 from railcart.physics import parameters as par
 from railcart.system import DRIVES
-
-from .scenario import CART_SETTINGS, CART_START, DRIVE_KEYS, ENTRY_KEYS, SCENARIO_CART, ScenarioError, unit_of
 
 SECTIONS = ("cart", "initial", "simulation", "motors", "schedule")
 #: [cart] keys: the cart's parameters, its settings, the scenario-level ones (W_specific)

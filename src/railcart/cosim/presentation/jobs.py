@@ -13,19 +13,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from railcart.cosim.engine.fmus import ensure
+from railcart.cosim.engine.master import check_step, run
+from railcart.cosim.results.formats import FORMATS, format_of, json_safe
+from railcart.cosim.results.report import SIGNALS, Summary, summarize
+from railcart.cosim.results.result import Result
+from railcart.cosim.scenarios.scenario import Scenario, ScenarioError, check_grid, load, output_file
 from railcart.files import IMAGES, RESULTS, check_folder, check_outputs, write_text
 from railcart.system import DEFAULT_STEP, step_of
 
-from .fmus import ensure
-from .formats import FORMATS, format_of, json_safe
-from .master import check_step, run
-from .report import SIGNALS, Summary, summarize
-from .result import Result
-from .scenario import Scenario, ScenarioError, check_grid, load, output_file
-
 if TYPE_CHECKING:
-    from .error import Sweep
-    from .verify import Verification
+    from railcart.cosim.judge.error import Sweep
+    from railcart.cosim.judge.verify import Verification
 
 DEMO_SCENARIOS = ("paper_start_lifting", "full_cycle")
 
@@ -102,6 +101,26 @@ def _announce(sc: Scenario, fmus: dict[str, Path], log, step: float | None = Non
     return warnings
 
 
+def _open_system(path: str | Path, folder: str | Path, fmu_dir: str | Path | None = None,
+                 fmus: str | None = None):
+    """``ssp_input.read`` for the command line: an .ssp/.ssd/folder brings its own FMUs (fmu_dir
+    and fmus are refused with it); an .ssv is applied to RailCartSystem.ssp of the build fmus in
+    fmu_dir (built there when missing)."""
+    from railcart.cosim.scenarios import ssp_input
+    from railcart.fmi import ssp as ssp_out
+    from railcart.system import MODELS
+
+    path = Path(path)
+    if path.suffix.lower() != ".ssv":
+        if fmu_dir is not None or fmus is not None:
+            raise ssp_input.SSPError(f"{path}: an SSP runs its own FMUs; --fmu-dir and --fmus are for "
+                                     "scenario files and .ssv parameter sets")
+        return ssp_input.read(path, folder)
+    paths = ensure(Path(fmu_dir) if fmu_dir else None, log=lambda *a: None, stale_ok=True,
+                   build=fmus or "pythonfmu")
+    return ssp_input.read(path, folder, base=paths[MODELS[0]].parent / ssp_out.ARCHIVE)
+
+
 def simulate(scenario: str | Path | Scenario, step: float | None = None, algorithm: str | None = None,
              stop_time: float | None = None, output: str | Path | Sequence[str | Path] | None = None,
              plot: str | Path | None = None,
@@ -113,7 +132,7 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
     """One scenario: result files (default out/<name>.csv), optional overview PNG and JSON summary.
 
     output: a result file or several (each in the format of its extension); settings: ``--set``
-    items NAME=VALUE (``railcart.cosim.settings``); outputs: names or globs of the recorded
+    items NAME=VALUE (``railcart.cosim.scenarios.settings``); outputs: names or globs of the recorded
     columns; output_interval (s); format: csv, mat, matlab or parquet (default: from the
     output's extension, with which it must agree); csv_units: CSV titles ``name [unit]`` (default:
     the plain names, an input file of ``fmpy simulate``). Everything is validated before the FMUs
@@ -124,15 +143,15 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
     FMUs, "pythonfmu" (default) or "standalone" (the FMUs in C, build/standalone/).
     scenario may be an SSP (``.ssp``, an unpacked SSP folder, ``.ssd``): the system it describes
     on its own FMUs (fmu_dir and fmus refused), or an ``.ssv`` parameter set on RailCartSystem.ssp
-    of the build (``railcart.cosim.ssp_input``).
+    of the build (``railcart.cosim.scenarios.ssp_input``).
     progress: None (a bar on a terminal), "bar", "json", "none" (``master.run``); timeout: the run's
     wall-clock limit in s (past it: stopped, rows so far written, ``job.timed_out``);
     fmi_logging: log categories to switch on in the FMUs (empty: all; names checked against the
     FMUs' own), their messages written to fmi_log (default stderr); None: off.
     """
-    from . import settings as _settings
-    from . import ssp_input
-    from .watch import check_progress, check_timeout
+    from railcart.cosim.engine.watch import check_progress, check_timeout
+    from railcart.cosim.scenarios import settings as _settings
+    from railcart.cosim.scenarios import ssp_input
 
     check_progress(progress)
     timeout = check_timeout(timeout)
@@ -140,7 +159,7 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
         import tempfile
 
         with tempfile.TemporaryDirectory(prefix="railcart-ssp-") as folder:
-            system = ssp_input.open_system(scenario, folder, fmu_dir=fmu_dir, fmus=fmus)
+            system = _open_system(scenario, folder, fmu_dir=fmu_dir, fmus=fmus)
             log(f"{system.path}: {ssp_input.describe(system)}")
             return simulate(system.scenario, step=step, algorithm=algorithm, stop_time=stop_time,
                             output=output, plot=plot, fmu_dir=folder, progress=progress, log=log,
@@ -180,7 +199,7 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
     job = Job(paths[0].parent)
     fmu_paths = ensure(fmu_dir, log=log, stale_ok=True, build=fmus)
     if fmi_logging is not None:
-        from .fmus import check_categories
+        from railcart.cosim.engine.fmus import check_categories
 
         fmi_logging = check_categories(fmi_logging, fmu_paths.values())
     log(f"{sc.name}: {_headline(sc)}")
@@ -210,7 +229,7 @@ def simulate(scenario: str | Path | Scenario, step: float | None = None, algorit
         for line in s.lines():
             log(f"  {line}")
     if plot:
-        from . import plots
+        from railcart.cosim.presentation import plots
 
         job.files.append(plots.overview(res, Path(plot)))
         log(f"  wrote {plot}")
@@ -323,7 +342,7 @@ def demo(output: str | Path = "out", fmu_dir=None, step: float | None = None, st
             job.summaries[sc.name] = s
         runs[sc.name] = (sc, res, s)
     log(f"\nwriting the figures into {out}")
-    from . import plots
+    from railcart.cosim.presentation import plots
 
     if "paper_start_lifting" in runs and runs["paper_start_lifting"][2] is not None:
         _, res, s = runs["paper_start_lifting"]
@@ -350,9 +369,9 @@ def verification(output: str | Path = "out", F: float | None = None, stop_time: 
                  overwrite: bool = False) -> tuple[Job, Verification]:
     """The paper's verification (Figs. 8 and 9) with the agreement printed; F in N (default
     verify.F_DEFAULT). The output files are checked before the runs."""
-    from . import plots
-    from . import verify as _verify
-    from .verify import F_DEFAULT, verify
+    from railcart.cosim.judge import verify as _verify
+    from railcart.cosim.judge.verify import F_DEFAULT, verify
+    from railcart.cosim.presentation import plots
 
     F = F_DEFAULT if F is None else F
     check_grid(step, stop_time)
@@ -385,8 +404,8 @@ def error_sweep(scenario: str | Path | Scenario = "paper_start_lifting", steps=N
                 log=print, overwrite: bool = False) -> tuple[Job, Sweep]:
     """Co-simulation error against the step for both orders (steps in s, default
     error.DEFAULT_STEPS); table printed, plot written (its path checked before the runs)."""
-    from . import plots
-    from .error import DEFAULT_STEPS, sweep
+    from railcart.cosim.judge.error import DEFAULT_STEPS, sweep
+    from railcart.cosim.presentation import plots
 
     steps = DEFAULT_STEPS if steps is None else steps
     sc = scenario if isinstance(scenario, Scenario) else load(scenario)

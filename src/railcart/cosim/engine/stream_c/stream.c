@@ -1,7 +1,7 @@
 /* The C interpreter of the master's step programs: many communication steps per call.
  *
- * railcart.cosim.stretch builds, per recording mode (plain, recording), the program of one
- * step (railcart.cosim.program.Program; railcart.cosim.cstream passes its C ops as rc_op):
+ * railcart.cosim.engine.stretch builds, per recording mode (plain, recording), the program of one
+ * step (railcart.cosim.engine.program.Program; railcart.cosim.engine.cstream passes its C ops as rc_op):
  * each op an FMI call through the FMU's own function pointer (components and arrays as
  * addresses; the status checked), a copy between arrays, a waiting condition, the row
  * written into the run's buffer or a doStep. Python's program.Interpreter runs the same
@@ -19,7 +19,7 @@
  * numbers as Python's floats. No allocation, no global mutable state, no Python.
  *
  * Build: gcc -O2 -std=c99 -fPIC -shared -ffp-contract=off -fno-math-errno stream.c -lm
- * (railcart.cosim.cstream, through railcart.physics.native).
+ * (railcart.cosim.engine.cstream, through railcart.physics.native).
  */
 
 #include <math.h>
@@ -34,7 +34,7 @@ typedef int (*rc_step_fn)(void *component, double t, double h, int no_prior_stat
 
 #define FMI2_WARNING 1
 
-/* the op and comparison codes, the reasons, rc_op and rc_stream: declared in railcart.cosim.cstream */
+/* the op and comparison codes, the reasons, rc_op and rc_stream: declared in railcart.cosim.engine.cstream */
 #include "layout.h"
 
 RC_API const char *rc_stream_layout(void) { return RC_STREAM_SIGNATURE; }

@@ -1,0 +1,1 @@
+"""the co-simulation engine: FMU instances, the master and its C stream."""

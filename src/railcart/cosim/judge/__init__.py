@@ -1,0 +1,1 @@
+"""the judges of a run: the monolithic reference, the error sweep, the verification."""

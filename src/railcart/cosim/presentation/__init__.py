@@ -1,0 +1,1 @@
+"""what a person reads: plots, the animation, the jobs behind the CLI."""

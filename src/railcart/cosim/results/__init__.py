@@ -1,0 +1,1 @@
+"""a run's results: the table, its files, its figures."""

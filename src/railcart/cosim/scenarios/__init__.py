@@ -1,0 +1,1 @@
+"""the scenario as data."""
