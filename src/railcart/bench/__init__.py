@@ -5,11 +5,14 @@ the compiled stepper alone, libcosim and the monolithic baseline.
 
     harness   what the measurements stand on: the FMUs, fmpy and ctypes harnesses, the recorded
               inputs, timing rows (Measurement), load, memory probes
+    step      one FMU's step: the floor, RailCart.fmu through fmpy and ctypes, the C stepper
+    calls     a step's FMI calls alone, from Python and in C (the bare C host)
     hosts     measurements in other processes: RailCart.fmu from a C host against the stepper
               from C (benchmarks/native/*.c), the cart system in libcosim under its settings
-    measure   the measurements and one run of them all (measure), the children's entry
+    study     a study's speed-up over 1 and 2 Dask workers beside the machine's ceiling
+    measure   the other measurements and one run of them all (measure), the children's entry
     report    ratios, targets with met/missed, the Markdown tables (reads a Report)
-    keys      the keys of the report's rows and errors, made in one place
+    keys      the keys of the report's rows and errors, stream cases, compared signals
     cli       the command line
 
 The benchmarks measure; they own no solver: the monolithic baseline and the judge of every

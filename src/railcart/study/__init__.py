@@ -1,11 +1,17 @@
 """Parameter studies: many runs of a scenario with varied parameters, on Dask (``railcart sweep``).
 
-``spec`` reads a study file into its runs; ``worker`` runs one on a Dask worker (the FMUs sent
-along, the instances kept and reset between runs); ``store`` keeps the results in Parquet as they
-arrive (and resumes); ``sweep`` drives a study (``railcart.sweep``); ``analysis`` and ``plots``
-make its summary and figures; ``bench`` measures the speed-up over workers; ``optimize`` is the
-design optimization (``railcart.optimize``) on the same workers and store. Importing this
-package loads nothing heavy: pandas, dask and SALib come with the module that needs them.
+    spec          study files as data: a Study and its runs; the FMUs of its runs
+    optimization  optimization files as data (railcart optimize)
+    batches       how the runs go to the workers: guided batch sizes
+    worker        what runs on a Dask worker: the FMUs sent along, kept instances, one run or a batch
+    store         the results in Parquet as they arrive (and resumes)
+    rerun         one run alone: its railcart simulate line, railcart sweep STUDY --run N, units
+    sweep         drives a study (railcart.sweep), starts its LocalCluster
+    analysis      the summary: ranges, effects, quantiles, Sobol indices
+    plots         the study's figures
+    optimize      design optimization with pymoo's NSGA-II (railcart.optimize) on the same workers
+
+Importing this package loads nothing heavy: pandas, dask and SALib come with the module that needs them.
 """
 
 from __future__ import annotations
