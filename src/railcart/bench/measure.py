@@ -229,9 +229,9 @@ def study_speedup(fmu_dir: Path, runs: int = STUDY_RUNS, workers=STUDY_WORKERS,
     """The speed-up of a parameter study of ``runs`` runs of ``stop_time`` s on 1 and 2 Dask
     workers, the shortest of ``rounds`` each.
 
-    The measurement belongs to the parameter studies: ``railcart.study.speedup`` runs the same
-    study on a LocalCluster of each size; here its wall times (s per worker count, the kept and
-    every round's), the cluster start-up times, the batches and the load before and after.
+    ``railcart.bench.study.speedup`` runs the same study on a LocalCluster of each size; here its
+    wall times (s per worker count, the kept and every round's), the cluster start-up times, the
+    batches and the load before and after.
     """
     from . import study
 

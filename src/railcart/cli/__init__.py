@@ -2,7 +2,7 @@
 
 Each command module has ``NAME``, ``add(subparsers)`` (its options) and ``run(args) -> int``;
 ``COMMANDS`` lists them in the order of ``railcart --help``: demo, simulate, sweep, optimize,
-plot, animate, verify, error, build, check_fmu, register_python, bench; ``common`` holds what
+plot, animate, verify, error, build, register_python, check_fmu, bench; ``common`` holds what
 they share (option types, --step, clean errors). Importing this package loads no numpy, fmpy,
 scipy or matplotlib: a command imports what it uses when it runs (``railcart --help`` stays fast).
 """
