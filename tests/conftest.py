@@ -94,6 +94,12 @@ SLOW = {
         "runs in processes without scipy and a fresh native cache",
     "test_vfd.py::test_the_hot_path_and_the_python_path_of_the_pythonfmu_build_give_the_same_rows[vf]":
         "two 8 s runs in processes; quick: [converter]",
+    "test_runopts.py::test_the_timeout_of_the_python_stream_terminates_and_frees_every_fmu":
+        "waits out a 4 s --timeout; quick: test_a_slow_run_is_stopped_by_its_timeout_with_the_rows_so_far_"
+        "and_exit_124 (the same watch on the C stream)",
+    "test_files.py::test_an_unreachable_scheduler_fails_fast_with_one_line[silent]":
+        "waits out the connect timeout; quick: [refused], [another server]",
+    "test_runopts.py::test_fmi_logging_of_a_normal_run_by_category[pythonfmu]": "quick: [standalone]",
 }
 
 
