@@ -120,8 +120,8 @@ def speedup(runs: int = 64, workers: tuple[int, ...] = (1, 2), scenario: str = "
     import pandas  # noqa: F401 - imported by the first sweep otherwise: its wall time only
     from distributed import Client
 
-    from railcart.cosim.scenarios import ssp_input  # noqa: F401 - the same
     from railcart.cosim.engine.fmus import ensure
+    from railcart.cosim.scenarios import ssp_input  # noqa: F401 - the same
     from railcart.study import analysis, batches, rerun, store, worker  # noqa: F401 - the same
     from railcart.study.sweep import local_cluster, sweep
 
