@@ -142,12 +142,7 @@ class MotorCharacteristic(Slave):
         m = self.compiled
         if m is None:
             return None
-        if self._attached is not None and self._attached.ctx == m.handle:
-            return self._attached
-        lib = m.lib
-        return Native(ctx=m.handle, step=function_address(lib.rc_motor_step),
-                      update=function_address(lib.rc_motor_update),
-                      message=function_address(lib.rc_motor_message), inp=m.inp, out=m.out)
+        return self._plan(m.handle, m.lib, "rc_motor_", m.inp, m.out)
 
     def _native_converter(self):
         """The converter's plan: vfd.c's rc_vfd_plan_* on the same converter the Python calls use."""
@@ -155,12 +150,15 @@ class MotorCharacteristic(Slave):
         if not isinstance(c, vfd.NativeConverter):
             return None
         c.set_time(self.time)  # the plan's time follows the slave's (set, restored, stepped)
-        if self._attached is not None and self._attached.ctx == c.handle:
+        return self._plan(c.handle, c.lib, "rc_vfd_plan_", c.inp, c.out)
+
+    def _plan(self, ctx, lib, prefix: str, inp, out):
+        """The plan of the native context ctx: lib's <prefix>step, update and message on inp, out
+        (the one already attached if it is ctx's)."""
+        if self._attached is not None and self._attached.ctx == ctx:
             return self._attached
-        lib = c.lib
-        return Native(ctx=c.handle, step=function_address(lib.rc_vfd_plan_step),
-                      update=function_address(lib.rc_vfd_plan_update),
-                      message=function_address(lib.rc_vfd_plan_message), inp=c.inp, out=c.out)
+        fn = {name: function_address(getattr(lib, prefix + name)) for name in ("step", "update", "message")}
+        return Native(ctx=ctx, inp=inp, out=out, **fn)
 
     def pulled(self):
         self._evaluated = None  # the outputs came from the C code

@@ -160,11 +160,6 @@ class Master:
         return inst
 
     @property
-    def stream_kind(self) -> str:
-        """"c" or "python": how stream() runs the stretches C can run (see __init__'s stream)."""
-        return self._stretch.kind
-
-    @property
     def c_steps(self) -> int:
         """Communication steps done by the C stream."""
         return self._stretch.c_steps

@@ -77,7 +77,6 @@ class Stretch:
 
     def __init__(self, m, lib):
         self.m, self.lib = m, lib
-        self.kind = "python" if lib is None else "c"
         self.c_steps = 0  # communication steps done in C
         self.log_count = log_counter()
         for inst in m.instances:
