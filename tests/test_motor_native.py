@@ -313,15 +313,14 @@ def test_library_imports_nothing_of_python():
     assert used <= {"malloc", "free", "memcpy", "memset", "strlen", "floor", "pow", "exp"}, used
 
 
-HARNESS = (Path(__file__).parent / "native" / "motor_alloc_harness.c").read_text()
+HARNESS = Path(__file__).parent / "native" / "motor_alloc_harness.c"  # with count_alloc.h beside it
 
 
 def test_no_allocation_per_call_not_even_for_refusals(tmp_path):
     """A C harness counting malloc/calloc/realloc/free (glibc lets a program replace them)."""
-    (tmp_path / "harness.c").write_text(HARNESS)
     exe = tmp_path / "harness"
-    subprocess.run(["gcc", *native.CFLAGS[:3], "-I", str(mn.SOURCE_DIR), "-o", str(exe),
-                    str(tmp_path / "harness.c"), "-lm"], check=True, capture_output=True)
+    subprocess.run(["gcc", *native.CFLAGS[:3], "-I", str(mn.SOURCE_DIR), "-o", str(exe), str(HARNESS), "-lm"],
+                   check=True, capture_output=True)
     cfg = mn.config_array(DRIVES["travel_table-char4"])
     res = subprocess.run([str(exe), *(repr(float(x)) for x in cfg)], capture_output=True, text=True,
                          check=True)

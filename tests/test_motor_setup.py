@@ -442,14 +442,13 @@ def test_the_python_api():
         mn.NativeMotor.from_values({"eta": 0.0})
 
 
-HARNESS = (Path(__file__).parent / "native" / "motor_setup_alloc_harness.c").read_text()
+HARNESS = Path(__file__).parent / "native" / "motor_setup_alloc_harness.c"  # with count_alloc.h beside it
 
 
 def test_no_allocation(tmp_path):
-    (tmp_path / "harness.c").write_text(HARNESS)
     exe = tmp_path / "harness"
     subprocess.run(["gcc", "-O2", *WARNINGS, "-Wno-error", "-I", str(mn.SOURCE_DIR), "-o", str(exe),
-                    str(tmp_path / "harness.c"), "-lm"], check=True, capture_output=True)
+                    str(HARNESS), "-lm"], check=True, capture_output=True)
     n_alloc, ok, bad = map(int, subprocess.run([str(exe)], capture_output=True, text=True,
                                                check=True).stdout.split())
     assert n_alloc == 0 and ok > 0 and bad > 0

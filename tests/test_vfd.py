@@ -63,22 +63,16 @@ def _sequence(conv, rng, n=3000):
 
 
 @needs_c
-@pytest.mark.parametrize("changes", [
-    {}, {"shaper": 1}, {"shaper": 2, "jerk_time": 0.4}, {"shaper": 3, "jerk_time": 1.0, "ramp_time": 2.0},
-    {"M_max": 2.0, "ramp_time": 0.3}])
-def test_c_and_python_converters_give_the_same_doubles(changes):
-    values = {**TRAVEL, **changes}
-    a = _sequence(vfd.Converter(values), np.random.default_rng(7))
-    b = _sequence(vfd.NativeConverter(values), np.random.default_rng(7))
-    assert a == b
-
-
-@needs_c
-@pytest.mark.parametrize("changes", [
-    {}, {"shaper": 1}, {"shaper": 2, "jerk_time": 0.4}, {"characteristic": motor.KLOSS, "shaper": 3},
-    {"characteristic": motor.KLOSS, "M_k": 80.0, "s_k": 0.05, "ramp_time": 0.3}])
-def test_c_and_python_vf_converters_give_the_same_doubles(changes):
-    values = {**VF, **changes}
+@pytest.mark.parametrize("base, changes", [
+    *(("travel", c) for c in ({}, {"shaper": 1}, {"shaper": 2, "jerk_time": 0.4},
+                              {"shaper": 3, "jerk_time": 1.0, "ramp_time": 2.0},
+                              {"M_max": 2.0, "ramp_time": 0.3})),
+    *(("vf", c) for c in ({}, {"shaper": 1}, {"shaper": 2, "jerk_time": 0.4},
+                          {"characteristic": motor.KLOSS, "shaper": 3},
+                          {"characteristic": motor.KLOSS, "M_k": 80.0, "s_k": 0.05, "ramp_time": 0.3}))])
+def test_c_and_python_converters_give_the_same_doubles(base, changes):
+    """The speed loop (travel) and open-loop V/f (vf): the C program and its Python interpretation."""
+    values = {**{"travel": TRAVEL, "vf": VF}[base], **changes}
     a = _sequence(vfd.Converter(values), np.random.default_rng(7))
     b = _sequence(vfd.NativeConverter(values), np.random.default_rng(7))
     assert a == b

@@ -1,13 +1,7 @@
 /* A harness counting malloc/calloc/realloc/free around the motor's calls (glibc lets a program
  * replace them): tests/test_motor_native.py::test_no_allocation_per_call_not_even_for_refusals */
 #include "motor.c"
-extern void *__libc_malloc(size_t); extern void *__libc_calloc(size_t, size_t);
-extern void *__libc_realloc(void *, size_t); extern void __libc_free(void *);
-static long n_alloc; static int counting;
-void *malloc(size_t n) { n_alloc += counting; return __libc_malloc(n); }
-void *calloc(size_t a, size_t b) { n_alloc += counting; return __libc_calloc(a, b); }
-void *realloc(void *p, size_t n) { n_alloc += counting; return __libc_realloc(p, n); }
-void free(void *p) { n_alloc += counting; __libc_free(p); }
+#include "count_alloc.h"
 int main(int argc, char **argv) {
     double cfg[64], in[2], out[5];
     for (int k = 1; k < argc; k++) cfg[k - 1] = strtod(argv[k], NULL);

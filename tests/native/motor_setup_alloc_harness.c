@@ -3,13 +3,7 @@
 #include "motor.c"
 #include "setup.c"
 #include <stdio.h>
-extern void *__libc_malloc(size_t); extern void *__libc_calloc(size_t, size_t);
-extern void *__libc_realloc(void *, size_t); extern void __libc_free(void *);
-static long n_alloc; static int counting;
-void *malloc(size_t n) { n_alloc += counting; return __libc_malloc(n); }
-void *calloc(size_t a, size_t b) { n_alloc += counting; return __libc_calloc(a, b); }
-void *realloc(void *p, size_t n) { n_alloc += counting; return __libc_realloc(p, n); }
-void free(void *p) { n_alloc += counting; __libc_free(p); }
+#include "count_alloc.h"
 int main(void) {
     static const char *tables[] = {"0:44, 400:39, 800:42, 1165:50.1, 1500:0", "0:1, x:2", "", "0:nan, 1:2",
                                    "1_0:2, \xd9\xa3:3, 99:1e999", "0:0, 1:1234567890123456789e-10"};

@@ -95,6 +95,7 @@ class Field:
     count: int | str = 0
     comment: str = ""
     py: str | None = None
+    address: bool = False  # a pointer Python sets as an address (c_void_p), not a ctypes POINTER
 
     def decl(self) -> str:
         sep = "" if self.type.endswith("*") else " "
@@ -114,8 +115,8 @@ class Struct:
         fields = []
         for f in self.fields:
             # a function pointer, or a pointer the Python side sets as an address
-            t = ctypes.c_void_p if f.type.endswith("_fn") or f.type not in C_TYPES and f.type.endswith("*") \
-                else C_TYPES[f.type]
+            t = ctypes.c_void_p if f.address or f.type.endswith("_fn") or f.type not in C_TYPES \
+                and f.type.endswith("*") else C_TYPES[f.type]
             n = dict(self.constants)[f.count] if isinstance(f.count, str) else f.count
             fields.append((f.py or f.name, t * n if n else t))
         return type(self.name, (ctypes.Structure,), {"_fields_": fields, "__doc__": f"struct {self.name}"})

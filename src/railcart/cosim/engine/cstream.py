@@ -16,7 +16,7 @@ every stretch with ``program.Interpreter``.
 from __future__ import annotations
 
 import ctypes
-from ctypes import POINTER, addressof, c_double, c_int64, c_void_p
+from ctypes import addressof, c_double, c_int64, c_void_p
 from pathlib import Path
 
 from railcart.cosim.engine import program
@@ -52,9 +52,10 @@ STREAM = contract.Struct("rc_stream", (
     Field("times", "const double *", comment="s, the time entries not fired, sorted (Schedule.next_time's)"),
     Field("n_times", "int64_t"),
     Field("every", "int64_t", comment="record at k % every == 0"),
-    Field("state", "double *", comment="the row being assembled (the master's columns)"),
+    Field("state", "double *", comment="the row being assembled (the master's columns)", address=True),
     Field("n_cols", "int64_t"),
-    Field("data", "double *", comment="the run's row buffer (recorder.Rows.data), capacity x n_cols"),
+    Field("data", "double *", comment="the run's row buffer (recorder.Rows.data), capacity x n_cols",
+          address=True),
     Field("capacity", "int64_t"),
     Field("rows", "int64_t", comment="rows in data (in and out)"),
     Field("log_count", "const volatile int64_t *", comment="messages the FMUs logged so far (fmus' logger)"),
@@ -178,7 +179,7 @@ class Runner:
         s.h, s.t_end, s.due, s.eps = h, t_end, due, eps
         s.times, s.n_times = addressof(self._times), len(times)
         s.every = every
-        s.state, s.n_cols = ctypes.cast(addressof(state), POINTER(c_double)), len(state)
+        s.state, s.n_cols = addressof(state), len(state)
         s.log_count = addressof(log_count)
         s.nt = -float("inf")
         self._run, self._ref = lib.rc_stream_run, addressof(s)
@@ -189,7 +190,7 @@ class Runner:
         if data.dtype != float or not data.flags.c_contiguous or data.shape[1] != s.n_cols:
             raise ValueError("cstream: the row buffer must be C-contiguous float64 with the state's columns")
         s.k, s.max_steps = k, max_steps
-        s.data, s.capacity, s.rows = data.ctypes.data_as(POINTER(c_double)), len(data), rows.n
+        s.data, s.capacity, s.rows = data.ctypes.data, len(data), rows.n
         reason = self._run(self._ref)
         rows.n = s.rows
         return reason
