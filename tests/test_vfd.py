@@ -375,23 +375,22 @@ def test_a_state_saved_in_the_middle_of_a_ramp_continues_identically(fmu_dir, co
             r.step(0.01)
         state = r.slave.getFMUstate()
         data = r.slave.serializeFMUstate(state)
-        first = []
-        for k in range(300):
-            r.set("direction", 0 if k == 100 else (1 if k < 100 else 0))
-            r.set("w", 0.02 * math.sin(k / 30))
-            r.slave.doStep(1.5 + k * 0.01, 0.01)
-            first.append(r.slave.getReal(vr))
+        def go_on(r=r, vr=vr):  # 3 s from 1.5 s, with a stop at 2.5 s
+            rows = []
+            for k in range(300):
+                r.set("direction", 0 if k == 100 else (1 if k < 100 else 0))
+                r.set("w", 0.02 * math.sin(k / 30))
+                r.slave.doStep(1.5 + k * 0.01, 0.01)
+                rows.append(r.slave.getReal(vr))
+            return rows
+
+        first = go_on()
         r.slave.freeFMUstate(state)
         restored = r.slave.deSerializeFMUstate(data)
         r.set("direction", 1)
         r.slave.setFMUstate(restored)
         r.slave.freeFMUstate(restored)
-        again = []
-        for k in range(300):
-            r.set("direction", 0 if k == 100 else (1 if k < 100 else 0))
-            r.set("w", 0.02 * math.sin(k / 30))
-            r.slave.doStep(1.5 + k * 0.01, 0.01)
-            again.append(r.slave.getReal(vr))
+        again = go_on()
         assert again == first, build
         assert len({tuple(x) for x in first}) > 100  # it did something
         out[build] = first
